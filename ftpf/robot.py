@@ -1,0 +1,227 @@
+"""Robot: a validated Pinocchio model with its geometry, from any URDF or example-robot-data.
+
+A :class:`Robot` is constant (like ``pin.Model``): algorithms create their own ``pin.Data``
+with :meth:`Robot.create_data`. Every robot is validated on the way in
+(:func:`ftpf.validation.validate_urdf`, then a numerical check that the mass matrix is
+positive definite), so the rest of ftpf can rely on a regular mass matrix.
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ModelError
+from .validation import validate_urdf
+
+__all__ = ["Robot", "MASS_MATRIX_RCOND"]
+
+#: Smallest accepted ratio lambda_min / lambda_max of M(q). Physical arms seen here sit at 1e-5
+#: (thin-rod roll axes); coaxial redundant joints give ~1e-17.
+MASS_MATRIX_RCOND = 1e-10
+
+#: Tool frames of common example-robot-data arms (their URDFs have no single obvious one).
+_EXAMPLE_TOOL_FRAMES = {
+    "panda": "panda_hand_tcp",
+    "panda_collision": "panda_hand_tcp",
+    "ur3": "tool0", "ur3_limited": "tool0", "ur3_gripper": "tool0",
+    "ur5": "tool0", "ur5_limited": "tool0", "ur5_gripper": "tool0",
+    "ur10": "tool0", "ur10_limited": "tool0",
+    "kinova": "j2s6s200_end_effector",
+}
+_TOOL_NAME_HINTS = ("tcp", "tool0", "tool", "end_effector", "ee_link")
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+class Robot:
+    """A robot model: Pinocchio kinematics/dynamics plus visual and collision geometry.
+
+    Build one with :meth:`from_urdf`, :meth:`from_urdf_string`, :meth:`from_example` or
+    :func:`ftpf.assemble` / :func:`ftpf.load_assembly`.
+
+    Attributes
+    ----------
+    name : str
+    model : pin.Model
+        Kinematic tree and inertias (treat as read-only).
+    visual_model, collision_model : pin.GeometryModel
+    tool_frame : str
+        Name of the frame the task-space quantities refer to by default.
+    source : str or None
+        Where the description came from (file path, example name or assembly file).
+    modules : tuple of str
+        The kit modules it was assembled from (empty for a plain URDF).
+    """
+
+    def __init__(self, model: pin.Model, visual_model: pin.GeometryModel,
+                 collision_model: pin.GeometryModel, *, urdf: str, name: str,
+                 tool_frame: str | None = None, source: str | None = None,
+                 modules: tuple[str, ...] = ()):
+        self.model = model
+        self.visual_model = visual_model
+        self.collision_model = collision_model
+        self.name = name
+        self.source = source
+        self.modules = tuple(modules)
+        self._urdf = urdf
+        self.tool_frame = self._resolve_tool_frame(tool_frame)
+        self.check_mass_matrix()
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_urdf_string(cls, urdf: str, *, name: str | None = None, tool_frame: str | None = None,
+                         package_dirs=None, source: str | None = None,
+                         modules: tuple[str, ...] = ()) -> "Robot":
+        """Validate a URDF text and build the Pinocchio models from it."""
+        info = validate_urdf(urdf)
+        model = pin.buildModelFromXML(urdf)
+        dirs = [os.fspath(d) for d in (package_dirs or [])]
+        try:
+            visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL,
+                                                 package_dirs=dirs)
+            collision = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.COLLISION,
+                                                    package_dirs=dirs)
+        except (ValueError, RuntimeError) as exc:
+            raise ModelError(f"geometry could not be loaded ({exc})", where=source or "<urdf>",
+                             hint="pass package_dirs= where the meshes' package:// roots live")
+        return cls(model, visual, collision, urdf=urdf, name=name or info.name or "robot",
+                   tool_frame=tool_frame, source=source, modules=modules)
+
+    @classmethod
+    def from_urdf(cls, path, *, tool_frame: str | None = None, package_dirs=None) -> "Robot":
+        """Load any URDF file. Mesh ``package://`` URIs are looked up in ``package_dirs``
+        (default: the file's folder and its parents)."""
+        path = Path(path)
+        validate_urdf(path)
+        urdf = path.read_text()
+        if package_dirs is None:
+            package_dirs = [path.parent, *list(path.resolve().parents)[:3]]
+        return cls.from_urdf_string(urdf, name=None, tool_frame=tool_frame,
+                                    package_dirs=package_dirs, source=str(path))
+
+    @classmethod
+    def from_example(cls, name: str, *, tool_frame: str | None = None) -> "Robot":
+        """Load a robot from example-robot-data by name (``"panda"``, ``"ur5"``, ``"kinova"``...)."""
+        try:
+            import example_robot_data as erd
+        except ImportError as exc:  # pragma: no cover - a dependency of ftpf
+            raise ModelError("example-robot-data is not installed", where=name,
+                             hint="pip install example-robot-data example-robot-data-loaders") from exc
+        try:
+            wrapper = erd.load(name)
+        except ValueError as exc:
+            raise ModelError(f"unknown example robot '{name}'", where="example-robot-data",
+                             hint="known robots are " + str(exc).split("Possible values are")[-1].strip()[:600]) from None
+        validate_urdf(wrapper.urdf)
+        urdf = Path(wrapper.urdf).read_text()
+        return cls(wrapper.model, wrapper.visual_model, wrapper.collision_model, urdf=urdf,
+                   name=name, tool_frame=tool_frame or _EXAMPLE_TOOL_FRAMES.get(name),
+                   source=f"example-robot-data:{name}")
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def nq(self) -> int:
+        """Size of the configuration vector q."""
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        """Size of the velocity vector v (number of degrees of freedom)."""
+        return self.model.nv
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the moving joints, in Pinocchio order (universe excluded)."""
+        return list(self.model.names)[1:]
+
+    @property
+    def tool_frame_id(self) -> int:
+        return self.frame_id(self.tool_frame)
+
+    def create_data(self) -> pin.Data:
+        """A fresh Pinocchio workspace for this robot's model."""
+        return self.model.createData()
+
+    def neutral(self) -> np.ndarray:
+        return pin.neutral(self.model)
+
+    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
+        """A configuration drawn from ``rng``: uniform within finite limits, else in [-pi, pi],
+        mapped onto the manifold with ``pin.integrate`` from the neutral configuration."""
+        lo = np.where(np.isfinite(self.model.lowerPositionLimit), self.model.lowerPositionLimit, -np.pi)
+        hi = np.where(np.isfinite(self.model.upperPositionLimit), self.model.upperPositionLimit, np.pi)
+        if self.nq == self.nv:
+            return rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
+        dv = rng.uniform(-np.pi, np.pi, self.nv)
+        return pin.integrate(self.model, pin.neutral(self.model), dv)
+
+    def frame_id(self, name: str) -> int:
+        """Index of the frame ``name``; a :class:`ModelError` listing close names if unknown."""
+        if not isinstance(name, str) or not self.model.existFrame(name):
+            names = [f.name for f in self.model.frames]
+            close = difflib.get_close_matches(str(name), names, n=5)
+            raise ModelError(f"unknown frame '{name}'", where=f"robot '{self.name}'",
+                             hint=(f"did you mean {close}? " if close else "")
+                             + f"frames are {names[:10]}{' ...' if len(names) > 10 else ''}")
+        return self.model.getFrameId(name)
+
+    def to_urdf(self, path=None) -> str:
+        """The URDF text of this robot; also written (atomically) to ``path`` if given."""
+        if path is not None:
+            _atomic_write_text(Path(path), self._urdf)
+        return self._urdf
+
+    # ------------------------------------------------------------------ checks
+    def check_mass_matrix(self, *, samples: int = 3, seed: int = 0) -> None:
+        """Raise :class:`ModelError` unless M(q) is positive definite at the neutral
+        configuration and ``samples`` random ones (a redundant joint, e.g. two coaxial joints
+        in a row, or a joint moving only point masses on its axis, makes M singular)."""
+        data = self.create_data()
+        rng = np.random.default_rng(seed)
+        configs = [self.neutral()] + [self.random_configuration(rng) for _ in range(samples)]
+        for q in configs:
+            M = pin.crba(self.model, data, q)
+            M = np.triu(M) + np.triu(M, 1).T
+            eig = np.linalg.eigvalsh(M)
+            if not np.all(np.isfinite(eig)) or eig[0] <= MASS_MATRIX_RCOND * max(eig[-1], 0.0):
+                null_dir = np.linalg.eigh(M)[1][:, 0]
+                worst = sorted({self.joint_of_dof(int(i)) for i in np.argsort(-np.abs(null_dir))[:2]})
+                raise ModelError(
+                    f"mass matrix is singular at q = {np.array2string(q, precision=3)} "
+                    f"(eigenvalues {np.array2string(eig, precision=3)})",
+                    where=f"robot '{self.name}'",
+                    hint=f"joints {worst} move no inertia in some direction: coaxial joints with only "
+                         "massless modules between them (put a link module between them), or a "
+                         "joint that only turns mass lying on its axis")
+
+    def joint_of_dof(self, i: int) -> str:
+        """Name of the joint that owns velocity index ``i``."""
+        for j in range(1, self.model.njoints):
+            jm = self.model.joints[j]
+            if jm.idx_v <= i < jm.idx_v + jm.nv:
+                return self.model.names[j]
+        raise IndexError(f"velocity index {i} out of range 0..{self.nv - 1}")
+
+    def _resolve_tool_frame(self, tool_frame: str | None) -> str:
+        if tool_frame is not None:
+            self.frame_id(tool_frame)
+            return tool_frame
+        names = [f.name for f in self.model.frames]
+        for hint in _TOOL_NAME_HINTS:
+            for n in reversed(names):
+                if hint in n.lower():
+                    return n
+        return names[-1]
+
+    def __repr__(self) -> str:
+        return (f"Robot(name={self.name!r}, nq={self.nq}, nv={self.nv}, "
+                f"tool_frame={self.tool_frame!r}, source={self.source!r})")

@@ -1,0 +1,300 @@
+"""Physical validation of URDF robot descriptions.
+
+Pinocchio and yourdfpy load many impossible models in silence (a missing ``<inertial>`` on a
+moving link becomes zero inertia and forward dynamics returns NaN; negative masses,
+indefinite inertias, zero axes, links with two parents and unparsable numbers all load).
+Every robot entering ftpf -- a kit module, an assembly, a user URDF -- goes through
+:func:`validate_urdf` first, which reads the XML itself (with line numbers) and raises a
+:class:`~ftpf.errors.ModelError` naming the file, the element and the value, with a hint.
+
+The numerical check of the assembled mass matrix lives in :mod:`ftpf.robot`
+(:meth:`Robot.check_mass_matrix`); the dynamics property checks in :mod:`ftpf.checks`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+from lxml import etree
+
+from .errors import ModelError
+
+__all__ = ["validate_urdf", "UrdfInfo", "MOVING_JOINT_TYPES"]
+
+#: URDF joint types that add degrees of freedom.
+MOVING_JOINT_TYPES = frozenset({"revolute", "continuous", "prismatic", "planar", "floating"})
+_JOINT_TYPES = MOVING_JOINT_TYPES | {"fixed"}
+_AXIS_JOINT_TYPES = frozenset({"revolute", "continuous", "prismatic", "planar"})
+
+#: Relative tolerance on the triangle inequality of principal moments: inertias written with
+#: 6 to 10 significant digits (thin rods, I_yy + I_xx = I_zz exactly) must pass.
+TRIANGLE_RTOL = 1e-6
+#: An axis shorter than this is a zero axis (URDF normalises the axis; 0 0 0 cannot be).
+AXIS_MIN_NORM = 1e-9
+
+
+@dataclass(frozen=True)
+class UrdfInfo:
+    """What validation learnt about a URDF: its name, root link and moving joints in file order."""
+
+    name: str
+    root_link: str
+    moving_joints: tuple[str, ...]
+    links: tuple[str, ...]
+
+
+def _where(source: str, elem) -> str:
+    line = getattr(elem, "sourceline", None)
+    tag = elem.tag
+    name = elem.get("name")
+    ident = f"<{tag} name='{name}'>" if name is not None else f"<{tag}>"
+    return f"{source}, {ident}" + (f" (line {line})" if line else "")
+
+
+def _floats(source: str, elem, attr: str, count: int, *, default: str | None = None) -> np.ndarray:
+    """Parse a whitespace-separated attribute into ``count`` finite floats."""
+    raw = elem.get(attr, default)
+    if raw is None:
+        raise ModelError(f"missing attribute '{attr}'", where=_where(source, elem),
+                         hint=f"give {count} number(s)")
+    parts = raw.split()
+    if len(parts) != count:
+        raise ModelError(f"attribute {attr}='{raw}' has {len(parts)} value(s), expected {count}",
+                         where=_where(source, elem), hint=f"write {count} numbers separated by spaces")
+    try:
+        vals = np.array([float(p) for p in parts])
+    except ValueError:
+        raise ModelError(f"attribute {attr}='{raw}' is not a number", where=_where(source, elem),
+                         hint="write plain decimal numbers") from None
+    if not np.all(np.isfinite(vals)):
+        raise ModelError(f"attribute {attr}='{raw}' is not finite", where=_where(source, elem),
+                         hint="NaN and Inf are not valid in a robot description")
+    return vals
+
+
+def _parse(source) -> tuple[etree._Element, str]:
+    """Parse a path or an XML string into the <robot> element and a label for messages."""
+    text: bytes
+    if isinstance(source, os.PathLike) or (isinstance(source, str) and source.strip()
+                                             and "<" not in source):
+        label = os.fspath(source)
+        if not os.path.isfile(label):
+            raise ModelError("file not found", where=label, hint="check the path")
+        with open(label, "rb") as fh:
+            text = fh.read()
+    else:
+        label = "<urdf string>"
+        text = source.encode() if isinstance(source, str) else bytes(source)
+    if not text.strip():
+        raise ModelError("the file is empty", where=label, hint="give a URDF with a <robot> element")
+    try:
+        root = etree.fromstring(text, parser=etree.XMLParser(remove_comments=True,
+                                                             resolve_entities=False))
+    except etree.XMLSyntaxError as exc:
+        raise ModelError(f"not parsable XML ({exc})", where=label,
+                         hint="check that every tag is closed and attributes are quoted") from None
+    if root.tag != "robot":
+        raise ModelError(f"root element is <{root.tag}>, expected <robot>", where=label,
+                         hint="a URDF file has a single <robot> element at its top")
+    return root, label
+
+
+def _check_origin(label: str, parent_elem) -> None:
+    origin = parent_elem.find("origin")
+    if origin is not None:
+        _floats(label, origin, "xyz", 3, default="0 0 0")
+        _floats(label, origin, "rpy", 3, default="0 0 0")
+
+
+def _check_inertial(label: str, link) -> float | None:
+    """Check one link's <inertial>; return its mass, or None when there is no <inertial>."""
+    inertial = link.find("inertial")
+    if inertial is None:
+        return None
+    where = _where(label, link)
+    _check_origin(label, inertial)
+    mass_elem = inertial.find("mass")
+    if mass_elem is None:
+        raise ModelError("<inertial> has no <mass>", where=where, hint="add <mass value='...'/>")
+    mass = float(_floats(label, mass_elem, "value", 1)[0])
+    if mass < 0:
+        raise ModelError(f"negative mass {mass} kg", where=where + " <mass>",
+                         hint="masses are >= 0; use 0 with zero inertia for a virtual link")
+    inertia_elem = inertial.find("inertia")
+    if inertia_elem is None:
+        raise ModelError("<inertial> has no <inertia>", where=where,
+                         hint="add <inertia ixx iyy izz ixy ixz iyz/>")
+    vals = {k: float(_floats(label, inertia_elem, k, 1, default="0")[0])
+            for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+    inertia = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]],
+                        [vals["ixy"], vals["iyy"], vals["iyz"]],
+                        [vals["ixz"], vals["iyz"], vals["izz"]]])
+    if mass == 0.0:
+        if np.any(inertia != 0.0):
+            raise ModelError("zero mass carrying a non-zero rotational inertia "
+                             f"{_fmt_inertia(vals)}", where=where + " <inertia>",
+                             hint="a massless virtual link must have zero inertia; give it a mass")
+        return mass
+    eig = np.linalg.eigvalsh(inertia)
+    if eig[0] <= 0.0:
+        raise ModelError(f"inertia {_fmt_inertia(vals)} is not positive definite "
+                         f"(principal moments {np.array2string(eig, precision=4)})",
+                         where=where + " <inertia>",
+                         hint="a body with mass needs three positive principal moments")
+    tol = TRIANGLE_RTOL * eig.sum()
+    if eig[0] + eig[1] < eig[2] - tol:
+        raise ModelError(f"inertia {_fmt_inertia(vals)} breaks the triangle inequality: "
+                         f"{eig[0]:.4g} + {eig[1]:.4g} < {eig[2]:.4g}", where=where + " <inertia>",
+                         hint="no mass distribution has these principal moments")
+    return mass
+
+
+def _fmt_inertia(vals: dict) -> str:
+    return "(" + ", ".join(f"{k}={v:g}" for k, v in vals.items()) + ")"
+
+
+def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
+    """Check a URDF for physically impossible or ill-formed content.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        A path to a URDF file, or the URDF XML text itself.
+    require_mass : bool
+        Also require every moving joint to carry mass (so that the mass matrix is regular).
+        Kit modules are validated without it: a joint module alone carries nothing yet.
+
+    Returns
+    -------
+    UrdfInfo
+
+    Raises
+    ------
+    ModelError
+        On the first problem found, naming the file, element, line and value.
+    """
+    root, label = _parse(source)
+    name = root.get("name", "")
+
+    links: dict[str, etree._Element] = {}
+    masses: dict[str, float | None] = {}
+    for link in root.findall("link"):
+        lname = link.get("name")
+        if not lname:
+            raise ModelError("<link> without a name", where=_where(label, link), hint="name every link")
+        if lname in links:
+            raise ModelError(f"link '{lname}' defined twice", where=_where(label, link),
+                             hint="link names must be unique")
+        links[lname] = link
+        masses[lname] = _check_inertial(label, link)
+    if not links:
+        raise ModelError("no <link> element", where=label, hint="a robot needs at least one link")
+
+    parent_of: dict[str, tuple[str, str]] = {}  # child link -> (parent link, joint name)
+    children: dict[str, list[tuple[str, str]]] = {n: [] for n in links}
+    joint_types: dict[str, str] = {}
+    moving: list[str] = []
+    for joint in root.findall("joint"):
+        jname = joint.get("name")
+        where = _where(label, joint)
+        if not jname:
+            raise ModelError("<joint> without a name", where=where, hint="name every joint")
+        if jname in joint_types:
+            raise ModelError(f"joint '{jname}' defined twice", where=where,
+                             hint="joint names must be unique")
+        jtype = joint.get("type")
+        if jtype not in _JOINT_TYPES:
+            raise ModelError(f"unknown joint type '{jtype}'", where=where,
+                             hint=f"use one of {sorted(_JOINT_TYPES)}")
+        joint_types[jname] = jtype
+        ends = {}
+        for role in ("parent", "child"):
+            elem = joint.find(role)
+            lname = elem.get("link") if elem is not None else None
+            if not lname:
+                raise ModelError(f"missing <{role} link='...'>", where=where,
+                                 hint=f"every joint names its {role} link")
+            if lname not in links:
+                raise ModelError(f"{role} link '{lname}' is not defined", where=where,
+                                 hint=f"define <link name='{lname}'> or fix the name; "
+                                      f"links are {sorted(links)[:12]}")
+            ends[role] = lname
+        parent, child = ends["parent"], ends["child"]
+        if child in parent_of:
+            raise ModelError(f"link '{child}' has two parents: joints '{parent_of[child][1]}' "
+                             f"and '{jname}'", where=where,
+                             hint="a URDF is a tree: each link is the child of one joint at most")
+        parent_of[child] = (parent, jname)
+        children[parent].append((child, jname))
+        _check_origin(label, joint)
+        if jtype in _AXIS_JOINT_TYPES:
+            axis_elem = joint.find("axis")
+            if axis_elem is not None:
+                axis = _floats(label, axis_elem, "xyz", 3, default="1 0 0")
+                if np.linalg.norm(axis) < AXIS_MIN_NORM:
+                    raise ModelError(f"zero joint axis xyz='{axis_elem.get('xyz')}'",
+                                     where=where + " <axis>",
+                                     hint="give the direction of the joint axis, e.g. '0 0 1'")
+        limit = joint.find("limit")
+        if limit is not None:
+            lower = float(_floats(label, limit, "lower", 1, default="0")[0])
+            upper = float(_floats(label, limit, "upper", 1, default="0")[0])
+            if lower > upper:
+                raise ModelError(f"lower limit {lower} is above upper limit {upper}",
+                                 where=where + " <limit>", hint="swap them")
+        if jtype in MOVING_JOINT_TYPES:
+            moving.append(jname)
+
+    roots = [n for n in links if n not in parent_of]
+    if not roots:
+        raise ModelError("the joints form a cycle: every link has a parent", where=label,
+                         hint="a URDF is a tree with one root link")
+    reached = set()
+    stack = [roots[0]]
+    while stack:
+        n = stack.pop()
+        reached.add(n)
+        stack.extend(c for c, _ in children[n])
+    unreached = [n for n in links if n not in reached]
+    if unreached:
+        in_cycle = [n for n in unreached if n in parent_of]
+        if len(roots) == 1 and in_cycle:
+            raise ModelError(f"links {in_cycle[:6]} form a cycle", where=label,
+                             hint="a URDF is a tree: remove a joint of the loop")
+        raise ModelError(f"the links form {len(roots)} separate trees (roots {roots[:6]})",
+                         where=label, hint="join every link to the root through a joint")
+
+    if require_mass:
+        _check_mass_downstream(label, links, masses, children, parent_of, joint_types, moving)
+    return UrdfInfo(name=name, root_link=roots[0], moving_joints=tuple(moving),
+                    links=tuple(links))
+
+
+def _check_mass_downstream(label, links, masses, children, parent_of, joint_types, moving):
+    """Every moving joint must move an inertial body, or the mass matrix is singular."""
+    child_of_joint = {}
+    for child, (_, jname) in parent_of.items():
+        child_of_joint[jname] = child
+    subtree_mass: dict[str, float] = {}
+
+    def mass_below(lname: str) -> float:
+        if lname not in subtree_mass:
+            subtree_mass[lname] = (masses[lname] or 0.0) + math.fsum(
+                mass_below(c) for c, _ in children[lname])
+        return subtree_mass[lname]
+
+    for jname in moving:
+        child = child_of_joint[jname]
+        if masses[child] is None:
+            raise ModelError(f"moving link '{child}' has no <inertial>",
+                             where=_where(label, links[child]),
+                             hint=f"joint '{jname}' moves it: give it a mass and inertia, or an "
+                                  "explicit zero-mass <inertial> if it is a virtual link")
+        if mass_below(child) <= 0.0:
+            raise ModelError(f"moving joint '{jname}' carries no mass: every link downstream of it "
+                             "is massless, so the mass matrix is singular",
+                             where=label + f", <joint name='{jname}'>",
+                             hint="attach a link with mass after the joint (e.g. a link module)")

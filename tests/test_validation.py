@@ -1,0 +1,106 @@
+"""Every impossible or ill-formed model is rejected with its own ModelError."""
+
+from __future__ import annotations
+
+import pytest
+
+import ftpf
+from ftpf.cli import main
+from ftpf.errors import ModelError
+
+INERTIAL = ('<inertial><origin xyz="0.5 0 0"/><mass value="{m}"/>'
+            '<inertia ixx="{ixx}" iyy="{iyy}" izz="{izz}" ixy="{ixy}" ixz="0" iyz="0"/></inertial>')
+
+
+def urdf(link2_inertial=None, *, axis="0 0 1", limit='lower="-3" upper="3"', origin="1 0 0",
+         extra="", parent="link1", child="link2"):
+    """A valid 2-link URDF with hooks for breaking one thing at a time."""
+    good = INERTIAL.format(m=1, ixx=0.01, iyy=0.08, izz=0.08, ixy=0)
+    l2 = good if link2_inertial is None else link2_inertial
+    return f"""<?xml version="1.0"?>
+<robot name="two">
+  <link name="world_link"/>
+  <link name="link1">{good}</link>
+  <link name="link2">{l2}</link>
+  <joint name="j1" type="revolute"><parent link="world_link"/><child link="link1"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="{parent}"/><child link="{child}"/>
+    <origin xyz="{origin}"/><axis xyz="{axis}"/><limit {limit} effort="10" velocity="1"/></joint>
+  {extra}
+</robot>"""
+
+
+def test_valid_reference_urdf_loads():
+    robot = ftpf.Robot.from_urdf_string(urdf())
+    assert robot.nv == 2
+
+
+BAD = {
+    "empty": ("", "empty"),
+    "unparsable": ("<robot name='x'><link name='a'>", "not parsable XML"),
+    "not a robot": ("<model/>", "expected <robot>"),
+    "missing inertial": (urdf(""), "moving link 'link2' has no <inertial>"),
+    "negative mass": (urdf(INERTIAL.format(m=-1, ixx=0.01, iyy=0.08, izz=0.08, ixy=0)), "negative mass"),
+    "nan mass": (urdf(INERTIAL.format(m="nan", ixx=0.01, iyy=0.08, izz=0.08, ixy=0)), "not finite"),
+    "text mass": (urdf(INERTIAL.format(m="heavy", ixx=0.01, iyy=0.08, izz=0.08, ixy=0)), "not a number"),
+    "nan inertia": (urdf(INERTIAL.format(m=1, ixx="NaN", iyy=0.08, izz=0.08, ixy=0)), "not finite"),
+    "zero mass with inertia": (urdf(INERTIAL.format(m=0, ixx=0.01, iyy=0.08, izz=0.08, ixy=0)),
+                               "zero mass carrying a non-zero rotational inertia"),
+    "indefinite inertia": (urdf(INERTIAL.format(m=1, ixx=0.01, iyy=0.08, izz=0.08, ixy=0.5)),
+                           "not positive definite"),
+    "triangle inequality": (urdf(INERTIAL.format(m=1, ixx=0.01, iyy=0.01, izz=0.08, ixy=0)),
+                            "triangle inequality"),
+    "no mass downstream": (urdf(INERTIAL.format(m=0, ixx=0, iyy=0, izz=0, ixy=0)), "carries no mass"),
+    "nan origin": (urdf(origin="1 nan 0"), "not finite"),
+    "nan axis": (urdf(axis="0 0 nan"), "not finite"),
+    "zero axis": (urdf(axis="0 0 0"), "zero joint axis"),
+    "undefined parent": (urdf(parent="nowhere"), "parent link 'nowhere' is not defined"),
+    "undefined child": (urdf(child="nowhere"), "child link 'nowhere' is not defined"),
+    "two parents": (urdf(extra='<joint name="j3" type="fixed"><parent link="world_link"/>'
+                               '<child link="link2"/></joint>'), "has two parents"),
+    "cycle": (urdf(extra='<link name="a"/><link name="b"/>'
+                         '<joint name="ja" type="fixed"><parent link="a"/><child link="b"/></joint>'
+                         '<joint name="jb" type="fixed"><parent link="b"/><child link="a"/></joint>'),
+              "form a cycle"),
+    "lower above upper": (urdf(limit='lower="2" upper="-2"'), "lower limit 2.0 is above upper limit -2.0"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_urdf_raises_its_own_model_error(case):
+    text, message = BAD[case]
+    with pytest.raises(ModelError, match=message.replace("(", r"\(").replace(")", r"\)")) as info:
+        ftpf.Robot.from_urdf_string(text)
+    assert isinstance(info.value, ValueError)
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_ftpf_check_fails_on_each_bad_urdf(case, tmp_path, capsys):
+    text, message = BAD[case]
+    path = tmp_path / f"{case.replace(' ', '_')}.urdf"
+    path.write_text(text)
+    assert main(["check", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message.split("(")[0] in err and str(path) in err
+    assert "Traceback" not in err
+
+
+def test_error_names_file_element_and_line(tmp_path):
+    path = tmp_path / "neg.urdf"
+    path.write_text(BAD["negative mass"][0])
+    with pytest.raises(ModelError) as info:
+        ftpf.Robot.from_urdf(path)
+    msg = str(info.value)
+    assert str(path) in msg and "<link name='link2'>" in msg and "line 5" in msg and "Hint:" in msg
+
+
+def test_massless_virtual_link_with_zero_inertia_is_valid():
+    virtual = '<link name="virtual"><inertial><mass value="0"/><inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+    extra = virtual + '<joint name="jv" type="fixed"><parent link="link2"/><child link="virtual"/></joint>'
+    robot = ftpf.Robot.from_urdf_string(urdf(extra=extra))
+    assert robot.model.existFrame("virtual")
+
+
+def test_missing_file_is_a_model_error(tmp_path):
+    with pytest.raises(ModelError, match="file not found"):
+        ftpf.Robot.from_urdf(tmp_path / "nope.urdf")
