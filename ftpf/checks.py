@@ -89,8 +89,10 @@ def check_dynamics(robot: Robot, *, samples: int = 5, seed: int = 0) -> list[Che
             np.abs(M @ a).max() + np.abs(C @ v).max() + np.abs(G).max()))
         Md = mass_matrix_derivative_fd(model, data, q, v)
         N = Md - 2.0 * C
-        worst["Mdot - 2C skew"] = max(worst["Mdot - 2C skew"],
-                                      _rel(np.abs(N + N.T).max(), np.abs(Md).max() + np.abs(C).max()))
+        # Scale |M| |v|: the natural size of Mdot and C, and what the difference's round-off
+        # (eps |M| / h) is relative to; |Mdot| alone can be exactly 0 (a chain whose M is constant).
+        worst["Mdot - 2C skew"] = max(worst["Mdot - 2C skew"], _rel(
+            np.abs(N + N.T).max(), np.abs(M).max() * np.abs(v).max() + np.abs(Md).max()))
         a_back = pin.aba(model, data, q, v, tau)
         worst["ABA inverts RNEA"] = max(worst["ABA inverts RNEA"],
                                         _rel(np.abs(a_back - a).max(), np.abs(a).max()))
