@@ -13,7 +13,6 @@ import os
 import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 
 from .errors import AssemblyError, ModelError
@@ -29,10 +28,10 @@ _CONNECTOR_KEYS = {"link", "type"}
 def default_robots_dir() -> Path:
     """The ``robots/`` folder shipped with ftpf (module kit and assemblies)."""
     here = Path(__file__).resolve().parent
-    checkout = here.parent / "robots"
+    checkout = here.parent / "robots"  # a source checkout or an editable install
     if (checkout / "modules" / "modules.toml").is_file():
         return checkout
-    return Path(str(resources.files("ftpf._robots")))
+    return here / "_robots"  # a wheel: pyproject maps robots/ to ftpf/_robots
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,17 @@
+"""The wheel ships robots/ as ftpf/_robots: every kit and assembly file matches package-data."""
+
+from __future__ import annotations
+
+import fnmatch
+import tomllib
+
+from .conftest import REPO
+
+
+def test_every_robots_file_is_package_data():
+    cfg = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert cfg["package-dir"]["ftpf._robots"] == "robots"
+    globs = cfg["package-data"]["ftpf._robots"]
+    files = [p.relative_to(REPO / "robots").as_posix() for p in (REPO / "robots").rglob("*") if p.is_file()]
+    missing = [f for f in files if not any(fnmatch.fnmatch(f, g) for g in globs)]
+    assert not missing, f"not shipped in the wheel: {missing}"
