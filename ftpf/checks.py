@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .dynamics import mass_matrix
 from .robot import Robot
 
 __all__ = ["CheckResult", "check_dynamics", "mass_matrix", "mass_matrix_derivative_fd",
@@ -41,12 +42,6 @@ class CheckResult:
     worst: float
     tolerance: float
     detail: str = ""
-
-
-def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
-    """The full symmetric joint-space inertia matrix M(q) (CRBA fills only the upper part)."""
-    M = pin.crba(model, data, q)
-    return np.triu(M) + np.triu(M, 1).T
 
 
 def mass_matrix_derivative_fd(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray,

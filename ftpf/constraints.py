@@ -1,0 +1,342 @@
+"""Constraint environments Phi(q) = 0: value, Jacobian J_Phi (k x nv) and drift term Jdot v.
+
+Two families:
+
+* **joint-space** functions with analytic derivatives (:class:`JointSpaceConstraint`), among
+  them the paper's :func:`paper_constraint_a` (Phi_A = l1 + l2 cos q2 - 1.5, the wheel) and
+  :func:`paper_constraint_b` (Phi_B, the wall x = 1; SPEC 10 item 14: relative angles by
+  default, the literal reading as an option);
+* **task-space** surfaces touched by a named frame, through Pinocchio frame Jacobians in
+  ``LOCAL_WORLD_ALIGNED``: :class:`Plane` (n.p - d), :class:`Sphere`, :class:`Cylinder`. Their
+  ``Jdot v`` comes from the frame's classical acceleration at zero joint acceleration.
+
+:class:`ConstraintStack` stacks k >= 1 of them; :class:`JointLock` holds one joint (used for
+lock faults). Every constraint is constant once built and is evaluated as
+``constraint.evaluate(data, q, v) -> ConstraintValue`` on a caller-owned ``pin.Data``.
+
+The sign convention (SPEC 1): with the KKT multiplier lambda of ``M a + h = tau + J^T lambda``,
+the measured contact force is ``f_c = -lambda``, the force the robot exerts along +grad Phi.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from .arrays import as_vector
+from .errors import ConstraintError
+
+__all__ = ["ConstraintValue", "Constraint", "JointSpaceConstraint", "paper_constraint_a",
+           "paper_constraint_b", "Plane", "Sphere", "Cylinder", "ConstraintStack", "JointLock"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Below this distance from the centre (axis) the gradient of a sphere (cylinder) is undefined.
+MIN_RADIAL_DISTANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class ConstraintValue:
+    """Phi (k,), J = dPhi/dq (k, nv) in the velocity space, and Jdot v (k,)."""
+
+    phi: np.ndarray
+    J: np.ndarray
+    Jdot_v: np.ndarray
+
+
+class Constraint:
+    """Base of all constraints: ``k`` scalar rows over ``nv`` velocities."""
+
+    k: int
+    nv: int
+    name: str
+
+    def evaluate(self, data: pin.Data, q: np.ndarray, v: np.ndarray) -> ConstraintValue:
+        raise NotImplementedError
+
+    def phi(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
+        """Phi(q) alone."""
+        return self.evaluate(data, q, np.zeros(self.nv)).phi
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, k={self.k})"
+
+
+class JointSpaceConstraint(Constraint):
+    """Phi(q) given as functions of q with analytic derivatives (robots with nq == nv).
+
+    Parameters
+    ----------
+    nv : int
+        Number of velocities of the robot.
+    phi, jacobian, jdot_v : callable
+        ``phi(q) -> (k,)``, ``jacobian(q) -> (k, nv)``, ``jdot_v(q, v) -> (k,)``.
+    k : int
+        Number of rows.
+    """
+
+    def __init__(self, nv: int, phi: Callable, jacobian: Callable, jdot_v: Callable, *, k: int = 1,
+                 name: str = "joint-space"):
+        self.nv, self.k, self.name = int(nv), int(k), name
+        self._phi, self._jac, self._jdv = phi, jacobian, jdot_v
+
+    def evaluate(self, data, q, v) -> ConstraintValue:
+        q = as_vector(q, self.nv, "q", where=f"constraint '{self.name}'")
+        v = as_vector(v, self.nv, "v", where=f"constraint '{self.name}'")
+        return ConstraintValue(np.atleast_1d(np.asarray(self._phi(q), dtype=float)),
+                               np.atleast_2d(np.asarray(self._jac(q), dtype=float)),
+                               np.atleast_1d(np.asarray(self._jdv(q, v), dtype=float)))
+
+
+def _paper_joints(robot, joints):
+    if robot.nq != robot.nv:
+        raise ConstraintError(f"a joint-space constraint needs nq == nv, robot has nq = {robot.nq}, "
+                              f"nv = {robot.nv}", where=f"robot '{robot.name}'",
+                              hint="use a task-space surface (Plane, Sphere, Cylinder) instead")
+    i, j = joints
+    if not (0 <= i < robot.nv and 0 <= j < robot.nv and i != j):
+        raise ConstraintError(f"joints {joints} are not two distinct joints of a {robot.nv}-joint robot",
+                              where=f"robot '{robot.name}'", hint="give 0-based velocity indices")
+    return i, j
+
+
+def paper_constraint_a(robot, *, l1: float = 1.0, l2: float = 1.0, offset: float = 1.5,
+                       joints=(0, 1)) -> JointSpaceConstraint:
+    """Configuration A, the wheel: Phi_A = l1 + l2 cos q2 - offset (paper: offset 1.5).
+
+    With relative angles this is (|p|^2 - r^2) / (2 l1 l2) + const for the tip p: a cylinder
+    of radius sqrt(l1^2 + l2^2 + 2 l2 (offset - l1)) (sqrt(3) for the paper) about the base.
+    """
+    _, j = _paper_joints(robot, joints)
+    nv = robot.nv
+
+    def jac(q):
+        J = np.zeros((1, nv))
+        J[0, j] = -l2 * np.sin(q[j])
+        return J
+
+    return JointSpaceConstraint(
+        nv, lambda q: [l1 + l2 * np.cos(q[j]) - offset], jac,
+        lambda q, v: [-l2 * np.cos(q[j]) * v[j] ** 2], name="paper_a")
+
+
+def paper_constraint_b(robot, *, l1: float = 1.0, l2: float = 1.0, wall: float = 1.0,
+                       relative: bool = True, joints=(0, 1)) -> JointSpaceConstraint:
+    """Configuration B, the wall x = ``wall``.
+
+    ``relative=True`` (SPEC 10 item 14, the default): Phi_B = l1 cos q1 + l2 cos(q1 + q2) - wall,
+    the tip's x with Pinocchio's relative joint angles. ``relative=False``: the paper's literal
+    Phi_B = l1 cos q1 + l2 cos q2 - wall (a wall only if q2 were the absolute link angle).
+    """
+    i, j = _paper_joints(robot, joints)
+    nv = robot.nv
+
+    def angles(q):
+        return q[i], (q[i] + q[j]) if relative else q[j]
+
+    def phi(q):
+        a, b = angles(q)
+        return [l1 * np.cos(a) + l2 * np.cos(b) - wall]
+
+    def jac(q):
+        a, b = angles(q)
+        J = np.zeros((1, nv))
+        J[0, i] = -l1 * np.sin(a) - (l2 * np.sin(b) if relative else 0.0)
+        J[0, j] = -l2 * np.sin(b)
+        return J
+
+    def jdot_v(q, v):
+        a, b = angles(q)
+        da, db = v[i], (v[i] + v[j]) if relative else v[j]
+        return [-l1 * np.cos(a) * da**2 - l2 * np.cos(b) * db**2]
+
+    return JointSpaceConstraint(nv, phi, jac, jdot_v,
+                                name="paper_b" if relative else "paper_b_literal")
+
+
+class _FrameConstraint(Constraint):
+    """A scalar surface touched by one frame of the robot, evaluated in LOCAL_WORLD_ALIGNED."""
+
+    k = 1
+
+    def __init__(self, robot, frame: str | None, name: str):
+        self.model = robot.model
+        self.frame = frame or robot.tool_frame
+        try:
+            self.frame_id = robot.frame_id(self.frame)
+        except ValueError as exc:
+            raise ConstraintError(str(exc.what), where=f"{name} constraint on robot '{robot.name}'",
+                                  hint=exc.hint) from None
+        self.nv = robot.nv
+        self.name = name
+        self._a0 = np.zeros(robot.nv)
+
+    def _kinematics(self, data, q, v):
+        """Frame position p (3,), linear Jacobian (3, nv), velocity pdot and classical
+        acceleration at zero joint acceleration, all in LOCAL_WORLD_ALIGNED."""
+        q = as_vector(q, self.model.nq, "q", where=f"constraint '{self.name}'")
+        v = as_vector(v, self.nv, "v", where=f"constraint '{self.name}'")
+        pin.forwardKinematics(self.model, data, q, v, self._a0)
+        pin.updateFramePlacement(self.model, data, self.frame_id)
+        p = data.oMf[self.frame_id].translation.copy()
+        # reshape: Pinocchio returns a 6-vector, not 6 x 1, for a one-joint robot
+        J = pin.computeFrameJacobian(self.model, data, q, self.frame_id, _LWA).reshape(6, self.nv)[:3]
+        pdot = J @ v
+        acc = pin.getFrameClassicalAcceleration(self.model, data, self.frame_id, _LWA).linear
+        return p, J, pdot, acc
+
+
+def _unit(vec, what: str, where: str) -> np.ndarray:
+    vec = np.asarray(vec, dtype=float)
+    if vec.shape != (3,) or not np.all(np.isfinite(vec)) or np.linalg.norm(vec) < 1e-12:
+        raise ConstraintError(f"{what} {vec.tolist()} must be a finite, non-zero 3-vector",
+                              where=where, hint="give a direction such as [1, 0, 0]")
+    return vec / np.linalg.norm(vec)
+
+
+def _point(vec, what: str, where: str) -> np.ndarray:
+    vec = np.asarray(vec, dtype=float)
+    if vec.shape != (3,) or not np.all(np.isfinite(vec)):
+        raise ConstraintError(f"{what} {np.asarray(vec).tolist()} must be a finite 3-vector",
+                              where=where, hint="give a point such as [0, 0, 0] (m)")
+    return vec
+
+
+def _positive(x, what: str, where: str) -> float:
+    x = float(x)
+    if not np.isfinite(x) or x <= 0:
+        raise ConstraintError(f"{what} {x} must be finite and > 0", where=where, hint="in metres")
+    return x
+
+
+class Plane(_FrameConstraint):
+    """Phi = n . p - d (m): the frame stays on the plane of unit normal n at offset d.
+    Phi > 0 on the side n points to; f_c > 0 is the frame pushing along +n."""
+
+    def __init__(self, robot, *, normal, offset: float, frame: str | None = None):
+        super().__init__(robot, frame, "plane")
+        self.normal = _unit(normal, "plane normal", f"plane constraint on '{robot.name}'")
+        self.offset = float(offset)
+        if not np.isfinite(self.offset):
+            raise ConstraintError(f"plane offset {offset} is not finite", where="plane constraint",
+                                  hint="give d in metres")
+
+    def evaluate(self, data, q, v) -> ConstraintValue:
+        p, J, _, acc = self._kinematics(data, q, v)
+        n = self.normal
+        return ConstraintValue(np.array([n @ p - self.offset]), (n @ J)[None, :], np.array([n @ acc]))
+
+
+class _RadialConstraint(_FrameConstraint):
+    """Shared body of Sphere and Cylinder: a radial distance d = P (p - c) from a centre
+    (P = I for a sphere, the projection orthogonal to the axis for a cylinder).
+
+    ``form="distance"``: Phi = |d| - r (m, unit gradient: f_c is the normal force in N);
+    ``form="squared"``: Phi = (|d|^2 - r^2) / 2 (m^2, the paper's Phi_A up to l1 l2).
+    """
+
+    def __init__(self, robot, frame, name, center, radius, form, projector):
+        super().__init__(robot, frame, name)
+        where = f"{name} constraint on '{robot.name}'"
+        self.center = _point(center, f"{name} centre", where)
+        self.radius = _positive(radius, f"{name} radius", where)
+        if form not in ("distance", "squared"):
+            raise ConstraintError(f"form '{form}' is not 'distance' or 'squared'", where=where,
+                                  hint="'distance' gives Phi = |d| - r, 'squared' (|d|^2 - r^2)/2")
+        self.form = form
+        self._P = projector
+
+    def evaluate(self, data, q, v) -> ConstraintValue:
+        p, J, pdot, acc = self._kinematics(data, q, v)
+        P = self._P
+        d = P @ (p - self.center)
+        dd = P @ pdot
+        if self.form == "squared":
+            return ConstraintValue(np.array([0.5 * (d @ d - self.radius**2)]), (d @ P @ J)[None, :],
+                                   np.array([d @ P @ acc + dd @ dd]))
+        dist = float(np.linalg.norm(d))
+        if dist < MIN_RADIAL_DISTANCE:
+            raise ConstraintError(f"frame '{self.frame}' is on the {self.name}'s "
+                                  f"{'centre' if self.name == 'sphere' else 'axis'}, where the "
+                                  "normal is undefined", where=f"{self.name} constraint",
+                                  hint="start the robot on the surface")
+        u = d / dist
+        jdv = u @ P @ acc + (dd @ dd - (u @ dd) ** 2) / dist
+        return ConstraintValue(np.array([dist - self.radius]), (u @ P @ J)[None, :], np.array([jdv]))
+
+
+class Sphere(_RadialConstraint):
+    """The frame stays on the sphere of centre c and radius r (see the forms above)."""
+
+    def __init__(self, robot, *, center, radius: float, frame: str | None = None,
+                 form: str = "distance"):
+        super().__init__(robot, frame, "sphere", center, radius, form, np.eye(3))
+
+
+class Cylinder(_RadialConstraint):
+    """The frame stays on the cylinder of radius r about the line through ``point`` along
+    ``axis`` (see the forms above)."""
+
+    def __init__(self, robot, *, point, axis, radius: float, frame: str | None = None,
+                 form: str = "distance"):
+        a = _unit(axis, "cylinder axis", f"cylinder constraint on '{robot.name}'")
+        super().__init__(robot, frame, "cylinder", point, radius, form, np.eye(3) - np.outer(a, a))
+        self.axis = a
+
+
+class JointLock(Constraint):
+    """Phi = q_j - q_lock: joint j held at q_lock (1-dof joints with nq == nv at that joint)."""
+
+    k = 1
+
+    def __init__(self, robot, joint: int, position: float):
+        self.nv = robot.nv
+        if not 0 <= joint < robot.nv:
+            raise ConstraintError(f"joint {joint} out of range 0..{robot.nv - 1}", where="joint lock",
+                                  hint="give a 0-based velocity index")
+        jid = next(j for j in range(1, robot.model.njoints)
+                   if robot.model.joints[j].idx_v <= joint < robot.model.joints[j].idx_v + robot.model.joints[j].nv)
+        jm = robot.model.joints[jid]
+        if jm.nq != jm.nv:
+            raise ConstraintError(f"joint '{robot.model.names[jid]}' has nq = {jm.nq} != nv = {jm.nv}",
+                                  where="joint lock", hint="only joints with one angle can be locked")
+        self.joint, self.iq = joint, jm.idx_q + (joint - jm.idx_v)
+        self.position = float(position)
+        self.name = f"lock[{joint}]"
+        self._J = np.zeros((1, self.nv))
+        self._J[0, joint] = 1.0
+
+    @classmethod
+    def holding(cls, robot, joint: int, q) -> "JointLock":
+        """A lock of ``joint`` at its position in configuration ``q``."""
+        lock = cls(robot, joint, 0.0)
+        lock.position = float(np.asarray(q)[lock.iq])
+        return lock
+
+    def evaluate(self, data, q, v) -> ConstraintValue:
+        return ConstraintValue(np.array([q[self.iq] - self.position]), self._J.copy(), np.zeros(1))
+
+
+class ConstraintStack(Constraint):
+    """Several constraints as one: rows stacked in order, k = sum of the parts."""
+
+    def __init__(self, parts):
+        parts = list(parts)
+        if not parts:
+            raise ConstraintError("an empty constraint stack", where="ConstraintStack",
+                                  hint="give at least one constraint, or none at all")
+        nvs = {c.nv for c in parts}
+        if len(nvs) != 1:
+            raise ConstraintError(f"constraints of different robots (nv = {sorted(nvs)})",
+                                  where="ConstraintStack", hint="build every part on the same robot")
+        self.parts = tuple(parts)
+        self.nv = nvs.pop()
+        self.k = sum(c.k for c in parts)
+        self.name = "+".join(c.name for c in parts)
+
+    def evaluate(self, data, q, v) -> ConstraintValue:
+        vals = [c.evaluate(data, q, v) for c in self.parts]
+        return ConstraintValue(np.concatenate([x.phi for x in vals]), np.vstack([x.J for x in vals]),
+                               np.concatenate([x.Jdot_v for x in vals]))

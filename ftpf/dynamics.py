@@ -1,0 +1,64 @@
+"""Ground-truth rigid-body dynamics of a robot through Pinocchio, eq. (1)-(2).
+
+``M(q) a + C(q, v) v + G(q) = tau`` with M from CRBA (full symmetric), C from
+``computeCoriolisMatrix``, G from ``computeGeneralizedGravity``; the paper's state-space form
+(2) ``dx2/dt = f(x) + g(x) tau`` has ``f = -M^-1 (C v + G)`` and ``g = M^-1``. Every function
+is ``fn(model, data, q, v, ...)`` on a caller-owned ``pin.Data`` and checks sizes at the
+boundary (``q`` has ``model.nq`` entries, ``v`` has ``model.nv``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .arrays import as_vector
+
+__all__ = ["mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "drift", "input_matrix",
+           "kinetic_energy"]
+
+
+def _q(model, q):
+    return as_vector(q, model.nq, "q")
+
+
+def _v(model, v):
+    return as_vector(v, model.nv, "v")
+
+
+def mass_matrix(model: pin.Model, data: pin.Data, q) -> np.ndarray:
+    """Joint-space inertia M(q), shape (nv, nv), full and symmetric (CRBA fills the upper part)."""
+    M = pin.crba(model, data, _q(model, q))
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def coriolis_matrix(model: pin.Model, data: pin.Data, q, v) -> np.ndarray:
+    """Coriolis/centrifugal matrix C(q, v), shape (nv, nv), with Mdot - 2C skew-symmetric."""
+    return pin.computeCoriolisMatrix(model, data, _q(model, q), _v(model, v)).copy()
+
+
+def gravity(model: pin.Model, data: pin.Data, q) -> np.ndarray:
+    """Generalized gravity G(q), shape (nv,), N·m (N for prismatic joints)."""
+    return pin.computeGeneralizedGravity(model, data, _q(model, q)).copy()
+
+
+def nonlinear_effects(model: pin.Model, data: pin.Data, q, v) -> np.ndarray:
+    """h(q, v) = C(q, v) v + G(q), shape (nv,)."""
+    return pin.nonLinearEffects(model, data, _q(model, q), _v(model, v)).copy()
+
+
+def drift(model: pin.Model, data: pin.Data, q, v) -> np.ndarray:
+    """f(x) = -M^-1 (C v + G) of eq. (2): the acceleration under zero torque, shape (nv,)."""
+    return pin.aba(model, data, _q(model, q), _v(model, v), np.zeros(model.nv)).copy()
+
+
+def input_matrix(model: pin.Model, data: pin.Data, q) -> np.ndarray:
+    """g(x) = M^-1 of eq. (2), shape (nv, nv), symmetric."""
+    Minv = pin.computeMinverse(model, data, _q(model, q))
+    return np.triu(Minv) + np.triu(Minv, 1).T
+
+
+def kinetic_energy(model: pin.Model, data: pin.Data, q, v) -> float:
+    """T = v^T M v / 2, J."""
+    v = _v(model, v)
+    return 0.5 * float(v @ mass_matrix(model, data, q) @ v)

@@ -1,0 +1,279 @@
+"""The constrained plant: KKT forward dynamics with Baumgarte stabilisation, actuator faults,
+fixed-step integrators and a zero-order hold of the commanded torque.
+
+Plant (eq. (1) with SPEC 1's sign): ``M a + h = tau + J^T lambda`` and ``J a = -gamma`` with
+``gamma = Jdot v + 2 alpha J v + beta^2 Phi``, solved by ``pin.forwardDynamics(model, data, q,
+v, tau, J, gamma)``; the applied torque is ``tau = u - F_a(t, u)`` and the measured contact
+force ``f_c = -lambda`` (the force the robot exerts along +grad Phi).
+
+The :class:`Simulator` owns its ``pin.Data`` (controllers never see it) and its state; it is
+advanced with :meth:`Simulator.step` (one plant step) or :meth:`Simulator.hold` (one control
+period of plant sub-steps under a held torque). Joint locks (fault kind ``lock``) become extra
+constraint rows while active; at a lock's onset the velocity is projected onto the new
+constraint set in the metric of M (an inelastic impact).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .arrays import as_vector
+from .constraints import Constraint, ConstraintStack, ConstraintValue, JointLock
+from .dynamics import mass_matrix
+from .errors import ConstraintError, SimulationError
+
+__all__ = ["SimulatorParams", "StepRecord", "Simulator", "INTEGRATORS"]
+
+INTEGRATORS = ("rk4", "euler")
+#: |Phi(q0)| above this at reset is an inconsistent initial state (m or rad).
+INITIAL_PHI_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class SimulatorParams:
+    """Settings of the plant integration.
+
+    Attributes
+    ----------
+    dt : float
+        Plant step, s.
+    integrator : str
+        ``"rk4"`` (classical Runge-Kutta on the configuration manifold) or ``"euler"``
+        (semi-implicit: v first, then q with the new v).
+    baumgarte_alpha, baumgarte_beta : float
+        Constraint stabilisation gains, 1/s: Phi'' + 2 alpha Phi' + beta^2 Phi = 0.
+    rank_tol : float
+        J_Phi is rank deficient (Assumption 2 broken) when its smallest singular value is below
+        ``rank_tol * max(1, largest)``.
+    gravity : tuple of 3 floats or None
+        Override of the model's gravity, m/s^2 (None keeps the URDF/Pinocchio default).
+    """
+
+    dt: float = 1e-3
+    integrator: str = "rk4"
+    baumgarte_alpha: float = 20.0
+    baumgarte_beta: float = 20.0
+    rank_tol: float = 1e-9
+    gravity: tuple | None = None
+
+    def __post_init__(self):
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise SimulationError(f"dt = {self.dt} s must be finite and > 0", where="SimulatorParams",
+                                  hint="e.g. 1e-3")
+        if self.integrator not in INTEGRATORS:
+            raise SimulationError(f"unknown integrator '{self.integrator}'", where="SimulatorParams",
+                                  hint=f"use one of {INTEGRATORS}")
+        for name in ("baumgarte_alpha", "baumgarte_beta", "rank_tol"):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and val >= 0):
+                raise SimulationError(f"{name} = {val} must be finite and >= 0", where="SimulatorParams",
+                                      hint="Baumgarte gains are rates in 1/s")
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """The plant at one instant: state, acceleration, multipliers and torques.
+
+    ``lam`` and ``f_c = -lam`` have one entry per environment constraint row (joint locks are
+    not contact forces and are left out); ``phi`` likewise. ``tau`` is the applied torque
+    ``u - fault``; ``fault`` the true F_a.
+    """
+
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    lam: np.ndarray
+    f_c: np.ndarray
+    phi: np.ndarray
+    tau: np.ndarray
+    fault: np.ndarray
+    u: np.ndarray
+
+
+@dataclass
+class _Eval:
+    a: np.ndarray
+    lam: np.ndarray
+    cval: ConstraintValue | None
+    tau: np.ndarray
+    fault: np.ndarray
+
+
+class Simulator:
+    """Fixed-step simulator of a (constrained, faulty) robot.
+
+    Parameters
+    ----------
+    robot : Robot
+    constraint : Constraint, optional
+        The environment Phi(q) = 0 (None: free motion).
+    faults : FaultSet, optional
+        Actuator faults F_a(t, u) subtracted from the commanded torque.
+    params : SimulatorParams
+    """
+
+    def __init__(self, robot, *, constraint: Constraint | None = None, faults=None,
+                 params: SimulatorParams = SimulatorParams()):
+        self.robot = robot
+        self.params = params
+        self.model = pin.Model(robot.model)  # own copy: gravity may be overridden
+        if params.gravity is not None:
+            g = np.asarray(params.gravity, dtype=float)
+            if g.shape != (3,) or not np.all(np.isfinite(g)):
+                raise SimulationError(f"gravity {params.gravity} must be a finite 3-vector",
+                                      where="SimulatorParams", hint="m/s^2, e.g. (0, 0, -9.81)")
+            self.model.gravity = pin.Motion(g, np.zeros(3))
+        self.data = self.model.createData()
+        if constraint is not None and constraint.nv != robot.nv:
+            raise ConstraintError(f"constraint built for nv = {constraint.nv}, robot has nv = {robot.nv}",
+                                  where="Simulator", hint="build the constraint on this robot")
+        self.constraint = constraint
+        self.faults = faults
+        if faults is not None and getattr(faults, "nv", robot.nv) != robot.nv:
+            raise SimulationError(f"fault set sized for nv = {faults.nv}, robot has nv = {robot.nv}",
+                                  where="Simulator", hint="build the fault set with the robot's nv")
+        self.nv, self.nq = robot.nv, robot.nq
+        self._locks: dict[int, JointLock] = {}
+        self._active: Constraint | None = constraint
+        self._k_env = constraint.k if constraint is not None else 0
+        self.t = 0.0
+        self.q = pin.neutral(self.model)
+        self.v = np.zeros(self.nv)
+
+    # ------------------------------------------------------------------ state
+    def reset(self, q, v, *, t: float = 0.0, u=None) -> StepRecord:
+        """Set the state; returns the record at ``t`` under the commanded torque ``u`` (default 0).
+
+        Raises :class:`ConstraintError` if ``|Phi(q)|`` exceeds ``INITIAL_PHI_TOL``.
+        """
+        self.q = as_vector(q, self.nq, "q", where="Simulator.reset").copy()
+        self.v = as_vector(v, self.nv, "v", where="Simulator.reset").copy()
+        if not np.isfinite(t):
+            raise SimulationError(f"t = {t} is not finite", where="Simulator.reset", hint="start at 0")
+        self.t = float(t)
+        self._locks.clear()
+        self._active = self.constraint
+        if self.constraint is not None:
+            phi = self.constraint.phi(self.data, self.q)
+            if np.max(np.abs(phi)) > INITIAL_PHI_TOL:
+                raise ConstraintError(f"the initial configuration is off the constraint: |Phi| = "
+                                      f"{np.max(np.abs(phi)):.3e} > {INITIAL_PHI_TOL:g}",
+                                      where=f"Simulator.reset, q = {np.array2string(self.q, precision=4)}",
+                                      hint="start on the surface (solve Phi(q0) = 0 first)")
+        self._update_locks()
+        u = np.zeros(self.nv) if u is None else as_vector(u, self.nv, "u", where="Simulator.reset")
+        return self._record(self._evaluate(self.t, self.q, self.v, u), u)
+
+    # ------------------------------------------------------------------ dynamics
+    def _evaluate(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> _Eval:
+        fault = self.faults.torque(t, u) if self.faults is not None else np.zeros(self.nv)
+        tau = u - fault
+        c = self._active
+        if c is None:
+            a = pin.aba(self.model, self.data, q, v, tau).copy()
+            lam, cval = np.zeros(0), None
+        else:
+            cval = c.evaluate(self.data, q, v)
+            self._check_rank(cval.J, t, q)
+            p = self.params
+            gamma = cval.Jdot_v + 2.0 * p.baumgarte_alpha * (cval.J @ v) + p.baumgarte_beta**2 * cval.phi
+            a = pin.forwardDynamics(self.model, self.data, q, v, tau, cval.J, gamma).copy()
+            lam = self.data.lambda_c.copy()
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(lam))):
+            raise SimulationError("forward dynamics returned a non-finite acceleration or force",
+                                  where=f"t = {t:.6g} s, q = {np.array2string(q, precision=4)}",
+                                  hint="the state or the torque has blown up; look at the torque bound")
+        return _Eval(a, lam, cval, tau, fault)
+
+    def _check_rank(self, J: np.ndarray, t: float, q: np.ndarray) -> None:
+        if J.shape[0] == 1:
+            smin = smax = float(np.linalg.norm(J))
+        else:
+            s = np.linalg.svd(J, compute_uv=False)
+            smin, smax = float(s[-1]), float(s[0])
+        if not np.isfinite(smin) or smin < self.params.rank_tol * max(1.0, smax):
+            raise SimulationError(
+                f"the constraint Jacobian J_Phi lost rank (smallest singular value {smin:.3e}): a "
+                "singular configuration, the paper's Assumption 2 is broken",
+                where=f"t = {t:.6g} s, q = {np.array2string(q, precision=5)}",
+                hint="keep the reference away from configurations where the surface normal "
+                     "has no joint-space component")
+
+    # ------------------------------------------------------------------ locks
+    def _update_locks(self) -> None:
+        if self.faults is None:
+            return
+        mask = self.faults.locked(self.t)
+        want = set(np.flatnonzero(mask).tolist())
+        have = set(self._locks)
+        if want == have:
+            return
+        for j in have - want:
+            del self._locks[j]
+        for j in sorted(want - have):
+            self._locks[j] = JointLock.holding(self.robot, j, self.q)
+        parts = ([self.constraint] if self.constraint is not None else []) + \
+            [self._locks[j] for j in sorted(self._locks)]
+        self._active = ConstraintStack(parts) if len(parts) > 1 else (parts[0] if parts else None)
+        if want - have and self._active is not None:
+            self.v = self._project_velocity(self.q, self.v)
+
+    def _project_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The velocity after an inelastic impact onto J v = 0, in the metric of M."""
+        J = self._active.evaluate(self.data, q, v).J
+        M = mass_matrix(self.model, self.data, q)
+        MinvJt = np.linalg.solve(M, J.T)
+        return v - MinvJt @ np.linalg.solve(J @ MinvJt, J @ v)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, u, dt: float | None = None) -> StepRecord:
+        """Advance one plant step of ``dt`` (default ``params.dt``) under the commanded torque
+        ``u`` (N·m, shape (nv,)); returns the record at the new time, still under ``u``."""
+        u = as_vector(u, self.nv, "u", where=f"Simulator.step at t = {self.t:.6g} s")
+        return self._step(u, self.params.dt if dt is None else float(dt))
+
+    def hold(self, u, duration: float, substeps: int) -> StepRecord:
+        """Zero-order hold: ``substeps`` plant steps of ``duration / substeps`` under ``u``."""
+        u = as_vector(u, self.nv, "u", where=f"Simulator.hold at t = {self.t:.6g} s")
+        if substeps < 1:
+            raise SimulationError(f"substeps = {substeps} must be >= 1", where="Simulator.hold",
+                                  hint="one control period holds at least one plant step")
+        h = duration / substeps
+        rec = None
+        for _ in range(substeps):
+            rec = self._step(u, h)
+        return rec
+
+    def _step(self, u: np.ndarray, h: float) -> StepRecord:
+        self._update_locks()
+        model, t, q, v = self.model, self.t, self.q, self.v
+        if self.params.integrator == "euler":
+            e1 = self._evaluate(t, q, v, u)
+            v_new = v + h * e1.a
+            q_new = pin.integrate(model, q, h * v_new)
+        else:
+            e1 = self._evaluate(t, q, v, u)
+            v2 = v + 0.5 * h * e1.a
+            e2 = self._evaluate(t + 0.5 * h, pin.integrate(model, q, 0.5 * h * v), v2, u)
+            v3 = v + 0.5 * h * e2.a
+            e3 = self._evaluate(t + 0.5 * h, pin.integrate(model, q, 0.5 * h * v2), v3, u)
+            v4 = v + h * e3.a
+            e4 = self._evaluate(t + h, pin.integrate(model, q, h * v3), v4, u)
+            q_new = pin.integrate(model, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
+            v_new = v + (h / 6.0) * (e1.a + 2.0 * e2.a + 2.0 * e3.a + e4.a)
+        if not (np.all(np.isfinite(q_new)) and np.all(np.isfinite(v_new))):
+            raise SimulationError("the state became non-finite", where=f"t = {t + h:.6g} s",
+                                  hint="reduce dt or bound the torque")
+        self.t, self.q, self.v = t + h, q_new, v_new
+        return self._record(self._evaluate(self.t, q_new, v_new, u), u)
+
+    def _record(self, ev: _Eval, u: np.ndarray) -> StepRecord:
+        k = self._k_env
+        lam = ev.lam[:k].copy()
+        phi = ev.cval.phi[:k].copy() if ev.cval is not None else np.zeros(0)
+        return StepRecord(t=self.t, q=self.q.copy(), v=self.v.copy(), a=ev.a, lam=lam, f_c=-lam,
+                          phi=phi, tau=ev.tau, fault=ev.fault, u=u.copy())
