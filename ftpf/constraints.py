@@ -50,10 +50,18 @@ class Constraint:
     """Base of all constraints: ``k`` scalar rows over ``nv`` velocities."""
 
     k: int
+    nq: int
     nv: int
     name: str
 
     def evaluate(self, data: pin.Data, q: np.ndarray, v: np.ndarray) -> ConstraintValue:
+        """Phi, J and Jdot v at (q, v); sizes and finiteness of q, v are checked."""
+        q = as_vector(q, self.nq, "q", where=f"constraint '{self.name}'")
+        v = as_vector(v, self.nv, "v", where=f"constraint '{self.name}'")
+        return self.calc(data, q, v)
+
+    def calc(self, data: pin.Data, q: np.ndarray, v: np.ndarray) -> ConstraintValue:
+        """As :meth:`evaluate`, without the input checks (the simulator's hot path)."""
         raise NotImplementedError
 
     def phi(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
@@ -79,12 +87,11 @@ class JointSpaceConstraint(Constraint):
 
     def __init__(self, nv: int, phi: Callable, jacobian: Callable, jdot_v: Callable, *, k: int = 1,
                  name: str = "joint-space"):
-        self.nv, self.k, self.name = int(nv), int(k), name
+        self.nq = self.nv = int(nv)
+        self.k, self.name = int(k), name
         self._phi, self._jac, self._jdv = phi, jacobian, jdot_v
 
-    def evaluate(self, data, q, v) -> ConstraintValue:
-        q = as_vector(q, self.nv, "q", where=f"constraint '{self.name}'")
-        v = as_vector(v, self.nv, "v", where=f"constraint '{self.name}'")
+    def calc(self, data, q, v) -> ConstraintValue:
         return ConstraintValue(np.atleast_1d(np.asarray(self._phi(q), dtype=float)),
                                np.atleast_2d(np.asarray(self._jac(q), dtype=float)),
                                np.atleast_1d(np.asarray(self._jdv(q, v), dtype=float)))
@@ -169,15 +176,13 @@ class _FrameConstraint(Constraint):
         except ValueError as exc:
             raise ConstraintError(str(exc.what), where=f"{name} constraint on robot '{robot.name}'",
                                   hint=exc.hint) from None
-        self.nv = robot.nv
+        self.nq, self.nv = robot.nq, robot.nv
         self.name = name
         self._a0 = np.zeros(robot.nv)
 
     def _kinematics(self, data, q, v):
         """Frame position p (3,), linear Jacobian (3, nv), velocity pdot and classical
         acceleration at zero joint acceleration, all in LOCAL_WORLD_ALIGNED."""
-        q = as_vector(q, self.model.nq, "q", where=f"constraint '{self.name}'")
-        v = as_vector(v, self.nv, "v", where=f"constraint '{self.name}'")
         pin.forwardKinematics(self.model, data, q, v, self._a0)
         pin.updateFramePlacement(self.model, data, self.frame_id)
         p = data.oMf[self.frame_id].translation.copy()
@@ -223,7 +228,7 @@ class Plane(_FrameConstraint):
             raise ConstraintError(f"plane offset {offset} is not finite", where="plane constraint",
                                   hint="give d in metres")
 
-    def evaluate(self, data, q, v) -> ConstraintValue:
+    def calc(self, data, q, v) -> ConstraintValue:
         p, J, _, acc = self._kinematics(data, q, v)
         n = self.normal
         return ConstraintValue(np.array([n @ p - self.offset]), (n @ J)[None, :], np.array([n @ acc]))
@@ -248,7 +253,7 @@ class _RadialConstraint(_FrameConstraint):
         self.form = form
         self._P = projector
 
-    def evaluate(self, data, q, v) -> ConstraintValue:
+    def calc(self, data, q, v) -> ConstraintValue:
         p, J, pdot, acc = self._kinematics(data, q, v)
         P = self._P
         d = P @ (p - self.center)
@@ -292,7 +297,7 @@ class JointLock(Constraint):
     k = 1
 
     def __init__(self, robot, joint: int, position: float):
-        self.nv = robot.nv
+        self.nq, self.nv = robot.nq, robot.nv
         if not 0 <= joint < robot.nv:
             raise ConstraintError(f"joint {joint} out of range 0..{robot.nv - 1}", where="joint lock",
                                   hint="give a 0-based velocity index")
@@ -315,7 +320,7 @@ class JointLock(Constraint):
         lock.position = float(np.asarray(q)[lock.iq])
         return lock
 
-    def evaluate(self, data, q, v) -> ConstraintValue:
+    def calc(self, data, q, v) -> ConstraintValue:
         return ConstraintValue(np.array([q[self.iq] - self.position]), self._J.copy(), np.zeros(1))
 
 
@@ -332,11 +337,11 @@ class ConstraintStack(Constraint):
             raise ConstraintError(f"constraints of different robots (nv = {sorted(nvs)})",
                                   where="ConstraintStack", hint="build every part on the same robot")
         self.parts = tuple(parts)
-        self.nv = nvs.pop()
+        self.nq, self.nv = parts[0].nq, nvs.pop()
         self.k = sum(c.k for c in parts)
         self.name = "+".join(c.name for c in parts)
 
-    def evaluate(self, data, q, v) -> ConstraintValue:
-        vals = [c.evaluate(data, q, v) for c in self.parts]
+    def calc(self, data, q, v) -> ConstraintValue:
+        vals = [c.calc(data, q, v) for c in self.parts]
         return ConstraintValue(np.concatenate([x.phi for x in vals]), np.vstack([x.J for x in vals]),
                                np.concatenate([x.Jdot_v for x in vals]))

@@ -294,7 +294,11 @@ class FaultSet:
         if u.shape != (self.nv,):
             raise DimensionError(f"u: expected ({self.nv},), got {u.shape}",
                                  where="FaultSet.torque", hint="u is the commanded joint torque")
-        return self.profile(np.array([t]), u[None, :])[0]
+        out = np.zeros(self.nv)
+        for s in self.specs:  # scalar path: called at every plant stage
+            if s.onset <= t and (s.end is None or t < s.end):
+                out[s.joint] += float(s._raw(t, u[s.joint]))
+        return out
 
     def locked(self, t: float) -> np.ndarray:
         """Bool mask (nv,) of the joints locked at ``t`` (s)."""

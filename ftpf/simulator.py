@@ -177,13 +177,13 @@ class Simulator:
             a = pin.aba(self.model, self.data, q, v, tau).copy()
             lam, cval = np.zeros(0), None
         else:
-            cval = c.evaluate(self.data, q, v)
+            cval = c.calc(self.data, q, v)
             self._check_rank(cval.J, t, q)
             p = self.params
             gamma = cval.Jdot_v + 2.0 * p.baumgarte_alpha * (cval.J @ v) + p.baumgarte_beta**2 * cval.phi
             a = pin.forwardDynamics(self.model, self.data, q, v, tau, cval.J, gamma).copy()
             lam = self.data.lambda_c.copy()
-        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(lam))):
+        if not np.isfinite(a.sum() + lam.sum()):  # one reduction: NaN and Inf propagate
             raise SimulationError("forward dynamics returned a non-finite acceleration or force",
                                   where=f"t = {t:.6g} s, q = {np.array2string(q, precision=4)}",
                                   hint="the state or the torque has blown up; look at the torque bound")
@@ -224,7 +224,7 @@ class Simulator:
 
     def _project_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The velocity after an inelastic impact onto J v = 0, in the metric of M."""
-        J = self._active.evaluate(self.data, q, v).J
+        J = self._active.calc(self.data, q, v).J
         M = mass_matrix(self.model, self.data, q)
         MinvJt = np.linalg.solve(M, J.T)
         return v - MinvJt @ np.linalg.solve(J @ MinvJt, J @ v)
@@ -265,7 +265,7 @@ class Simulator:
             e4 = self._evaluate(t + h, pin.integrate(model, q, h * v3), v4, u)
             q_new = pin.integrate(model, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
             v_new = v + (h / 6.0) * (e1.a + 2.0 * e2.a + 2.0 * e3.a + e4.a)
-        if not (np.all(np.isfinite(q_new)) and np.all(np.isfinite(v_new))):
+        if not np.isfinite(q_new.sum() + v_new.sum()):
             raise SimulationError("the state became non-finite", where=f"t = {t + h:.6g} s",
                                   hint="reduce dt or bound the torque")
         self.t, self.q, self.v = t + h, q_new, v_new
