@@ -116,17 +116,13 @@ class BiasFault(FaultSpec):
 
 
 @dataclass(frozen=True)
-class StepFault(FaultSpec):
+class StepFault(BiasFault):
     """Abrupt failure: 0 before ``onset``, ``value`` after, the paper's "F_a1 = 5 for t >= 30 s".
 
-    Same shape as :class:`BiasFault`; the kind says the fault appears during the run.
+    Same profile as :class:`BiasFault`; the kind says the fault appears during the run.
     """
 
     kind: ClassVar[str] = "step"
-    value: float  # N·m
-
-    def _raw(self, t, u):
-        return np.full_like(t, self.value)
 
 
 @dataclass(frozen=True)
