@@ -301,8 +301,7 @@ class JointLock(Constraint):
         if not 0 <= joint < robot.nv:
             raise ConstraintError(f"joint {joint} out of range 0..{robot.nv - 1}", where="joint lock",
                                   hint="give a 0-based velocity index")
-        jid = next(j for j in range(1, robot.model.njoints)
-                   if robot.model.joints[j].idx_v <= joint < robot.model.joints[j].idx_v + robot.model.joints[j].nv)
+        jid = robot.model.getJointId(robot.joint_of_dof(joint))
         jm = robot.model.joints[jid]
         if jm.nq != jm.nv:
             raise ConstraintError(f"joint '{robot.model.names[jid]}' has nq = {jm.nq} != nv = {jm.nv}",
