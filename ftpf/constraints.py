@@ -64,6 +64,14 @@ class Constraint:
         """As :meth:`evaluate`, without the input checks (the simulator's hot path)."""
         raise NotImplementedError
 
+    def jacobian_derivative(self, data: pin.Data, model: pin.Model, q: np.ndarray, v: np.ndarray,
+                            h: float = 1e-6) -> np.ndarray:
+        """Jdot = dJ/dt along v, shape (k, nv), by a central difference on the manifold
+        (used only where the matrix, not Jdot v, is needed: the scalar force integral)."""
+        Jp = self.calc(data, pin.integrate(model, q, h * v), v).J
+        Jm = self.calc(data, pin.integrate(model, q, -h * v), v).J
+        return (Jp - Jm) / (2.0 * h)
+
     def phi(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
         """Phi(q) alone."""
         return self.evaluate(data, q, np.zeros(self.nv)).phi

@@ -1,0 +1,122 @@
+"""The comparison controller: a "traditional robust position-force controller".
+
+The paper compares with a robust controller it cites as [19] (a hypersonic-vehicle paper;
+[20] is the likely intended one) without stating it. ftpf's baseline (SPEC 9, the
+prototype's choice):
+
+* computed torque on a **nominal model** whose link masses are off (default x1.2, x0.8, ...
+  alternating, configurable), ``tau_m = M_hat (a_d - Lambda de) + h_hat - K_s s - k_r sat(s / phi)``
+  with the sliding variable ``s = de + Lambda e``;
+* the motion torque projected with the dynamically consistent projector
+  ``P_c = I - J^T (J M_hat^-1 J^T)^-1 J M_hat^-1`` (so it produces no normal acceleration);
+* a contact force ``J^T f_u`` with ``f_u = f_d + Lambda_c (J M_hat^-1 h_hat - Jdot v) +
+  k_i int(f_d - f_c)``: the desired force, the constraint force the nominal motion needs, and
+  an integral of the force error;
+* **no fault observer**: faults are rejected only by the sliding term and the integral.
+
+It follows the controller protocol of :mod:`ftpf.controllers`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ScenarioError
+
+__all__ = ["BaselineParams", "BaselineData", "RobustHybridController", "nominal_model"]
+
+
+def nominal_model(model: pin.Model, mass_error) -> pin.Model:
+    """A copy of ``model`` with each moving body's mass and rotational inertia scaled by
+    ``1 + mass_error[i % len]`` (a scalar e = 0.2 gives the alternating pattern +e, -e, ...)."""
+    errs = np.atleast_1d(np.asarray(mass_error, dtype=float))
+    if errs.size == 1:
+        errs = np.array([errs[0], -errs[0]])
+    if not np.all(np.isfinite(errs)) or np.any(errs <= -1.0):
+        raise ScenarioError(f"mass error {mass_error!r} must be finite and > -1", where="nominal model",
+                            hint="0.2 means +20 % on the first link, -20 % on the next, ...")
+    nominal = pin.Model(model)
+    for j in range(1, nominal.njoints):
+        s = 1.0 + errs[(j - 1) % errs.size]
+        I = nominal.inertias[j]
+        nominal.inertias[j] = pin.Inertia(I.mass * s, I.lever.copy(), I.inertia * s)
+    return nominal
+
+
+@dataclass(frozen=True)
+class BaselineParams:
+    """Gains of the baseline (the prototype's values).
+
+    Attributes
+    ----------
+    Lambda : float
+        Sliding-surface slope, 1/s.
+    K_s : float
+        Linear gain on s, N·m·s/rad.
+    k_r : float
+        Robust (sliding) gain, N·m (Table 1's epsilon_1 = 8).
+    phi : float
+        Boundary layer of sat(s / phi), rad/s.
+    k_i : float
+        Force-integral gain, 1/s.
+    mass_error : float or tuple
+        Relative error of the nominal link masses (see :func:`nominal_model`).
+    """
+
+    Lambda: float = 10.0
+    K_s: float = 20.0
+    k_r: float = 8.0
+    phi: float = 0.05
+    k_i: float = 50.0
+    mass_error: object = 0.2
+
+
+@dataclass
+class BaselineData:
+    """The force integral (k,) and the controller's pin.Data."""
+
+    I: np.ndarray
+    pdata: pin.Data
+
+
+class RobustHybridController:
+    """Computed-torque + sliding-mode position control in the constraint's tangent space,
+    with force feedforward and integral along J^T; no fault observer."""
+
+    kind = "baseline"
+    n_critic = 0
+
+    def __init__(self, robot, constraint, params: BaselineParams = BaselineParams()):
+        self.robot, self.constraint, self.params = robot, constraint, params
+        self.model = nominal_model(robot.model, params.mass_error)
+        self.nv, self.k = robot.nv, constraint.k
+
+    def create_data(self, q0, v0) -> BaselineData:
+        return BaselineData(I=np.zeros(self.k), pdata=self.model.createData())
+
+    def step(self, data: BaselineData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
+        p, model, d = self.params, self.model, data.pdata
+        e = pin.difference(model, ref.q_d, q)
+        de = v - ref.v_d
+        s = de + p.Lambda * e
+        M = pin.crba(model, d, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.nonLinearEffects(model, d, q, v)
+        tau_m = M @ (ref.a_d - p.Lambda * de) + h - p.K_s * s - p.k_r * np.clip(s / p.phi, -1.0, 1.0)
+        cval = self.constraint.calc(d, q, v)
+        J = cval.J
+        MinvJt = np.linalg.solve(M, J.T)
+        Lam = np.linalg.inv(J @ MinvJt)
+        Pc_tau = tau_m - J.T @ (Lam @ (MinvJt.T @ tau_m))  # P_c tau_m (M symmetric)
+        f_u = ref.f_d + Lam @ (MinvJt.T @ h - cval.Jdot_v) + p.k_i * data.I
+        data.I = data.I + dt * (ref.f_d - f_c)
+        return Pc_tau + J.T @ f_u
+
+    def fault_estimate(self, data) -> np.ndarray:
+        return np.full(self.nv, np.nan)
+
+    def critic_weights(self, data) -> np.ndarray:
+        return np.zeros(0)

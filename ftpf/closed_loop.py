@@ -1,0 +1,114 @@
+"""The closed loop: ``simulate(scenario) -> Result``.
+
+Digital control (SPEC 8): at each tick t_k = k / control_rate the controller gets the
+measurements q, v, f_c (the force measured at that instant, under the torque held since the
+previous tick) and the reference; it returns the torque u, held (zero-order hold) over the
+next period while the plant takes ``substeps`` steps. The controller never sees the
+simulator. A run that diverges (a non-finite torque or state, |u| or |v| above its bound, a
+plant error) stops, keeps its data up to that point and says when and why in ``message``;
+it raises only with ``simulation.raise_on_failure``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from .errors import FtpfError, SimulationError
+from .results import Result
+from .scenario import Scenario, build, scenario_to_dict
+from .simulator import Simulator
+
+__all__ = ["simulate"]
+
+log = logging.getLogger(__name__)
+
+
+def simulate(scenario: Scenario | None = None, *, progress=None) -> Result:
+    """Run one scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        Default: ``Scenario()`` (the paper's configuration A, corrected ADP).
+    progress : callable, optional
+        ``progress(done_ticks, total_ticks)``, called every 1 % of the run.
+
+    Returns
+    -------
+    Result
+    """
+    scenario = scenario or Scenario()
+    built = build(scenario)
+    sim_spec = scenario.simulation
+    robot, controller, ref = built.robot, built.controller, built.reference
+    sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
+    Tc = 1.0 / sim_spec.control_rate
+    n_ticks = int(round(sim_spec.duration * sim_spec.control_rate))
+    nq, nv, k, N = robot.nq, robot.nv, built.constraint.k, controller.n_critic
+    shapes = {"t": (), "q": (nq,), "v": (nv,), "q_d": (nq,), "v_d": (nv,), "tau": (nv,), "f_c": (k,),
+              "f_d": (k,), "fault": (nv,), "fault_hat": (nv,), "W_K": (N,), "phi": (k,)}
+    log_ = {name: np.full((n_ticks + 1, *shape), np.nan) for name, shape in shapes.items()}
+    rec = sim.reset(built.q0, built.v0)
+    data = controller.create_data(built.q0, built.v0)
+    success, message = True, f"completed {sim_spec.duration:g} s"
+    every = max(1, n_ticks // 100)
+    t_wall = time.perf_counter()
+    i = 0
+    for i in range(n_ticks + 1):
+        t = i * Tc
+        r = ref.evaluate(t)
+        try:
+            u = controller.step(data, t, rec.q, rec.v, rec.f_c, r, dt=Tc)
+        except (FtpfError, np.linalg.LinAlgError, FloatingPointError) as exc:
+            success, message = False, f"diverged at t = {t:.4f} s: the controller failed ({exc})"
+            break
+        log_["t"][i], log_["q"][i], log_["v"][i] = t, rec.q, rec.v
+        log_["q_d"][i], log_["v_d"][i], log_["f_c"][i], log_["f_d"][i] = r.q_d, r.v_d, rec.f_c, r.f_d
+        log_["fault"][i], log_["phi"][i] = built.faults.torque(t, u), rec.phi
+        log_["tau"][i] = u
+        log_["fault_hat"][i] = controller.fault_estimate(data)
+        log_["W_K"][i] = controller.critic_weights(data)
+        reason = _divergence(u, rec.v, sim_spec)
+        if reason:
+            success, message = False, f"diverged at t = {t:.4f} s: {reason}"
+            i += 1
+            break
+        if i == n_ticks:
+            i += 1
+            break
+        try:
+            rec = sim.hold(u, Tc, sim_spec.substeps)
+        except SimulationError as exc:
+            success, message = False, f"diverged at t = {t:.4f} s: {exc}"
+            i += 1
+            break
+        if progress is not None and i % every == 0:
+            progress(i, n_ticks)
+    wall = time.perf_counter() - t_wall
+    arrays = {name: arr[:i] for name, arr in log_.items()}
+    result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
+                    wall_time=wall)
+    if not success:
+        log.warning("%s: %s", scenario.name, message)
+        if sim_spec.raise_on_failure:
+            raise SimulationError(message, where=f"scenario '{scenario.name}'",
+                                  hint="the data up to the failure is lost when raising; "
+                                       "set simulation.raise_on_failure = false to keep it")
+    return result
+
+
+def _divergence(u: np.ndarray, v: np.ndarray, spec) -> str:
+    if not np.all(np.isfinite(u)):
+        return "non-finite torque"
+    if not np.all(np.isfinite(v)):
+        return "non-finite velocity"
+    umax = float(np.max(np.abs(u)))
+    if umax > spec.max_torque:
+        return f"|u| = {umax:.3g} N·m above the bound {spec.max_torque:g}"
+    vmax = float(np.max(np.abs(v)))
+    if vmax > spec.max_velocity:
+        return f"|v| = {vmax:.3g} rad/s above the bound {spec.max_velocity:g}"
+    return ""

@@ -1,0 +1,233 @@
+"""The ADP fault-tolerant position-force controller: control law (40) composing the fusion
+m_a (fusion.py), the fault observer (observer.py), the RBF identifier (identifier.py) and the
+critic (critic.py); and the controller protocol the closed loop uses.
+
+Protocol (shared with :class:`ftpf.baselines.RobustHybridController`)::
+
+    data = controller.create_data(q0, v0)
+    u = controller.step(data, t, q, v, f_c, ref, dt=Tc)   # torque for the next period; the
+                                                          # controller's states advance by Tc
+    controller.fault_estimate(data)  # (nv,), NaN without an observer
+    controller.critic_weights(data)  # (N,), empty without a critic
+
+A controller sees only the measurements q, v, f_c, the reference and its own models (a
+nominal robot model and the known environment); it never sees the simulator.
+
+Modes (SPEC 10): ``"paper"`` is the equations as printed (with the dimension resolutions of
+items 2, 3, 4, 7, 10); ``"corrected"`` turns on SPEC's five minimal corrections, each a named
+switch of :class:`ADPSwitches` (items 1, 6, 8, 9, 11).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pinocchio as pin
+
+from . import critic as critic_mod
+from .errors import ScenarioError
+from .fusion import FusionData, FusionParams
+from .identifier import IdentifierData, IdentifierParams
+from .observer import ObserverData, ObserverParams
+
+__all__ = ["ADPSwitches", "ADPParams", "ADPData", "ADPController", "MODES", "switches_for_mode"]
+
+
+@dataclass(frozen=True)
+class ADPSwitches:
+    """The corrections of SPEC 10, one switch each (values of the ``corrected`` mode first).
+
+    Attributes
+    ----------
+    contact_sign : str
+        Item 1: ``"physical"`` (e_tau = J^T(f_c - f_d), f_c = -lambda) or ``"literal"``.
+    observer_gain : str
+        Item 6: ``"inertia"`` (Gamma_F = gamma_F M M^T) or ``"paper"`` (alpha_F I).
+    g_hat : str
+        Item 8: ``"frozen"``, ``"projected"`` or ``"adapt"`` (the paper's (23)).
+    force_integral : str
+        Item 9: ``"scalar"`` (J^T int(f_c - f_d)) or ``"joint"`` (int e_tau).
+    critic_band : bool
+        Item 11: keep eig P(W_K) in [p_min, p_max].
+    observer_model : str
+        Item 5 (not a correction of the corrected mode): ``"rigid"`` or ``"nn"``.
+    fault_ff : bool
+        Not in the paper: add F_hat to the torque (SPEC 7 option).
+    """
+
+    contact_sign: str = "physical"
+    observer_gain: str = "inertia"
+    g_hat: str = "frozen"
+    force_integral: str = "scalar"
+    critic_band: bool = True
+    observer_model: str = "rigid"
+    fault_ff: bool = False
+
+
+MODES = {
+    "corrected": ADPSwitches(),
+    "paper": ADPSwitches(contact_sign="literal", observer_gain="paper", g_hat="adapt",
+                         force_integral="joint", critic_band=False),
+}
+
+
+def switches_for_mode(mode: str, **overrides) -> ADPSwitches:
+    """The switches of ``mode`` with any of them overridden by keyword."""
+    if mode not in MODES:
+        raise ScenarioError(f"unknown mode '{mode}'", where="controller", hint=f"use one of {sorted(MODES)}")
+    try:
+        return replace(MODES[mode], **overrides)
+    except TypeError:
+        allowed = sorted(ADPSwitches.__dataclass_fields__)
+        raise ScenarioError(f"unknown switch in {sorted(overrides)}", where="controller",
+                            hint=f"switches are {allowed}") from None
+
+
+@dataclass(frozen=True)
+class ADPParams:
+    """Everything constant in the ADP controller (Table 1 defaults, configuration A gains).
+
+    Attributes
+    ----------
+    k_deq, k_eq, k_tau : float or sequence
+        Fusion gains (A: 1.1, 6.4, 4.1; B: 0.95, 3.34, 1.45); sequences give per-joint gains.
+    Q, R, rho, alpha_K : float
+        Critic cost weights and learning rate.
+    W0 : tuple
+        Initial critic weights (empty: the rule of :func:`ftpf.critic.initial_weights`).
+    p_min, p_max : float
+        Eigenvalue band of P(W_K) for ``critic_band``.
+    alpha1, alpha2, alpha_F, gamma_F : float
+        Observer gains.
+    centres, width, alpha_f, alpha_g, g_min, g_max : RBF identifier constants.
+    gain_scaling : str
+        ``"none"`` (the paper) or ``"inertia"`` (SPEC 12): the torque of (40) is mapped through
+        the controller's model, ``u <- M_hat(q) u / m_ref``, so every joint (and every coupled
+        direction) sees the loop gain the paper's law gives a joint of inertia ``m_ref``. Without it, the paper's joint-independent
+        gains make light distal links (wrist rolls, 1e-4 kg·m^2) too stiff for a 1 kHz loop.
+    m_ref : float
+        kg·m^2; default 1/3, the distal joint of the paper's arm, the lightest joint the
+        paper's gains are shown to handle at 1 kHz.
+    switches : ADPSwitches
+    """
+
+    k_deq: object = 1.1
+    k_eq: object = 6.4
+    k_tau: object = 4.1
+    Q: float = 0.19
+    R: float = 0.34
+    rho: float = 0.02
+    alpha_K: float = 0.027
+    W0: tuple = ()
+    p_min: float = 11.5
+    p_max: float = 200.0
+    alpha1: float = 18.0
+    alpha2: float = 15.0
+    alpha_F: float = 0.05
+    gamma_F: float = 56.0
+    centres: tuple = (-1.0, 0.0, 1.0)
+    width: float = 1.5
+    alpha_f: float = 0.48
+    alpha_g: float = 2.3
+    g_min: float = 0.5
+    g_max: float = 10.0
+    gain_scaling: str = "none"
+    m_ref: float = 1.0 / 3.0
+    switches: ADPSwitches = field(default_factory=ADPSwitches)
+
+
+@dataclass
+class ADPData:
+    """Mutable state of the ADP controller: its children's data and its own pin.Data."""
+
+    fusion: FusionData
+    observer: ObserverData
+    identifier: IdentifierData
+    critic: critic_mod.CriticData
+    pdata: pin.Data
+    m: np.ndarray  # last m_a, for telemetry
+
+
+class ADPController:
+    """Control law (40): ``u = -(k_deq / 2) R^-1 g_hat^T grad_sigma(m_a)^T W_K``.
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's model of the robot (for the rigid-body observer and sizes).
+    constraint : Constraint
+        The known environment (J_Phi, and Jdot for the scalar force integral).
+    params : ADPParams
+    """
+
+    kind = "adp"
+
+    def __init__(self, robot, constraint, params: ADPParams = ADPParams()):
+        self.robot, self.model = robot, robot.model
+        self.constraint = constraint
+        self.params = params
+        nv, k = robot.nv, constraint.k
+        sw = params.switches
+        self.nv, self.k = nv, k
+        self.fusion = FusionParams.make(nv, k, k_deq=params.k_deq, k_eq=params.k_eq, k_tau=params.k_tau,
+                                        force_integral=sw.force_integral, contact_sign=sw.contact_sign)
+        self.observer = ObserverParams(alpha1=params.alpha1, alpha2=params.alpha2, gain=sw.observer_gain,
+                                       alpha_F=params.alpha_F, gamma_F=params.gamma_F, model=sw.observer_model)
+        self.identifier = IdentifierParams(nv=nv, centres=params.centres, width=params.width,
+                                           alpha_f=params.alpha_f, alpha_g=params.alpha_g, g_mode=sw.g_hat,
+                                           g_min=params.g_min, g_max=params.g_max)
+        self.critic = critic_mod.CriticParams(n=nv, Q=params.Q, R=params.R, rho=params.rho,
+                                              alpha_K=params.alpha_K, W0=tuple(params.W0),
+                                              projection=sw.critic_band, p_min=params.p_min,
+                                              p_max=params.p_max)
+        self.n_critic = critic_mod.basis_size(nv)
+        self.nq_is_nv = robot.nq == robot.nv  # RBF inputs: q_i, or the tangent coordinates
+        self._q0 = pin.neutral(robot.model)
+        self._gain = -self.fusion.k_deq / (2.0 * params.R)
+        if params.gain_scaling not in ("none", "inertia") or not params.m_ref > 0:
+            raise ScenarioError(f"gain_scaling '{params.gain_scaling}' with m_ref = {params.m_ref}",
+                                where="ADP controller", hint="gain_scaling is 'none' or 'inertia', m_ref > 0 kg·m^2")
+
+    def create_data(self, q0, v0) -> ADPData:
+        return ADPData(fusion=self.fusion.create_data(), observer=self.observer.create_data(q0, v0),
+                       identifier=self.identifier.create_data(), critic=self.critic.create_data(),
+                       pdata=self.model.createData(), m=np.zeros(self.nv))
+
+    def step(self, data: ADPData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
+        """One control tick (SPEC 8): the torque u, then an explicit-Euler update of every state."""
+        fu, model = self.fusion, self.model
+        e = pin.difference(model, ref.q_d, q)
+        de = v - ref.v_d
+        cval = self.constraint.calc(data.pdata, q, v)
+        J = cval.J
+        Jdot = (self.constraint.jacobian_derivative(data.pdata, model, q, v)
+                if fu.force_integral == "scalar" else None)
+        D = self.identifier.activations(q if self.nq_is_nv else pin.difference(model, self._q0, q))
+        f_hat, g_hat = self.identifier.estimates(data.identifier, D)
+        m = fu.deviation(data.fusion, e, de, J)
+        W = data.critic.W
+        u = self._gain * g_hat * (critic_mod.P_of_W(W, self.nv) @ m)  # (40)
+        if self.params.gain_scaling == "inertia":
+            M = pin.crba(model, data.pdata, q)
+            u = (np.triu(M) + np.triu(M, 1).T) @ u / self.params.m_ref
+        F_hat = data.observer.F_hat
+        if self.params.switches.fault_ff:
+            u = u + F_hat
+        tau_ext = -(J.T @ f_c)  # J^T lambda: the contact force on the robot
+        e_tau = fu.torque_error(J, f_c, ref.f_d)
+        v_term = fu.v_term(data.fusion, ref.a_d, de, e_tau, Jdot)
+        Mdot_a = fu.k_deq * (f_hat + g_hat * (u + tau_ext) - g_hat * F_hat) + v_term  # (25)
+        critic_mod.update(self.critic, data.critic, m, u, F_hat, Mdot_a, dt=dt)  # (34)-(35)
+        self.identifier.update(data.identifier, D, m, fu.k_deq, u, tau_ext, F_hat, dt=dt)  # (22)-(23)
+        self.observer.update(data.observer, model, data.pdata, q, v, u, tau_ext, dt=dt,
+                             f_hat=f_hat, g_hat=g_hat)  # (11)-(12)
+        data.fusion.I = data.fusion.I + dt * fu.integral_rate(J, f_c, ref.f_d)
+        data.m = m
+        return u
+
+    def fault_estimate(self, data: ADPData) -> np.ndarray:
+        return data.observer.F_hat.copy()
+
+    def critic_weights(self, data: ADPData) -> np.ndarray:
+        return data.critic.W.copy()

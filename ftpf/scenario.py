@@ -1,0 +1,420 @@
+"""Scenarios: a tree of frozen dataclasses describing one closed-loop run, and its building.
+
+``Scenario()`` with the defaults alone is a valid run (the paper's configuration A, corrected
+ADP). Every field comments its unit. Plain dicts (from TOML or JSON) fill the tree with
+:func:`scenario_from_dict`; unknown keys raise :class:`~ftpf.errors.ScenarioError` listing the
+allowed ones; :func:`scenario_to_dict` gives the resolved scenario stored with the results.
+:func:`paper_scenario` gives the paper's two configurations with Table 1's values.
+
+:func:`build` turns a scenario into the objects of a run: the true robot, the constraint,
+the reference, the faults, the controller (with its own model) and the simulator settings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ScenarioError
+
+__all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "BaselineSpec", "ControllerSpec",
+           "SimulationSpec", "Scenario", "scenario_from_dict", "scenario_to_dict", "paper_scenario",
+           "build", "Built", "with_overrides"]
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Which robot. Exactly one source: ``assembly`` (file or shipped name), ``urdf`` or ``example``."""
+
+    assembly: str = "paper_a"   # assembly .toml or shipped name ("" when urdf/example is used)
+    urdf: str = ""              # path to a URDF file
+    example: str = ""           # example-robot-data name, e.g. "ur5"
+    tool_frame: str = ""        # frame touching the environment ("" = the robot's tool frame)
+
+
+@dataclass(frozen=True)
+class EnvironmentSpec:
+    """The rigid environment Phi(q) = 0 (see ftpf.constraints)."""
+
+    kind: str = "paper_a"       # paper_a | paper_b | paper_b_literal | plane | sphere | cylinder
+    l1: float = 1.0             # m, link lengths of the paper's joint-space constraints
+    l2: float = 1.0             # m
+    offset: float = 1.5         # m, Phi_A = l1 + l2 cos q2 - offset; plane: n.p - offset
+    wall: float = 1.0           # m, Phi_B: the wall x = wall
+    normal: tuple = (1.0, 0.0, 0.0)   # plane normal (unit after normalisation)
+    center: tuple = (0.0, 0.0, 0.0)   # m, sphere centre / a point on the cylinder axis
+    axis: tuple = (0.0, 0.0, 1.0)     # cylinder axis direction
+    radius: float = 1.0         # m, sphere / cylinder radius
+    form: str = "distance"      # sphere/cylinder: distance (|d| - r) | squared ((|d|^2 - r^2)/2)
+    baumgarte_alpha: float = 20.0  # 1/s
+    baumgarte_beta: float = 20.0   # 1/s
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """The desired motion and force."""
+
+    kind: str = "paper_a"       # paper_a | paper_b | hold (q_d = q0 constant)
+    q0: tuple = ()              # rad, the configuration of a "hold" reference (put on Phi = 0)
+    f_d: float = 5.0            # desired contact force (multiplier units: N for normalised Phi)
+    initial_offset: float = 0.05  # rad, q(0) = q_d(0) + offset on joint `offset_joint`, along Phi
+    offset_joint: int = 0       # 0-based joint index of the initial offset
+
+
+@dataclass(frozen=True)
+class AdpSpec:
+    """Gains of the ADP controller (Table 1; fusion gains of configuration A)."""
+
+    k_deq: float = 1.1          # s (velocity weight in m_a)
+    k_eq: float = 6.4           # 1 (position weight in m_a)
+    k_tau: float = 4.1          # force-integral weight in m_a
+    Q: float = 0.19             # cost weight on |m_a|^2
+    R: float = 0.34             # cost weight on |u|^2, 1/(N·m)^2
+    rho: float = 0.02           # cost weight on |F_hat|^2, 1/(N·m)^2
+    alpha_K: float = 0.027      # critic learning rate
+    W0: tuple = ()              # initial critic weights, n(n+1)/2 values; () = the rule of
+                                # ftpf.critic.initial_weights ([20, 25, 30] for n = 2)
+    p_min: float = 11.5         # eigenvalue band of P(W_K) (critic_band)
+    p_max: float = 200.0
+    alpha1: float = 18.0        # 1/s, observer gain on q
+    alpha2: float = 15.0        # 1/s, observer gain on v
+    alpha_F: float = 0.05       # paper's fault adaptation gain
+    gamma_F: float = 56.0       # 1/s^2, inertia-scaled fault adaptation gain (SPEC 4)
+    centres: tuple = (-1.0, 0.0, 1.0)  # rad, RBF centres
+    width: float = 1.5          # rad, RBF width b
+    alpha_f: float = 0.48       # RBF f learning rate
+    alpha_g: float = 2.3        # RBF g learning rate
+    g_min: float = 0.5          # band of g_hat for g_hat = "projected"
+    g_max: float = 10.0
+    gain_scaling: str = "none"  # none | inertia: u <- M_hat(q) u / m_ref (SPEC 12)
+    m_ref: float = 1.0 / 3.0    # kg·m^2, the inertia whose loop gain the paper's gains set
+    model_mass_error: float = 0.0  # relative mass error of the observer's rigid-body model
+
+
+@dataclass(frozen=True)
+class BaselineSpec:
+    """Gains of the robust hybrid baseline (ftpf.baselines)."""
+
+    Lambda: float = 10.0        # 1/s, sliding-surface slope
+    K_s: float = 20.0           # N·m·s/rad
+    k_r: float = 8.0            # N·m, sliding gain
+    phi: float = 0.05           # rad/s, boundary layer
+    k_i: float = 50.0           # 1/s, force-integral gain
+    mass_error: float = 0.2     # nominal link masses x(1 + e), x(1 - e), ...
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """Which controller, its mode and switches, and the gains of each."""
+
+    kind: str = "adp"           # adp | baseline
+    mode: str = "corrected"     # paper | corrected (ADP only)
+    switches: tuple = ()        # (name, value) overrides of the mode's ADPSwitches
+    adp: AdpSpec = field(default_factory=AdpSpec)
+    baseline: BaselineSpec = field(default_factory=BaselineSpec)
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """Digital loop and plant integration."""
+
+    duration: float = 60.0      # s
+    control_rate: float = 1000.0  # Hz, controller ticks (zero-order hold in between)
+    substeps: int = 1           # plant steps per control tick
+    integrator: str = "rk4"     # rk4 | euler
+    gravity: tuple = ()         # m/s^2 override of gravity (() = the model's, -9.81 along z)
+    max_torque: float = 1e4     # N·m, a larger |u| stops the run (divergence)
+    max_velocity: float = 1e3   # rad/s, a larger |v| stops the run
+    raise_on_failure: bool = False  # raise SimulationError instead of returning success=False
+    seed: int = 0               # seed of every random choice of the run
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop run."""
+
+    name: str = "paper-a"
+    robot: RobotSpec = field(default_factory=RobotSpec)
+    environment: EnvironmentSpec = field(default_factory=EnvironmentSpec)
+    reference: ReferenceSpec = field(default_factory=ReferenceSpec)
+    faults: tuple = ()          # fault tables {"kind": ..., "joint": ..., ...} (ftpf.faults)
+    controller: ControllerSpec = field(default_factory=ControllerSpec)
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
+
+
+# ---------------------------------------------------------------------------- dict <-> tree
+def _coerce(value, default, path: str):
+    """``value`` converted to the type of the field's default."""
+    if isinstance(default, bool):
+        if isinstance(value, bool):
+            return value
+        raise ScenarioError(f"{path} = {value!r} must be true or false", where="scenario", hint="a boolean")
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) and not (
+                isinstance(value, float) and value.is_integer()):
+            raise ScenarioError(f"{path} = {value!r} must be an integer", where="scenario", hint="e.g. 4")
+        return int(value)
+    if isinstance(default, float):
+        try:
+            out = float(value)
+        except (TypeError, ValueError):
+            raise ScenarioError(f"{path} = {value!r} must be a number", where="scenario",
+                                hint="see the unit in the field's comment") from None
+        if isinstance(value, bool) or not math.isfinite(out):
+            raise ScenarioError(f"{path} = {value!r} must be a finite number", where="scenario",
+                                hint="NaN and Inf are not valid settings")
+        return out
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ScenarioError(f"{path} = {value!r} must be a string", where="scenario", hint='quote it')
+        return value
+    if isinstance(default, tuple):
+        if isinstance(value, dict):
+            return tuple(sorted(value.items()))
+        if not isinstance(value, (list, tuple)):
+            raise ScenarioError(f"{path} = {value!r} must be a list", where="scenario", hint="e.g. [1, 0, 0]")
+        return tuple(dict(v) if isinstance(v, dict) else v for v in value)
+    return value
+
+
+def _from_dict(cls, data, path: str):
+    if isinstance(data, cls):
+        return data
+    if not isinstance(data, dict):
+        raise ScenarioError(f"[{path or 'scenario'}] must be a table, got {data!r}", where="scenario",
+                            hint="write it as a TOML table")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ScenarioError(f"unknown key(s) {unknown} in [{path or 'scenario'}]", where="scenario",
+                            hint=f"allowed keys are {sorted(fields)}")
+    kwargs = {}
+    defaults = cls()
+    for name, value in data.items():
+        sub = f"{path}.{name}" if path else name
+        default = getattr(defaults, name)
+        if dataclasses.is_dataclass(default):
+            kwargs[name] = _from_dict(type(default), value, sub)
+        else:
+            kwargs[name] = _coerce(value, default, sub)
+    return cls(**kwargs)
+
+
+def scenario_from_dict(data: dict) -> Scenario:
+    """A :class:`Scenario` from nested dicts; missing keys take the defaults."""
+    return _from_dict(Scenario, data, "")
+
+
+def _plain(value):
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple):
+        if value and all(isinstance(v, tuple) and len(v) == 2 and isinstance(v[0], str) for v in value):
+            return {k: _plain(v) for k, v in value}
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def scenario_to_dict(scenario: Scenario) -> dict:
+    """The scenario as nested plain dicts and lists (JSON/TOML-serialisable)."""
+    return _plain(scenario)
+
+
+def with_overrides(scenario: Scenario, overrides: dict) -> Scenario:
+    """A copy with dotted keys replaced: ``{"simulation.duration": 5.0}``."""
+    data = scenario_to_dict(scenario)
+    for key, value in overrides.items():
+        node = data
+        parts = key.split(".")
+        for part in parts[:-1]:
+            if not isinstance(node.get(part), dict):
+                raise ScenarioError(f"override '{key}': '{part}' is not a table", where="scenario",
+                                    hint="use dotted keys of the scenario tree, e.g. simulation.duration")
+            node = node[part]
+        if parts[-1] not in node and parts[-1] != "switches":
+            raise ScenarioError(f"override '{key}': unknown key '{parts[-1]}'", where="scenario",
+                                hint=f"allowed keys there are {sorted(node)}")
+        node[parts[-1]] = value
+    return scenario_from_dict(data)
+
+
+# ---------------------------------------------------------------------------- presets
+_PAPER_GAINS = {"a": (1.1, 6.4, 4.1), "b": (0.95, 3.34, 1.45)}
+
+
+def paper_scenario(config: str = "a", *, controller: str = "adp", mode: str = "corrected",
+                   duration: float = 60.0) -> Scenario:
+    """The paper's configuration A or B (Sec. IV, Table 1), fault from 30 s."""
+    config = config.lower().removeprefix("paper-").removeprefix("paper_")
+    if config not in _PAPER_GAINS:
+        raise ScenarioError(f"unknown paper configuration '{config}'", where="paper_scenario",
+                            hint="use 'a' or 'b'")
+    k_deq, k_eq, k_tau = _PAPER_GAINS[config]
+    if config == "a":
+        env = EnvironmentSpec(kind="paper_a")
+        ref = ReferenceSpec(kind="paper_a", f_d=5.0)
+        faults = ({"kind": "sinusoid", "joint": 1, "amplitude": 3.0, "omega": 0.2, "onset": 30.0},
+                  {"kind": "sinusoid", "joint": 1, "amplitude": 1.0, "omega": 1.0,
+                   "phase": math.pi / 2, "onset": 30.0})
+    else:
+        env = EnvironmentSpec(kind="paper_b")
+        ref = ReferenceSpec(kind="paper_b", f_d=10.0)
+        faults = ({"kind": "step", "joint": 0, "value": 5.0, "onset": 30.0},)
+    return Scenario(
+        name=f"paper-{config}",
+        robot=RobotSpec(assembly=f"paper_{config}"),
+        environment=env, reference=ref, faults=faults,
+        controller=ControllerSpec(kind=controller, mode=mode,
+                                  adp=AdpSpec(k_deq=k_deq, k_eq=k_eq, k_tau=k_tau,
+                                              W0=(20.0, 25.0, 30.0))),
+        simulation=SimulationSpec(duration=duration))
+
+
+# ---------------------------------------------------------------------------- building
+@dataclass
+class Built:
+    """The objects of one run, made from a scenario."""
+
+    robot: object
+    constraint: object
+    reference: object
+    faults: object
+    controller: object
+    sim_params: object
+    q0: np.ndarray
+    v0: np.ndarray
+
+
+def _load_robot(spec: RobotSpec):
+    from .assembly import load_assembly
+    from .robot import Robot
+
+    tool = spec.tool_frame or None
+    sources = [s for s in (spec.urdf, spec.example) if s]
+    if len(sources) > 1:
+        raise ScenarioError("robot.urdf and robot.example are both set", where="scenario [robot]",
+                            hint="give one source")
+    if spec.urdf:
+        return Robot.from_urdf(Path(spec.urdf), tool_frame=tool)
+    if spec.example:
+        return Robot.from_example(spec.example, tool_frame=tool)
+    if not spec.assembly:
+        raise ScenarioError("no robot given", where="scenario [robot]",
+                            hint="set robot.assembly, robot.urdf or robot.example")
+    robot = load_assembly(spec.assembly)
+    if tool:
+        robot.frame_id(tool)
+        robot.tool_frame = tool
+    return robot
+
+
+ENVIRONMENTS = ("paper_a", "paper_b", "paper_b_literal", "plane", "sphere", "cylinder")
+
+
+def _constraint(spec: EnvironmentSpec, robot, frame):
+    from . import constraints as c
+
+    if spec.kind == "paper_a":
+        return c.paper_constraint_a(robot, l1=spec.l1, l2=spec.l2, offset=spec.offset)
+    if spec.kind in ("paper_b", "paper_b_literal"):
+        return c.paper_constraint_b(robot, l1=spec.l1, l2=spec.l2, wall=spec.wall,
+                                    relative=spec.kind == "paper_b")
+    if spec.kind == "plane":
+        return c.Plane(robot, normal=spec.normal, offset=spec.offset, frame=frame)
+    if spec.kind == "sphere":
+        return c.Sphere(robot, center=spec.center, radius=spec.radius, frame=frame, form=spec.form)
+    if spec.kind == "cylinder":
+        return c.Cylinder(robot, point=spec.center, axis=spec.axis, radius=spec.radius, frame=frame,
+                          form=spec.form)
+    raise ScenarioError(f"unknown environment kind '{spec.kind}'", where="scenario [environment]",
+                        hint=f"use one of {ENVIRONMENTS}")
+
+
+def _reference(scenario: Scenario, robot, constraint, data):
+    from .trajectories import PaperReferenceA, PaperReferenceB, consistent_initial_state
+
+    spec, env = scenario.reference, scenario.environment
+    if spec.kind == "paper_a":
+        ref = PaperReferenceA(robot.nv, f_d=spec.f_d,
+                              elbow=float(np.arccos(np.clip((env.offset - env.l1) / env.l2, -1, 1))))
+        solve = None
+    elif spec.kind == "paper_b":
+        ref = PaperReferenceB(robot.nv, f_d=spec.f_d, l1=env.l1, l2=env.l2, wall=env.wall,
+                              relative=env.kind != "paper_b_literal")
+
+        def solve(q):
+            q = q.copy()
+            q[1] = ref.elbow_from(q[0])[0]
+            return q
+    elif spec.kind == "hold":
+        from .trajectories import HoldReference, project_onto_constraint
+
+        if len(spec.q0) != robot.nq:
+            raise ScenarioError(f"reference.q0 has {len(spec.q0)} values, the robot has nq = {robot.nq}",
+                                where="scenario [reference]", hint="give one angle per joint, rad")
+        q_d = project_onto_constraint(constraint, data, robot.model, np.array(spec.q0, dtype=float))
+        ref = HoldReference(q_d, robot.nv, f_d=spec.f_d, k=constraint.k)
+
+        def solve(q):
+            return project_onto_constraint(constraint, data, robot.model, q)
+    else:
+        raise ScenarioError(f"unknown reference kind '{spec.kind}'", where="scenario [reference]",
+                            hint="use 'paper_a', 'paper_b' or 'hold' (task-space references come "
+                                 "with issue 6)")
+    if not 0 <= spec.offset_joint < robot.nv:
+        raise ScenarioError(f"reference.offset_joint = {spec.offset_joint} is not a joint of a "
+                            f"{robot.nv}-joint robot", where="scenario [reference]", hint="0-based index")
+    q0, v0 = consistent_initial_state(ref, constraint, data, offset=spec.initial_offset,
+                                      joint=spec.offset_joint, solve=solve)
+    return ref, q0, v0
+
+
+def build(scenario: Scenario) -> Built:
+    """Make the robot, environment, reference, faults, controller and plant settings."""
+    from .baselines import BaselineParams, RobustHybridController, nominal_model
+    from .controllers import ADPController, ADPParams, switches_for_mode
+    from .faults import FaultSet
+    from .robot import Robot
+    from .simulator import SimulatorParams
+
+    robot = _load_robot(scenario.robot)
+    frame = scenario.robot.tool_frame or None
+    constraint = _constraint(scenario.environment, robot, frame)
+    reference, q0, v0 = _reference(scenario, robot, constraint, robot.create_data())
+    faults = FaultSet.from_dict(list(scenario.faults), robot.nv)
+    cs = scenario.controller
+    if cs.kind == "adp":
+        a = cs.adp
+        gains = {f.name: getattr(a, f.name) for f in dataclasses.fields(a) if f.name != "model_mass_error"}
+        gains["W0"] = tuple(a.W0)
+        gains["centres"] = tuple(a.centres)
+        sw = switches_for_mode(cs.mode, **dict(cs.switches))
+        model_robot = robot
+        if a.model_mass_error:
+            model_robot = Robot(nominal_model(robot.model, a.model_mass_error), robot.visual_model,
+                                robot.collision_model, urdf=robot.to_urdf(), name=robot.name + "-nominal",
+                                tool_frame=robot.tool_frame)
+        controller = ADPController(model_robot, constraint, ADPParams(**gains, switches=sw))
+    elif cs.kind == "baseline":
+        b = cs.baseline
+        controller = RobustHybridController(robot, constraint, BaselineParams(
+            Lambda=b.Lambda, K_s=b.K_s, k_r=b.k_r, phi=b.phi, k_i=b.k_i, mass_error=b.mass_error))
+    else:
+        raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
+                            hint="use 'adp' or 'baseline'")
+    sim = scenario.simulation
+    if not (sim.duration > 0 and sim.control_rate > 0 and sim.substeps >= 1):
+        raise ScenarioError(f"duration {sim.duration} s, control_rate {sim.control_rate} Hz and "
+                            f"substeps {sim.substeps} must be positive", where="scenario [simulation]",
+                            hint="e.g. 60 s at 1000 Hz with 1 substep")
+    sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * sim.substeps), integrator=sim.integrator,
+                                 baumgarte_alpha=scenario.environment.baumgarte_alpha,
+                                 baumgarte_beta=scenario.environment.baumgarte_beta,
+                                 gravity=tuple(sim.gravity) if sim.gravity else None)
+    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0)
