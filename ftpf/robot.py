@@ -174,6 +174,32 @@ class Robot:
                              + f"frames are {names[:10]}{' ...' if len(names) > 10 else ''}")
         return self.model.getFrameId(name)
 
+    def with_gravity(self, gravity) -> "Robot":
+        """A copy whose model has the gravity vector ``gravity`` (m/s^2, 3 values)."""
+        g = np.asarray(gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ModelError(f"gravity {gravity!r} must be a finite 3-vector", where=f"robot '{self.name}'",
+                             hint="m/s^2, e.g. (0, 0, -9.81)")
+        model = pin.Model(self.model)
+        model.gravity = pin.Motion(g, np.zeros(3))
+        return Robot(model, self.visual_model, self.collision_model, urdf=self._urdf, name=self.name,
+                     tool_frame=self.tool_frame, source=self.source, modules=self.modules)
+
+    def reduced(self, lock: list[str], q_ref=None) -> "Robot":
+        """A copy with the joints named in ``lock`` fixed at ``q_ref`` (default: neutral), e.g.
+        the Panda's two finger joints to get its 7-joint arm. ``to_urdf`` still gives the
+        full description."""
+        unknown = [n for n in lock if not self.model.existJointName(n)]
+        if unknown:
+            raise ModelError(f"unknown joint(s) {unknown} to lock", where=f"robot '{self.name}'",
+                             hint=f"joints are {self.joint_names}")
+        q_ref = self.neutral() if q_ref is None else np.asarray(q_ref, dtype=float)
+        ids = [self.model.getJointId(n) for n in lock]
+        model, (visual, collision) = pin.buildReducedModel(self.model, [self.visual_model, self.collision_model],
+                                                           ids, q_ref)
+        return Robot(model, visual, collision, urdf=self._urdf, name=f"{self.name}-reduced",
+                     tool_frame=self.tool_frame, source=self.source, modules=self.modules)
+
     def to_urdf(self, path=None) -> str:
         """The URDF text of this robot; also written (atomically) to ``path`` if given."""
         if path is not None:

@@ -34,6 +34,7 @@ class RobotSpec:
     urdf: str = ""              # path to a URDF file
     example: str = ""           # example-robot-data name, e.g. "ur5"
     tool_frame: str = ""        # frame touching the environment ("" = the robot's tool frame)
+    lock: tuple = ()            # joint names fixed at their neutral position (e.g. Panda fingers)
 
 
 @dataclass(frozen=True)
@@ -301,17 +302,18 @@ def _load_robot(spec: RobotSpec):
         raise ScenarioError("robot.urdf and robot.example are both set", where="scenario [robot]",
                             hint="give one source")
     if spec.urdf:
-        return Robot.from_urdf(Path(spec.urdf), tool_frame=tool)
-    if spec.example:
-        return Robot.from_example(spec.example, tool_frame=tool)
-    if not spec.assembly:
+        robot = Robot.from_urdf(Path(spec.urdf), tool_frame=tool)
+    elif spec.example:
+        robot = Robot.from_example(spec.example, tool_frame=tool)
+    elif spec.assembly:
+        robot = load_assembly(spec.assembly)
+        if tool:
+            robot.frame_id(tool)
+            robot.tool_frame = tool
+    else:
         raise ScenarioError("no robot given", where="scenario [robot]",
                             hint="set robot.assembly, robot.urdf or robot.example")
-    robot = load_assembly(spec.assembly)
-    if tool:
-        robot.frame_id(tool)
-        robot.tool_frame = tool
-    return robot
+    return robot.reduced(list(spec.lock)) if spec.lock else robot
 
 
 ENVIRONMENTS = ("paper_a", "paper_b", "paper_b_literal", "plane", "sphere", "cylinder")
@@ -384,6 +386,8 @@ def build(scenario: Scenario) -> Built:
     from .simulator import SimulatorParams
 
     robot = _load_robot(scenario.robot)
+    if scenario.simulation.gravity:  # the plant's and every controller model's gravity
+        robot = robot.with_gravity(scenario.simulation.gravity)
     frame = scenario.robot.tool_frame or None
     constraint = _constraint(scenario.environment, robot, frame)
     reference, q0, v0 = _reference(scenario, robot, constraint, robot.create_data())
@@ -416,5 +420,5 @@ def build(scenario: Scenario) -> Built:
     sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * sim.substeps), integrator=sim.integrator,
                                  baumgarte_alpha=scenario.environment.baumgarte_alpha,
                                  baumgarte_beta=scenario.environment.baumgarte_beta,
-                                 gravity=tuple(sim.gravity) if sim.gravity else None)
+                                 gravity=None)  # already in robot.model
     return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0)
