@@ -56,12 +56,15 @@ def simulate(scenario: Scenario | None = None, *, progress=None) -> Result:
     success, message = True, f"completed {sim_spec.duration:g} s"
     every = max(1, n_ticks // 100)
     t_wall = time.perf_counter()
+    t_ctrl = t_plant = 0.0
     i = 0
     for i in range(n_ticks + 1):
         t = i * Tc
         r = ref.evaluate(t)
         try:
+            c0 = time.perf_counter()
             u = controller.step(data, t, rec.q, rec.v, rec.f_c, r, dt=Tc)
+            t_ctrl += time.perf_counter() - c0
         except (FtpfError, np.linalg.LinAlgError, FloatingPointError) as exc:
             success, message = False, f"diverged at t = {t:.4f} s: the controller failed ({exc})"
             break
@@ -80,7 +83,9 @@ def simulate(scenario: Scenario | None = None, *, progress=None) -> Result:
             i += 1
             break
         try:
+            p0 = time.perf_counter()
             rec = sim.hold(u, Tc, sim_spec.substeps)
+            t_plant += time.perf_counter() - p0
         except SimulationError as exc:
             success, message = False, f"diverged at t = {t:.4f} s: {exc}"
             i += 1
@@ -90,7 +95,7 @@ def simulate(scenario: Scenario | None = None, *, progress=None) -> Result:
     wall = time.perf_counter() - t_wall
     arrays = {name: arr[:i] for name, arr in log_.items()}
     result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
-                    wall_time=wall)
+                    wall_time=wall, timing={"controller_s": t_ctrl, "plant_s": t_plant, "ticks": i})
     if not success:
         log.warning("%s: %s", scenario.name, message)
         if sim_spec.raise_on_failure:

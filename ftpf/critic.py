@@ -13,6 +13,7 @@ changed only by :func:`update`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -32,9 +33,13 @@ def basis_size(n: int) -> int:
     return n * (n + 1) // 2
 
 
+@lru_cache(maxsize=None)
 def basis_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Index arrays (I, J), each of length N, of the monomials m_I m_J, I <= J, lexicographic."""
+    """Index arrays (I, J), each of length N, of the monomials m_I m_J, I <= J, lexicographic
+    (cached per n and read-only: they are used at every control tick)."""
     I, J = np.triu_indices(n)
+    I.setflags(write=False)
+    J.setflags(write=False)
     return I, J
 
 

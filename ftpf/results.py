@@ -57,6 +57,7 @@ class Result:
     message: str = ""
     scenario: dict = field(default_factory=dict)
     wall_time: float = float("nan")  # s, how long the run took
+    timing: dict = field(default_factory=dict)  # s spent in the controller and in the plant
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -78,7 +79,7 @@ class Result:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp.npz")
         meta = {"success": bool(self.success), "message": self.message, "scenario": self.scenario,
-                "wall_time": self.wall_time, "format": "ftpf-result-1"}
+                "wall_time": self.wall_time, "timing": self.timing, "format": "ftpf-result-1"}
         with open(tmp, "wb") as fh:
             np.savez(fh, meta=np.array(json.dumps(meta)),
                      **{name: getattr(self, name) for name in ARRAY_NAMES})
@@ -97,4 +98,5 @@ class Result:
             raise FtpfError(f"not an ftpf result file ({exc})", where=str(path),
                             hint="give a .npz written by Result.save / ftpf run") from None
         return cls(**arrays, success=meta["success"], message=meta["message"],
-                   scenario=meta["scenario"], wall_time=meta.get("wall_time", float("nan")))
+                   scenario=meta["scenario"], wall_time=meta.get("wall_time", float("nan")),
+                   timing=meta.get("timing", {}))
