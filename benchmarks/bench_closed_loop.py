@@ -1,0 +1,96 @@
+"""Closed-loop speed: controller step, closed-loop step, wall time of a 60 s run, against the
+bare Pinocchio calls the plant makes.
+
+Run: ``python benchmarks/bench_closed_loop.py [--duration 60] [--rate 1000]``. For each robot
+(the paper's 2-joint arm, UR5 with 6 joints, Panda with its 7 arm joints) and controller it
+runs ``--duration`` s, then prints: us per controller step, us per plant period (RK4 with
+one sub-step), us per closed-loop tick, the wall time scaled to 60 s of simulated time, the
+us of the bare ``pin.forwardDynamics`` calls one tick makes (5 for RK4: 4 stages and the
+measurement), and the overhead ratio closed-loop / bare. A run that diverges is reported as
+such (its per-tick costs still count the ticks it made).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pinocchio as pin
+
+from ftpf.closed_loop import simulate
+from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario,
+                           SimulationSpec, _load_robot, paper_scenario)
+
+ARMS = {
+    "ur5": (RobotSpec(assembly="", example="ur5"), (0.0, -1.2, 1.5, -1.9, -1.57, 0.0)),
+    "panda": (RobotSpec(assembly="", example="panda", lock=("panda_finger_joint1", "panda_finger_joint2")),
+              (0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.8)),
+}
+
+
+def arm_scenario(name: str, controller: str, duration: float, rate: float) -> Scenario:
+    """Hold a pose pressing down on a table plane through the tool frame, fault on joint 1."""
+    spec, q0 = ARMS[name]
+    robot = _load_robot(spec)
+    data = robot.create_data()
+    pin.framesForwardKinematics(robot.model, data, np.array(q0))
+    z = float(data.oMf[robot.tool_frame_id].translation[2])
+    return Scenario(name=name, robot=spec, environment=EnvironmentSpec(kind="plane", normal=(0, 0, 1.0), offset=z),
+                    reference=ReferenceSpec(kind="hold", q0=q0, f_d=5.0),
+                    faults=({"kind": "step", "joint": 1, "value": 2.0, "onset": duration / 2},),
+                    controller=ControllerSpec(kind=controller, mode="corrected",
+                                              adp=AdpSpec(gain_scaling="inertia")),
+                    simulation=SimulationSpec(duration=duration, control_rate=rate))
+
+
+def bare_pinocchio_us(result_q, model, constraint, calls_per_tick: int) -> float:
+    """us of ``calls_per_tick`` bare forwardDynamics calls at a state of the run."""
+    data = model.createData()
+    q = result_q[len(result_q) // 2]
+    v = np.zeros(model.nv)
+    val = constraint.evaluate(model.createData(), q, v)
+    tau = np.zeros(model.nv)
+    n = 2000
+    t0 = time.perf_counter()
+    for _ in range(n):
+        pin.forwardDynamics(model, data, q, v, tau, val.J, val.Jdot_v)
+    return (time.perf_counter() - t0) / n * 1e6 * calls_per_tick
+
+
+def row(label: str, scenario: Scenario) -> str:
+    from ftpf.scenario import build
+
+    result = simulate(scenario)
+    ticks = max(1, result.timing.get("ticks", len(result)))
+    ctrl = result.timing["controller_s"] / ticks * 1e6
+    plant = result.timing["plant_s"] / ticks * 1e6
+    tick = result.wall_time / ticks * 1e6
+    built = build(scenario)
+    bare = bare_pinocchio_us(result.q, built.robot.model, built.constraint, 5)
+    wall60 = tick * 1e-6 * 60.0 * scenario.simulation.control_rate
+    status = "ok" if result.success else result.message.split(":")[0]
+    return (f"{label:<22} {built.robot.nv:>2} {ctrl:>8.1f} {plant:>8.1f} {tick:>8.1f} {wall60:>9.2f} "
+            f"{bare:>8.1f} {tick / bare:>6.1f}  {status}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="simulated s per run (default 60)")
+    parser.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz (default 1000)")
+    args = parser.parse_args(argv)
+    print(f"{'run':<22} {'nv':>2} {'ctrl us':>8} {'plant us':>8} {'tick us':>8} {'60 s wall':>9} "
+          f"{'bare us':>8} {'ratio':>6}  status")
+    for cfg in ("a", "b"):
+        for controller in ("adp", "baseline"):
+            print(row(f"paper-{cfg} {controller}", paper_scenario(cfg, controller=controller,
+                                                                  duration=args.duration)), flush=True)
+    for name in ARMS:
+        for controller in ("adp", "baseline"):
+            print(row(f"{name} {controller}", arm_scenario(name, controller, args.duration, args.rate)),
+                  flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
