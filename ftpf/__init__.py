@@ -7,7 +7,10 @@ from . import errors
 from .assembly import assemble, load_assembly
 from .constraints import (ConstraintStack, Cylinder, JointSpaceConstraint, Plane, Sphere,
                           paper_constraint_a, paper_constraint_b)
+from .closed_loop import simulate
 from .faults import FaultSet, make_fault, paper_fault_a, paper_fault_b
+from .results import Result
+from .scenario import Scenario, load_scenario, paper_scenario, with_overrides
 from .modules import load_kit
 from .robot import Robot
 from .simulator import Simulator, SimulatorParams, StepRecord
@@ -20,5 +23,6 @@ __all__ = [
     "Plane", "Sphere", "Cylinder", "ConstraintStack", "JointSpaceConstraint",
     "paper_constraint_a", "paper_constraint_b",
     "FaultSet", "make_fault", "paper_fault_a", "paper_fault_b",
-    "Simulator", "SimulatorParams", "StepRecord", "__version__",
+    "Simulator", "SimulatorParams", "StepRecord",
+    "Scenario", "load_scenario", "paper_scenario", "with_overrides", "simulate", "Result", "__version__",
 ]

@@ -11,6 +11,8 @@ import logging
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .errors import FtpfError
 
 __all__ = ["main", "build_parser", "load_robot"]
@@ -56,6 +58,69 @@ def _cmd_check(args) -> int:
     return 0 if ok else 1
 
 
+def _run_plan(controller: str, mode: str | None) -> list[tuple[str, str, str]]:
+    """(file stem, controller kind, mode) of each run ``ftpf run`` makes."""
+    modes = [mode] if mode else ["paper", "corrected"]
+    plan = []
+    if controller in ("adp", "all"):
+        plan += [(f"adp-{m}", "adp", m) for m in modes]
+    if controller in ("baseline", "all"):
+        plan.append(("baseline", "baseline", "corrected"))
+    return plan
+
+
+def _paper_config(scenario) -> str:
+    kind = scenario.environment.kind
+    return "a" if kind == "paper_a" else "b" if kind.startswith("paper_b") else ""
+
+
+def _cmd_run(args) -> int:
+    from tqdm import tqdm
+
+    from . import metrics
+    from .closed_loop import simulate
+    from .faults import FaultSet
+    from .report import write_report
+    from .scenario import load_scenario, parse_override, with_overrides
+
+    overrides = dict(parse_override(text) for text in args.set)
+    if args.duration is not None:
+        overrides["simulation.duration"] = args.duration
+    base = load_scenario(args.scenario, overrides)
+    out = Path(args.out) if args.out else Path("runs") / base.name
+    out.mkdir(parents=True, exist_ok=True)
+    onset = min((float(f.get("onset", 0.0)) for f in base.faults), default=None)
+    results = {}
+    for stem, kind, mode in _run_plan(args.controller, args.mode):
+        scenario = with_overrides(base, {"controller.kind": kind, "controller.mode": mode})
+        ticks = int(round(scenario.simulation.duration * scenario.simulation.control_rate))
+        with tqdm(total=ticks, desc=f"{base.name} {stem}", unit="tick", leave=False,
+                  disable=True if args.quiet else None) as bar:  # None: off when not a terminal
+            result = simulate(scenario, progress=lambda done, total: bar.update(done - bar.n))
+        result.save(out / f"{stem}.npz")
+        results[stem] = result
+    config = _paper_config(base)
+    command = "ftpf run " + " ".join(args.argv)
+    write_report(out, results, scenario_name=base.name, config=config, onset=onset, command=command)
+    if not args.no_plots:
+        from .plotting import paper_figures
+
+        paper_figures(results, out / "figures", config=config, scenario_name=base.name, fault_onset=onset)
+    post = (onset or 0.0) + metrics.POST_FAULT_DELAY
+    print(f"{base.name}: {base.simulation.duration:g} s, results in {out}/")
+    print(f"{'run':<14} {'status':<26} {'max e_q after fault [rad]':<28} {'max |f_c-f_d| after':<20} "
+          f"{'final W_K':<24} {'wall s':>6}")
+    for stem, r in results.items():
+        status = "ok" if r.success else r.message.split(":")[0]
+        eq = metrics.max_joint_error(r, post)
+        ef = metrics.max_force_error(r, post)
+        w = metrics.final_critic_weights(r)
+        print(f"{stem:<14} {status:<26} {np.array2string(eq, precision=3):<28} "
+              f"{np.array2string(ef, precision=3):<20} {np.array2string(w, precision=2):<24} {r.wall_time:>6.1f}")
+    print(f"report: {out / 'report.md'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ftpf",
@@ -79,12 +144,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=5, help="random states to check (default 5)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
     p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("run", help="run a scenario with the ADP controller and/or the baseline",
+                       description="Run a scenario (a TOML file or a shipped name: paper-a, paper-b) and "
+                                   "write DIR/<run>.npz (adp-paper, adp-corrected, baseline), "
+                                   "DIR/report.md, DIR/report.json and DIR/figures/*.png. Plain "
+                                   "'ftpf run paper-a' runs ADP in paper mode, ADP corrected and the "
+                                   "baseline.")
+    p.add_argument("scenario", help="scenario file or shipped name (paper-a, paper-b)")
+    p.add_argument("--controller", choices=["adp", "baseline", "all"], default="all",
+                   help="which controller(s) to run (default all)")
+    p.add_argument("--mode", choices=["paper", "corrected"], default=None,
+                   help="ADP mode (default: both)")
+    p.add_argument("--duration", type=float, default=None, help="simulated time, s (overrides the file)")
+    p.add_argument("--out", default=None, help="output folder (default runs/<scenario name>/)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field by dotted key, e.g. --set controller.adp.k_eq=5 "
+                        "(repeatable)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
     return parser
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[2:] if argv is None else argv[1:])
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ._io import atomic_write_text
 from .errors import ModelError
 from .validation import validate_urdf
 
@@ -34,12 +35,6 @@ _EXAMPLE_TOOL_FRAMES = {
     "kinova": "j2s6s200_end_effector",
 }
 _TOOL_NAME_HINTS = ("tcp", "tool0", "tool", "end_effector", "ee_link")
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 class Robot:
@@ -203,7 +198,7 @@ class Robot:
     def to_urdf(self, path=None) -> str:
         """The URDF text of this robot; also written (atomically) to ``path`` if given."""
         if path is not None:
-            _atomic_write_text(Path(path), self._urdf)
+            atomic_write_text(path, self._urdf)
         return self._urdf
 
     # ------------------------------------------------------------------ checks

@@ -23,7 +23,8 @@ from .errors import ScenarioError
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "BaselineSpec", "ControllerSpec",
            "SimulationSpec", "Scenario", "scenario_from_dict", "scenario_to_dict", "paper_scenario",
-           "build", "Built", "with_overrides"]
+           "build", "Built", "with_overrides", "load_scenario", "resolve_scenario_path",
+           "shipped_scenarios", "parse_override"]
 
 
 @dataclass(frozen=True)
@@ -70,9 +71,10 @@ class ReferenceSpec:
 class AdpSpec:
     """Gains of the ADP controller (Table 1; fusion gains of configuration A)."""
 
-    k_deq: float = 1.1          # s (velocity weight in m_a)
-    k_eq: float = 6.4           # 1 (position weight in m_a)
-    k_tau: float = 4.1          # force-integral weight in m_a
+    # fusion gains: a scalar, or one value per joint
+    k_deq: float = field(default=1.1, metadata={"vector": True})  # s (velocity weight in m_a)
+    k_eq: float = field(default=6.4, metadata={"vector": True})   # 1 (position weight in m_a)
+    k_tau: float = field(default=4.1, metadata={"vector": True})  # force-integral weight in m_a
     Q: float = 0.19             # cost weight on |m_a|^2
     R: float = 0.34             # cost weight on |u|^2, 1/(N·m)^2
     rho: float = 0.02           # cost weight on |F_hat|^2, 1/(N·m)^2
@@ -148,8 +150,11 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------- dict <-> tree
-def _coerce(value, default, path: str):
-    """``value`` converted to the type of the field's default."""
+def _coerce(value, default, path: str, vector: bool = False):
+    """``value`` converted to the type of the field's default (``vector``: a float field that
+    also takes a list of floats, one per joint)."""
+    if vector and isinstance(value, (list, tuple)):
+        return tuple(_coerce(v, 0.0, f"{path}[{i}]") for i, v in enumerate(value))
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value
@@ -201,7 +206,7 @@ def _from_dict(cls, data, path: str):
         if dataclasses.is_dataclass(default):
             kwargs[name] = _from_dict(type(default), value, sub)
         else:
-            kwargs[name] = _coerce(value, default, sub)
+            kwargs[name] = _coerce(value, default, sub, fields[name].metadata.get("vector", False))
     return cls(**kwargs)
 
 
@@ -243,6 +248,63 @@ def with_overrides(scenario: Scenario, overrides: dict) -> Scenario:
                                 hint=f"allowed keys there are {sorted(node)}")
         node[parts[-1]] = value
     return scenario_from_dict(data)
+
+
+# ---------------------------------------------------------------------------- files
+def default_scenarios_dir() -> Path:
+    """The shipped scenario files (examples/scenarios in a checkout, ftpf/_scenarios in a wheel)."""
+    here = Path(__file__).resolve().parent
+    checkout = here.parent / "examples" / "scenarios"
+    return checkout if checkout.is_dir() else here / "_scenarios"
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the shipped scenarios (``paper-a``, ``paper-b``, ...)."""
+    return sorted(p.stem.replace("_", "-") for p in default_scenarios_dir().glob("*.toml"))
+
+
+def resolve_scenario_path(name_or_path) -> Path:
+    """A scenario file: an existing path, or a shipped name such as ``paper-a``."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    shipped = default_scenarios_dir() / f"{str(name_or_path).replace('-', '_')}.toml"
+    if path.suffix in ("", ".toml") and len(path.parts) == 1 and shipped.is_file():
+        return shipped
+    raise ScenarioError("scenario file not found", where=str(name_or_path),
+                        hint=f"give a path to a .toml file or one of {shipped_scenarios()}")
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``"a.b=value"`` -> ``("a.b", value)``; the value is read as TOML (numbers, booleans,
+    lists, quoted strings), else taken as a plain string."""
+    import tomllib
+
+    if "=" not in text:
+        raise ScenarioError(f"override '{text}' has no '='", where="--set",
+                            hint="write key=value, e.g. simulation.duration=5")
+    key, raw = (part.strip() for part in text.split("=", 1))
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def load_scenario(name_or_path="paper-a", overrides: dict | None = None) -> Scenario:
+    """Read a scenario file (TOML) or a shipped name, then apply dotted-key overrides."""
+    import tomllib
+
+    path = resolve_scenario_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"not valid TOML ({exc})", where=str(path), hint="check the syntax") from None
+    try:
+        scenario = scenario_from_dict(data)
+    except ScenarioError as exc:
+        raise ScenarioError(exc.what, where=f"{path}", hint=exc.hint) from None
+    return with_overrides(scenario, overrides) if overrides else scenario
 
 
 # ---------------------------------------------------------------------------- presets
@@ -393,8 +455,21 @@ def build(scenario: Scenario) -> Built:
     reference, q0, v0 = _reference(scenario, robot, constraint, robot.create_data())
     faults = FaultSet.from_dict(list(scenario.faults), robot.nv)
     cs = scenario.controller
+    sim = scenario.simulation
+    for name, value, ok in (("simulation.duration", sim.duration, sim.duration > 0),
+                            ("simulation.control_rate", sim.control_rate, sim.control_rate > 0),
+                            ("simulation.substeps", sim.substeps, sim.substeps >= 1)):
+        if not ok:
+            raise ScenarioError(f"{name} = {value} must be positive", where="scenario [simulation]",
+                                hint="e.g. duration = 60 s, control_rate = 1000 Hz, substeps = 1")
     if cs.kind == "adp":
         a = cs.adp
+        for name in ("k_deq", "k_eq", "k_tau"):
+            value = getattr(a, name)
+            if isinstance(value, tuple) and len(value) != robot.nv:
+                raise ScenarioError(f"controller.adp.{name} has {len(value)} values, the robot has "
+                                    f"nv = {robot.nv} joints", where="scenario [controller.adp]",
+                                    hint="give a scalar or one value per joint")
         gains = {f.name: getattr(a, f.name) for f in dataclasses.fields(a) if f.name != "model_mass_error"}
         gains["W0"] = tuple(a.W0)
         gains["centres"] = tuple(a.centres)
@@ -412,11 +487,6 @@ def build(scenario: Scenario) -> Built:
     else:
         raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
                             hint="use 'adp' or 'baseline'")
-    sim = scenario.simulation
-    if not (sim.duration > 0 and sim.control_rate > 0 and sim.substeps >= 1):
-        raise ScenarioError(f"duration {sim.duration} s, control_rate {sim.control_rate} Hz and "
-                            f"substeps {sim.substeps} must be positive", where="scenario [simulation]",
-                            hint="e.g. 60 s at 1000 Hz with 1 substep")
     sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * sim.substeps), integrator=sim.integrator,
                                  baumgarte_alpha=scenario.environment.baumgarte_alpha,
                                  baumgarte_beta=scenario.environment.baumgarte_beta,

@@ -1,0 +1,109 @@
+"""`ftpf run` and the scenario files: every output file, array names and shapes, overrides,
+errors naming the field."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import ftpf
+from ftpf.cli import main
+from ftpf.errors import ScenarioError
+from ftpf.plotting import FIGURE_NAMES
+from ftpf.results import ARRAY_NAMES, Result
+from ftpf.scenario import paper_scenario, scenario_to_dict, shipped_scenarios
+
+
+def test_run_writes_every_file(tmp_path, capsys):
+    out = tmp_path / "a"
+    assert main(["run", "paper-a", "--duration", "0.3", "--out", str(out), "-q"]) == 0
+    text = capsys.readouterr().out
+    assert "adp-corrected" in text and "report.md" in text
+    for stem in ("adp-paper", "adp-corrected", "baseline"):
+        r = Result.load(out / f"{stem}.npz")
+        T = len(r)
+        shapes = {"t": (T,), "q": (T, 2), "v": (T, 2), "q_d": (T, 2), "v_d": (T, 2), "tau": (T, 2),
+                  "f_c": (T, 1), "f_d": (T, 1), "fault": (T, 2), "fault_hat": (T, 2), "phi": (T, 1),
+                  "W_K": (T, 0 if stem == "baseline" else 3)}
+        assert set(shapes) == set(ARRAY_NAMES)
+        for name, shape in shapes.items():
+            assert getattr(r, name).shape == shape, (stem, name)
+        assert r.scenario["controller"]["kind"] == ("baseline" if stem == "baseline" else "adp")
+    report = json.loads((out / "report.json").read_text())
+    assert set(report["runs"]) == {"adp-paper", "adp-corrected", "baseline"}
+    assert len(report["claims"]) == 5
+    md = (out / "report.md").read_text()
+    assert "| claim | paper | adp-paper | adp-corrected | baseline |" in md and "diverged at t = " in md
+    figures = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert figures == [f"fig{4 + i:02d}_{name}.png" for i, name in enumerate(FIGURE_NAMES)]
+
+
+def test_run_b_numbers_its_figures_13_to_21_and_respects_options(tmp_path):
+    out = tmp_path / "b"
+    assert main(["run", "paper-b", "--duration", "0.2", "--out", str(out), "-q", "--controller", "adp",
+                 "--mode", "corrected", "--set", "controller.adp.k_eq=5.0"]) == 0
+    assert sorted(p.name for p in out.glob("*.npz")) == ["adp-corrected.npz"]
+    assert Result.load(out / "adp-corrected.npz").scenario["controller"]["adp"]["k_eq"] == 5.0
+    names = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert names[0].startswith("fig13_") and names[-1].startswith("fig21_")
+    out2 = tmp_path / "nop"
+    assert main(["run", "paper-b", "--duration", "0.1", "--out", str(out2), "-q", "--controller", "baseline",
+                 "--no-plots"]) == 0
+    assert not (out2 / "figures").exists() and (out2 / "baseline.npz").is_file()
+
+
+def test_help(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["run", "--help"])
+    assert info.value.code == 0
+    text = capsys.readouterr().out
+    for option in ("--controller", "--mode", "--duration", "--out", "--set", "--no-plots"):
+        assert option in text
+
+
+@pytest.mark.parametrize("name", shipped_scenarios())
+def test_every_shipped_scenario_loads(name):
+    scenario = ftpf.load_scenario(name)
+    assert scenario.name == name
+
+
+def test_shipped_files_equal_the_python_presets():
+    assert ftpf.load_scenario("paper-a") == paper_scenario("a")
+    assert ftpf.load_scenario("paper-b") == paper_scenario("b")
+
+
+def test_an_override_changes_exactly_one_field():
+    base = scenario_to_dict(ftpf.load_scenario("paper-a"))
+    new = scenario_to_dict(ftpf.load_scenario("paper-a", overrides={"controller.adp.k_eq": 5.0}))
+    diffs = [(k, sk) for k in base for sk in (base[k] if isinstance(base[k], dict) else [None])
+             if (base[k] if sk is None else base[k][sk]) != (new[k] if sk is None else new[k][sk])]
+    assert diffs == [("controller", "adp")]
+    assert {k for k in base["controller"]["adp"]
+            if base["controller"]["adp"][k] != new["controller"]["adp"][k]} == {"k_eq"}
+
+
+@pytest.mark.parametrize("overrides,message", [
+    ({"simulation.duration": -1.0}, "simulation.duration = -1.0 must be positive"),
+    ({"controller.kind": "pid"}, "unknown controller kind 'pid'"),
+    ({"controller.adp.k_eq": [1.0, 2.0, 3.0]}, "controller.adp.k_eq has 3 values, the robot has nv = 2"),
+    ({"controller.adp.k_eq": "high"}, "controller.adp.k_eq = 'high' must be a number"),
+    ({"environment.kind": "wal"}, "unknown environment kind 'wal'"),
+])
+def test_bad_values_name_the_field(overrides, message):
+    with pytest.raises(ScenarioError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        ftpf.simulate(ftpf.load_scenario("paper-a", overrides={**overrides}))
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    assert main(["run", "paper-c", "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "paper-a" in err and "Traceback" not in err
+    assert main(["run", "paper-a", "--set", "simulation.durration=3", "--out", str(tmp_path)]) == 1
+    assert "unknown key 'durration'" in capsys.readouterr().err
+
+
+def test_per_joint_gains_are_accepted():
+    s = ftpf.load_scenario("paper-a", overrides={"controller.adp.k_eq": [6.4, 6.4], "simulation.duration": 0.1})
+    assert ftpf.simulate(s).success
