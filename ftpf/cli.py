@@ -91,12 +91,21 @@ def _cmd_run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     onset = min((float(f.get("onset", 0.0)) for f in base.faults), default=None)
     results = {}
+    live = None
+    if args.view:
+        from .visualization import LiveView, start_viewer
+
+        vis = start_viewer()
+        print(f"meshcat at {vis.url()} (open it in a browser)")
     for stem, kind, mode in _run_plan(args.controller, args.mode):
         scenario = with_overrides(base, {"controller.kind": kind, "controller.mode": mode})
         ticks = int(round(scenario.simulation.duration * scenario.simulation.control_rate))
+        if args.view:
+            live = LiveView(vis, scenario)
         with tqdm(total=ticks, desc=f"{base.name} {stem}", unit="tick", leave=False,
                   disable=True if args.quiet else None) as bar:  # None: off when not a terminal
-            result = simulate(scenario, progress=lambda done, total: bar.update(done - bar.n))
+            result = simulate(scenario, progress=lambda done, total: bar.update(done - bar.n),
+                              monitor=live)
         result.save(out / f"{stem}.npz")
         results[stem] = result
     config = _paper_config(base)
@@ -118,6 +127,25 @@ def _cmd_run(args) -> int:
         print(f"{stem:<14} {status:<26} {np.array2string(eq, precision=3):<28} "
               f"{np.array2string(ef, precision=3):<20} {np.array2string(w, precision=2):<24} {r.wall_time:>6.1f}")
     print(f"report: {out / 'report.md'}")
+    return 0
+
+
+def _cmd_view(args) -> int:
+    from .results import Result
+    from .visualization import build_scene, export_html, replay, start_viewer
+
+    result = Result.load(args.result)
+    window = tuple(args.window) if args.window else None
+    if args.html:
+        path = export_html(result, args.html, speed=args.speed, window=window, fps=args.fps)
+        print(f"wrote {path}: {result.scenario.get('name', '')}, {len(result)} samples"
+              + ("" if result.success else f" ({result.message})"))
+        return 0
+    vis = start_viewer(open_browser=args.open)
+    print(f"meshcat at {vis.url()} (open it in a browser)")
+    scene = build_scene(result, vis)
+    shown = replay(result, scene, speed=args.speed, window=window, fps=args.fps)
+    print(f"replayed {shown} frames" + ("" if result.success else f"; {result.message}"))
     return 0
 
 
@@ -163,7 +191,23 @@ def build_parser() -> argparse.ArgumentParser:
                         "(repeatable)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--view", action="store_true",
+                   help="show each run live in meshcat while it is simulated (needs a meshcat server)")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("view", help="replay a saved run in meshcat, or export it as one HTML file",
+                       description="Replay RESULT.npz (written by ftpf run) in meshcat: the robot, the "
+                                   "constraint surface, the contact-force arrow, the desired tool path "
+                                   "and the faulty joint marked while its fault is active. With --html, "
+                                   "write a self-contained animation instead (no server, no network).")
+    p.add_argument("result", help="a .npz written by ftpf run / Result.save")
+    p.add_argument("--html", default=None, metavar="OUT.html", help="write a self-contained HTML animation")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time (default 1)")
+    p.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"), default=None,
+                   help="time window to play, s (default: the whole run)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    p.add_argument("--open", action="store_true", help="open the viewer in a browser")
+    p.set_defaults(func=_cmd_view)
     return parser
 
 

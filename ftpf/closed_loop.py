@@ -26,7 +26,7 @@ __all__ = ["simulate"]
 log = logging.getLogger(__name__)
 
 
-def simulate(scenario: Scenario | None = None, *, progress=None) -> Result:
+def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -> Result:
     """Run one scenario.
 
     Parameters
@@ -35,6 +35,9 @@ def simulate(scenario: Scenario | None = None, *, progress=None) -> Result:
         Default: ``Scenario()`` (the paper's configuration A, corrected ADP).
     progress : callable, optional
         ``progress(done_ticks, total_ticks)``, called every 1 % of the run.
+    monitor : callable, optional
+        ``monitor(t, q, f_c, fault)`` called at ``monitor.rate`` Hz of simulated time (default
+        30), e.g. a live viewer (:class:`ftpf.visualization.LiveView`).
 
     Returns
     -------
@@ -55,6 +58,7 @@ def simulate(scenario: Scenario | None = None, *, progress=None) -> Result:
     data = controller.create_data(built.q0, built.v0)
     success, message = True, f"completed {sim_spec.duration:g} s"
     every = max(1, n_ticks // 100)
+    every_monitor = max(1, int(round(sim_spec.control_rate / getattr(monitor, "rate", 30.0))))
     t_wall = time.perf_counter()
     t_ctrl = t_plant = 0.0
     i = 0
@@ -92,6 +96,8 @@ def simulate(scenario: Scenario | None = None, *, progress=None) -> Result:
             break
         if progress is not None and i % every == 0:
             progress(i, n_ticks)
+        if monitor is not None and i % every_monitor == 0:
+            monitor(t, rec.q, rec.f_c, log_["fault"][i])
     wall = time.perf_counter() - t_wall
     arrays = {name: arr[:i] for name, arr in log_.items()}
     result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
