@@ -20,7 +20,7 @@ import pinocchio as pin
 
 from ftpf.closed_loop import simulate
 from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario,
-                           SimulationSpec, _load_robot, paper_scenario)
+                           SimulationSpec, robot_from_spec, paper_scenario)
 
 ARMS = {
     "ur5": (RobotSpec(assembly="", example="ur5"), (0.0, -1.2, 1.5, -1.9, -1.57, 0.0)),
@@ -32,7 +32,7 @@ ARMS = {
 def arm_scenario(name: str, controller: str, duration: float, rate: float) -> Scenario:
     """Hold a pose pressing down on a table plane through the tool frame, fault on joint 1."""
     spec, q0 = ARMS[name]
-    robot = _load_robot(spec)
+    robot = robot_from_spec(spec)
     data = robot.create_data()
     pin.framesForwardKinematics(robot.model, data, np.array(q0))
     z = float(data.oMf[robot.tool_frame_id].translation[2])

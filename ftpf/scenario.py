@@ -24,7 +24,7 @@ from .errors import ScenarioError
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "BaselineSpec", "ControllerSpec",
            "SimulationSpec", "Scenario", "scenario_from_dict", "scenario_to_dict", "paper_scenario",
            "build", "Built", "with_overrides", "load_scenario", "resolve_scenario_path",
-           "shipped_scenarios", "parse_override"]
+           "shipped_scenarios", "parse_override", "robot_from_spec"]
 
 
 @dataclass(frozen=True)
@@ -354,7 +354,8 @@ class Built:
     v0: np.ndarray
 
 
-def _load_robot(spec: RobotSpec):
+def robot_from_spec(spec: RobotSpec):
+    """The Robot a RobotSpec names (assembly, URDF or example-robot-data), joints locked."""
     from .assembly import load_assembly
     from .robot import Robot
 
@@ -447,7 +448,7 @@ def build(scenario: Scenario) -> Built:
     from .robot import Robot
     from .simulator import SimulatorParams
 
-    robot = _load_robot(scenario.robot)
+    robot = robot_from_spec(scenario.robot)
     if scenario.simulation.gravity:  # the plant's and every controller model's gravity
         robot = robot.with_gravity(scenario.simulation.gravity)
     frame = scenario.robot.tool_frame or None

@@ -165,10 +165,10 @@ def build_scene(result, vis=None) -> Scene:
     g = meshcat.geometry
     from pinocchio.visualize import MeshcatVisualizer
 
-    from .scenario import _load_robot, scenario_from_dict
+    from .scenario import robot_from_spec, scenario_from_dict
 
     scenario = scenario_from_dict(result.scenario)
-    robot = _load_robot(scenario.robot)
+    robot = robot_from_spec(scenario.robot)
     if vis is None:
         vis = meshcat.Visualizer(window=RecordingWindow())
     viz = MeshcatVisualizer(robot.model, robot.collision_model, robot.visual_model)
