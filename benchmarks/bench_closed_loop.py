@@ -19,8 +19,8 @@ import numpy as np
 import pinocchio as pin
 
 from ftpf.closed_loop import simulate
-from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario,
-                           SimulationSpec, robot_from_spec, paper_scenario)
+from ftpf.scenario import (AdpSpec, BaselineSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec,
+                           Scenario, SimulationSpec, paper_scenario, robot_from_spec)
 
 ARMS = {
     "ur5": (RobotSpec(assembly="", example="ur5"), (0.0, -1.2, 1.5, -1.9, -1.57, 0.0)),
@@ -40,7 +40,8 @@ def arm_scenario(name: str, controller: str, duration: float, rate: float) -> Sc
                     reference=ReferenceSpec(kind="hold", q0=q0, f_d=5.0),
                     faults=({"kind": "step", "joint": 1, "value": 2.0, "onset": duration / 2},),
                     controller=ControllerSpec(kind=controller, mode="corrected",
-                                              adp=AdpSpec(gain_scaling="inertia")),
+                                              adp=AdpSpec(gain_scaling="inertia"),
+                                              baseline=BaselineSpec(gain_scaling="inertia")),
                     simulation=SimulationSpec(duration=duration, control_rate=rate))
 
 

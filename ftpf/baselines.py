@@ -64,6 +64,13 @@ class BaselineParams:
         Force-integral gain, 1/s.
     mass_error : float or tuple
         Relative error of the nominal link masses (see :func:`nominal_model`).
+    gain_scaling : str
+        ``"none"``: K_s and k_r are joint torques (the prototype's, tuned on the paper's 1 kg
+        arm); ``"inertia"``: the feedback is mapped through ``M_hat(q) / m_ref``, so light
+        distal joints (a wrist of 0.01 kg·m^2) are not driven far beyond what a 1 kHz loop
+        can hold.
+    m_ref : float
+        kg·m^2, the joint inertia the torque gains were tuned for.
     """
 
     Lambda: float = 10.0
@@ -72,6 +79,8 @@ class BaselineParams:
     phi: float = 0.05
     k_i: float = 50.0
     mass_error: object = 0.2
+    gain_scaling: str = "none"
+    m_ref: float = 1.0
 
 
 @dataclass
@@ -105,7 +114,10 @@ class RobustHybridController:
         M = pin.crba(model, d, q)
         M = np.triu(M) + np.triu(M, 1).T
         h = pin.nonLinearEffects(model, d, q, v)
-        tau_m = M @ (ref.a_d - p.Lambda * de) + h - p.K_s * s - p.k_r * np.clip(s / p.phi, -1.0, 1.0)
+        feedback = p.K_s * s + p.k_r * np.clip(s / p.phi, -1.0, 1.0)
+        if p.gain_scaling == "inertia":  # the gains act on a joint of inertia m_ref
+            feedback = M @ feedback / p.m_ref
+        tau_m = M @ (ref.a_d - p.Lambda * de) + h - feedback
         cval = self.constraint.calc(d, q, v)
         J = cval.J
         MinvJt = np.linalg.solve(M, J.T)

@@ -108,6 +108,8 @@ class BaselineSpec:
     phi: float = 0.05           # rad/s, boundary layer
     k_i: float = 50.0           # 1/s, force-integral gain
     mass_error: float = 0.2     # nominal link masses x(1 + e), x(1 - e), ...
+    gain_scaling: str = "none"  # none | inertia: feedback through M_hat(q) / m_ref
+    m_ref: float = 1.0          # kg·m^2, the joint inertia K_s and k_r were tuned for
 
 
 @dataclass(frozen=True)
@@ -484,7 +486,8 @@ def build(scenario: Scenario) -> Built:
     elif cs.kind == "baseline":
         b = cs.baseline
         controller = RobustHybridController(robot, constraint, BaselineParams(
-            Lambda=b.Lambda, K_s=b.K_s, k_r=b.k_r, phi=b.phi, k_i=b.k_i, mass_error=b.mass_error))
+            Lambda=b.Lambda, K_s=b.K_s, k_r=b.k_r, phi=b.phi, k_i=b.k_i, mass_error=b.mass_error,
+            gain_scaling=b.gain_scaling, m_ref=b.m_ref))
     else:
         raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
                             hint="use 'adp' or 'baseline'")

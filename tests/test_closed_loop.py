@@ -106,6 +106,27 @@ def test_baseline_runs_and_has_no_estimates():
     assert metrics.max_joint_error(result, 1.0)[0] < 5e-3
 
 
+def test_baseline_with_inertia_scaling_holds_the_panda_at_1khz():
+    """The baseline's torque gains, tuned on the paper's 1 kg arm, are far too stiff for the
+    Panda's wrist at 1 kHz; mapped through M_hat / m_ref they hold it (issue 6, item 2)."""
+    from ftpf.scenario import BaselineSpec, robot_from_spec
+
+    spec = RobotSpec(assembly="", example="panda", lock=("panda_finger_joint1", "panda_finger_joint2"))
+    q0 = (0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.8)
+    robot = robot_from_spec(spec)
+    data = robot.create_data()
+    pin.framesForwardKinematics(robot.model, data, np.array(q0))
+    z = float(data.oMf[robot.tool_frame_id].translation[2])
+    s = Scenario(name="panda-table", robot=spec, environment=EnvironmentSpec(kind="plane", normal=(0, 0, 1.0), offset=z),
+                 reference=ReferenceSpec(kind="hold", q0=q0, f_d=5.0),
+                 controller=ControllerSpec(kind="baseline", baseline=BaselineSpec(gain_scaling="inertia")),
+                 simulation=SimulationSpec(duration=1.0))
+    result = simulate(s)
+    assert result.success, result.message
+    assert np.max(metrics.max_joint_error(result, 0.5)) < 5e-3
+    assert metrics.max_force_error(result, 0.5)[0] < 0.5
+
+
 def test_paper_mode_diverges_and_says_when():
     """SPEC 10 items 1, 8, 11: the printed equations diverge; the run stops and keeps its data."""
     result = simulate(paper_scenario("a", mode="paper", duration=5.0))
