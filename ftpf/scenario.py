@@ -52,6 +52,7 @@ class EnvironmentSpec:
     axis: tuple = (0.0, 0.0, 1.0)     # cylinder axis direction
     radius: float = 1.0         # m, sphere / cylinder radius
     form: str = "distance"      # sphere/cylinder: distance (|d| - r) | squared ((|d|^2 - r^2)/2)
+    through_tool: bool = False  # plane: set the offset so that it passes through the tool at reference.q0
     baumgarte_alpha: float = 20.0  # 1/s
     baumgarte_beta: float = 20.0   # 1/s
 
@@ -60,8 +61,13 @@ class EnvironmentSpec:
 class ReferenceSpec:
     """The desired motion and force."""
 
-    kind: str = "paper_a"       # paper_a | paper_b | hold (q_d = q0 constant)
-    q0: tuple = ()              # rad, the configuration of a "hold" reference (put on Phi = 0)
+    kind: str = "paper_a"       # paper_a | paper_b | hold (q_d = q0) | line | circle (tool path, IK)
+    q0: tuple = ()              # rad: the held configuration (hold), or the IK posture (line, circle)
+    path_offset: tuple = (0.0, 0.0, 0.0)  # m, path centre relative to the tool at q0 (line, circle)
+    path_dir: tuple = (0.0, 1.0, 0.0)     # line direction / the circle's first axis
+    path_dir2: tuple = (1.0, 0.0, 0.0)    # the circle's second axis
+    path_size: float = 0.1      # m, line amplitude / circle radius
+    path_omega: float = 1.0     # rad/s
     f_d: float = 5.0            # desired contact force (multiplier units: N for normalised Phi)
     initial_offset: float = 0.05  # rad, q(0) = q_d(0) + offset on joint `offset_joint`, along Phi
     offset_joint: int = 0       # 0-based joint index of the initial offset
@@ -384,7 +390,15 @@ def robot_from_spec(spec: RobotSpec):
 ENVIRONMENTS = ("paper_a", "paper_b", "paper_b_literal", "plane", "sphere", "cylinder")
 
 
-def _constraint(spec: EnvironmentSpec, robot, frame):
+def _tool_position(robot, q, frame) -> np.ndarray:
+    import pinocchio as pin
+
+    data = robot.create_data()
+    pin.framesForwardKinematics(robot.model, data, np.asarray(q, dtype=float))
+    return data.oMf[robot.frame_id(frame or robot.tool_frame)].translation.copy()
+
+
+def _constraint(spec: EnvironmentSpec, robot, frame, tool_at_q0=None):
     from . import constraints as c
 
     if spec.kind == "paper_a":
@@ -393,7 +407,9 @@ def _constraint(spec: EnvironmentSpec, robot, frame):
         return c.paper_constraint_b(robot, l1=spec.l1, l2=spec.l2, wall=spec.wall,
                                     relative=spec.kind == "paper_b")
     if spec.kind == "plane":
-        return c.Plane(robot, normal=spec.normal, offset=spec.offset, frame=frame)
+        offset = spec.offset if tool_at_q0 is None else float(
+            np.asarray(spec.normal, dtype=float) @ tool_at_q0 / np.linalg.norm(spec.normal))
+        return c.Plane(robot, normal=spec.normal, offset=offset, frame=frame)
     if spec.kind == "sphere":
         return c.Sphere(robot, center=spec.center, radius=spec.radius, frame=frame, form=spec.form)
     if spec.kind == "cylinder":
@@ -419,6 +435,22 @@ def _reference(scenario: Scenario, robot, constraint, data):
             q = q.copy()
             q[1] = ref.elbow_from(q[0])[0]
             return q
+    elif spec.kind in ("line", "circle"):
+        from .trajectories import CirclePath, LinePath, TaskSpaceReference, project_onto_constraint
+
+        if len(spec.q0) != robot.nq:
+            raise ScenarioError(f"reference.q0 has {len(spec.q0)} values, the robot has nq = {robot.nq}",
+                                where="scenario [reference]", hint="the IK posture: one angle per joint, rad")
+        frame = scenario.robot.tool_frame or None
+        centre = _tool_position(robot, spec.q0, frame) + np.asarray(spec.path_offset, dtype=float)
+        path = (LinePath(centre, spec.path_dir, spec.path_size, spec.path_omega) if spec.kind == "line" else
+                CirclePath(centre, spec.path_dir, spec.path_dir2, spec.path_size, spec.path_omega))
+        ref = TaskSpaceReference(robot, path, duration=scenario.simulation.duration,
+                                 rate=scenario.simulation.control_rate, q_posture=np.array(spec.q0, dtype=float),
+                                 f_d=spec.f_d, k=constraint.k, frame=frame)
+
+        def solve(q):
+            return project_onto_constraint(constraint, data, robot.model, q)
     elif spec.kind == "hold":
         from .trajectories import HoldReference, project_onto_constraint
 
@@ -432,8 +464,7 @@ def _reference(scenario: Scenario, robot, constraint, data):
             return project_onto_constraint(constraint, data, robot.model, q)
     else:
         raise ScenarioError(f"unknown reference kind '{spec.kind}'", where="scenario [reference]",
-                            hint="use 'paper_a', 'paper_b' or 'hold' (task-space references come "
-                                 "with issue 6)")
+                            hint="use paper_a, paper_b, hold, line or circle")
     if not 0 <= spec.offset_joint < robot.nv:
         raise ScenarioError(f"reference.offset_joint = {spec.offset_joint} is not a joint of a "
                             f"{robot.nv}-joint robot", where="scenario [reference]", hint="0-based index")
@@ -454,7 +485,13 @@ def build(scenario: Scenario) -> Built:
     if scenario.simulation.gravity:  # the plant's and every controller model's gravity
         robot = robot.with_gravity(scenario.simulation.gravity)
     frame = scenario.robot.tool_frame or None
-    constraint = _constraint(scenario.environment, robot, frame)
+    env = scenario.environment
+    tool_at_q0 = (_tool_position(robot, scenario.reference.q0, frame)
+                  if env.through_tool and len(scenario.reference.q0) == robot.nq else None)
+    if env.through_tool and tool_at_q0 is None:
+        raise ScenarioError("environment.through_tool needs reference.q0 (one angle per joint)",
+                            where="scenario [environment]", hint="set reference.q0")
+    constraint = _constraint(env, robot, frame, tool_at_q0)
     reference, q0, v0 = _reference(scenario, robot, constraint, robot.create_data())
     faults = FaultSet.from_dict(list(scenario.faults), robot.nv)
     cs = scenario.controller

@@ -21,6 +21,7 @@ import numpy as np
 from .errors import ScenarioError
 
 __all__ = ["RefSample", "Reference", "PaperReferenceA", "PaperReferenceB", "HoldReference",
+           "PathSample", "LinePath", "CirclePath", "TaskSpaceReference",
            "consistent_initial_state", "project_onto_constraint"]
 
 
@@ -123,6 +124,157 @@ class HoldReference(Reference):
 
     def evaluate(self, t: float) -> RefSample:
         return RefSample(self.q_d.copy(), np.zeros(self.nv), np.zeros(self.nv), self.f_d.copy())
+
+
+@dataclass(frozen=True)
+class PathSample:
+    """A desired tool position p (3,) and its first two time derivatives, m, m/s, m/s^2."""
+
+    p: np.ndarray
+    dp: np.ndarray
+    ddp: np.ndarray
+
+
+class LinePath:
+    """p(t) = centre + amplitude sin(omega t) u: a back-and-forth line through ``centre`` along
+    the unit direction ``u`` (m, rad/s). On a plane when ``centre`` is and ``u`` is tangent."""
+
+    def __init__(self, centre, direction, amplitude: float, omega: float):
+        self.c = np.asarray(centre, dtype=float)
+        u = np.asarray(direction, dtype=float)
+        self.u = u / np.linalg.norm(u)
+        self.A, self.w = float(amplitude), float(omega)
+
+    def __call__(self, t: float) -> PathSample:
+        s, c = np.sin(self.w * t), np.cos(self.w * t)
+        return PathSample(self.c + self.A * s * self.u, self.A * self.w * c * self.u,
+                          -self.A * self.w**2 * s * self.u)
+
+
+class CirclePath:
+    """p(t) = centre + r (cos(omega t) e1 + sin(omega t) e2), e1, e2 orthonormal (m, rad/s)."""
+
+    def __init__(self, centre, e1, e2, radius: float, omega: float):
+        self.c = np.asarray(centre, dtype=float)
+        self.e1 = np.asarray(e1, dtype=float) / np.linalg.norm(e1)
+        e2 = np.asarray(e2, dtype=float)
+        e2 = e2 - (e2 @ self.e1) * self.e1
+        self.e2 = e2 / np.linalg.norm(e2)
+        self.r, self.w = float(radius), float(omega)
+
+    def __call__(self, t: float) -> PathSample:
+        c, s = np.cos(self.w * t), np.sin(self.w * t)
+        rw = self.r * self.w
+        return PathSample(self.c + self.r * (c * self.e1 + s * self.e2), rw * (-s * self.e1 + c * self.e2),
+                          -rw * self.w * (c * self.e1 + s * self.e2))
+
+
+#: IK convergence: position residual, m.
+IK_TOL = 1e-12
+#: Smallest singular value of the task Jacobian (relative) before the path counts as singular.
+IK_SINGULAR = 1e-6
+
+
+class TaskSpaceReference(Reference):
+    """q_d(t), v_d, a_d from a tool path by inverse kinematics (issue 6), consistent with the
+    constraint: Phi(q_d) = 0, J v_d = 0, J a_d + Jdot v_d = 0 to round-off when the path lies
+    on the surface.
+
+    The task is the tool position (its rows the arm can move: a planar arm has two); the
+    remaining freedom goes to a null-space posture ``q_posture``: q_d(t) is the IK solution
+    reached by Gauss-Newton steps with a null-space pull towards the posture, continued along
+    the path from the previous sample. v_d and a_d are the differential-kinematics solutions
+    ``J+ (dp) `` and ``J+ (ddp - Jdot v_d)`` plus the null-space part of the numerical derivative
+    of q_d (so v_d follows dq_d/dt while J v_d = dp holds exactly). The path is solved on the
+    control grid at construction: an unreachable point or a singular configuration fails
+    before the run, saying where on the path.
+    """
+
+    def __init__(self, robot, path, *, duration: float, rate: float, q_posture, f_d, k: int = 1,
+                 frame: str | None = None, null_gain: float = 0.5, max_iter: int = 100):
+        import pinocchio as pin
+
+        self.robot, self.model = robot, robot.model
+        self.nq, self.nv, self.k = robot.nq, robot.nv, k
+        self.fid = robot.frame_id(frame or robot.tool_frame)
+        self.path, self.rate = path, float(rate)
+        self.f_d = np.broadcast_to(np.asarray(f_d, dtype=float), (k,)).copy()
+        self.q_post = np.asarray(q_posture, dtype=float)
+        if self.q_post.shape != (self.nq,):
+            raise ScenarioError(f"posture has {self.q_post.size} values, the robot has nq = {self.nq}",
+                                where="task-space reference", hint="one angle per joint, rad")
+        self._data = robot.create_data()
+        n = int(round(duration * rate)) + 1
+        self._q = np.empty((n, self.nq))
+        q = self.q_post.copy()
+        for i in range(n):
+            q = self._solve(i / rate, q, null_gain, max_iter)
+            self._q[i] = q
+        self._pin = pin
+
+    # -- kinematics helpers
+    def _pos_jac(self, q):
+        import pinocchio as pin
+
+        pin.framesForwardKinematics(self.model, self._data, q)
+        p = self._data.oMf[self.fid].translation.copy()
+        J = pin.computeFrameJacobian(self.model, self._data, q, self.fid,
+                                     pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).reshape(6, self.nv)[:3]
+        return p, J
+
+    def _pinv(self, J, t, q):
+        U, s, Vt = np.linalg.svd(J, full_matrices=False)
+        rank = int(np.sum(s > 1e-9 * max(s[0], 1e-12)))
+        if rank == 0 or s[rank - 1] < IK_SINGULAR * max(s[0], 1.0):
+            raise ScenarioError(f"the reference passes through a singular configuration at t = {t:.4g} s "
+                                f"(smallest task singular value {s[rank - 1] if rank else 0:.2e})",
+                                where=f"task-space reference, q = {np.array2string(q, precision=3)}",
+                                hint="move the path away from the workspace boundary or change the posture")
+        return (Vt[:rank].T / s[:rank]) @ U[:, :rank].T
+
+    def _solve(self, t, q, null_gain, max_iter):
+        import pinocchio as pin
+
+        target = self.path(t).p
+        for _ in range(max_iter):
+            p, J = self._pos_jac(q)
+            Jp = self._pinv(J, t, q)
+            r = target - p
+            r_task = J @ Jp @ r  # the part of the error the arm can correct
+            N = np.eye(self.nv) - Jp @ J
+            null = null_gain * (N @ pin.difference(self.model, q, self.q_post))
+            if np.linalg.norm(r) < IK_TOL and np.linalg.norm(null) < 1e-10:
+                return q
+            q = pin.integrate(self.model, q, Jp @ r + null)
+        if np.linalg.norm(r - r_task) > 1e-9 or np.linalg.norm(r) > 1e-9:
+            raise ScenarioError(f"the path point {np.array2string(target, precision=4)} m at t = {t:.4g} s "
+                                f"is not reachable (tool {np.linalg.norm(r):.3e} m away after {max_iter} steps)",
+                                where="task-space reference", hint="shrink the path or move it closer to the base")
+        return q
+
+    def evaluate(self, t: float) -> RefSample:
+        pin = self._pin
+        i = int(round(t * self.rate))
+        if abs(i / self.rate - t) > 1e-9 or not 0 <= i < len(self._q):
+            raise ScenarioError(f"t = {t} s is not on the reference's grid of {self.rate:g} Hz "
+                                f"over [0, {(len(self._q) - 1) / self.rate:g}] s", where="task-space reference",
+                                hint="evaluate at control ticks")
+        q = self._q[i]
+        h = 1.0 / self.rate
+        lo, hi = max(i - 1, 0), min(i + 1, len(self._q) - 1)
+        dq_fd = pin.difference(self.model, self._q[lo], self._q[hi]) / ((hi - lo) * h)
+        ddq_fd = (pin.difference(self.model, q, self._q[hi]) - pin.difference(self.model, self._q[lo], q)) / h**2 \
+            if hi - lo == 2 else np.zeros(self.nv)
+        s = self.path(t)
+        _, J = self._pos_jac(q)
+        Jp = self._pinv(J, t, q)
+        v = dq_fd + Jp @ (s.dp - J @ dq_fd)
+        pin.forwardKinematics(self.model, self._data, q, v, np.zeros(self.nv))
+        pin.updateFramePlacement(self.model, self._data, self.fid)
+        acc0 = pin.getFrameClassicalAcceleration(self.model, self._data, self.fid,
+                                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
+        a = ddq_fd + Jp @ (s.ddp - acc0 - J @ ddq_fd)
+        return RefSample(q.copy(), v, a, self.f_d.copy())
 
 
 def project_onto_constraint(constraint, data, model, q, *, tol: float = 1e-12, max_iter: int = 50):
