@@ -62,11 +62,6 @@ class Result:
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
-    @property
-    def e_q(self) -> np.ndarray:
-        """Joint error q - q_d, shape (T, nq) (nq == nv robots; see metrics for the general case)."""
-        return self.q - self.q_d
-
     def window(self, t0: float = -np.inf, t1: float = np.inf) -> np.ndarray:
         """Bool mask (T,) of the samples with t0 <= t <= t1."""
         return (self.t >= t0) & (self.t <= t1)

@@ -75,9 +75,10 @@ class Robot:
     @classmethod
     def from_urdf_string(cls, urdf: str, *, name: str | None = None, tool_frame: str | None = None,
                          package_dirs=None, source: str | None = None,
-                         modules: tuple[str, ...] = ()) -> "Robot":
-        """Validate a URDF text and build the Pinocchio models from it."""
-        info = validate_urdf(urdf)
+                         modules: tuple[str, ...] = (), validate: bool = True) -> "Robot":
+        """Validate a URDF text and build the Pinocchio models from it (``validate=False``
+        only for text already validated, e.g. by :meth:`from_urdf` with the file's name)."""
+        info = validate_urdf(urdf) if validate else None
         model = pin.buildModelFromXML(urdf)
         dirs = [os.fspath(d) for d in (package_dirs or [])]
         try:
@@ -88,7 +89,7 @@ class Robot:
         except (ValueError, RuntimeError) as exc:
             raise ModelError(f"geometry could not be loaded ({exc})", where=source or "<urdf>",
                              hint="pass package_dirs= where the meshes' package:// roots live")
-        return cls(model, visual, collision, urdf=urdf, name=name or info.name or "robot",
+        return cls(model, visual, collision, urdf=urdf, name=name or (info.name if info else model.name) or "robot",
                    tool_frame=tool_frame, source=source, modules=modules)
 
     @classmethod
@@ -96,12 +97,12 @@ class Robot:
         """Load any URDF file. Mesh ``package://`` URIs are looked up in ``package_dirs``
         (default: the file's folder and its parents)."""
         path = Path(path)
-        validate_urdf(path)
+        info = validate_urdf(path)  # errors name the file
         urdf = path.read_text()
         if package_dirs is None:
             package_dirs = [path.parent, *list(path.resolve().parents)[:3]]
-        return cls.from_urdf_string(urdf, name=None, tool_frame=tool_frame,
-                                    package_dirs=package_dirs, source=str(path))
+        return cls.from_urdf_string(urdf, name=info.name or path.stem, tool_frame=tool_frame,
+                                    package_dirs=package_dirs, source=str(path), validate=False)
 
     @classmethod
     def from_example(cls, name: str, *, tool_frame: str | None = None) -> "Robot":
