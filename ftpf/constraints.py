@@ -20,6 +20,7 @@ the measured contact force is ``f_c = -lambda``, the force the robot exerts alon
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -100,9 +101,9 @@ class JointSpaceConstraint(Constraint):
         self._phi, self._jac, self._jdv = phi, jacobian, jdot_v
 
     def calc(self, data, q, v) -> ConstraintValue:
-        return ConstraintValue(np.atleast_1d(np.asarray(self._phi(q), dtype=float)),
-                               np.atleast_2d(np.asarray(self._jac(q), dtype=float)),
-                               np.atleast_1d(np.asarray(self._jdv(q, v), dtype=float)))
+        return ConstraintValue(np.asarray(self._phi(q), dtype=float).reshape(self.k),
+                               np.asarray(self._jac(q), dtype=float).reshape(self.k, self.nv),
+                               np.asarray(self._jdv(q, v), dtype=float).reshape(self.k))
 
 
 def _paper_joints(robot, joints):
@@ -129,12 +130,12 @@ def paper_constraint_a(robot, *, l1: float = 1.0, l2: float = 1.0, offset: float
 
     def jac(q):
         J = np.zeros((1, nv))
-        J[0, j] = -l2 * np.sin(q[j])
+        J[0, j] = -l2 * math.sin(q[j])
         return J
 
     return JointSpaceConstraint(
-        nv, lambda q: [l1 + l2 * np.cos(q[j]) - offset], jac,
-        lambda q, v: [-l2 * np.cos(q[j]) * v[j] ** 2], name="paper_a")
+        nv, lambda q: np.array([l1 + l2 * math.cos(q[j]) - offset]), jac,
+        lambda q, v: np.array([-l2 * math.cos(q[j]) * v[j] ** 2]), name="paper_a")
 
 
 def paper_constraint_b(robot, *, l1: float = 1.0, l2: float = 1.0, wall: float = 1.0,
@@ -153,19 +154,19 @@ def paper_constraint_b(robot, *, l1: float = 1.0, l2: float = 1.0, wall: float =
 
     def phi(q):
         a, b = angles(q)
-        return [l1 * np.cos(a) + l2 * np.cos(b) - wall]
+        return np.array([l1 * math.cos(a) + l2 * math.cos(b) - wall])
 
     def jac(q):
         a, b = angles(q)
         J = np.zeros((1, nv))
-        J[0, i] = -l1 * np.sin(a) - (l2 * np.sin(b) if relative else 0.0)
-        J[0, j] = -l2 * np.sin(b)
+        J[0, i] = -l1 * math.sin(a) - (l2 * math.sin(b) if relative else 0.0)
+        J[0, j] = -l2 * math.sin(b)
         return J
 
     def jdot_v(q, v):
         a, b = angles(q)
         da, db = v[i], (v[i] + v[j]) if relative else v[j]
-        return [-l1 * np.cos(a) * da**2 - l2 * np.cos(b) * db**2]
+        return np.array([-l1 * math.cos(a) * da**2 - l2 * math.cos(b) * db**2])
 
     return JointSpaceConstraint(nv, phi, jac, jdot_v,
                                 name="paper_b" if relative else "paper_b_literal")

@@ -15,6 +15,7 @@ constraint set in the metric of M (an inelastic impact).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -191,7 +192,7 @@ class Simulator:
 
     def _check_rank(self, J: np.ndarray, t: float, q: np.ndarray) -> None:
         if J.shape[0] == 1:
-            smin = smax = float(np.linalg.norm(J))
+            smin = smax = math.sqrt(float(J[0] @ J[0]))
         else:
             s = np.linalg.svd(J, compute_uv=False)
             smin, smax = float(s[-1]), float(s[0])
