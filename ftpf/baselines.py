@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .dynamics import symmetric_from_upper
 from .errors import ScenarioError
 
 __all__ = ["BaselineParams", "BaselineData", "RobustHybridController", "nominal_model"]
@@ -111,8 +112,7 @@ class RobustHybridController:
         e = pin.difference(model, ref.q_d, q)
         de = v - ref.v_d
         s = de + p.Lambda * e
-        M = pin.crba(model, d, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = symmetric_from_upper(pin.crba(model, d, q))
         h = pin.nonLinearEffects(model, d, q, v)
         feedback = p.K_s * s + p.k_r * np.clip(s / p.phi, -1.0, 1.0)
         if p.gain_scaling == "inertia":  # the gains act on a joint of inertia m_ref

@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import critic as critic_mod
+from .dynamics import symmetric_from_upper
 from .errors import ScenarioError
 from .fusion import FusionData, FusionParams
 from .identifier import IdentifierData, IdentifierParams
@@ -209,8 +210,7 @@ class ADPController:
         W = data.critic.W
         u = self._gain * g_hat * (critic_mod.P_of_W(W, self.nv) @ m)  # (40)
         if self.params.gain_scaling == "inertia":
-            M = pin.crba(model, data.pdata, q)
-            u = (np.triu(M) + np.triu(M, 1).T) @ u / self.params.m_ref
+            u = symmetric_from_upper(pin.crba(model, data.pdata, q)) @ u / self.params.m_ref
         F_hat = data.observer.F_hat
         if self.params.switches.fault_ff:
             u = u + F_hat

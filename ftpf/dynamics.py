@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from .arrays import as_vector
 
-__all__ = ["mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "drift", "input_matrix",
+__all__ = ["symmetric_from_upper", "mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "drift", "input_matrix",
            "kinetic_energy"]
 
 
@@ -26,10 +26,15 @@ def _v(model, v):
     return as_vector(v, model.nv, "v")
 
 
+def symmetric_from_upper(A: np.ndarray) -> np.ndarray:
+    """The symmetric matrix whose upper triangle is A's (CRBA and computeMinverse fill only
+    the upper part). No input checks: for hot paths that already hold a valid matrix."""
+    return np.triu(A) + np.triu(A, 1).T
+
+
 def mass_matrix(model: pin.Model, data: pin.Data, q) -> np.ndarray:
     """Joint-space inertia M(q), shape (nv, nv), full and symmetric (CRBA fills the upper part)."""
-    M = pin.crba(model, data, _q(model, q))
-    return np.triu(M) + np.triu(M, 1).T
+    return symmetric_from_upper(pin.crba(model, data, _q(model, q)))
 
 
 def coriolis_matrix(model: pin.Model, data: pin.Data, q, v) -> np.ndarray:
@@ -54,8 +59,7 @@ def drift(model: pin.Model, data: pin.Data, q, v) -> np.ndarray:
 
 def input_matrix(model: pin.Model, data: pin.Data, q) -> np.ndarray:
     """g(x) = M^-1 of eq. (2), shape (nv, nv), symmetric."""
-    Minv = pin.computeMinverse(model, data, _q(model, q))
-    return np.triu(Minv) + np.triu(Minv, 1).T
+    return symmetric_from_upper(pin.computeMinverse(model, data, _q(model, q)))
 
 
 def kinetic_energy(model: pin.Model, data: pin.Data, q, v) -> float:

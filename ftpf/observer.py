@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .dynamics import symmetric_from_upper
 from .errors import ScenarioError
 
 __all__ = ["ObserverParams", "ObserverData", "OBSERVER_GAINS", "OBSERVER_MODELS"]
@@ -73,12 +74,10 @@ class ObserverParams:
         if self.model == "rigid":
             acc = pin.aba(model, pdata, x1, x2, drive)
             if self.gain == "inertia":
-                M = pin.crba(model, pdata, x1)
-                M = np.triu(M) + np.triu(M, 1).T
+                M = symmetric_from_upper(pin.crba(model, pdata, x1))
                 dF = -self.gamma_F * (M @ E2)
             else:
-                Minv = pin.computeMinverse(model, pdata, x1)
-                Minv = np.triu(Minv) + np.triu(Minv, 1).T
+                Minv = symmetric_from_upper(pin.computeMinverse(model, pdata, x1))
                 dF = -self.alpha_F * (Minv @ E2)
         else:
             acc = f_hat + g_hat * drive

@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._io import atomic_write_text
+from .dynamics import symmetric_from_upper
 from .errors import ModelError
 from .validation import validate_urdf
 
@@ -211,8 +212,7 @@ class Robot:
         rng = np.random.default_rng(seed)
         configs = [self.neutral()] + [self.random_configuration(rng) for _ in range(samples)]
         for q in configs:
-            M = pin.crba(self.model, data, q)
-            M = np.triu(M) + np.triu(M, 1).T
+            M = symmetric_from_upper(pin.crba(self.model, data, q))
             eig = np.linalg.eigvalsh(M)
             if not np.all(np.isfinite(eig)) or eig[0] <= MASS_MATRIX_RCOND * max(eig[-1], 0.0):
                 null_dir = np.linalg.eigh(M)[1][:, 0]

@@ -88,7 +88,7 @@ class Scene:
     vis: object
     viz: object  # pinocchio.visualize.MeshcatVisualizer
     robot: object
-    constraint_spec: dict
+    normal: object  # p (3,) -> unit surface normal at p (the direction Phi grows)
     tool_id: int
     faulty: list = field(default_factory=list)  # joint (velocity) indices with a fault
 
@@ -178,7 +178,7 @@ def build_scene(result, vis=None) -> Scene:
     env = result.scenario.get("environment", {})
     stride = max(1, len(result) // 400)
     path_pts = _tool_positions(robot, result.q_d[::stride], tool_id) if len(result) else np.zeros((0, 3))
-    geom, T, _ = _surface(env, path_pts)
+    geom, T, normal = _surface(env, path_pts)
     vis["environment/surface"].set_object(geom, g.MeshLambertMaterial(color=SURFACE_COLOR, opacity=0.35,
                                                                       transparent=True))
     vis["environment/surface"].set_transform(T)
@@ -192,7 +192,7 @@ def build_scene(result, vis=None) -> Scene:
     for j in faulty:
         # opaque: a transparent marker inside the transparent surface would be depth-culled
         vis[f"faults/joint{j + 1}"].set_object(g.Sphere(0.07), g.MeshLambertMaterial(color=FAULT_COLOR))
-    scene = Scene(vis=vis, viz=viz, robot=robot, constraint_spec=env, tool_id=tool_id, faulty=faulty)
+    scene = Scene(vis=vis, viz=viz, robot=robot, normal=normal, tool_id=tool_id, faulty=faulty)
     set_state(scene, result, 0)
     return scene
 
@@ -217,8 +217,7 @@ def _place(node, T: np.ndarray, scale, animated: bool) -> None:
 def _arrow_poses(scene: Scene, p: np.ndarray, f: float):
     """(shaft pose, shaft scale, head pose) for a force f at the tool position p; the arrow
     points along the surface normal the robot pushes along (against it when f < 0)."""
-    _, _, normal = _surface(scene.constraint_spec, p[None, :])
-    n = normal(p) * (1.0 if f >= 0 else -1.0)
+    n = scene.normal(p) * (1.0 if f >= 0 else -1.0)
     length = max(min(abs(f) * FORCE_SCALE, ARROW_MAX), 1e-6)
     R = _rot_y_to(n)
     shaft, head = np.eye(4), np.eye(4)
