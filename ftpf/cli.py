@@ -149,6 +149,31 @@ def _cmd_view(args) -> int:
     return 0
 
 
+def _cmd_campaign(args) -> int:
+    from .campaign import load_campaign, run_campaign
+    from .campaign_report import write_report
+
+    campaign = load_campaign(args.file)
+    out = Path(args.out or Path("campaigns") / campaign.name)
+    if not args.report_only:
+        outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
+                               resume=args.resume, progress=False if args.quiet else None)
+        where = args.scheduler or f"a LocalCluster of {args.workers} worker(s)"
+        print(f"{campaign.name}: {outcome.ran} run(s) on {where} in {outcome.wall_s:.1f} s; "
+              f"{outcome.done_before + outcome.ran} of {outcome.total} in {out / 'table.csv'}")
+        if outcome.lost:
+            print(f"{len(outcome.lost)} run(s) lost with their workers: --resume runs them again",
+                  file=sys.stderr)
+    report = write_report(out, plots=not args.no_plots)
+    print(f"wrote {report}")
+    if args.report_only:
+        return 0
+    if outcome.interrupted:
+        print("interrupted: every finished run is in the table; --resume runs the rest", file=sys.stderr)
+        return 130
+    return 0 if outcome.complete else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ftpf",
@@ -208,6 +233,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     p.add_argument("--open", action="store_true", help="open the viewer in a browser")
     p.set_defaults(func=_cmd_view)
+
+    p = sub.add_parser("campaign", help="run a fault campaign or parameter sweep on Dask",
+                       description="Run every run of a campaign file (a base scenario, axes to sweep, "
+                                   "seeds; see docs/campaigns.md) as Dask tasks, appending one row of "
+                                   "metrics per finished run to OUT/table.csv, then write "
+                                   "OUT/summary.csv, OUT/report.md and OUT/figures/. Exit 0 when "
+                                   "every run has its row (diverged runs included), 1 when some are "
+                                   "missing, 130 when interrupted.")
+    p.add_argument("file", help="campaign file (.toml), e.g. examples/campaigns/paper_a_faults.toml")
+    p.add_argument("--workers", type=int, default=2,
+                   help="worker processes of the local Dask cluster (default 2; ignored with --scheduler)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--out", default=None, help="output folder (default campaigns/<campaign name>/)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the rows already in OUT/table.csv and run only the missing runs")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing; redraw the summary, figures and report from the table")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_campaign)
     return parser
 
 

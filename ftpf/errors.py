@@ -10,6 +10,7 @@ from __future__ import annotations
 
 __all__ = [
     "FtpfError",
+    "CampaignError",
     "ModelError",
     "AssemblyError",
     "DimensionError",
@@ -74,3 +75,7 @@ class SimulationError(FtpfError, RuntimeError):
 
 class VisualizationError(FtpfError, RuntimeError):
     """The viewer could not be started or the scene could not be built."""
+
+
+class CampaignError(FtpfError, ValueError):
+    """A campaign file, or a campaign output folder, that cannot be used as asked."""

@@ -13,6 +13,7 @@ the reference, the faults, the controller (with its own model) and the simulator
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +23,7 @@ import numpy as np
 from .errors import ScenarioError
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "BaselineSpec", "ControllerSpec",
-           "SimulationSpec", "Scenario", "scenario_from_dict", "scenario_to_dict", "paper_scenario",
+           "SimulationSpec", "NoiseSpec", "Scenario", "scenario_from_dict", "scenario_to_dict", "paper_scenario",
            "build", "Built", "with_overrides", "load_scenario", "resolve_scenario_path",
            "shipped_scenarios", "parse_override", "robot_from_spec"]
 
@@ -145,6 +146,21 @@ class SimulationSpec:
 
 
 @dataclass(frozen=True)
+class NoiseSpec:
+    """Seeded randomness of a run, drawn from ``simulation.seed`` (ftpf.noise): Gaussian
+    measurement noise on what the controller sees, and an uncertain set-up. All zero: the run
+    is deterministic and the seed has no effect."""
+
+    # standard deviations of the measurement noise: a scalar, or one value per channel
+    q: float = field(default=0.0, metadata={"vector": True})    # rad, each joint angle
+    v: float = field(default=0.0, metadata={"vector": True})    # rad/s, each joint velocity
+    f_c: float = field(default=0.0, metadata={"vector": True})  # each contact force (N for a normalised Phi)
+    initial_offset: float = 0.0  # rad, std of a random extra initial offset on reference.offset_joint
+    mass_error: float = 0.0      # std of a random relative error of each link mass of the
+                                 # controller's nominal model, on top of its fixed mass error
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One closed-loop run."""
 
@@ -155,6 +171,7 @@ class Scenario:
     faults: tuple = ()          # fault tables {"kind": ..., "joint": ..., ...} (ftpf.faults)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
+    noise: NoiseSpec = field(default_factory=NoiseSpec)
 
 
 # ---------------------------------------------------------------------------- dict <-> tree
@@ -360,10 +377,22 @@ class Built:
     sim_params: object
     q0: np.ndarray
     v0: np.ndarray
+    noise: object = None  # ftpf.noise.MeasurementNoise, or None without measurement noise
 
 
 def robot_from_spec(spec: RobotSpec):
-    """The Robot a RobotSpec names (assembly, URDF or example-robot-data), joints locked."""
+    """The Robot a RobotSpec names (assembly, URDF or example-robot-data), joints locked.
+
+    Robots are cached per process (by the spec and the modification time of its file), so a
+    campaign worker builds each model once; every user of the cached Robot copies its model
+    into its own ``pin.Data`` and never changes it."""
+    stamps = tuple(Path(p).stat().st_mtime_ns if Path(p).is_file() else None
+                   for p in (spec.urdf, spec.assembly) if p)
+    return _cached_robot(spec, stamps)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_robot(spec: RobotSpec, stamps):
     from .assembly import load_assembly
     from .robot import Robot
 
@@ -468,7 +497,10 @@ def _reference(scenario: Scenario, robot, constraint, data):
     if not 0 <= spec.offset_joint < robot.nv:
         raise ScenarioError(f"reference.offset_joint = {spec.offset_joint} is not a joint of a "
                             f"{robot.nv}-joint robot", where="scenario [reference]", hint="0-based index")
-    q0, v0 = consistent_initial_state(ref, constraint, data, offset=spec.initial_offset,
+    from .noise import initial_offset
+
+    offset = spec.initial_offset + initial_offset(scenario.noise.initial_offset, scenario.simulation.seed)
+    q0, v0 = consistent_initial_state(ref, constraint, data, offset=offset,
                                       joint=spec.offset_joint, solve=solve)
     return ref, q0, v0
 
@@ -502,6 +534,10 @@ def build(scenario: Scenario) -> Built:
         if not ok:
             raise ScenarioError(f"{name} = {value} must be positive", where="scenario [simulation]",
                                 hint="e.g. duration = 60 s, control_rate = 1000 Hz, substeps = 1")
+    from .noise import mass_errors
+
+    n_bodies = robot.model.njoints - 1
+    seed, mass_std = sim.seed, scenario.noise.mass_error
     if cs.kind == "adp":
         a = cs.adp
         for name in ("k_deq", "k_eq", "k_tau"):
@@ -515,15 +551,16 @@ def build(scenario: Scenario) -> Built:
         gains["centres"] = tuple(a.centres)
         sw = switches_for_mode(cs.mode, **dict(cs.switches))
         model_robot = robot
-        if a.model_mass_error:
-            model_robot = Robot(nominal_model(robot.model, a.model_mass_error), robot.visual_model,
+        model_error = mass_errors(a.model_mass_error, mass_std, n_bodies, seed)
+        if np.any(np.asarray(model_error) != 0):
+            model_robot = Robot(nominal_model(robot.model, model_error), robot.visual_model,
                                 robot.collision_model, urdf=robot.to_urdf(), name=robot.name + "-nominal",
                                 tool_frame=robot.tool_frame)
         controller = ADPController(model_robot, constraint, ADPParams(**gains, switches=sw))
     elif cs.kind == "baseline":
         b = cs.baseline
         controller = RobustHybridController(robot, constraint, BaselineParams(
-            Lambda=b.Lambda, K_s=b.K_s, k_r=b.k_r, phi=b.phi, k_i=b.k_i, mass_error=b.mass_error,
+            Lambda=b.Lambda, K_s=b.K_s, k_r=b.k_r, phi=b.phi, k_i=b.k_i, mass_error=mass_errors(b.mass_error, mass_std, n_bodies, seed),
             gain_scaling=b.gain_scaling, m_ref=b.m_ref))
     else:
         raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
@@ -532,4 +569,7 @@ def build(scenario: Scenario) -> Built:
                                  baumgarte_alpha=scenario.environment.baumgarte_alpha,
                                  baumgarte_beta=scenario.environment.baumgarte_beta,
                                  gravity=None)  # already in robot.model
-    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0)
+    from .noise import MeasurementNoise
+
+    noise = MeasurementNoise.from_spec(scenario.noise, robot.model, constraint.k, seed)
+    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise)

@@ -1,0 +1,626 @@
+"""Fault campaigns and parameter sweeps: many runs of one base scenario, on Dask.
+
+A campaign file (TOML, see ``docs/campaigns.md``) names a base scenario, fixed overrides
+(``[set]``), the axes to sweep (``[axes]``, each a dotted scenario key with a list of values
+or a range) and the seeds; :func:`expand` turns it into :class:`Run` s, full factorial or
+sampled at random from a seed. Every run is checked before anything runs (:func:`validate`):
+an unknown key or a bad value fails naming the field and the axis value.
+
+:func:`run_campaign` sends each run as one task to a ``dask.distributed`` cluster (a
+``LocalCluster`` of worker processes, or the scheduler of a running cluster). A task returns
+one row of metrics (:func:`execute`); the client appends it to ``table.csv`` as it arrives and
+syncs the file, so an interrupted campaign keeps every finished run and ``resume`` runs only
+the missing ones. A run that diverges or raises is a row with its status and message. A task
+whose worker is lost is retried by Dask (``retries``), and a run that still fails to come back
+gets no row: the next ``resume`` runs it.
+
+Special axis keys besides the scenario's dotted keys:
+
+* ``scenario``: the base scenario itself (shipped names or files), e.g. one axis over robots;
+* ``faults``: a list of fault tables or of lists of fault tables (several faults at once);
+* ``faults.FIELD``: sets ``FIELD`` (``joint``, ``onset``, ``value``, ...) on every fault of
+  the run;
+* the seeds (top-level ``seeds``) set ``simulation.seed``, which draws the measurement noise,
+  the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.noise`).
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ._io import atomic_write_text
+from .errors import CampaignError, FtpfError
+
+__all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict", "expand", "validate",
+           "execute", "run_campaign", "read_table", "METRIC_COLUMNS", "CampaignOutcome"]
+
+TOP_KEYS = ("name", "description", "base", "sampling", "samples", "sampling_seed", "seeds",
+            "save_results", "settle", "post_delay", "set", "axes", "report")
+REPORT_KEYS = ("heatmap", "metric")
+SAMPLING = ("factorial", "random")
+TABLE = "table.csv"
+
+#: Metric columns of every row (max over joints / contact rows / faulty joints), see
+#: docs/campaigns.md. Pre-fault window [settle, onset], post-fault [onset + post_delay, end]
+#: (campaign keys, default 5 s and 1 s); without a fault the "pre" window is [settle, end] and
+#: the post columns are empty.
+METRIC_COLUMNS = ("joint_rms_pre", "joint_max_pre", "joint_rms_post", "joint_max_post",
+                  "force_rms_pre", "force_max_pre", "force_rms_post", "force_max_post",
+                  "fault_rms_error", "fault_lock_time", "peak_torque", "max_abs_phi", "sim_time")
+ROW_COLUMNS = ("run_id", "index", "status", "message", "scenario", "controller", "fault_kind",
+               "seed")
+TAIL_COLUMNS = ("wall_s", "worker")
+
+
+def _fail(what: str, where: str, hint: str):
+    raise CampaignError(what, where=where, hint=hint)
+
+
+# ---------------------------------------------------------------------------- the file
+@dataclass(frozen=True)
+class Axis:
+    """One swept key: explicit ``values``, or a range [low, high] (``num`` points, linear or
+    log spaced, in a factorial campaign; uniform or log-uniform draws in a random one)."""
+
+    key: str
+    values: tuple = ()
+    low: float | None = None
+    high: float | None = None
+    num: int = 0
+    log: bool = False
+
+    @property
+    def is_range(self) -> bool:
+        return self.low is not None
+
+    def grid(self) -> tuple:
+        """The values of a factorial campaign."""
+        if not self.is_range:
+            return self.values
+        if self.log:
+            return tuple(float(v) for v in np.geomspace(self.low, self.high, self.num))
+        return tuple(float(v) for v in np.linspace(self.low, self.high, self.num))
+
+    def draw(self, rng: np.random.Generator):
+        """One value of a random campaign."""
+        if not self.is_range:
+            return self.values[int(rng.integers(len(self.values)))]
+        if self.log:
+            return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
+        return float(rng.uniform(self.low, self.high))
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A parsed campaign file (see the module docstring and docs/campaigns.md)."""
+
+    name: str
+    base: str = ""                  # scenario name or file ("" when an axis 'scenario' gives it)
+    sampling: str = "factorial"     # factorial | random
+    samples: int = 0                # random: number of sampled points (each run for every seed)
+    sampling_seed: int = 0          # random: seed of the sampling
+    seeds: tuple = (0,)             # simulation.seed values, crossed with every point
+    save_results: bool = False      # keep every run's Result as OUT/results/RUN_ID.npz
+    settle: float = 5.0             # s, errors are measured from here (the start-up transient is left out)
+    post_delay: float = 1.0         # s, the post-fault window starts this long after the onset
+    fixed: tuple = ()               # ((dotted key, value), ...) from [set]
+    axes: tuple = ()                # Axis, in file order
+    heatmap: tuple = ()             # two axis keys for the heat map
+    metric: str = "joint_max_post"  # the metric of the heat map and the box plots
+    description: str = ""
+    source: str = ""                # the file it was read from
+
+
+def _axis(key: str, raw, where: str) -> Axis:
+    if isinstance(raw, dict):
+        unknown = sorted(set(raw) - {"range", "num", "log"})
+        if unknown or "range" not in raw:
+            _fail(f"axis '{key}' = {raw!r}: a table needs 'range' (and 'num', 'log')", where,
+                  'write a list of values, or {range = [low, high], num = 5}')
+        lo_hi = raw["range"]
+        if (not isinstance(lo_hi, list) or len(lo_hi) != 2
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in lo_hi)):
+            _fail(f"axis '{key}': range = {lo_hi!r} must be two numbers [low, high]", where,
+                  "e.g. range = [2.0, 10.0]")
+        low, high = float(lo_hi[0]), float(lo_hi[1])
+        log = raw.get("log", False)
+        if not isinstance(log, bool):
+            _fail(f"axis '{key}': log = {log!r} must be true or false", where, "log = true for log spacing")
+        if not (math.isfinite(low) and math.isfinite(high) and low < high) or (log and low <= 0):
+            _fail(f"axis '{key}': range [{low:g}, {high:g}] must have low < high"
+                  + (" and low > 0 (log)" if log else ""), where, "e.g. range = [2.0, 10.0]")
+        num = raw.get("num", 0)
+        if isinstance(num, bool) or not isinstance(num, int) or num < 0 or num == 1:
+            _fail(f"axis '{key}': num = {num!r} must be an integer >= 2", where,
+                  "the number of grid points of a factorial campaign")
+        return Axis(key, low=low, high=high, num=num, log=log)
+    if not isinstance(raw, list) or not raw:
+        _fail(f"axis '{key}' = {raw!r} must be a non-empty list or a range table", where,
+              'e.g. "controller.kind" = ["adp", "baseline"]')
+    return Axis(key, values=tuple(raw))
+
+
+def campaign_from_dict(data: dict, source: str = "campaign") -> CampaignSpec:
+    """A :class:`CampaignSpec` from the dict of a campaign file (``source`` names it in errors)."""
+    where = str(source)
+    if not isinstance(data, dict):
+        _fail("a campaign must be a table", where, "see docs/campaigns.md")
+    unknown = sorted(set(data) - set(TOP_KEYS))
+    if unknown:
+        _fail(f"unknown key(s) {unknown}", where, f"allowed keys are {list(TOP_KEYS)}")
+
+    def typed(key, kind, default, check=lambda v: True, hint=""):
+        value = data.get(key, default)
+        if isinstance(value, bool) and kind is not bool or not isinstance(value, kind) or not check(value):
+            _fail(f"{key} = {value!r} is not valid", where, hint)
+        return value
+
+    name = typed("name", str, Path(where).stem, bool, "a non-empty string")
+    sampling = typed("sampling", str, "factorial", lambda v: v in SAMPLING, f"one of {SAMPLING}")
+    samples = typed("samples", int, 0, lambda v: v >= 0, "the number of random points, an integer >= 1")
+    if sampling == "random" and samples < 1:
+        _fail("sampling = 'random' needs samples >= 1", where, "e.g. samples = 100")
+    seeds = data.get("seeds", [0])
+    if isinstance(seeds, int) and not isinstance(seeds, bool) and seeds >= 1:
+        seeds = list(range(seeds))
+    if (not isinstance(seeds, list) or not seeds
+            or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)
+            or len(set(seeds)) != len(seeds)):
+        _fail(f"seeds = {seeds!r} must be a count >= 1 or a list of distinct integers >= 0", where,
+              "e.g. seeds = 10 (seeds 0..9) or seeds = [3, 7]")
+    fixed = data.get("set", {})
+    if not isinstance(fixed, dict):
+        _fail("[set] must be a table of dotted keys", where, '"simulation.duration" = 20.0')
+    raw_axes = data.get("axes", {})
+    if not isinstance(raw_axes, dict):
+        _fail("[axes] must be a table of dotted keys", where, '"controller.kind" = ["adp", "baseline"]')
+    axes = tuple(_axis(k, v, where) for k, v in raw_axes.items())
+    keys = [a.key for a in axes]
+    if "simulation.seed" in keys or "simulation.seed" in fixed:
+        _fail("simulation.seed is set by the top-level 'seeds'", where, "write seeds = [...] instead")
+    for axis in axes:
+        if axis.is_range and sampling == "factorial" and axis.num < 2:
+            _fail(f"axis '{axis.key}' is a range without 'num' in a factorial campaign", where,
+                  "give num = the number of grid points")
+        if axis.key in fixed:
+            _fail(f"'{axis.key}' is both in [set] and in [axes]", where, "keep one")
+    base = typed("base", str, "")
+    if not base and "scenario" not in keys:
+        _fail("no base scenario", where, "set base = 'paper-a' (a shipped name or a file) "
+              "or an axis 'scenario'")
+    report = data.get("report", {})
+    if not isinstance(report, dict) or set(report) - set(REPORT_KEYS):
+        _fail(f"[report] = {report!r} has unknown keys", where, f"allowed keys are {list(REPORT_KEYS)}")
+    heatmap = report.get("heatmap", keys[:2] if len(keys) >= 2 else [])
+    if not isinstance(heatmap, list) or (heatmap and (len(heatmap) != 2 or not set(heatmap) <= set(keys))):
+        _fail(f"report.heatmap = {heatmap!r} must name two axes", where, f"the axes are {keys}")
+    metric = report.get("metric", "joint_max_post")
+    if metric not in METRIC_COLUMNS:
+        _fail(f"report.metric = {metric!r} is not a metric column", where, f"use one of {list(METRIC_COLUMNS)}")
+    settle = typed("settle", (int, float), 5.0, lambda v: math.isfinite(v) and v >= 0, "seconds, >= 0")
+    post_delay = typed("post_delay", (int, float), 1.0, lambda v: math.isfinite(v) and v >= 0, "seconds, >= 0")
+    return CampaignSpec(name=name, settle=float(settle), post_delay=float(post_delay), base=base, sampling=sampling, samples=samples,
+                        sampling_seed=typed("sampling_seed", int, 0), seeds=tuple(seeds),
+                        save_results=typed("save_results", bool, False), fixed=tuple(fixed.items()),
+                        axes=axes, heatmap=tuple(heatmap), metric=metric,
+                        description=typed("description", str, ""), source=where)
+
+
+def load_campaign(path) -> CampaignSpec:
+    """Read a campaign TOML file; a relative ``base`` or ``scenario`` value is looked up
+    beside the file first, then among the shipped scenarios."""
+    import tomllib
+
+    path = Path(path)
+    if not path.is_file():
+        _fail("campaign file not found", str(path), "give the path to a campaign .toml "
+              "(examples/campaigns/ has the shipped ones)")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        _fail(f"not valid TOML ({exc})", str(path), "check the syntax")
+    return campaign_from_dict(data, source=str(path))
+
+
+# ---------------------------------------------------------------------------- runs
+@dataclass(frozen=True)
+class Run:
+    """One run of a campaign: the overrides of its point (dotted key -> value) and its id, a
+    hash of those overrides (stable across file reorderings, so resume finds it)."""
+
+    run_id: str
+    index: int
+    overrides: tuple          # ((key, value), ...): 'scenario', the [set] keys, the axes, the seed
+
+    @property
+    def seed(self) -> int:
+        return int(dict(self.overrides)["simulation.seed"])
+
+
+def _canonical(value) -> str:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+
+def label(value) -> str:
+    """A table cell for an axis value: numbers and strings as written, tables as JSON."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, dict) and "kind" in value:  # a fault table: step(value=2)
+        return f"{value['kind']}(" + ",".join(f"{k}={label(v)}" for k, v in value.items() if k != "kind") + ")"
+    if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+        return "+".join(label(v) for v in value)
+    return _canonical(value)
+
+
+def expand(campaign: CampaignSpec) -> list[Run]:
+    """The campaign's runs, in a deterministic order (points, then seeds)."""
+    axes = campaign.axes
+    if campaign.sampling == "factorial":
+        points = list(itertools.product(*(a.grid() for a in axes)))
+    else:
+        rng = np.random.default_rng(campaign.sampling_seed)
+        points = [tuple(a.draw(rng) for a in axes) for _ in range(campaign.samples)]
+    runs, seen = [], set()
+    for point in points:
+        for seed in campaign.seeds:
+            over = {"scenario": campaign.base} if campaign.base else {}
+            over.update(dict(campaign.fixed))
+            over.update({a.key: v for a, v in zip(axes, point)})
+            over["simulation.seed"] = seed
+            run_id = hashlib.sha1(_canonical(over).encode()).hexdigest()[:12]
+            if run_id in seen:  # a random campaign drew the same point twice
+                continue
+            seen.add(run_id)
+            runs.append(Run(run_id, len(runs), tuple(over.items())))
+    return runs
+
+
+def _base_path(name: str, source: str) -> str:
+    beside = Path(source).parent / name
+    return str(beside) if source and beside.is_file() else name
+
+
+def scenario_of(run: Run, source: str = ""):
+    """The resolved :class:`~ftpf.scenario.Scenario` of a run."""
+    from .scenario import load_scenario, scenario_from_dict, scenario_to_dict, with_overrides
+
+    over = dict(run.overrides)
+    scenario = load_scenario(_base_path(over.pop("scenario"), source))
+    fault_fields = {k.split(".", 1)[1]: v for k, v in over.items() if k.startswith("faults.")}
+    plain = {k: v for k, v in over.items() if not k.startswith("faults.")}
+    if "faults" in plain:
+        value = plain.pop("faults")
+        faults = value if isinstance(value, list) else [value]
+        if not all(isinstance(f, dict) for f in faults):
+            raise CampaignError(f"faults = {value!r}: a fault table or a list of fault tables",
+                                where="campaign axis 'faults'", hint='e.g. {kind = "step", value = 2.0}')
+        plain["faults"] = faults
+    scenario = with_overrides(scenario, plain) if plain else scenario
+    if fault_fields:
+        data = scenario_to_dict(scenario)
+        if not data["faults"]:
+            raise CampaignError(f"{sorted('faults.' + k for k in fault_fields)} given but the run has no fault",
+                                where="campaign", hint="add an axis 'faults' or faults to the base scenario")
+        data["faults"] = [{**f, **fault_fields} for f in data["faults"]]
+        scenario = scenario_from_dict(data)
+    return scenario
+
+
+def validate(campaign: CampaignSpec, runs: list[Run]) -> None:
+    """Check every run before anything runs: its keys and values resolve to a scenario, and the
+    scenario builds (robot, environment, reference, faults, controller; a short reference, so
+    a path that is unreachable late in the run is only found by the run itself).
+
+    Raises
+    ------
+    CampaignError
+        Naming the run's axis values and the field that is wrong.
+    """
+    from .scenario import build, with_overrides
+
+    checked = set()
+    for run in runs:
+        over = {k: v for k, v in run.overrides if k != "simulation.seed"}
+        key = _canonical(over)
+        if key in checked:
+            continue
+        checked.add(key)
+        try:
+            scenario = scenario_of(run, campaign.source)
+            short = min(scenario.simulation.duration, 10.0 / scenario.simulation.control_rate)
+            build(with_overrides(scenario, {"simulation.duration": short}))
+        except FtpfError as exc:
+            point = ", ".join(f"{k} = {label(v)}" for k, v in run.overrides
+                              if k in {a.key for a in campaign.axes} or k == "scenario")
+            where = f"{campaign.source}, run {run.index} ({point})" if point else campaign.source
+            raise CampaignError(f"{exc.what} [{exc.where}]" if exc.where else exc.what, where=where,
+                                hint=exc.hint or "see docs/campaigns.md") from None
+
+
+# ---------------------------------------------------------------------------- one task
+def _max(values) -> float:
+    arr = np.asarray(values, dtype=float)
+    return float(np.max(arr)) if arr.size and not np.all(np.isnan(arr)) else math.nan
+
+
+def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
+    from .metrics import fault_estimate_error, summary
+
+    onsets = [float(f.get("onset", 0.0)) for f in scenario.faults]
+    onset = min(onsets) if onsets else None
+    if onset is None:
+        windows = {"pre": (settle, math.inf)}
+    else:
+        windows = {"pre": (settle, max(onset, settle)), "post": (onset + post_delay, math.inf)}
+    s = summary(result, fault_onset=onset, windows=windows)
+    row = {}
+    for w in ("pre", "post"):
+        m = s["windows"].get(w)
+        for col, name in (("joint_rms", "rms_joint_error"), ("joint_max", "max_joint_error"),
+                          ("force_rms", "rms_force_error"), ("force_max", "max_force_error")):
+            row[f"{col}_{w}"] = _max(m[name]) if m and m["samples"] else math.nan
+    if onset is not None:  # the estimate error over the campaign's post-fault window
+        post = result.t >= onset + post_delay
+        err = fault_estimate_error(result)[post][:, s["faulty_joints"]]
+        row["fault_rms_error"] = _max(np.sqrt(np.mean(err ** 2, axis=0))) if err.size else math.nan
+    locks = s["lock_time"]
+    row["fault_lock_time"] = (math.nan if not locks or any(v is None for v in locks)
+                              else max(float(v) for v in locks))
+    row["peak_torque"] = _max(s["peak_torque"])
+    row["max_abs_phi"] = float(s["max_abs_phi"])
+    row["sim_time"] = float(s["duration"])
+    return row
+
+
+def execute(task: dict) -> dict:
+    """Run one campaign task and return its row (the Dask task; never raises for the run's
+    own failures: a diverged run has status ``diverged``, an exception status ``error``)."""
+    from .closed_loop import simulate
+    from .scenario import scenario_from_dict
+
+    t0 = time.perf_counter()
+    row = {"run_id": task["run_id"], "index": task["index"], "status": "error", "message": "",
+           "worker": f"{os.uname().nodename}:{os.getpid()}"}
+    row.update({c: math.nan for c in METRIC_COLUMNS})
+    try:
+        scenario = scenario_from_dict(task["scenario"])
+        result = simulate(scenario)
+        if task.get("save"):
+            result.save(task["save"])
+        row.update(_row_metrics(result, scenario, task["settle"], task["post_delay"]))
+        row["status"] = "ok" if result.success else "diverged"
+        row["message"] = result.message
+    except Exception as exc:  # a run's failure is a row, not a lost campaign
+        row["message"] = f"{type(exc).__name__}: {exc}"
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+# ---------------------------------------------------------------------------- the table
+def _columns(campaign: CampaignSpec) -> list[str]:
+    axis_cols = [a.key for a in campaign.axes if a.key not in ROW_COLUMNS]
+    return [*ROW_COLUMNS, *axis_cols, *METRIC_COLUMNS, *TAIL_COLUMNS]
+
+
+def _describe(run: Run, scenario) -> dict:
+    kinds = "+".join(f["kind"] for f in scenario.faults) or "none"
+    cells = {"scenario": scenario.name, "controller": scenario.controller.kind + (
+        f"-{scenario.controller.mode}" if scenario.controller.kind == "adp" else ""),
+        "fault_kind": kinds, "seed": run.seed}
+    for key, value in run.overrides:
+        if key not in ROW_COLUMNS:
+            cells[key] = label(value)
+    return cells
+
+
+def read_table(path) -> list[dict]:
+    """The rows of a campaign table (an unfinished last line, from a campaign killed while
+    writing it, is dropped)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    text = path.read_bytes().decode()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    return list(csv.DictReader(io.StringIO(text, newline="")))
+
+
+class _Table:
+    """Append-only CSV: one synced line per finished run."""
+
+    def __init__(self, path: Path, columns: list[str], resume: bool):
+        self.path, self.columns = path, columns
+        if path.exists():
+            raw = path.read_bytes()
+            header = next(csv.reader([raw.decode().split("\n", 1)[0]])) if raw else []
+            if header != columns:
+                _fail(f"the table's columns {header} are not this campaign's", str(path),
+                      "the campaign's axes changed: use another --out folder")
+            if not raw.endswith(b"\n"):  # drop a half-written last line (bytes, not characters)
+                with open(path, "r+b") as fh:
+                    fh.truncate(raw.rfind(b"\n") + 1)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with open(path, "w", newline="") as fh:
+                csv.writer(fh, lineterminator="\n").writerow(columns)
+        self.fh = open(path, "a", newline="")
+        self.writer = csv.DictWriter(self.fh, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+
+    def append(self, row: dict) -> None:
+        self.writer.writerow({c: _cell(row.get(c, "")) for c in self.columns})
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+def _cell(value):
+    if isinstance(value, float):
+        return "" if math.isnan(value) else f"{value:.6g}"
+    return value
+
+
+# ---------------------------------------------------------------------------- running
+@dataclass
+class CampaignOutcome:
+    """What :func:`run_campaign` did."""
+
+    out: Path
+    total: int                     # runs in the campaign
+    done_before: int               # rows found in the table when resuming
+    ran: int = 0                   # rows added by this call
+    lost: list = field(default_factory=list)  # run ids whose task never came back
+    wall_s: float = 0.0            # from the first submission to the last row
+    workers: int = 0
+    interrupted: bool = False
+
+    @property
+    def complete(self) -> bool:
+        return not self.lost and not self.interrupted and self.done_before + self.ran == self.total
+
+
+def _client(workers: int, scheduler: str | None):
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        _fail("dask.distributed is not installed", "ftpf campaign", "pip install 'dask[distributed]'")
+    import logging
+
+    # Dask's own INFO lines only with ftpf -v (the root logger's level)
+    logging.getLogger("distributed").setLevel(logging.getLogger().getEffectiveLevel())
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError) as exc:
+            _fail(f"cannot reach the Dask scheduler ({exc})", scheduler,
+                  "start it with `dask scheduler` and give its tcp://HOST:PORT address")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        _fail(f"workers = {workers!r} must be an integer >= 1", "ftpf campaign", "e.g. --workers 2")
+    try:  # the scheduler's HTTP server on a free port: two campaigns never collide
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.WARNING)
+    except RuntimeError as exc:
+        _fail(f"the local Dask cluster did not start ({exc})", "ftpf campaign",
+              "from a script, call run_campaign under `if __name__ == '__main__':` (Dask starts "
+              "its workers by re-importing the main module)")
+    return Client(cluster), cluster
+
+
+def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
+                 scheduler: str | None = None, resume: bool = False, progress: bool | None = None,
+                 retries: int = 2, limit: int | None = None) -> CampaignOutcome:
+    """Run a campaign into the folder ``out`` (``table.csv``, ``campaign.json``, ``results/``).
+
+    Parameters
+    ----------
+    campaign : CampaignSpec or path
+    out : path
+        The output folder. Without ``resume`` it must not hold a table yet.
+    workers : int
+        Worker processes of the LocalCluster (ignored with ``scheduler``).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:port``).
+    resume : bool
+        Keep the rows already in the table and run only the missing runs.
+    progress : bool, optional
+        A tqdm bar (default: when stderr is a terminal).
+    retries : int
+        Dask retries of a task whose worker died.
+    limit : int, optional
+        Run at most this many of the missing runs (then stop, as if interrupted).
+    """
+    if not isinstance(campaign, CampaignSpec):
+        campaign = load_campaign(campaign)
+    out = Path(out)
+    runs = expand(campaign)
+    validate(campaign, runs)
+    columns = _columns(campaign)
+    table_path = out / TABLE
+    if table_path.exists() and not resume:
+        _fail("the folder already holds a campaign table", str(out),
+              "add --resume to run only the missing runs, or give another --out")
+    ids = {r.run_id for r in runs}
+    done = {row["run_id"] for row in read_table(table_path) if row.get("run_id") in ids}
+    todo = [r for r in runs if r.run_id not in done]
+    if limit is not None:
+        todo = todo[:max(0, int(limit))]
+    atomic_write_text(out / "campaign.json", json.dumps({
+        "name": campaign.name, "source": campaign.source, "description": campaign.description,
+        "sampling": campaign.sampling, "axes": [a.key for a in campaign.axes],
+        "heatmap": list(campaign.heatmap), "metric": campaign.metric,
+        "settle": campaign.settle, "post_delay": campaign.post_delay,
+        "runs": {r.run_id: dict(r.overrides) for r in runs}}, indent=1, default=str))
+    outcome = CampaignOutcome(out=out, total=len(runs), done_before=len(done))
+    table = _Table(table_path, columns, resume)
+    try:
+        if todo:
+            _submit_all(campaign, todo, out, table, outcome, workers, scheduler, progress, retries)
+    finally:
+        table.close()
+    return outcome
+
+
+def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, progress, retries):
+    from dask.distributed import as_completed
+
+    from .scenario import scenario_to_dict
+
+    cells = {}
+    tasks = []
+    for run in todo:
+        scenario = scenario_of(run, campaign.source)
+        cells[run.run_id] = _describe(run, scenario)
+        tasks.append({"run_id": run.run_id, "index": run.index, "scenario": scenario_to_dict(scenario),
+                      "settle": campaign.settle, "post_delay": campaign.post_delay,
+                      "save": str((out / "results" / f"{run.run_id}.npz").resolve())
+                      if campaign.save_results else None})
+    client, cluster = _client(workers, scheduler)
+    bar = None
+    try:
+        outcome.workers = len(client.scheduler_info().get("workers", {}))
+        if progress is None:
+            progress = sys.stderr.isatty()
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(tasks), desc=campaign.name, unit="run")
+        t0 = time.perf_counter()
+        futures = [client.submit(execute, task, key=f"ftpf-run-{task['run_id']}-{os.getpid()}-{time.time_ns()}",
+                                 pure=False, retries=retries) for task in tasks]
+        by_key = {f.key: task["run_id"] for f, task in zip(futures, tasks)}
+        try:
+            for future in as_completed(futures):
+                run_id = by_key[future.key]
+                try:
+                    row = future.result()
+                except Exception:  # the task itself never raises: its worker was lost too often
+                    outcome.lost.append(run_id)
+                    continue
+                table.append({**row, **cells[run_id]})
+                outcome.ran += 1
+                if bar is not None:
+                    bar.update(1)
+        except KeyboardInterrupt:
+            outcome.interrupted = True
+        outcome.wall_s = time.perf_counter() - t0
+    finally:
+        if bar is not None:
+            bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()

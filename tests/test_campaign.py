@@ -1,0 +1,239 @@
+"""Campaigns on Dask (ftpf.campaign): expansion, validation, running, resuming, reporting."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("dask.distributed")
+
+from ftpf.campaign import (METRIC_COLUMNS, campaign_from_dict, expand, load_campaign, read_table,
+                           run_campaign, scenario_of)
+from ftpf.campaign_report import summarize, write_report
+from ftpf.cli import main
+from ftpf.errors import CampaignError
+
+REPO = Path(__file__).resolve().parents[1]
+
+SMALL = """
+name = "small"
+base = "paper-a"
+seeds = 2
+settle = 0.2
+post_delay = 0.2
+
+[set]
+"simulation.duration" = 1.0
+"noise.q" = 1e-4
+
+[axes]
+"controller.kind" = ["adp", "baseline"]
+faults = [{kind = "step", value = 2.0, onset = 0.5, joint = 1}]
+"""
+
+
+def _write(tmp_path, text, name="c.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+# ------------------------------------------------------------------ expansion, no cluster
+def test_factorial_expansion_and_stable_ids():
+    c = campaign_from_dict({"base": "paper-a", "seeds": 3,
+                            "axes": {"controller.kind": ["adp", "baseline"],
+                                     "controller.adp.k_eq": {"range": [2.0, 8.0], "num": 4}}})
+    runs = expand(c)
+    assert len(runs) == 2 * 4 * 3 and len({r.run_id for r in runs}) == len(runs)
+    k_eq = sorted({dict(r.overrides)["controller.adp.k_eq"] for r in runs})
+    assert k_eq == pytest.approx([2.0, 4.0, 6.0, 8.0])
+    # the id depends on the point, not on the order of the axes in the file
+    swapped = campaign_from_dict({"base": "paper-a", "seeds": 3,
+                                  "axes": {"controller.adp.k_eq": {"range": [2.0, 8.0], "num": 4},
+                                           "controller.kind": ["adp", "baseline"]}})
+    assert {r.run_id for r in expand(swapped)} == {r.run_id for r in runs}
+
+
+def test_random_sampling_is_seeded_and_inside_the_ranges():
+    data = {"base": "paper-a", "sampling": "random", "samples": 20, "sampling_seed": 4,
+            "axes": {"controller.adp.k_tau": {"range": [0.5, 50.0], "log": True},
+                     "faults.joint": [0, 1]}}
+    a, b = expand(campaign_from_dict(data)), expand(campaign_from_dict(data))
+    assert [r.overrides for r in a] == [r.overrides for r in b]
+    other = expand(campaign_from_dict({**data, "sampling_seed": 5}))
+    assert [r.overrides for r in other] != [r.overrides for r in a]
+    k = [dict(r.overrides)["controller.adp.k_tau"] for r in a]
+    assert all(0.5 <= v <= 50.0 for v in k) and len(set(k)) == len(k)
+
+
+def test_fault_axes_set_every_fault_of_the_run():
+    c = campaign_from_dict({"base": "paper-a", "axes": {
+        "faults": [{"kind": "bias", "value": 1.0}, [{"kind": "ramp", "rate": 0.5}, {"kind": "bias", "value": 1.0}]],
+        "faults.joint": [0, 1], "faults.onset": [2.0]}})
+    runs = expand(c)
+    assert len(runs) == 4
+    scenarios = [scenario_of(r) for r in runs]
+    assert [len(s.faults) for s in scenarios] == [1, 1, 2, 2]
+    assert all(f["onset"] == 2.0 for s in scenarios for f in s.faults)
+    assert [s.faults[0]["joint"] for s in scenarios] == [0, 1, 0, 1]
+
+
+@pytest.mark.parametrize("text,msg", [
+    ('base = "paper-a"\nworkers = 3', "unknown key"),
+    ('base = "paper-a"\n[axes]\n"controller.adp.k_foo" = [1.0]', "unknown key 'k_foo'"),
+    ('base = "paper-a"\n[axes]\n"controller.kind" = ["adp", "pid"]', "unknown controller kind 'pid'"),
+    ('base = "paper-a"\n[axes]\nfaults = [{kind = "melt", joint = 0}]', "unknown fault kind 'melt'"),
+    ('base = "paper-a"\n[axes]\n"faults.joint" = [5]', "has no fault|joint"),
+    ('base = "paper-a"\n[axes]\n"controller.adp.k_eq" = {range = [3.0, 1.0], num = 3}', "low < high"),
+    ('base = "paper-a"\nseeds = 0', "seeds = 0"),
+    ('base = "nowhere"', "scenario file not found"),
+    ('[axes]\n"controller.kind" = ["adp"]', "no base scenario"),
+    ('base = "paper-a"\n[axes]\n"noise.v" = [-1.0]', "negative standard deviation"),
+])
+def test_bad_campaign_fails_before_running_naming_the_field(tmp_path, text, msg):
+    path = _write(tmp_path, text)
+    with pytest.raises(CampaignError, match=msg):
+        run_campaign(path, tmp_path / "out", workers=1)
+    assert not (tmp_path / "out" / "table.csv").exists()
+
+
+def test_bad_campaign_on_the_command_line(tmp_path, capsys):
+    path = _write(tmp_path, 'base = "paper-a"\n[axes]\n"controller.mode" = ["literal"]')
+    assert main(["campaign", str(path), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "controller.mode" in err and err.count("\n") == 1
+
+
+# ------------------------------------------------------------------ on a LocalCluster
+def test_four_runs_on_two_workers_table_report_figures(tmp_path):
+    path = _write(tmp_path, SMALL.replace("seeds = 2", "seeds = 2\nsave_results = true"))
+    out = tmp_path / "out"
+    outcome = run_campaign(path, out, workers=2, progress=False)
+    assert outcome.complete and outcome.ran == 4 and outcome.workers == 2
+    rows = read_table(out / "table.csv")
+    assert len(rows) == 4 and {r["status"] for r in rows} == {"ok"}
+    assert len({r["worker"] for r in rows}) >= 1
+    adp = [r for r in rows if r["controller"] == "adp-corrected"]
+    base = [r for r in rows if r["controller"] == "baseline"]
+    assert len(adp) == len(base) == 2
+    for r in rows:
+        assert float(r["sim_time"]) == pytest.approx(1.0)
+        assert 0 < float(r["joint_max_post"]) < 0.1
+    # only the ADP controller estimates the fault
+    assert all(r["fault_rms_error"] for r in adp) and not any(r["fault_rms_error"] for r in base)
+    # the seeds vary the noise: same point, other seed, other numbers
+    assert adp[0]["joint_max_post"] != adp[1]["joint_max_post"]
+    assert sorted((out / "results").glob("*.npz")) and len(list((out / "results").glob("*.npz"))) == 4
+    report = write_report(out)
+    text = report.read_text()
+    assert "4 of 4 runs" in text and "## By controller.kind" in text
+    assert (out / "figures" / "heatmap.png").stat().st_size > 1000
+    assert (out / "figures" / "boxplot_fault_kind.png").stat().st_size > 1000
+    summary = {(s["axis"], s["value"]): s for s in summarize(rows, ["controller.kind"])}
+    assert summary[("controller.kind", "adp")]["success_rate"] == 1.0
+    assert summary[("controller.kind", "baseline")]["lock_time_median"] != summary[
+        ("controller.kind", "adp")]["lock_time_median"]
+
+
+def test_interrupted_campaign_resumed_gives_every_row_once(tmp_path):
+    path = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    first = run_campaign(path, out, workers=1, progress=False, limit=1)
+    assert first.ran == 1 and not first.complete
+    # a campaign killed while writing a row leaves half a line: it is dropped and run again
+    with open(out / "table.csv", "a") as fh:
+        fh.write("deadbeef0000,9,ok,half a li")
+    with pytest.raises(CampaignError, match="already holds a campaign table"):
+        run_campaign(path, out, workers=1, progress=False)
+    second = run_campaign(path, out, workers=2, progress=False, resume=True)
+    assert second.done_before == 1 and second.ran == 3 and second.complete
+    rows = read_table(out / "table.csv")
+    assert sorted(r["run_id"] for r in rows) == sorted(r.run_id for r in expand(load_campaign(path)))
+    third = run_campaign(path, out, workers=1, progress=False, resume=True)
+    assert third.ran == 0 and third.complete
+
+
+def test_diverging_and_raising_runs_are_rows_with_their_message(tmp_path):
+    text = SMALL.replace('"controller.kind" = ["adp", "baseline"]',
+                         '"controller.mode" = ["paper"]\n"simulation.raise_on_failure" = [false, true]')
+    out = tmp_path / "out"
+    outcome = run_campaign(_write(tmp_path, text), out, workers=2, progress=False)
+    assert outcome.complete
+    rows = read_table(out / "table.csv")
+    by_status = {s: [r for r in rows if r["status"] == s] for s in ("diverged", "error")}
+    assert len(by_status["diverged"]) == 2 and len(by_status["error"]) == 2
+    assert all(r["message"].startswith("diverged at t = ") for r in by_status["diverged"])
+    assert all(r["message"].startswith("SimulationError: ") and "diverged at t = " in r["message"]
+               for r in by_status["error"]), [r["message"] for r in by_status["error"]]
+    assert all(float(r["sim_time"]) < 0.1 for r in by_status["diverged"])
+    assert "Runs that did not complete" in write_report(out).read_text()
+
+
+def test_cli_campaign_with_progress_off(tmp_path, capsys):
+    path = _write(tmp_path, SMALL.replace("seeds = 2", "seeds = 1"))
+    out = tmp_path / "out"
+    assert main(["campaign", str(path), "--workers", "2", "--out", str(out), "-q", "--no-plots"]) == 0
+    printed = capsys.readouterr().out
+    assert "2 of 2 in" in printed and (out / "report.md").is_file()
+    assert not (out / "figures").exists()
+
+
+def _dask_cli(*args, **kw):
+    exe = Path(sys.executable).with_name("dask")
+    cmd = [str(exe), *args] if exe.exists() else [sys.executable, "-m", "distributed.cli.dask_" + args[0], *args[1:]]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **kw)
+
+
+def test_real_cluster_through_scheduler_address(tmp_path):
+    sched_file = tmp_path / "scheduler.json"
+    scheduler = _dask_cli("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                          "--scheduler-file", str(sched_file))
+    worker = None
+    try:
+        for _ in range(200):
+            if sched_file.exists() and sched_file.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        worker = _dask_cli("worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard")
+        path = _write(tmp_path, SMALL.replace("seeds = 2", "seeds = 1").replace('"baseline"]', '"baseline"]\n'))
+        out = tmp_path / "out"
+        code = main(["campaign", str(path), "--scheduler", address, "--out", str(out), "-q", "--no-plots"])
+        assert code == 0
+        rows = read_table(out / "table.csv")
+        assert len(rows) == 2 and {r["status"] for r in rows} == {"ok"}
+        assert all(set(METRIC_COLUMNS) <= set(r) for r in rows)
+    finally:
+        for proc in (worker, scheduler):
+            if proc is not None:
+                proc.send_signal(signal.SIGINT)
+        for proc in (worker, scheduler):
+            if proc is not None:
+                try:
+                    proc.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+
+
+def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
+    path = _write(tmp_path, SMALL.replace("seeds = 2", "seeds = 1"))
+    assert main(["campaign", str(path), "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o"),
+                 "-q"]) == 1
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (REPO / "examples" / "campaigns").glob("*.toml")))
+def test_shipped_campaigns_validate(name):
+    from ftpf.campaign import validate
+
+    c = load_campaign(REPO / "examples" / "campaigns" / name)
+    runs = expand(c)
+    assert runs
+    validate(c, runs)
