@@ -206,20 +206,37 @@ class ADPController:
                 if fu.force_integral == "scalar" else None)
         D = self.identifier.activations(q if self.nq_is_nv else pin.difference(model, self._q0, q))
         f_hat, g_hat = self.identifier.estimates(data.identifier, D)
-        m = fu.deviation(data.fusion, e, de, J)
+        m_motion, m_force = fu.deviation_parts(data.fusion, e, de, J)
+        m = m_motion + m_force
         W = data.critic.W
-        u = self._gain * g_hat * (critic_mod.P_of_W(W, self.nv) @ m)  # (40)
-        if self.params.gain_scaling == "inertia":
-            u = symmetric_from_upper(pin.crba(model, data.pdata, q)) @ u / self.params.m_ref
         F_hat = data.observer.F_hat
-        if self.params.switches.fault_ff:
-            u = u + F_hat
         tau_ext = -(J.T @ f_c)  # J^T lambda: the contact force on the robot
         e_tau = fu.torque_error(J, f_c, ref.f_d)
-        v_term = fu.v_term(data.fusion, ref.a_d, de, e_tau, Jdot)
-        Mdot_a = fu.k_deq * (f_hat + g_hat * (u + tau_ext) - g_hat * F_hat) + v_term  # (25)
-        critic_mod.update(self.critic, data.critic, m, u, F_hat, Mdot_a, dt=dt)  # (34)-(35)
-        self.identifier.update(data.identifier, D, m, fu.k_deq, u, tau_ext, F_hat, dt=dt)  # (22)-(23)
+        v_motion, v_force = fu.v_term_parts(data.fusion, ref.a_d, de, e_tau, Jdot)
+        if self.params.gain_scaling == "inertia":
+            # SPEC 12: the law works in inertia-normalised coordinates z, dq = L^-T dz with
+            # L L^T = M_hat(q) / m_ref, in which every direction has the inertia m_ref. Vectors
+            # (e, de, a_d) map by L^T, covectors (torques, J^T I) by L^-1, so m_z =
+            # L^T m_motion + L^-1 m_force, and the torque is u = L u_z. The motion feedback is
+            # then passive (v^T u is a quadratic form in L^T v) and the force loop has the gain
+            # of a joint of inertia m_ref, whatever the robot's inertia.
+            L = np.linalg.cholesky(symmetric_from_upper(pin.crba(model, data.pdata, q)) / self.params.m_ref)
+            cov_z = np.linalg.solve(L, np.column_stack((m_force, tau_ext, F_hat, v_force)))
+            m_z = L.T @ m_motion + cov_z[:, 0]
+            ext_z, F_z = cov_z[:, 1], cov_z[:, 2]
+            v_z = L.T @ v_motion + cov_z[:, 3]
+            u_z = self._gain * g_hat * (critic_mod.P_of_W(W, self.nv) @ m_z)  # (40) in z
+            u = L @ u_z
+            if self.params.switches.fault_ff:
+                u, u_z = u + F_hat, u_z + F_z
+        else:
+            m_z, ext_z, F_z, v_z = m, tau_ext, F_hat, v_motion + v_force
+            u = u_z = self._gain * g_hat * (critic_mod.P_of_W(W, self.nv) @ m)  # (40)
+            if self.params.switches.fault_ff:
+                u = u_z = u + F_hat
+        Mdot_a = fu.k_deq * (f_hat + g_hat * (u_z + ext_z) - g_hat * F_z) + v_z  # (25)
+        critic_mod.update(self.critic, data.critic, m_z, u_z, F_z, Mdot_a, dt=dt)  # (34)-(35)
+        self.identifier.update(data.identifier, D, m_z, fu.k_deq, u_z, ext_z, F_z, dt=dt)  # (22)-(23)
         self.observer.update(data.observer, model, data.pdata, q, v, u, tau_ext, dt=dt,
                              f_hat=f_hat, g_hat=g_hat)  # (11)-(12)
         data.fusion.I = data.fusion.I + dt * fu.integral_rate(J, f_c, ref.f_d)

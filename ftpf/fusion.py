@@ -84,8 +84,15 @@ class FusionParams:
 
     def deviation(self, data: "FusionData", e, de, J) -> np.ndarray:
         """m_a, shape (nv,)."""
+        motion, force = self.deviation_parts(data, e, de, J)
+        return motion + force
+
+    def deviation_parts(self, data: "FusionData", e, de, J) -> tuple[np.ndarray, np.ndarray]:
+        """m_a split into its motion part ``k_deq de + k_eq e`` (a velocity-like vector) and its
+        force part ``k_tau * integral`` (a torque-like covector); they transform differently
+        under a change of coordinates (the controller's inertia scaling)."""
         integral = data.I if self.force_integral == "joint" else J.T @ data.I
-        return self.k_deq * de + self.k_eq * e + self.k_tau * integral
+        return self.k_deq * de + self.k_eq * e, self.k_tau * integral
 
     def torque_error(self, J, f_c, f_d) -> np.ndarray:
         """e_tau = J^T (f - f_d), shape (nv,)."""
@@ -93,10 +100,16 @@ class FusionParams:
 
     def v_term(self, data: "FusionData", a_d, de, e_tau, Jdot) -> np.ndarray:
         """v of eq. (5), shape (nv,)."""
-        v = -self.k_deq * a_d + self.k_eq * de + self.k_tau * e_tau
+        motion, force = self.v_term_parts(data, a_d, de, e_tau, Jdot)
+        return motion + force
+
+    def v_term_parts(self, data: "FusionData", a_d, de, e_tau, Jdot) -> tuple[np.ndarray, np.ndarray]:
+        """v split as :meth:`deviation_parts`: ``-k_deq a_d + k_eq de`` and ``k_tau e_tau``
+        (+ ``k_tau Jdot^T I_f`` for the scalar integral)."""
+        force = self.k_tau * e_tau
         if self.force_integral == "scalar":
-            v = v + self.k_tau * (Jdot.T @ data.I)
-        return v
+            force = force + self.k_tau * (Jdot.T @ data.I)
+        return -self.k_deq * a_d + self.k_eq * de, force
 
     def integral_rate(self, J, f_c, f_d) -> np.ndarray:
         """d/dt of the integral state: e_tau (joint) or f - f_d (scalar)."""

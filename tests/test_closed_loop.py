@@ -84,8 +84,9 @@ def _hold_scenario(assembly, q0, normal, *, duration):
         reference=ReferenceSpec(kind="hold", q0=tuple(q0), f_d=5.0),
         faults=({"kind": "step", "joint": 1, "value": 2.0, "onset": duration / 2},),
         controller=ControllerSpec(kind="adp", mode="corrected", adp=AdpSpec(gain_scaling="inertia")),
-        # SPEC 12: beyond two joints the paper's gains need a 0.1 ms loop
-        simulation=SimulationSpec(duration=duration, control_rate=10_000.0, gravity=(0.0, 0.0, 0.0)))
+        # 1 kHz: with the inertia-normalised law (gain_scaling = "inertia") the paper's gains
+        # hold any arm; without it, beyond two joints they needed a 0.1 ms loop (SPEC 12)
+        simulation=SimulationSpec(duration=duration, control_rate=1000.0, gravity=(0.0, 0.0, 0.0)))
 
 
 @pytest.mark.parametrize("assembly,q0,normal", [
