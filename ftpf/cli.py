@@ -184,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("assemble", help="join kit modules listed in an assembly file into one URDF",
                        description="Join the modules of an assembly file (TOML) into one URDF.")
     p.add_argument("file", help="assembly file, e.g. robots/assemblies/paper_a.toml, or a shipped "
-                                "assembly name (paper_a, paper_b, planar_3, spatial_6)")
+                                "assembly name (paper_a, paper_b, planar_3, planar_4, spatial_6)")
     p.add_argument("-o", "--output", help="write the URDF here (default: print it)")
     p.set_defaults(func=_cmd_assemble)
 
@@ -199,12 +199,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("run", help="run a scenario with the ADP controller and/or the baseline",
-                       description="Run a scenario (a TOML file or a shipped name: paper-a, paper-b) and "
+                       description="Run a scenario (a TOML file or a shipped name: paper-a, paper-b, planar-3-wall, "
+                                   "planar-4-wall, spatial-6-circle, ur5-table-line, panda-table-line) and "
                                    "write DIR/<run>.npz (adp-paper, adp-corrected, baseline), "
                                    "DIR/report.md, DIR/report.json and DIR/figures/*.png. Plain "
                                    "'ftpf run paper-a' runs ADP in paper mode, ADP corrected and the "
                                    "baseline.")
-    p.add_argument("scenario", help="scenario file or shipped name (paper-a, paper-b)")
+    p.add_argument("scenario", help="scenario file or shipped name (examples/scenarios/: paper-a, paper-b, "
+                                    "planar-3-wall, planar-4-wall, spatial-6-circle, ur5-table-line, "
+                                    "panda-table-line)")
     p.add_argument("--controller", choices=["adp", "baseline", "all"], default="all",
                    help="which controller(s) to run (default all)")
     p.add_argument("--mode", choices=["paper", "corrected"], default=None,

@@ -103,10 +103,12 @@ class ADPParams:
         Observer gains.
     centres, width, alpha_f, alpha_g, g_min, g_max : RBF identifier constants.
     gain_scaling : str
-        ``"none"`` (the paper) or ``"inertia"`` (SPEC 12): the torque of (40) is mapped through
-        the controller's model, ``u <- M_hat(q) u / m_ref``, so every joint (and every coupled
-        direction) sees the loop gain the paper's law gives a joint of inertia ``m_ref``. Without it, the paper's joint-independent
-        gains make light distal links (wrist rolls, 1e-4 kg·m^2) too stiff for a 1 kHz loop.
+        ``"none"`` (the paper) or ``"inertia"`` (SPEC 12): the law, the critic and the
+        identifier work in coordinates z with ``dq = L^-T dz``, ``L L^T = M_hat(q) / m_ref``, in
+        which every direction has the inertia ``m_ref``; the torque is ``u = L u_z``. Without it
+        the paper's joint-independent gains make light distal links (wrist rolls, 1e-4 kg·m^2)
+        far too stiff for a 1 kHz loop; the naive mapping ``u = M_hat u / m_ref`` is not
+        passive (M_hat P(W) is not symmetric) and diverges on a 3-joint arm.
     m_ref : float
         kg·m^2; default 1/3, the distal joint of the paper's arm, the lightest joint the
         paper's gains are shown to handle at 1 kHz.

@@ -100,7 +100,7 @@ class AdpSpec:
     alpha_g: float = 2.3        # RBF g learning rate
     g_min: float = 0.5          # band of g_hat for g_hat = "projected"
     g_max: float = 10.0
-    gain_scaling: str = "none"  # none | inertia: u <- M_hat(q) u / m_ref (SPEC 12)
+    gain_scaling: str = "none"  # none | inertia: the law in inertia-normalised coordinates (SPEC 12)
     m_ref: float = 1.0 / 3.0    # kg·m^2, the inertia whose loop gain the paper's gains set
     model_mass_error: float = 0.0  # relative mass error of the observer's rigid-body model
 

@@ -24,7 +24,7 @@ def test_kit_has_the_modules_the_issue_asks_for():
     assert {"link_0.5m", "link_1m"} <= {n for n, k in kinds.items() if k == "link"}
 
 
-@pytest.mark.parametrize("name,nv", [("paper_a", 2), ("paper_b", 2), ("planar_3", 3), ("spatial_6", 6)])
+@pytest.mark.parametrize("name,nv", [("paper_a", 2), ("paper_b", 2), ("planar_3", 3), ("planar_4", 4), ("spatial_6", 6)])
 def test_shipped_assemblies_load(name, nv):
     robot = ftpf.load_assembly(ASSEMBLIES / f"{name}.toml")
     assert (robot.nq, robot.nv) == (nv, nv)

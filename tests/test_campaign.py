@@ -237,3 +237,29 @@ def test_shipped_campaigns_validate(name):
     runs = expand(c)
     assert runs
     validate(c, runs)
+
+
+def test_campaign_killed_by_ctrl_c_keeps_its_rows_and_resumes(tmp_path):
+    text = SMALL.replace("seeds = 2", "seeds = 4").replace('"simulation.duration" = 1.0', '"simulation.duration" = 1.5')
+    path = _write(tmp_path, text)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "ftpf.cli", "campaign", str(path), "--workers", "1", "--out", str(out), "-q",
+           "--no-plots"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    table = out / "table.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if table.exists() and len(read_table(table)) >= 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the campaign finished before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    kept = read_table(table)
+    assert 2 <= len(kept) < 8
+    assert main(["campaign", str(path), "--workers", "2", "--out", str(out), "-q", "--no-plots", "--resume"]) == 0
+    rows = read_table(table)
+    ids = [r["run_id"] for r in rows]
+    assert len(ids) == len(set(ids)) == 8
+    assert {r["run_id"] for r in kept} <= set(ids)
