@@ -267,7 +267,8 @@ def label(value) -> str:
 
 
 def expand(campaign: CampaignSpec) -> list[Run]:
-    """The campaign's runs, in a deterministic order (points, then seeds)."""
+    """The campaign's runs, in a deterministic order: seed by seed, each over every point, so
+    that an interrupted campaign already covers every point (tasks start in this order)."""
     axes = campaign.axes
     if campaign.sampling == "factorial":
         points = list(itertools.product(*(a.grid() for a in axes)))
@@ -275,8 +276,8 @@ def expand(campaign: CampaignSpec) -> list[Run]:
         rng = np.random.default_rng(campaign.sampling_seed)
         points = [tuple(a.draw(rng) for a in axes) for _ in range(campaign.samples)]
     runs, seen = [], set()
-    for point in points:
-        for seed in campaign.seeds:
+    for seed in campaign.seeds:
+        for point in points:
             over = {"scenario": campaign.base} if campaign.base else {}
             over.update(dict(campaign.fixed))
             over.update({a.key: v for a, v in zip(axes, point)})
