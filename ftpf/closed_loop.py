@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from .errors import FtpfError, SimulationError
+from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
 from .scenario import Scenario, build, scenario_to_dict
 from .simulator import Simulator
@@ -47,6 +47,11 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     scenario = scenario or Scenario()
     built = build(scenario)
     sim_spec = scenario.simulation
+    if _use_compiled(scenario, built):
+        from .compiled.backend import simulate_compiled
+
+        result = simulate_compiled(scenario, built, progress=progress, monitor=monitor)
+        return _finish(result, scenario)
     robot, controller, ref = built.robot, built.controller, built.reference
     sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     Tc = 1.0 / sim_spec.control_rate
@@ -104,11 +109,42 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     wall = time.perf_counter() - t_wall
     arrays = {name: arr[:i] for name, arr in log_.items()}
     result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
-                    wall_time=wall, timing={"controller_s": t_ctrl, "plant_s": t_plant, "ticks": i})
-    if not success:
-        log.warning("%s: %s", scenario.name, message)
-        if sim_spec.raise_on_failure:
-            raise SimulationError(message, where=f"scenario '{scenario.name}'",
+                    wall_time=wall, timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant,
+                                            "ticks": i})
+    return _finish(result, scenario)
+
+
+BACKENDS = ("auto", "python", "compiled")
+
+
+def _use_compiled(scenario: Scenario, built) -> bool:
+    """Whether to run the numba kernel: ``compiled`` requires it (a clear error when the
+    scenario or the installation cannot), ``auto`` takes it where it can."""
+    choice = scenario.simulation.backend
+    if choice not in BACKENDS:
+        raise ScenarioError(f"simulation.backend = '{choice}'", where="scenario [simulation]",
+                            hint=f"use one of {BACKENDS}")
+    if choice == "python":
+        return False
+    try:
+        from .compiled.backend import unsupported
+    except ImportError as exc:
+        if choice == "compiled":
+            raise ScenarioError(f"the compiled backend needs numba ({exc})", where="scenario [simulation]",
+                                hint="pip install numba, or set simulation.backend = 'python'") from None
+        return False
+    reason = unsupported(scenario, built)
+    if reason and choice == "compiled":
+        raise ScenarioError(f"the compiled backend cannot run this scenario: {reason}",
+                            where="scenario [simulation]", hint="set simulation.backend = 'auto' or 'python'")
+    return not reason
+
+
+def _finish(result: Result, scenario: Scenario) -> Result:
+    if not result.success:
+        log.warning("%s: %s", scenario.name, result.message)
+        if scenario.simulation.raise_on_failure:
+            raise SimulationError(result.message, where=f"scenario '{scenario.name}'",
                                   hint="the data up to the failure is lost when raising; "
                                        "set simulation.raise_on_failure = false to keep it")
     return result

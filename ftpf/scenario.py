@@ -143,6 +143,8 @@ class SimulationSpec:
     max_velocity: float = 1e3   # rad/s, a larger |v| stops the run
     raise_on_failure: bool = False  # raise SimulationError instead of returning success=False
     seed: int = 0               # seed of every random choice of the run
+    backend: str = "auto"       # auto | python | compiled: the loop in Python, or the numba kernel
+                                # (ftpf.compiled; auto = compiled where supported and numba is installed)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,181 @@
+"""Packing a built scenario into the arrays of the compiled loop, and running it.
+
+:func:`unsupported` says why a scenario cannot take the compiled path ('' when it can):
+the robot has a joint other than a 1-DoF revolute one, the controller is not the ADP law, a
+fault is a lock, or the constraint is not one of the scalar kinds the kernel knows.
+:func:`simulate_compiled` returns the same :class:`~ftpf.results.Result` as the Python loop.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..results import Result
+from ..scenario import scenario_to_dict
+from ..simulator import Simulator
+from . import loop as K
+from .chain import chain_arrays, unsupported_joint
+
+_FAULT_KINDS = {"bias": K.F_CONST, "step": K.F_CONST, "ramp": K.F_RAMP, "sinusoid": K.F_SINUSOID,
+                "intermittent": K.F_INTERMITTENT, "loss_of_effectiveness": K.F_LOE}
+
+
+def _constraint_arrays(scenario, built):
+    from ..constraints import Cylinder, Plane, Sphere
+
+    env, c = scenario.environment, built.constraint
+    cP, ci = np.eye(3), np.array([0, 1], dtype=np.int64)
+    if env.kind == "paper_a":
+        return K.C_PAPER_A, np.array([env.l1, env.l2, env.offset, 0.0]), cP, ci
+    if env.kind in ("paper_b", "paper_b_literal"):
+        kind = K.C_PAPER_B if env.kind == "paper_b" else K.C_PAPER_B_LITERAL
+        return kind, np.array([env.l1, env.l2, env.wall, 0.0]), cP, ci
+    if isinstance(c, Plane):
+        return K.C_PLANE, np.array([*c.normal, c.offset]), cP, ci
+    if isinstance(c, (Sphere, Cylinder)):
+        kind = K.C_RADIAL_SQUARED if c.form == "squared" else K.C_RADIAL_DISTANCE
+        return kind, np.array([*c.center, c.radius]), np.array(c._P, dtype=float), ci
+    return None
+
+
+def unsupported(scenario, built) -> str:
+    """Why the compiled loop cannot run this scenario ('' when it can)."""
+    from ..controllers import ADPController
+
+    if not isinstance(built.controller, ADPController):
+        return f"the compiled loop runs the ADP controller, not '{scenario.controller.kind}'"
+    for model in (built.robot.model, built.controller.model):
+        reason = unsupported_joint(model)
+        if reason:
+            return reason
+    if any(s.kind not in _FAULT_KINDS for s in built.faults.specs):
+        return "a lock fault changes the constraint set during the run"
+    if built.constraint.k != 1 or _constraint_arrays(scenario, built) is None:
+        return f"the environment '{scenario.environment.kind}' is not a scalar kind the kernel knows"
+    if built.controller.params.switches.observer_model not in ("rigid", "nn"):
+        return "unknown observer model"
+    return ""
+
+
+def _fault_arrays(faults):
+    specs = faults.specs
+    fk = np.array([_FAULT_KINDS[s.kind] for s in specs], dtype=np.int64)
+    fj = np.array([s.joint for s in specs], dtype=np.int64)
+    ff = np.zeros((len(specs), 6))
+    for r, s in enumerate(specs):
+        ff[r, 0] = s.onset
+        ff[r, 1] = math.inf if s.end is None else s.end
+        if s.kind in ("bias", "step"):
+            ff[r, 2] = s.value
+        elif s.kind == "ramp":
+            ff[r, 2:4] = s.rate, (-1.0 if s.limit is None else s.limit)
+        elif s.kind == "sinusoid":
+            ff[r, 2:6] = s.amplitude, s.omega, s.phase, s.offset
+        elif s.kind == "intermittent":
+            ff[r, 2:5] = s.value, s.on_time, s.off_time
+        else:
+            ff[r, 2] = s.kappa
+    return fk, fj, ff
+
+
+def _controller_arrays(ctrl):
+    p, sw, fu = ctrl.params, ctrl.params.switches, ctrl.fusion
+    fp = np.array([p.R, p.Q, p.rho, p.alpha_K, p.p_min, p.p_max, p.alpha1, p.alpha2, p.alpha_F, p.gamma_F,
+                   p.width, p.alpha_f, p.alpha_g, p.g_min, p.g_max, p.m_ref], dtype=float)
+    ip = np.array([fu.force_integral == "scalar", fu.contact_sign == "physical", sw.observer_gain == "inertia",
+                   sw.observer_model == "rigid", {"adapt": 0, "frozen": 1, "projected": 2}[sw.g_hat],
+                   bool(sw.critic_band), bool(sw.fault_ff), p.gain_scaling == "inertia"], dtype=np.int64)
+    return fp, ip, np.array(fu.k_deq), np.array(fu.k_eq), np.array(fu.k_tau), np.array(ctrl.identifier.centres)
+
+
+_MESSAGES = {
+    K.NONFINITE_TORQUE: "non-finite torque",
+    K.NONFINITE_VELOCITY: "non-finite velocity",
+}
+
+
+def _message(status, t_tick, t_stage, value, q, spec) -> str:
+    if status == K.DIVERGED_TORQUE:
+        return f"diverged at t = {t_tick:.4f} s: |u| = {value:.3g} N·m above the bound {spec.max_torque:g}"
+    if status == K.DIVERGED_VELOCITY:
+        return f"diverged at t = {t_tick:.4f} s: |v| = {value:.3g} rad/s above the bound {spec.max_velocity:g}"
+    if status in _MESSAGES:
+        return f"diverged at t = {t_tick:.4f} s: {_MESSAGES[status]}"
+    qs = np.array2string(q, precision=5)
+    if status == K.RANK_LOSS:
+        what = (f"the constraint Jacobian J_Phi lost rank (smallest singular value {value:.3e}): a "
+                f"singular configuration, the paper's Assumption 2 is broken [t = {t_stage:.6g} s, q = {qs}]")
+    elif status == K.NONFINITE_ACCEL:
+        what = f"forward dynamics returned a non-finite acceleration or force [t = {t_stage:.6g} s, q = {qs}]"
+    else:
+        what = f"the state became non-finite [t = {t_stage:.6g} s]"
+    return f"diverged at t = {t_tick:.4f} s: {what}"
+
+
+def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result:
+    """The closed loop of :func:`ftpf.closed_loop.simulate` in the compiled kernel."""
+    spec = scenario.simulation
+    robot, ctrl, ref = built.robot, built.controller, built.reference
+    sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
+    rec = sim.reset(built.q0, built.v0)  # the Python checks of the initial state, and its record
+    Tc = 1.0 / spec.control_rate
+    n_ticks = int(round(spec.duration * spec.control_rate))
+    nv, k, N = robot.nv, built.constraint.k, ctrl.n_critic
+    T = n_ticks + 1
+    t_wall = time.perf_counter()
+    samples = [ref.evaluate(i * Tc) for i in range(T)]
+    ref_q = np.array([s.q_d for s in samples])
+    ref_v = np.array([s.v_d for s in samples])
+    ref_a = np.array([s.a_d for s in samples])
+    ref_f = np.array([s.f_d for s in samples]).reshape(T, k)
+    if built.noise is not None:
+        z = built.noise.rng.standard_normal((T, 2 * nv + k))
+        noise = z * np.concatenate([built.noise.std_q, built.noise.std_v, built.noise.std_f])
+    else:
+        noise = np.zeros((0, 2 * nv + k))
+    frame = getattr(built.constraint, "frame_id", robot.tool_frame_id)
+    arr = chain_arrays(sim.model, frame)
+    dyn = arr[:8]
+    chain = (arr[0], arr[1], arr[2], arr[3], arr[8], arr[9], arr[10])
+    carr = chain_arrays(ctrl.model, frame)
+    cdyn = carr[:8]
+    ckind, cf, cP, ci = _constraint_arrays(scenario, built)
+    fk, fj, ff = _fault_arrays(built.faults)
+    fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
+    d = ctrl.create_data(built.q0, built.v0)
+    st = (d.fusion.I.astype(float).copy(), d.observer.x1.copy(), d.observer.x2.copy(), d.observer.F_hat.copy(),
+          d.identifier.Wf.copy(), d.identifier.Wg.copy(), d.critic.W.copy())
+    x = np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]])
+    logs = {"q": np.full((T, nv), np.nan), "v": np.full((T, nv), np.nan), "tau": np.full((T, nv), np.nan),
+            "f_c": np.full((T, k), np.nan), "fault": np.full((T, nv), np.nan),
+            "fault_hat": np.full((T, nv), np.nan), "W_K": np.full((T, N), np.nan), "phi": np.full((T, k), np.nan)}
+    p = built.sim_params
+    chunk = T
+    if progress is not None:
+        chunk = max(1, n_ticks // 100)
+    if monitor is not None:
+        chunk = min(chunk, max(1, int(round(spec.control_rate / getattr(monitor, "rate", 30.0)))))
+    i, status, t_fail, value = 0, K.OK, 0.0, 0.0
+    while i < T and status == K.OK:
+        i1 = min(T, i + chunk)
+        i, status, t_fail, value = K.run(
+            i, i1, n_ticks, Tc, spec.substeps, p.integrator == "euler", x, dyn, cdyn, chain, ckind, cf, cP, ci,
+            fk, fj, ff, p.baumgarte_alpha, p.baumgarte_beta, p.rank_tol, ref_q, ref_v, ref_a, ref_f, noise, st,
+            kd, ke, kt, centres, fp, ip, spec.max_torque, spec.max_velocity, logs["q"], logs["v"], logs["tau"],
+            logs["f_c"], logs["fault"], logs["fault_hat"], logs["W_K"], logs["phi"])
+        if status == K.OK and i < T:
+            if progress is not None:
+                progress(i - 1, n_ticks)
+            if monitor is not None:
+                monitor((i - 1) * Tc, x[:nv].copy(), x[2 * nv:2 * nv + k].copy(), logs["fault"][i - 1])
+    wall = time.perf_counter() - t_wall
+    success = status == K.OK
+    message = f"completed {spec.duration:g} s" if success else _message(
+        status, (i - 1) * Tc, t_fail, value, logs["q"][i - 1], spec)
+    arrays = {name: a[:i] for name, a in logs.items()}
+    arrays.update(t=np.arange(i) * Tc, q_d=ref_q[:i], v_d=ref_v[:i], f_d=ref_f[:i])
+    return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario), wall_time=wall,
+                  timing={"backend": "compiled", "loop_s": wall, "ticks": i})
