@@ -16,7 +16,7 @@ from ftpf import metrics
 from ftpf.closed_loop import simulate
 from ftpf.errors import ScenarioError, SimulationError
 from ftpf.results import ARRAY_NAMES, Result
-from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario,
+from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario, with_overrides,
                            SimulationSpec, paper_scenario, scenario_from_dict, scenario_to_dict,
                            with_overrides)
 from ftpf.trajectories import PaperReferenceB
@@ -139,7 +139,8 @@ def test_paper_mode_diverges_and_says_when():
                                 {"simulation.raise_on_failure": True}))
 
 
-def test_nan_injected_stops_and_keeps_the_data(monkeypatch):
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_nan_injected_stops_and_keeps_the_data(monkeypatch, backend):
     from ftpf.trajectories import PaperReferenceA
 
     original = PaperReferenceA.evaluate
@@ -151,7 +152,8 @@ def test_nan_injected_stops_and_keeps_the_data(monkeypatch):
         return r
 
     monkeypatch.setattr(PaperReferenceA, "evaluate", poisoned)
-    result = simulate(paper_scenario("a", duration=1.0))
+    result = simulate(with_overrides(paper_scenario("a", duration=1.0), {"simulation.backend": backend}))
+    assert result.timing["backend"] == backend
     assert not result.success and "t = 0.3000 s" in result.message and "non-finite" in result.message
     assert len(result) == 301 and np.all(np.isfinite(result.q)) and result.t[-1] == pytest.approx(0.3)
 
