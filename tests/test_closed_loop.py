@@ -16,7 +16,7 @@ from ftpf import metrics
 from ftpf.closed_loop import simulate
 from ftpf.errors import ScenarioError, SimulationError
 from ftpf.results import ARRAY_NAMES, Result
-from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario, with_overrides,
+from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario,
                            SimulationSpec, paper_scenario, scenario_from_dict, scenario_to_dict,
                            with_overrides)
 from ftpf.trajectories import PaperReferenceB
