@@ -10,7 +10,7 @@ pytest.importorskip("numba")
 
 import ftpf
 from ftpf.compiled.backend import unsupported
-from ftpf.compiled.chain import chain_arrays, mass_matrix, point_kinematics, rnea
+from ftpf.compiled.chain import chain_arrays, mass_and_bias, mass_matrix, point_kinematics, rnea
 from ftpf.compiled.linalg import chol_solve, cholesky, eigh
 from ftpf.errors import ScenarioError
 from ftpf.scenario import build, with_overrides
@@ -37,6 +37,9 @@ def test_chain_dynamics_match_pinocchio(robot):
         M = np.triu(M) + np.triu(M, 1).T
         assert np.allclose(mass_matrix(q, par, XR, Xp, ax, ms, com, In), M, atol=1e-12)
         assert np.allclose(rnea(q, v, a, g, par, XR, Xp, ax, ms, com, In), pin.rnea(m, d, q, v, a), atol=1e-11)
+        M2, h2 = mass_and_bias(q, v, g, par, XR, Xp, ax, ms, com, In)
+        assert np.allclose(M2, M, atol=1e-12)
+        assert np.allclose(h2, pin.nonLinearEffects(m, d, q, v), atol=1e-11)
         pos, J, vel, acc = point_kinematics(q, v, par, XR, Xp, ax, body, tR, tp)
         pin.forwardKinematics(m, d, q, v, np.zeros(m.nv))
         pin.updateFramePlacements(m, d)

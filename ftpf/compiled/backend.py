@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -115,22 +116,39 @@ def _message(status, t_tick, t_stage, value, q, spec) -> str:
     return f"diverged at t = {t_tick:.4f} s: {what}"
 
 
-def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result:
-    """The closed loop of :func:`ftpf.closed_loop.simulate` in the compiled kernel."""
+@dataclass
+class Packed:
+    """A built scenario as the kernel's arrays (see :func:`ftpf.compiled.loop.run`)."""
+
+    n_ticks: int
+    Tc: float
+    dyn: tuple
+    cdyn: tuple
+    chain: tuple
+    cons: tuple     # (kind, cf, cP, ci)
+    faults: tuple   # (fk, fj, ff)
+    ref: tuple      # (q_d, v_d, a_d, f_d), (T, ...) each
+    noise: np.ndarray
+    state: tuple    # (I, x1, x2, F_hat, Wf, Wg, W), the controller's initial state
+    gains: tuple    # (kd, ke, kt, centres, fp, ip)
+    x: np.ndarray   # the plant record (q, v, f_c, phi, t)
+
+
+def pack(scenario, built, sim: Simulator | None = None) -> Packed:
+    """The kernel's arrays for a built scenario (the reference sampled on the control grid,
+    the noise drawn from the run's stream)."""
     spec = scenario.simulation
     robot, ctrl, ref = built.robot, built.controller, built.reference
-    sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
+    if sim is None:
+        sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     rec = sim.reset(built.q0, built.v0)  # the Python checks of the initial state, and its record
     Tc = 1.0 / spec.control_rate
     n_ticks = int(round(spec.duration * spec.control_rate))
-    nv, k, N = robot.nv, built.constraint.k, ctrl.n_critic
+    nv, k = robot.nv, built.constraint.k
     T = n_ticks + 1
-    t_wall = time.perf_counter()
     samples = [ref.evaluate(i * Tc) for i in range(T)]
-    ref_q = np.array([s.q_d for s in samples])
-    ref_v = np.array([s.v_d for s in samples])
-    ref_a = np.array([s.a_d for s in samples])
-    ref_f = np.array([s.f_d for s in samples]).reshape(T, k)
+    refs = (np.array([s.q_d for s in samples]), np.array([s.v_d for s in samples]),
+            np.array([s.a_d for s in samples]), np.array([s.f_d for s in samples]).reshape(T, k))
     if built.noise is not None:
         z = built.noise.rng.standard_normal((T, 2 * nv + k))
         noise = z * np.concatenate([built.noise.std_q, built.noise.std_v, built.noise.std_f])
@@ -138,17 +156,24 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
         noise = np.zeros((0, 2 * nv + k))
     frame = getattr(built.constraint, "frame_id", robot.tool_frame_id)
     arr = chain_arrays(sim.model, frame)
-    dyn = arr[:8]
-    chain = (arr[0], arr[1], arr[2], arr[3], arr[8], arr[9], arr[10])
-    carr = chain_arrays(ctrl.model, frame)
-    cdyn = carr[:8]
-    ckind, cf, cP, ci = _constraint_arrays(scenario, built)
-    fk, fj, ff = _fault_arrays(built.faults)
-    fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
     d = ctrl.create_data(built.q0, built.v0)
-    st = (d.fusion.I.astype(float).copy(), d.observer.x1.copy(), d.observer.x2.copy(), d.observer.F_hat.copy(),
-          d.identifier.Wf.copy(), d.identifier.Wg.copy(), d.critic.W.copy())
-    x = np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]])
+    state = (d.fusion.I.astype(float).copy(), d.observer.x1.copy(), d.observer.x2.copy(), d.observer.F_hat.copy(),
+             d.identifier.Wf.copy(), d.identifier.Wg.copy(), d.critic.W.copy())
+    fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
+    return Packed(n_ticks=n_ticks, Tc=Tc, dyn=arr[:8], cdyn=chain_arrays(ctrl.model, frame)[:8],
+                  chain=(arr[0], arr[1], arr[2], arr[3], arr[8], arr[9], arr[10]),
+                  cons=_constraint_arrays(scenario, built), faults=_fault_arrays(built.faults), ref=refs,
+                  noise=noise, state=state, gains=(kd, ke, kt, centres, fp, ip),
+                  x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]))
+
+
+def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result:
+    """The closed loop of :func:`ftpf.closed_loop.simulate` in the compiled kernel."""
+    spec = scenario.simulation
+    t_wall = time.perf_counter()
+    P = pack(scenario, built)
+    nv, k, N = built.robot.nv, built.constraint.k, built.controller.n_critic
+    n_ticks, Tc, T = P.n_ticks, P.Tc, P.n_ticks + 1
     logs = {"q": np.full((T, nv), np.nan), "v": np.full((T, nv), np.nan), "tau": np.full((T, nv), np.nan),
             "f_c": np.full((T, k), np.nan), "fault": np.full((T, nv), np.nan),
             "fault_hat": np.full((T, nv), np.nan), "W_K": np.full((T, N), np.nan), "phi": np.full((T, k), np.nan)}
@@ -159,23 +184,25 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     if monitor is not None:
         chunk = min(chunk, max(1, int(round(spec.control_rate / getattr(monitor, "rate", 30.0)))))
     i, status, t_fail, value = 0, K.OK, 0.0, 0.0
+    t_loop = time.perf_counter()
     while i < T and status == K.OK:
         i1 = min(T, i + chunk)
         i, status, t_fail, value = K.run(
-            i, i1, n_ticks, Tc, spec.substeps, p.integrator == "euler", x, dyn, cdyn, chain, ckind, cf, cP, ci,
-            fk, fj, ff, p.baumgarte_alpha, p.baumgarte_beta, p.rank_tol, ref_q, ref_v, ref_a, ref_f, noise, st,
-            kd, ke, kt, centres, fp, ip, spec.max_torque, spec.max_velocity, logs["q"], logs["v"], logs["tau"],
-            logs["f_c"], logs["fault"], logs["fault_hat"], logs["W_K"], logs["phi"])
+            i, i1, n_ticks, Tc, spec.substeps, p.integrator == "euler", P.x, P.dyn, P.cdyn, P.chain, *P.cons,
+            *P.faults, p.baumgarte_alpha, p.baumgarte_beta, p.rank_tol, *P.ref, P.noise, P.state, *P.gains,
+            spec.max_torque, spec.max_velocity, logs["q"], logs["v"], logs["tau"], logs["f_c"], logs["fault"],
+            logs["fault_hat"], logs["W_K"], logs["phi"])
         if status == K.OK and i < T:
             if progress is not None:
                 progress(i - 1, n_ticks)
             if monitor is not None:
-                monitor((i - 1) * Tc, x[:nv].copy(), x[2 * nv:2 * nv + k].copy(), logs["fault"][i - 1])
-    wall = time.perf_counter() - t_wall
+                monitor((i - 1) * Tc, P.x[:nv].copy(), P.x[2 * nv:2 * nv + k].copy(), logs["fault"][i - 1])
+    t_end = time.perf_counter()
     success = status == K.OK
     message = f"completed {spec.duration:g} s" if success else _message(
         status, (i - 1) * Tc, t_fail, value, logs["q"][i - 1], spec)
     arrays = {name: a[:i] for name, a in logs.items()}
-    arrays.update(t=np.arange(i) * Tc, q_d=ref_q[:i], v_d=ref_v[:i], f_d=ref_f[:i])
-    return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario), wall_time=wall,
-                  timing={"backend": "compiled", "loop_s": wall, "ticks": i})
+    arrays.update(t=np.arange(i) * Tc, q_d=P.ref[0][:i], v_d=P.ref[1][:i], f_d=P.ref[3][:i])
+    return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
+                  wall_time=t_end - t_wall, timing={"backend": "compiled", "loop_s": t_end - t_loop,
+                                                    "setup_s": t_loop - t_wall, "ticks": i})

@@ -304,3 +304,87 @@ def point_kinematics(q, v, parent, Xp_R, Xp_p, axis, body, point_R, point_p):
     for r in range(3):
         acc[r] = ao[r] + t1[r] + t2[r]
     return pos, J, vel, acc
+
+
+@njit(cache=True)
+def mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
+    """(M(q), h(q, v) = C v + G) with one forward-kinematics pass: what the plant and the
+    observer need at every evaluation (:func:`mass_matrix` and :func:`rnea` with a = 0)."""
+    n = q.shape[0]
+    R, p, z = forward_kinematics(q, parent, Xp_R, Xp_p, axis)
+    c, Iw = _bodies(R, p, com, inertia)
+    M = np.zeros((n, n))
+    Jv = np.empty((n, 3))
+    Iz = np.empty((n, 3))
+    w = np.zeros((n, 3))
+    vo = np.zeros((n, 3))
+    al = np.zeros((n, 3))
+    ao = np.zeros((n, 3))
+    Fn = np.zeros((n, 3))
+    Ff = np.zeros((n, 3))
+    pz = np.empty((n, 3))
+    d = np.empty(3)
+    t1 = np.empty(3)
+    t2 = np.empty(3)
+    t3 = np.empty(3)
+    for k in range(n):
+        # mass matrix: body k's contribution through every joint that moves it
+        j = k
+        while j >= 0:
+            for r in range(3):
+                d[r] = c[k, r] - p[j, r]
+            _cross_to(z[j], d, Jv[j])
+            _matvec3(Iw[k], z[j], Iz[j])
+            j = parent[j]
+        i = k
+        while i >= 0:
+            jj = i
+            while jj >= 0:
+                M[i, jj] += mass[k] * (Jv[i, 0] * Jv[jj, 0] + Jv[i, 1] * Jv[jj, 1] + Jv[i, 2] * Jv[jj, 2]) \
+                    + z[jj, 0] * Iz[i, 0] + z[jj, 1] * Iz[i, 1] + z[jj, 2] * Iz[i, 2]
+                jj = parent[jj]
+            i = parent[i]
+        # Newton-Euler forward pass (a = 0)
+        _cross_to(p[k], z[k], pz[k])
+        jp = parent[k]
+        for r in range(3):
+            sw = z[k, r] * v[k]
+            w[k, r] = (w[jp, r] if jp >= 0 else 0.0) + sw
+            vo[k, r] = (vo[jp, r] if jp >= 0 else 0.0) + pz[k, r] * v[k]
+            t3[r] = sw
+        _cross_to(w[k], t3, t1)
+        for r in range(3):
+            al[k, r] = (al[jp, r] if jp >= 0 else 0.0) + t1[r]
+            t3[r] = pz[k, r] * v[k]
+        _cross_to(w[k], t3, t1)
+        for r in range(3):
+            t3[r] = z[k, r] * v[k]
+        _cross_to(vo[k], t3, t2)
+        for r in range(3):
+            ao[k, r] = (ao[jp, r] if jp >= 0 else -gravity[r]) + t1[r] + t2[r]
+        _cross_to(w[k], c[k], t1)
+        for r in range(3):
+            d[r] = vo[k, r] + t1[r]            # velocity of the centre of mass
+        _cross_to(al[k], c[k], t1)
+        _cross_to(w[k], d, t2)
+        for r in range(3):
+            Ff[k, r] = mass[k] * (ao[k, r] + t1[r] + t2[r])
+        _matvec3(Iw[k], w[k], t3)
+        _cross_to(w[k], t3, t1)
+        _matvec3(Iw[k], al[k], t2)
+        _cross_to(c[k], Ff[k], t3)
+        for r in range(3):
+            Fn[k, r] = t2[r] + t1[r] + t3[r]
+    for i in range(n):
+        for j in range(i):
+            M[j, i] = M[i, j]
+    h = np.zeros(n)
+    for i in range(n - 1, -1, -1):
+        h[i] = z[i, 0] * Fn[i, 0] + z[i, 1] * Fn[i, 1] + z[i, 2] * Fn[i, 2] \
+            + pz[i, 0] * Ff[i, 0] + pz[i, 1] * Ff[i, 1] + pz[i, 2] * Ff[i, 2]
+        j = parent[i]
+        if j >= 0:
+            for r in range(3):
+                Fn[j, r] += Fn[i, r]
+                Ff[j, r] += Ff[i, r]
+    return M, h

@@ -68,7 +68,7 @@ def eigh(A):
             scale += a[i, i] * a[i, i]
             for j in range(i + 1, n):
                 off += a[i, j] * a[i, j]
-        if off <= 1e-30 * max(scale, 1e-300):
+        if off <= 1e-28 * max(scale, 1e-300):  # off-diagonal below 1e-14 of the diagonal
             break
         for p in range(n - 1):
             for q in range(p + 1, n):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .chain import mass_matrix, point_kinematics, rnea
+from .chain import mass_and_bias, mass_matrix, point_kinematics
 from .linalg import chol_solve, cholesky, eigh, solve_lower
 
 # constraint kinds
@@ -105,8 +105,7 @@ def plant_eval(t, q, v, u, dyn, chain, ckind, cf, cP, ci, fk, fj, ff, alpha, bet
     parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity = dyn
     fault = fault_torque(t, u, fk, fj, ff)
     tau = u - fault
-    M = mass_matrix(q, parent, Xp_R, Xp_p, axis, mass, com, inertia)
-    h = rnea(q, v, np.zeros(q.shape[0]), gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
+    M, h = mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
     phi, J, jdv = constraint(ckind, cf, cP, ci, q, v, chain)
     smin = np.sqrt(J @ J)
     if not np.isfinite(smin) or smin < rank_tol * max(1.0, smin):
@@ -164,7 +163,7 @@ def _critic_update(W, m, u, F, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max)
             dW[:] = 0.0
     W_new = W + dt * dW
     if band:
-        lo0, hi0 = _band(W, n)
+        lo0, hi0 = w[0], w[n - 1]
         lo1, hi1 = _band(W_new, n)
         if (lo1 < p_min and lo1 < lo0) or (hi1 > p_max and hi1 > hi0):
             return
@@ -255,8 +254,7 @@ def adp_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, 
     E2 = v - x2
     drive = u + tau_ext - F_hat
     if rigid:
-        Mo = mass_matrix(x1, parent, Xp_R, Xp_p, axis, mass, com, inertia)
-        ho = rnea(x1, x2, np.zeros(n), gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
+        Mo, ho = mass_and_bias(x1, x2, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
         Lo = cholesky(Mo)
         acc = chol_solve(Lo, drive - ho)
         dF = -gamma_F * (Mo @ E2) if obs_inertia else -alpha_F * chol_solve(Lo, E2)
