@@ -45,6 +45,13 @@ class Reference:
     def evaluate(self, t: float) -> RefSample:
         raise NotImplementedError
 
+    def grid(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d (T, nq), v_d (T, nv), a_d (T, nv), f_d (T, k)) at every time of ``times``: the
+        samples :meth:`evaluate` gives, for the compiled loop (subclasses vectorise it)."""
+        samples = [self.evaluate(float(t)) for t in times]
+        return (np.array([r.q_d for r in samples]), np.array([r.v_d for r in samples]),
+                np.array([r.a_d for r in samples]), np.array([r.f_d for r in samples]).reshape(len(times), self.k))
+
 
 def _q1_a(t):
     return (np.sin(2 * t) + 0.2 * np.cos(t), 2 * np.cos(2 * t) - 0.2 * np.sin(t),
@@ -73,6 +80,13 @@ class _PaperReference(Reference):
         q[self.j], v[self.j], a[self.j] = q2
         return RefSample(q, v, a, self._fd.copy())
 
+    def _pack_grid(self, q1, q2):
+        T = np.shape(q1[0])[0]
+        out = [np.zeros((T, self.nv)) for _ in range(3)]
+        for arr, x1, x2 in zip(out, q1, q2):
+            arr[:, self.i], arr[:, self.j] = x1, x2
+        return (*out, np.full((T, 1), self.f_d))
+
 
 class PaperReferenceA(_PaperReference):
     """Configuration A: q1d = sin 2t + 0.2 cos t, q2d = ``elbow`` (pi/3), f_d = 5."""
@@ -83,6 +97,10 @@ class PaperReferenceA(_PaperReference):
 
     def evaluate(self, t: float) -> RefSample:
         return self._pack(_q1_a(t), (self.elbow, 0.0, 0.0))
+
+    def grid(self, times):
+        times = np.asarray(times, dtype=float)
+        return self._pack_grid(_q1_a(times), (self.elbow, 0.0, 0.0))
 
 
 class PaperReferenceB(_PaperReference):
@@ -97,9 +115,12 @@ class PaperReferenceB(_PaperReference):
         """(q2, q2dot, q2ddot) that keep the tip on the wall for q1 = s (and its derivatives)."""
         l1, l2 = self.l1, self.l2
         c = (self.wall - l1 * np.cos(s)) / l2
-        if abs(c) >= 1.0:
-            raise ScenarioError(f"q1 = {s:.4f} rad puts the wall x = {self.wall} out of reach "
-                                f"(cos of the link-2 angle would be {c:.4f})", where="PaperReferenceB",
+        bad = np.abs(c) >= 1.0
+        if np.any(bad):  # s may be an array of samples (grid)
+            k = int(np.argmax(bad)) if np.ndim(bad) else 0
+            s_bad, c_bad = np.ravel(s)[k], np.ravel(c)[k]
+            raise ScenarioError(f"q1 = {s_bad:.4f} rad puts the wall x = {self.wall} out of reach "
+                                f"(cos of the link-2 angle would be {c_bad:.4f})", where="PaperReferenceB",
                                 hint="the wall must be within l1 + l2 of the base along the path")
         cd = l1 * np.sin(s) * sd / l2
         cdd = l1 * (np.cos(s) * sd**2 + np.sin(s) * sdd) / l2
@@ -113,6 +134,10 @@ class PaperReferenceB(_PaperReference):
         q1 = _q1_b(t)
         return self._pack(q1, self.elbow_from(*q1))
 
+    def grid(self, times):
+        q1 = _q1_b(np.asarray(times, dtype=float))
+        return self._pack_grid(q1, self.elbow_from(*q1))
+
 
 class HoldReference(Reference):
     """Hold a configuration q_d (on the constraint) while pressing with f_d: v_d = a_d = 0."""
@@ -124,6 +149,10 @@ class HoldReference(Reference):
 
     def evaluate(self, t: float) -> RefSample:
         return RefSample(self.q_d.copy(), np.zeros(self.nv), np.zeros(self.nv), self.f_d.copy())
+
+    def grid(self, times):
+        T = len(times)
+        return (np.tile(self.q_d, (T, 1)), np.zeros((T, self.nv)), np.zeros((T, self.nv)), np.tile(self.f_d, (T, 1)))
 
 
 @dataclass(frozen=True)

@@ -138,3 +138,15 @@ def test_auto_falls_back_and_compiled_says_why():
     assert "lock" in unsupported(lock, build(lock))
     with pytest.raises(ScenarioError, match="backend"):
         ftpf.simulate(with_overrides(lock, {"simulation.backend": "gpu"}))
+
+
+@pytest.mark.parametrize("name", ["paper-a", "paper-b", "planar-3-wall"])
+def test_reference_grid_is_evaluate(name):
+    s = ftpf.load_scenario(name, overrides={"simulation.duration": 0.2})
+    ref = build(s).reference
+    times = np.arange(201) * 1e-3
+    grid = ref.grid(times)
+    for i in (0, 17, 200):
+        r = ref.evaluate(times[i])
+        for arr, want in zip(grid, (r.q_d, r.v_d, r.a_d, r.f_d)):
+            assert np.allclose(arr[i], want, rtol=0, atol=1e-14)

@@ -146,9 +146,7 @@ def pack(scenario, built, sim: Simulator | None = None) -> Packed:
     n_ticks = int(round(spec.duration * spec.control_rate))
     nv, k = robot.nv, built.constraint.k
     T = n_ticks + 1
-    samples = [ref.evaluate(i * Tc) for i in range(T)]
-    refs = (np.array([s.q_d for s in samples]), np.array([s.v_d for s in samples]),
-            np.array([s.a_d for s in samples]), np.array([s.f_d for s in samples]).reshape(T, k))
+    refs = tuple(np.ascontiguousarray(a, dtype=float) for a in ref.grid(np.arange(T) * Tc))
     if built.noise is not None:
         z = built.noise.rng.standard_normal((T, 2 * nv + k))
         noise = z * np.concatenate([built.noise.std_q, built.noise.std_v, built.noise.std_f])
