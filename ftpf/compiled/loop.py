@@ -100,25 +100,54 @@ def fault_torque(t, u, fk, fj, ff):
 
 # ---------------------------------------------------------------------------- plant
 @njit(cache=True)
-def plant_eval(t, q, v, u, dyn, chain, ckind, cf, cP, ci, fk, fj, ff, alpha, beta, rank_tol):
-    """Constrained forward dynamics: (a, lam, phi, fault, status, smin)."""
+def plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol):
+    """What the constrained dynamics at (q, v) needs whatever the torque: (L (Cholesky of M),
+    h, M^-1 J^T, J M^-1 J^T, gamma, phi, J, status, smin)."""
     parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity = dyn
-    fault = fault_torque(t, u, fk, fj, ff)
-    tau = u - fault
     M, h = mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
     phi, J, jdv = constraint(ckind, cf, cP, ci, q, v, chain)
-    smin = np.sqrt(J @ J)
-    if not np.isfinite(smin) or smin < rank_tol * max(1.0, smin):
-        return np.zeros_like(v), 0.0, phi, fault, RANK_LOSS, smin
-    gamma = jdv + 2.0 * alpha * (J @ v) + beta * beta * phi
+    n = q.shape[0]
+    JJ = Jv = 0.0
+    for c in range(n):
+        JJ += J[c] * J[c]
+        Jv += J[c] * v[c]
+    smin = np.sqrt(JJ)
     L = cholesky(M)
-    a0 = chol_solve(L, tau - h)
     MinvJ = chol_solve(L, J)
-    lam = (-gamma - J @ a0) / (J @ MinvJ)
-    a = a0 + lam * MinvJ
+    JMJ = 0.0
+    for c in range(n):
+        JMJ += J[c] * MinvJ[c]
+    status = OK
+    if not np.isfinite(smin) or smin < rank_tol * max(1.0, smin):
+        status = RANK_LOSS
+    gamma = jdv + 2.0 * alpha * Jv + beta * beta * phi
+    return L, h, MinvJ, JMJ, gamma, phi, J, status, smin
+
+
+@njit(cache=True)
+def plant_solve(terms, t, u, fk, fj, ff):
+    """Constrained forward dynamics under the commanded torque u at time t (faults applied):
+    (a, lam, phi, status, smin) from :func:`plant_terms`."""
+    L, h, MinvJ, JMJ, gamma, phi, J, status, smin = terms
+    if status != OK:
+        return np.zeros_like(h), 0.0, phi, status, smin
+    tau = u - fault_torque(t, u, fk, fj, ff)
+    a = chol_solve(L, tau - h)
+    Ja0 = 0.0
+    for c in range(a.shape[0]):
+        Ja0 += J[c] * a[c]
+    lam = (-gamma - Ja0) / JMJ
+    for c in range(a.shape[0]):
+        a[c] += lam * MinvJ[c]
     if not np.isfinite(a.sum() + lam):
-        return a, lam, phi, fault, NONFINITE_ACCEL, smin
-    return a, lam, phi, fault, OK, smin
+        return a, lam, phi, NONFINITE_ACCEL, smin
+    return a, lam, phi, OK, smin
+
+
+@njit(cache=True)
+def plant_eval(t, q, v, u, dyn, chain, ckind, cf, cP, ci, fk, fj, ff, alpha, beta, rank_tol):
+    """Constrained forward dynamics at (t, q, v) under u: (a, lam, phi, status, smin)."""
+    return plant_solve(plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol), t, u, fk, fj, ff)
 
 
 # ---------------------------------------------------------------------------- ADP controller
@@ -289,6 +318,8 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP
     phi = x[2 * n + 1]
     tp = x[2 * n + 2]
     h = Tc / substeps
+    have_terms = False
+    terms = plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol)
     for i in range(i0, i1):
         t = i * Tc
         q_m, v_m, f_m = q, v, f_c
@@ -317,8 +348,10 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP
             return i + 1, OK, t, 0.0
         for _s in range(substeps):
             ts = tp
-            a1, l1, p1, _, s1, sm = plant_eval(ts, q, v, u, dyn, chain, ckind, cf, cP, ci, fk, fj, ff, alpha,
-                                               beta, rank_tol)
+            if not have_terms:  # the record's terms at (q, v) serve the first stage too
+                terms = plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol)
+            have_terms = False
+            a1, _, _, s1, sm = plant_solve(terms, ts, u, fk, fj, ff)
             if s1 != OK:
                 return i + 1, s1, ts, sm
             if euler:
@@ -326,18 +359,18 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP
                 q_new = q + h * v_new
             else:
                 v2 = v + 0.5 * h * a1
-                a2, _, _, _, s2, sm = plant_eval(ts + 0.5 * h, q + 0.5 * h * v, v2, u, dyn, chain, ckind, cf, cP,
-                                                 ci, fk, fj, ff, alpha, beta, rank_tol)
+                a2, _, _, s2, sm = plant_eval(ts + 0.5 * h, q + 0.5 * h * v, v2, u, dyn, chain, ckind, cf, cP,
+                                              ci, fk, fj, ff, alpha, beta, rank_tol)
                 if s2 != OK:
                     return i + 1, s2, ts + 0.5 * h, sm
                 v3 = v + 0.5 * h * a2
-                a3, _, _, _, s3, sm = plant_eval(ts + 0.5 * h, q + 0.5 * h * v2, v3, u, dyn, chain, ckind, cf, cP,
-                                                 ci, fk, fj, ff, alpha, beta, rank_tol)
+                a3, _, _, s3, sm = plant_eval(ts + 0.5 * h, q + 0.5 * h * v2, v3, u, dyn, chain, ckind, cf, cP,
+                                              ci, fk, fj, ff, alpha, beta, rank_tol)
                 if s3 != OK:
                     return i + 1, s3, ts + 0.5 * h, sm
                 v4 = v + h * a3
-                a4, _, _, _, s4, sm = plant_eval(ts + h, q + h * v3, v4, u, dyn, chain, ckind, cf, cP, ci, fk, fj,
-                                                 ff, alpha, beta, rank_tol)
+                a4, _, _, s4, sm = plant_eval(ts + h, q + h * v3, v4, u, dyn, chain, ckind, cf, cP, ci, fk, fj,
+                                              ff, alpha, beta, rank_tol)
                 if s4 != OK:
                     return i + 1, s4, ts + h, sm
                 q_new = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
@@ -346,10 +379,11 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP
                 return i + 1, NONFINITE_STATE, ts + h, 0.0
             q, v = q_new, v_new
             tp = ts + h
-            _, lam, phi, _, s5, sm = plant_eval(tp, q, v, u, dyn, chain, ckind, cf, cP, ci, fk, fj, ff, alpha,
-                                                beta, rank_tol)
+            terms = plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol)
+            have_terms = True
+            _, lam, phi, s5, sm = plant_solve(terms, tp, u, fk, fj, ff)
             if s5 != OK:
                 return i + 1, s5, ts + h, sm
-            f_c = np.array([-lam])
+            f_c[0] = -lam
         x[:n], x[n:2 * n], x[2 * n], x[2 * n + 1], x[2 * n + 2] = q, v, f_c[0], phi, tp
     return i1, OK, (i1 - 1) * Tc, 0.0
