@@ -3,12 +3,15 @@ bare Pinocchio calls the plant makes.
 
 Run: ``python benchmarks/bench_closed_loop.py [--duration 60] [--rate 1000]``. For each robot
 (the paper's 2-joint arm, UR5 with 6 joints, Panda with its 7 arm joints) and controller it
-runs ``--duration`` s, then prints: us per controller step, us per plant period (RK4 with
-one sub-step), us per closed-loop tick, the wall time scaled to 60 s of simulated time, the
-us of the bare ``pin.forwardDynamics`` calls one tick makes (5 for RK4: 4 stages and the
-measurement), and the overhead ratio closed-loop / bare. A run that diverges is reported as
-such (its per-tick costs still count the ticks it made).
-"""
+runs ``--duration`` s on each backend (``compiled``: the numba kernel of ftpf.compiled, ADP
+only; ``python``), then prints a markdown table: us per controller step (python: timed in the
+loop; compiled: the kernel's law timed alone along the run's states), us per plant period
+(python only), us per closed-loop tick (the whole ``simulate`` call, building and packing
+included, divided by the ticks), the wall time scaled to 60 s of simulated time, the us of the
+bare ``pin.forwardDynamics`` calls one tick makes (5 for RK4: 4 stages and the measurement),
+and the ratio tick / bare. A run that diverges is reported as such (its per-tick costs still
+count the ticks it made). The first compiled run of a fresh install also compiles the kernel
+(about a minute, cached on disk afterwards); run the benchmark twice to see the steady state."""
 
 from __future__ import annotations
 
@@ -59,20 +62,29 @@ def bare_pinocchio_us(result_q, model, constraint, calls_per_tick: int) -> float
     return (time.perf_counter() - t0) / n * 1e6 * calls_per_tick
 
 
-def row(label: str, scenario: Scenario) -> str:
-    from ftpf.scenario import build
+def row(label: str, scenario: Scenario, backend: str) -> str:
+    from ftpf.scenario import build, with_overrides
 
-    result = simulate(scenario)
-    ticks = max(1, result.timing.get("ticks", len(result)))
-    ctrl = result.timing["controller_s"] / ticks * 1e6
-    plant = result.timing["plant_s"] / ticks * 1e6
-    tick = result.wall_time / ticks * 1e6
+    scenario = with_overrides(scenario, {"simulation.backend": backend})
+    t0 = time.perf_counter()
+    result = simulate(scenario)  # build, pack and loop: what a user waits for
+    total = time.perf_counter() - t0
+    ticks = max(1, len(result))
     built = build(scenario)
+    if backend == "compiled":
+        from ftpf.compiled.backend import controller_step_seconds
+
+        ctrl = controller_step_seconds(scenario, built, result) * 1e6
+        plant = float("nan")
+    else:
+        ctrl = result.timing["controller_s"] / ticks * 1e6
+        plant = result.timing["plant_s"] / ticks * 1e6
+    tick = total / ticks * 1e6
     bare = bare_pinocchio_us(result.q, built.robot.model, built.constraint, 5)
     wall60 = tick * 1e-6 * 60.0 * scenario.simulation.control_rate
     status = "ok" if result.success else result.message.split(":")[0]
-    return (f"{label:<22} {built.robot.nv:>2} {ctrl:>8.1f} {plant:>8.1f} {tick:>8.1f} {wall60:>9.2f} "
-            f"{bare:>8.1f} {tick / bare:>6.1f}  {status}")
+    return (f"| {label} | {backend} | {built.robot.nv} | {ctrl:.1f} | {plant:.1f} | {tick:.1f} | {wall60:.2f} | "
+            f"{bare:.1f} | {tick / bare:.1f} | {status} |")
 
 
 def main(argv=None) -> int:
@@ -80,16 +92,14 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, default=60.0, help="simulated s per run (default 60)")
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz (default 1000)")
     args = parser.parse_args(argv)
-    print(f"{'run':<22} {'nv':>2} {'ctrl us':>8} {'plant us':>8} {'tick us':>8} {'60 s wall':>9} "
-          f"{'bare us':>8} {'ratio':>6}  status")
-    for cfg in ("a", "b"):
+    print("| run | backend | nv | ctrl us | plant us | tick us | 60 s wall s | bare us | ratio | status |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name, make in [(f"paper-{c}", lambda ctrl, c=c: paper_scenario(c, controller=ctrl, duration=args.duration))
+                       for c in ("a", "b")] + \
+                      [(arm, lambda ctrl, arm=arm: arm_scenario(arm, ctrl, args.duration, args.rate)) for arm in ARMS]:
         for controller in ("adp", "baseline"):
-            print(row(f"paper-{cfg} {controller}", paper_scenario(cfg, controller=controller,
-                                                                  duration=args.duration)), flush=True)
-    for name in ARMS:
-        for controller in ("adp", "baseline"):
-            print(row(f"{name} {controller}", arm_scenario(name, controller, args.duration, args.rate)),
-                  flush=True)
+            for backend in (("compiled", "python") if controller == "adp" else ("python",)):
+                print(row(f"{name} {controller}", make(controller), backend), flush=True)
     return 0
 
 

@@ -129,7 +129,7 @@ class Packed:
     faults: tuple   # (fk, fj, ff)
     ref: tuple      # (q_d, v_d, a_d, f_d), (T, ...) each
     noise: np.ndarray
-    state: tuple    # (I, x1, x2, F_hat, Wf, Wg, W), the controller's initial state
+    state: tuple    # (I, x1, x2, F_hat, Wf, Wg, W, eigenvectors of P(W)), the controller's initial state
     gains: tuple    # (kd, ke, kt, centres, fp, ip)
     x: np.ndarray   # the plant record (q, v, f_c, phi, t)
 
@@ -156,7 +156,7 @@ def pack(scenario, built, sim: Simulator | None = None) -> Packed:
     arr = chain_arrays(sim.model, frame)
     d = ctrl.create_data(built.q0, built.v0)
     state = (d.fusion.I.astype(float).copy(), d.observer.x1.copy(), d.observer.x2.copy(), d.observer.F_hat.copy(),
-             d.identifier.Wf.copy(), d.identifier.Wg.copy(), d.critic.W.copy())
+             d.identifier.Wf.copy(), d.identifier.Wg.copy(), d.critic.W.copy(), np.eye(robot.nv))
     fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
     return Packed(n_ticks=n_ticks, Tc=Tc, dyn=arr[:8], cdyn=chain_arrays(ctrl.model, frame)[:8],
                   chain=(arr[0], arr[1], arr[2], arr[3], arr[8], arr[9], arr[10]),
@@ -204,3 +204,17 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                   wall_time=t_end - t_wall, timing={"backend": "compiled", "loop_s": t_end - t_loop,
                                                     "setup_s": t_loop - t_wall, "ticks": i})
+
+
+def controller_step_seconds(scenario, built, result) -> float:
+    """Seconds per compiled ADP controller step, timed along the states of ``result`` (a run
+    of ``scenario``): the kernel's law alone, as the benchmark reports it."""
+    P = pack(scenario, built)
+    n = len(result)
+    K.time_controller(2, P.state, result.q, result.v, result.f_c, *P.ref, P.Tc, P.cdyn, P.chain, *P.cons,
+                      *P.gains)  # compile outside the timing
+    P = pack(scenario, built)
+    t0 = time.perf_counter()
+    K.time_controller(n, P.state, result.q, result.v, result.f_c, *P.ref, P.Tc, P.cdyn, P.chain, *P.cons,
+                      *P.gains)
+    return (time.perf_counter() - t0) / max(1, n)

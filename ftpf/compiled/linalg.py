@@ -8,6 +8,57 @@ from numba import njit
 
 
 @njit(cache=True)
+def dot(a, b):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(cache=True)
+def mv(A, x):
+    """A x for a small dense A (no BLAS call: faster at these sizes)."""
+    n, m = A.shape
+    y = np.zeros(n)
+    for i in range(n):
+        s = 0.0
+        for j in range(m):
+            s += A[i, j] * x[j]
+        y[i] = s
+    return y
+
+
+@njit(cache=True)
+def mtv(A, x):
+    """A^T x."""
+    n, m = A.shape
+    y = np.zeros(m)
+    for i in range(n):
+        for j in range(m):
+            y[j] += A[i, j] * x[i]
+    return y
+
+
+@njit(cache=True)
+def congruence(V, A):
+    """V^T A V."""
+    n = A.shape[0]
+    AV = np.zeros((n, n))
+    for i in range(n):
+        for k in range(n):
+            aik = A[i, k]
+            for j in range(n):
+                AV[i, j] += aik * V[k, j]
+    out = np.zeros((n, n))
+    for i in range(n):
+        for k in range(n):
+            vki = V[k, i]
+            for j in range(n):
+                out[i, j] += vki * AV[k, j]
+    return out
+
+
+@njit(cache=True)
 def cholesky(A):
     """Lower L with L L^T = A; raises (a ZeroDivision-free failure: NaN) when A is not SPD."""
     n = A.shape[0]
@@ -58,9 +109,19 @@ def chol_solve(L, b):
 @njit(cache=True)
 def eigh(A):
     """Eigenvalues (ascending) and eigenvectors (columns) of the symmetric A (cyclic Jacobi)."""
+    return eigh_warm(A, np.eye(A.shape[0]))
+
+
+@njit(cache=True)
+def eigh_warm(A, V0):
+    """:func:`eigh` started from the orthogonal V0 (the eigenvectors of a nearby matrix: a
+    slowly changing A then needs one or two sweeps instead of ten)."""
     n = A.shape[0]
-    a = A.copy()
-    V = np.eye(n)
+    a = congruence(V0, A)
+    for i in range(n):  # exactly symmetric
+        for j in range(i):
+            a[i, j] = a[j, i] = 0.5 * (a[i, j] + a[j, i])
+    V = V0.copy()
     for _sweep in range(60):
         off = 0.0
         scale = 0.0

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from .chain import mass_and_bias, mass_matrix, point_kinematics
-from .linalg import chol_solve, cholesky, eigh, solve_lower
+from .linalg import chol_solve, cholesky, dot, eigh_warm, mtv, mv, solve_lower
 
 # constraint kinds
 C_PAPER_A, C_PAPER_B, C_PAPER_B_LITERAL, C_PLANE, C_RADIAL_DISTANCE, C_RADIAL_SQUARED = range(6)
@@ -51,23 +51,23 @@ def constraint(kind, cf, cP, ci, q, v, chain):
         nrm = cf[:3]
         for c in range(n):
             J[c] = nrm[0] * Jl[0, c] + nrm[1] * Jl[1, c] + nrm[2] * Jl[2, c]
-        return nrm @ pos - cf[3], J, nrm @ acc
+        return dot(nrm, pos) - cf[3], J, dot(nrm, acc)
     # radial: d = P (p - c), sphere (P = I) or cylinder (P = I - a a^T)
     centre, r = cf[:3], cf[3]
-    d = cP @ (pos - centre)
-    dd = cP @ vel
-    Pa = cP @ acc
+    d = mv(cP, pos - centre)
+    dd = mv(cP, vel)
+    Pa = mv(cP, acc)
     if kind == C_RADIAL_SQUARED:
-        dP = cP.T @ d
+        dP = mtv(cP, d)
         for c in range(n):
             J[c] = dP[0] * Jl[0, c] + dP[1] * Jl[1, c] + dP[2] * Jl[2, c]
-        return 0.5 * (d @ d - r * r), J, d @ Pa + dd @ dd
-    dist = np.sqrt(d @ d)
+        return 0.5 * (dot(d, d) - r * r), J, dot(d, Pa) + dot(dd, dd)
+    dist = np.sqrt(dot(d, d))
     u = d / dist
-    uP = cP.T @ u
+    uP = mtv(cP, u)
     for c in range(n):
         J[c] = uP[0] * Jl[0, c] + uP[1] * Jl[1, c] + uP[2] * Jl[2, c]
-    return dist - r, J, u @ Pa + (dd @ dd - (u @ dd) ** 2) / dist
+    return dist - r, J, dot(u, Pa) + (dot(dd, dd) - dot(u, dd) ** 2) / dist
 
 
 # ---------------------------------------------------------------------------- faults
@@ -167,13 +167,30 @@ def _P_of_W(W, n):
 
 
 @njit(cache=True)
-def _band(W, n):
-    w, _ = eigh(_P_of_W(W, n))
+def _band(W, n, V0):
+    w, _ = eigh_warm(_P_of_W(W, n), V0)
     return w[0], w[n - 1]
 
 
 @njit(cache=True)
-def _critic_update(W, m, u, F, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max):
+def _gershgorin(W, n):
+    """Bounds (lo, hi) on the eigenvalues of P(W): every eigenvalue lies in [lo, hi]."""
+    P = _P_of_W(W, n)
+    lo, hi = np.inf, -np.inf
+    for i in range(n):
+        r = 0.0
+        for j in range(n):
+            if j != i:
+                r += abs(P[i, j])
+        lo = min(lo, P[i, i] - r)
+        hi = max(hi, P[i, i] + r)
+    return lo, hi
+
+
+@njit(cache=True)
+def _critic_update(W, Vc, m, u, F, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max):
+    """(35) with the band projection of ``ftpf.critic.update``; Vc (n, n) holds the last
+    eigenvectors of P(W) to warm-start the next eigendecomposition."""
     n = m.shape[0]
     N = W.shape[0]
     h = np.empty(N)
@@ -182,18 +199,27 @@ def _critic_update(W, m, u, F, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max)
         for j in range(i, n):
             h[r] = m[j] * Mdot[i] + m[i] * Mdot[j]
             r += 1
-    e = rho * (F @ F) + Q * (m @ m) + R * (u @ u) + W @ h
+    e = rho * dot(F, F) + Q * dot(m, m) + R * dot(u, u) + dot(W, h)
     dW = -alpha_K * e * h
+    W_new = W + dt * dW
     if band:
-        w, V = eigh(_P_of_W(W, n))
+        # Gershgorin discs strictly inside the band decide both tests of the Python path
+        # without an eigendecomposition (the usual case); near the band, the exact test
+        g_lo, g_hi = _gershgorin(W, n)
+        n_lo, n_hi = _gershgorin(W_new, n)
+        if g_lo > p_min and g_hi < p_max and n_lo >= p_min and n_hi <= p_max:
+            W[:] = W_new
+            return
+        w, V = eigh_warm(_P_of_W(W, n), Vc)
+        Vc[:, :] = V
         dP = _P_of_W(dW, n)
         lo, hi = V[:, 0], V[:, n - 1]
-        if (w[0] <= p_min and lo @ dP @ lo < 0.0) or (w[n - 1] >= p_max and hi @ dP @ hi > 0.0):
+        if (w[0] <= p_min and dot(lo, mv(dP, lo)) < 0.0) or (w[n - 1] >= p_max and dot(hi, mv(dP, hi)) > 0.0):
             dW[:] = 0.0
     W_new = W + dt * dW
     if band:
         lo0, hi0 = w[0], w[n - 1]
-        lo1, hi1 = _band(W_new, n)
+        lo1, hi1 = _band(W_new, n, Vc)
         if (lo1 < p_min and lo1 < lo0) or (hi1 > p_max and hi1 > hi0):
             return
     W[:] = W_new
@@ -203,13 +229,13 @@ def _critic_update(W, m, u, F, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max)
 def adp_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, kd, ke, kt, centres,
              fp, ip):
     """One tick of ``ftpf.controllers.ADPController.step`` on the state ``st`` = (I, x1, x2,
-    F_hat, Wf, Wg, W), updated in place; returns u.
+    F_hat, Wf, Wg, W, Vc), updated in place; returns u.
 
     fp = (R, Q, rho, alpha_K, p_min, p_max, alpha1, alpha2, alpha_F, gamma_F, width, alpha_f,
     alpha_g, g_min, g_max, m_ref); ip = (scalar force integral, physical contact sign,
     inertia observer gain, rigid observer model, g mode (0 adapt, 1 frozen, 2 projected),
     critic band, fault feedforward, inertia gain scaling)."""
-    I, x1, x2, F_hat, Wf, Wg, W = st
+    I, x1, x2, F_hat, Wf, Wg, W, Vc = st
     parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity = cdyn
     R, Q, rho, alpha_K, p_min, p_max = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
     alpha1, alpha2, alpha_F, gamma_F, width = fp[6], fp[7], fp[8], fp[9], fp[10]
@@ -246,12 +272,12 @@ def adp_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, 
     P = _P_of_W(W, n)
     if scaling:
         L = cholesky(mass_matrix(q, parent, Xp_R, Xp_p, axis, mass, com, inertia) / m_ref)
-        m_z = L.T @ m_motion + solve_lower(L, m_force)
+        m_z = mtv(L, m_motion) + solve_lower(L, m_force)
         ext_z = solve_lower(L, tau_ext)
         F_z = solve_lower(L, F_hat)
-        v_z = L.T @ v_motion + solve_lower(L, v_force)
-        u_z = gain * g_hat * (P @ m_z)
-        u = L @ u_z
+        v_z = mtv(L, v_motion) + solve_lower(L, v_force)
+        u_z = gain * g_hat * mv(P, m_z)
+        u = mv(L, u_z)
         if ff:
             u = u + F_hat
             u_z = u_z + F_z
@@ -260,12 +286,12 @@ def adp_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, 
         ext_z = tau_ext
         F_z = F_hat.copy()
         v_z = v_motion + v_force
-        u = gain * g_hat * (P @ m_z)
+        u = gain * g_hat * mv(P, m_z)
         if ff:
             u = u + F_hat
         u_z = u
     Mdot = kd * (f_hat + g_hat * (u_z + ext_z) - g_hat * F_z) + v_z
-    _critic_update(W, m_z, u_z, F_z, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max)
+    _critic_update(W, Vc, m_z, u_z, F_z, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max)
     # identifier (22)-(23)
     km = kd * m_z
     Wf_new = Wf + dt * alpha_f * np.expand_dims(km, 1) * D
@@ -286,7 +312,7 @@ def adp_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, 
         Mo, ho = mass_and_bias(x1, x2, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
         Lo = cholesky(Mo)
         acc = chol_solve(Lo, drive - ho)
-        dF = -gamma_F * (Mo @ E2) if obs_inertia else -alpha_F * chol_solve(Lo, E2)
+        dF = -gamma_F * mv(Mo, E2) if obs_inertia else -alpha_F * chol_solve(Lo, E2)
     else:
         acc = f_hat + g_hat * drive
         dF = -(gamma_F / g_hat) * E2 if obs_inertia else -(alpha_F * g_hat) * E2
@@ -387,3 +413,15 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP
             f_c[0] = -lam
         x[:n], x[n:2 * n], x[2 * n], x[2 * n + 1], x[2 * n + 2] = q, v, f_c[0], phi, tp
     return i1, OK, (i1 - 1) * Tc, 0.0
+
+
+@njit(cache=True)
+def time_controller(n, st, q, v, f_c, ref_q, ref_v, ref_a, ref_f, Tc, cdyn, chain, ckind, cf, cP, ci, kd, ke, kt,
+                    centres, fp, ip):
+    """Run :func:`adp_step` on n recorded measurements (for the benchmark)."""
+    s = 0.0
+    for i in range(n):
+        u = adp_step(st, q[i], v[i], f_c[i], ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cdyn, chain, ckind, cf,
+                     cP, ci, kd, ke, kt, centres, fp, ip)
+        s += u[0]
+    return s
