@@ -141,17 +141,14 @@ def test_paper_mode_diverges_and_says_when():
 
 @pytest.mark.parametrize("backend", ["python", "compiled"])
 def test_nan_injected_stops_and_keeps_the_data(monkeypatch, backend):
-    from ftpf.trajectories import PaperReferenceA
+    from ftpf import trajectories
 
-    original = PaperReferenceA.evaluate
+    original = trajectories._q1_a
 
-    def poisoned(self, t):
-        r = original(self, t)
-        if t >= 0.3:
-            r.q_d[0] = np.nan
-        return r
+    def poisoned(t):  # q1d of configuration A, NaN from 0.3 s (scalar or grid of times)
+        return tuple(np.where(np.asarray(t) >= 0.3 - 1e-12, np.nan, x) for x in original(t))
 
-    monkeypatch.setattr(PaperReferenceA, "evaluate", poisoned)
+    monkeypatch.setattr(trajectories, "_q1_a", poisoned)
     result = simulate(with_overrides(paper_scenario("a", duration=1.0), {"simulation.backend": backend}))
     assert result.timing["backend"] == backend
     assert not result.success and "t = 0.3000 s" in result.message and "non-finite" in result.message
