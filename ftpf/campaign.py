@@ -390,9 +390,13 @@ def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
 def execute(task: dict) -> dict:
     """Run one campaign task and return its row (the Dask task; never raises for the run's
     own failures: a diverged run has status ``diverged``, an exception status ``error``)."""
+    import logging
+
     from .closed_loop import simulate
     from .scenario import scenario_from_dict
 
+    # a diverged run is a row with its message; the loop's warning would only repeat it
+    logging.getLogger("ftpf.closed_loop").setLevel(logging.ERROR)
     t0 = time.perf_counter()
     row = {"run_id": task["run_id"], "index": task["index"], "status": "error", "message": "",
            "worker": f"{os.uname().nodename}:{os.getpid()}"}
