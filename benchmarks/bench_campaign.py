@@ -43,7 +43,7 @@ def main(argv=None) -> int:
     campaign = shortened(args.runs, args.duration)
     n = len(expand(campaign))
     print(f"paper-a fault campaign: {n} runs of {args.duration:g} s sampled from {CAMPAIGN.name}")
-    print(f"| workers | start-up s | wall s | runs/s | speed-up | ok | diverged | error |")
+    print("| workers | start-up s | wall s | runs/s | speed-up | ok | diverged | error |")
     print("|---|---|---|---|---|---|---|---|")
     base = None
     for workers in args.workers:

@@ -447,7 +447,7 @@ def read_table(path) -> list[dict]:
 class _Table:
     """Append-only CSV: one synced line per finished run."""
 
-    def __init__(self, path: Path, columns: list[str], resume: bool):
+    def __init__(self, path: Path, columns: list[str]):
         self.path, self.columns = path, columns
         if path.exists():
             raw = path.read_bytes()
@@ -571,7 +571,7 @@ def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
         "settle": campaign.settle, "post_delay": campaign.post_delay,
         "runs": {r.run_id: dict(r.overrides) for r in runs}}, indent=1, default=str))
     outcome = CampaignOutcome(out=out, total=len(runs), done_before=len(done))
-    table = _Table(table_path, columns, resume)
+    table = _Table(table_path, columns)
     try:
         if todo:
             _submit_all(campaign, todo, out, table, outcome, workers, scheduler, progress, retries)

@@ -79,7 +79,6 @@ def _cmd_run(args) -> int:
 
     from . import metrics
     from .closed_loop import simulate
-    from .faults import FaultSet
     from .report import write_report
     from .scenario import load_scenario, parse_override, with_overrides
 
