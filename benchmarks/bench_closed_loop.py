@@ -3,8 +3,8 @@ bare Pinocchio calls the plant makes.
 
 Run: ``python benchmarks/bench_closed_loop.py [--duration 60] [--rate 1000]``. For each robot
 (the paper's 2-joint arm, UR5 with 6 joints, Panda with its 7 arm joints) and controller it
-runs ``--duration`` s on each backend (``compiled``: the numba kernel of ftpf.compiled, ADP
-only; ``python``), then prints a markdown table: us per controller step (python: timed in the
+runs ``--duration`` s on each backend (``compiled``: the numba kernel of ftpf.compiled;
+``python``), then prints a markdown table: us per controller step (python: timed in the
 loop; compiled: the kernel's law timed alone along the run's states), us per plant period
 (python only), us per closed-loop tick (the whole ``simulate`` call, building and packing
 included, divided by the ticks), the wall time scaled to 60 s of simulated time, the us of the
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
                        for c in ("a", "b")] + \
                       [(arm, lambda ctrl, arm=arm: arm_scenario(arm, ctrl, args.duration, args.rate)) for arm in ARMS]:
         for controller in ("adp", "baseline"):
-            for backend in (("compiled", "python") if controller == "adp" else ("python",)):
+            for backend in ("compiled", "python"):
                 print(row(f"{name} {controller}", make(controller), backend), flush=True)
     return 0
 

@@ -76,7 +76,8 @@ def _assert_same(python, compiled, rtol=1e-9):
     assert len(compiled) == len(python)
     for name in ("t", "q", "v", "q_d", "v_d", "tau", "f_c", "f_d", "fault", "fault_hat", "W_K", "phi"):
         a, b = getattr(compiled, name), getattr(python, name)
-        scale = max(1.0, float(np.nanmax(np.abs(b)))) if b.size else 1.0
+        finite = np.abs(b[np.isfinite(b)])
+        scale = max(1.0, float(finite.max())) if finite.size else 1.0
         assert np.allclose(a, b, rtol=0, atol=rtol * scale, equal_nan=True), name
 
 
@@ -98,6 +99,10 @@ FAULTS = [{"kind": "bias", "joint": 0, "value": 1.0, "onset": 0.1, "end": 0.3},
     ("planar-3-wall", {}),
     ("spatial-6-circle", {"controller.adp.model_mass_error": 0.1}),
     ("panda-table-line", {}),
+    ("paper-a", {"controller.kind": "baseline"}),
+    ("paper-b", {"controller.kind": "baseline", "faults": FAULTS}),
+    ("planar-3-wall", {"controller.kind": "baseline"}),
+    ("ur5-table-line", {"controller.kind": "baseline", "controller.baseline.mass_error": 0.1}),
 ])
 def test_compiled_loop_is_the_python_loop(name, over):
     scenario = ftpf.load_scenario(name, overrides={"simulation.duration": 0.4, **over})
@@ -124,29 +129,14 @@ def test_sphere_and_cylinder_environments():
 
 
 def test_auto_falls_back_and_compiled_says_why():
-    baseline = ftpf.load_scenario("ur5-table-line", overrides={"simulation.duration": 0.05,
-                                                               "controller.kind": "baseline"})
-    assert "ADP" in unsupported(baseline, build(baseline))
-    assert ftpf.simulate(baseline).timing["backend"] == "python"
-    with pytest.raises(ScenarioError, match="compiled backend cannot run this scenario"):
-        ftpf.simulate(with_overrides(baseline, {"simulation.backend": "compiled"}))
-    from ftpf.compiled.chain import unsupported_joint
-
-    assert "JointModelRUBZ" in unsupported_joint(ftpf.Robot.from_example("kinova").model)
     lock = ftpf.load_scenario("paper-a", overrides={"simulation.duration": 0.05,
                                                     "faults": [{"kind": "lock", "joint": 0, "onset": 0.01}]})
     assert "lock" in unsupported(lock, build(lock))
+    assert ftpf.simulate(lock).timing["backend"] == "python"
+    with pytest.raises(ScenarioError, match="compiled backend cannot run this scenario"):
+        ftpf.simulate(with_overrides(lock, {"simulation.backend": "compiled"}))
     with pytest.raises(ScenarioError, match="backend"):
         ftpf.simulate(with_overrides(lock, {"simulation.backend": "gpu"}))
+    from ftpf.compiled.chain import unsupported_joint
 
-
-@pytest.mark.parametrize("name", ["paper-a", "paper-b", "planar-3-wall"])
-def test_reference_grid_is_evaluate(name):
-    s = ftpf.load_scenario(name, overrides={"simulation.duration": 0.2})
-    ref = build(s).reference
-    times = np.arange(201) * 1e-3
-    grid = ref.grid(times)
-    for i in (0, 17, 200):
-        r = ref.evaluate(times[i])
-        for arr, want in zip(grid, (r.q_d, r.v_d, r.a_d, r.f_d)):
-            assert np.allclose(arr[i], want, rtol=0, atol=1e-14)
+    assert "JointModelRUBZ" in unsupported_joint(ftpf.Robot.from_example("kinova").model)

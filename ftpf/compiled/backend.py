@@ -1,8 +1,9 @@
 """Packing a built scenario into the arrays of the compiled loop, and running it.
 
 :func:`unsupported` says why a scenario cannot take the compiled path ('' when it can):
-the robot has a joint other than a 1-DoF revolute one, the controller is not the ADP law, a
-fault is a lock, or the constraint is not one of the scalar kinds the kernel knows.
+the robot has a joint other than a 1-DoF revolute one, the controller is neither the ADP
+law nor the baseline, a fault is a lock, or the constraint is not one of the scalar kinds the
+kernel knows.
 :func:`simulate_compiled` returns the same :class:`~ftpf.results.Result` as the Python loop.
 """
 
@@ -44,10 +45,11 @@ def _constraint_arrays(scenario, built):
 
 def unsupported(scenario, built) -> str:
     """Why the compiled loop cannot run this scenario ('' when it can)."""
+    from ..baselines import RobustHybridController
     from ..controllers import ADPController
 
-    if not isinstance(built.controller, ADPController):
-        return f"the compiled loop runs the ADP controller, not '{scenario.controller.kind}'"
+    if not isinstance(built.controller, (ADPController, RobustHybridController)):
+        return f"the compiled loop does not know the controller '{scenario.controller.kind}'"
     for model in (built.robot.model, built.controller.model):
         reason = unsupported_joint(model)
         if reason:
@@ -56,8 +58,6 @@ def unsupported(scenario, built) -> str:
         return "a lock fault changes the constraint set during the run"
     if built.constraint.k != 1 or _constraint_arrays(scenario, built) is None:
         return f"the environment '{scenario.environment.kind}' is not a scalar kind the kernel knows"
-    if built.controller.params.switches.observer_model not in ("rigid", "nn"):
-        return "unknown observer model"
     return ""
 
 
@@ -82,13 +82,24 @@ def _fault_arrays(faults):
     return fk, fj, ff
 
 
+def _baseline_arrays(ctrl):
+    p = ctrl.params
+    fp = np.array([p.Lambda, p.K_s, p.k_r, p.phi, p.k_i, p.m_ref], dtype=float)
+    ip = np.zeros(9, dtype=np.int64)
+    ip[7], ip[8] = p.gain_scaling == "inertia", 1
+    none = np.zeros(ctrl.nv)
+    return fp, ip, none, none, none, np.zeros(1)
+
+
 def _controller_arrays(ctrl):
+    if ctrl.kind == "baseline":
+        return _baseline_arrays(ctrl)
     p, sw, fu = ctrl.params, ctrl.params.switches, ctrl.fusion
     fp = np.array([p.R, p.Q, p.rho, p.alpha_K, p.p_min, p.p_max, p.alpha1, p.alpha2, p.alpha_F, p.gamma_F,
                    p.width, p.alpha_f, p.alpha_g, p.g_min, p.g_max, p.m_ref], dtype=float)
     ip = np.array([fu.force_integral == "scalar", fu.contact_sign == "physical", sw.observer_gain == "inertia",
                    sw.observer_model == "rigid", {"adapt": 0, "frozen": 1, "projected": 2}[sw.g_hat],
-                   bool(sw.critic_band), bool(sw.fault_ff), p.gain_scaling == "inertia"], dtype=np.int64)
+                   bool(sw.critic_band), bool(sw.fault_ff), p.gain_scaling == "inertia", 0], dtype=np.int64)
     return fp, ip, np.array(fu.k_deq), np.array(fu.k_eq), np.array(fu.k_tau), np.array(ctrl.identifier.centres)
 
 
@@ -155,8 +166,14 @@ def pack(scenario, built, sim: Simulator | None = None) -> Packed:
     frame = getattr(built.constraint, "frame_id", robot.tool_frame_id)
     arr = chain_arrays(sim.model, frame)
     d = ctrl.create_data(built.q0, built.v0)
-    state = (d.fusion.I.astype(float).copy(), d.observer.x1.copy(), d.observer.x2.copy(), d.observer.F_hat.copy(),
-             d.identifier.Wf.copy(), d.identifier.Wg.copy(), d.critic.W.copy(), np.eye(robot.nv))
+    if ctrl.kind == "baseline":  # the force integral; no observer (F_hat NaN), no critic
+        empty = np.zeros((nv, 0))
+        state = (d.I.astype(float).copy(), built.q0.copy(), built.v0.copy(), np.full(nv, np.nan), empty, empty.copy(),
+                 np.zeros(0), np.eye(nv))
+    else:
+        state = (d.fusion.I.astype(float).copy(), d.observer.x1.copy(), d.observer.x2.copy(),
+                 d.observer.F_hat.copy(), d.identifier.Wf.copy(), d.identifier.Wg.copy(), d.critic.W.copy(),
+                 np.eye(nv))
     fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
     return Packed(n_ticks=n_ticks, Tc=Tc, dyn=arr[:8], cdyn=chain_arrays(ctrl.model, frame)[:8],
                   chain=(arr[0], arr[1], arr[2], arr[3], arr[8], arr[9], arr[10]),
@@ -207,7 +224,7 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
 
 
 def controller_step_seconds(scenario, built, result) -> float:
-    """Seconds per compiled ADP controller step, timed along the states of ``result`` (a run
+    """Seconds per compiled controller step, timed along the states of ``result`` (a run
     of ``scenario``): the kernel's law alone, as the benchmark reports it."""
     P = pack(scenario, built)
     n = len(result)

@@ -1,7 +1,7 @@
 """The compiled closed loop: constrained plant (KKT + Baumgarte, RK4 or semi-implicit Euler,
-faults), the ADP controller law (40) with its observer, identifier and critic, and the digital
-loop, in one numba kernel. It mirrors ``ftpf.simulator``, ``ftpf.controllers`` and
-``ftpf.closed_loop`` line by line (the Python path is the reference: ``tests/test_compiled.py``
+faults), the ADP controller law (40) with its observer, identifier and critic or the robust
+baseline, and the digital loop, in one numba kernel. It mirrors ``ftpf.simulator``,
+``ftpf.controllers``, ``ftpf.baselines`` and ``ftpf.closed_loop`` line by line (the Python path is the reference: ``tests/test_compiled.py``
 checks that both give the same run); ``ftpf.compiled.backend`` packs a built scenario into
 its arrays.
 """
@@ -328,6 +328,44 @@ def adp_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, 
     return u
 
 
+@njit(cache=True)
+def baseline_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, fp, ip):
+    """One tick of ``ftpf.baselines.RobustHybridController.step``; st[0] is the force integral.
+    fp = (Lambda, K_s, k_r, phi, k_i, m_ref); ip[7] = inertia gain scaling."""
+    parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity = cdyn
+    Lam_s, K_s, k_r, phi_b, k_i, m_ref = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
+    I = st[0]
+    n = q.shape[0]
+    e = q - q_d
+    de = v - v_d
+    s_ = de + Lam_s * e
+    M, h = mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
+    feedback = np.empty(n)
+    for c in range(n):
+        feedback[c] = K_s * s_[c] + k_r * min(max(s_[c] / phi_b, -1.0), 1.0)
+    if ip[7]:
+        feedback = mv(M, feedback) / m_ref
+    tau_m = mv(M, a_d - Lam_s * de) + h - feedback
+    _, J, jdv = constraint(ckind, cf, cP, ci, q, v, chain)
+    L = cholesky(M)
+    MinvJ = chol_solve(L, J)
+    Lam = 1.0 / dot(J, MinvJ)
+    Pc_tau = tau_m - J * (Lam * dot(MinvJ, tau_m))
+    f_u = f_d[0] + Lam * (dot(MinvJ, h) - jdv) + k_i * I[0]
+    I[0] += dt * (f_d[0] - f_c[0])
+    return Pc_tau + J * f_u
+
+
+@njit(cache=True)
+def controller_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, kd, ke, kt, centres,
+                    fp, ip):
+    """The ADP law (ip[8] = 0) or the baseline (ip[8] = 1)."""
+    if ip[8] == 1:
+        return baseline_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, fp, ip)
+    return adp_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, kd, ke, kt, centres,
+                    fp, ip)
+
+
 # ---------------------------------------------------------------------------- the loop
 @njit(cache=True)
 def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP, ci, fk, fj, ff,
@@ -353,8 +391,8 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP
             q_m = q + noise[i, :n]
             v_m = v + noise[i, n:2 * n]
             f_m = f_c + noise[i, 2 * n:]
-        u = adp_step(st, q_m, v_m, f_m, ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cdyn, chain, ckind, cf,
-                     cP, ci, kd, ke, kt, centres, fp, ip)
+        u = controller_step(st, q_m, v_m, f_m, ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cdyn, chain, ckind,
+                            cf, cP, ci, kd, ke, kt, centres, fp, ip)
         log_q[i], log_v[i], log_fc[i, 0], log_phi[i, 0] = q, v, f_c[0], phi
         log_fault[i] = fault_torque(t, u, fk, fj, ff)
         log_tau[i] = u
@@ -418,10 +456,10 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP
 @njit(cache=True)
 def time_controller(n, st, q, v, f_c, ref_q, ref_v, ref_a, ref_f, Tc, cdyn, chain, ckind, cf, cP, ci, kd, ke, kt,
                     centres, fp, ip):
-    """Run :func:`adp_step` on n recorded measurements (for the benchmark)."""
+    """Run :func:`controller_step` on n recorded measurements (for the benchmark)."""
     s = 0.0
     for i in range(n):
-        u = adp_step(st, q[i], v[i], f_c[i], ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cdyn, chain, ckind, cf,
-                     cP, ci, kd, ke, kt, centres, fp, ip)
+        u = controller_step(st, q[i], v[i], f_c[i], ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cdyn, chain,
+                            ckind, cf, cP, ci, kd, ke, kt, centres, fp, ip)
         s += u[0]
     return s
