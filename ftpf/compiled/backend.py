@@ -145,13 +145,12 @@ class Packed:
     x: np.ndarray   # the plant record (q, v, f_c, phi, t)
 
 
-def pack(scenario, built, sim: Simulator | None = None) -> Packed:
+def pack(scenario, built) -> Packed:
     """The kernel's arrays for a built scenario (the reference sampled on the control grid,
     the noise drawn from the run's stream)."""
     spec = scenario.simulation
     robot, ctrl, ref = built.robot, built.controller, built.reference
-    if sim is None:
-        sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
+    sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     rec = sim.reset(built.q0, built.v0)  # the Python checks of the initial state, and its record
     Tc = 1.0 / spec.control_rate
     n_ticks = int(round(spec.duration * spec.control_rate))
@@ -228,10 +227,8 @@ def controller_step_seconds(scenario, built, result) -> float:
     of ``scenario``): the kernel's law alone, as the benchmark reports it."""
     P = pack(scenario, built)
     n = len(result)
-    K.time_controller(2, P.state, result.q, result.v, result.f_c, *P.ref, P.Tc, P.cdyn, P.chain, *P.cons,
-                      *P.gains)  # compile outside the timing
-    P = pack(scenario, built)
+    args = (result.q, result.v, result.f_c, *P.ref, P.Tc, P.cdyn, P.chain, *P.cons, *P.gains)
+    K.time_controller(2, tuple(a.copy() for a in P.state), *args)  # compile outside the timing
     t0 = time.perf_counter()
-    K.time_controller(n, P.state, result.q, result.v, result.f_c, *P.ref, P.Tc, P.cdyn, P.chain, *P.cons,
-                      *P.gains)
+    K.time_controller(n, P.state, *args)
     return (time.perf_counter() - t0) / max(1, n)

@@ -7,7 +7,8 @@ frame transforms are needed between bodies:
 * :func:`forward_kinematics`: joint frames and world axes z_i (the motion subspace of joint
   i is S_i = (z_i, p_i x z_i));
 * :func:`mass_matrix`: M = sum over bodies of m Jvᵀ Jv + Jωᵀ I Jω;
-* :func:`bias_forces`: h = C(q, v) v + G(q) by recursive Newton-Euler (RNEA with a = 0);
+* :func:`rnea`: M a + C(q, v) v + G(q) by recursive Newton-Euler, and :func:`mass_and_bias`
+  (M and h = C v + G) for the plant and the observer, all from one kernel;
 * :func:`point_kinematics`: a point fixed on a body (the tool frame): position, translational
   Jacobian (LOCAL_WORLD_ALIGNED), velocity and its classical acceleration at zero joint
   acceleration (J̇ v).
@@ -135,114 +136,6 @@ def _bodies(R, p, com, inertia):
 
 
 @njit(cache=True)
-def _ancestor_mask(parent):
-    """A[k, i] = True when joint i moves body k (i is k or one of its ancestors)."""
-    n = parent.shape[0]
-    A = np.zeros((n, n), dtype=np.bool_)
-    for k in range(n):
-        j = k
-        while j >= 0:
-            A[k, j] = True
-            j = parent[j]
-    return A
-
-
-@njit(cache=True)
-def mass_matrix(q, parent, Xp_R, Xp_p, axis, mass, com, inertia):
-    """M(q), (n, n): the sum over bodies of m Jv^T Jv + Jw^T I Jw (world coordinates)."""
-    n = q.shape[0]
-    R, p, z = forward_kinematics(q, parent, Xp_R, Xp_p, axis)
-    c, Iw = _bodies(R, p, com, inertia)
-    anc = _ancestor_mask(parent)
-    M = np.zeros((n, n))
-    Jv = np.empty((n, 3))
-    Iz = np.empty((n, 3))
-    d = np.empty(3)
-    for k in range(n):
-        for i in range(n):
-            if anc[k, i]:
-                for r in range(3):
-                    d[r] = c[k, r] - p[i, r]
-                _cross_to(z[i], d, Jv[i])
-                _matvec3(Iw[k], z[i], Iz[i])
-        for i in range(n):
-            if not anc[k, i]:
-                continue
-            for j in range(i + 1):
-                if anc[k, j]:
-                    M[i, j] += mass[k] * (Jv[i, 0] * Jv[j, 0] + Jv[i, 1] * Jv[j, 1] + Jv[i, 2] * Jv[j, 2]) \
-                        + z[j, 0] * Iz[i, 0] + z[j, 1] * Iz[i, 1] + z[j, 2] * Iz[i, 2]
-    for i in range(n):
-        for j in range(i):
-            M[j, i] = M[i, j]
-    return M
-
-
-@njit(cache=True)
-def rnea(q, v, a, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
-    """Inverse dynamics tau = M a + C v + G (gravity: the model's 3-vector, m/s^2)."""
-    n = q.shape[0]
-    R, p, z = forward_kinematics(q, parent, Xp_R, Xp_p, axis)
-    c, Iw = _bodies(R, p, com, inertia)
-    w = np.zeros((n, 3))
-    vo = np.zeros((n, 3))
-    al = np.zeros((n, 3))
-    ao = np.zeros((n, 3))
-    Fn = np.zeros((n, 3))   # moment about the world origin
-    Ff = np.zeros((n, 3))   # force
-    sw = np.empty(3)
-    sv = np.empty(3)
-    pz = np.empty(3)
-    t1 = np.empty(3)
-    t2 = np.empty(3)
-    vc = np.empty(3)
-    ac = np.empty(3)
-    Iwv = np.empty(3)
-    for i in range(n):
-        _cross_to(p[i], z[i], pz)  # linear part of S_i
-        for r in range(3):
-            sw[r] = z[i, r] * v[i]
-            sv[r] = pz[r] * v[i]
-        j = parent[i]
-        for r in range(3):
-            w[i, r] = (w[j, r] if j >= 0 else 0.0) + sw[r]
-            vo[i, r] = (vo[j, r] if j >= 0 else 0.0) + sv[r]
-        _cross_to(w[i], sw, t1)
-        for r in range(3):
-            al[i, r] = (al[j, r] if j >= 0 else 0.0) + z[i, r] * a[i] + t1[r]
-        _cross_to(w[i], sv, t1)
-        _cross_to(vo[i], sw, t2)
-        for r in range(3):
-            ao[i, r] = (ao[j, r] if j >= 0 else -gravity[r]) + pz[r] * a[i] + t1[r] + t2[r]
-        # Newton-Euler of body i at its centre of mass
-        _cross_to(w[i], c[i], t1)
-        for r in range(3):
-            vc[r] = vo[i, r] + t1[r]
-        _cross_to(al[i], c[i], t1)
-        _cross_to(w[i], vc, t2)
-        for r in range(3):
-            ac[r] = ao[i, r] + t1[r] + t2[r]
-            Ff[i, r] = mass[i] * ac[r]
-        _matvec3(Iw[i], w[i], Iwv)
-        _cross_to(w[i], Iwv, t1)
-        _matvec3(Iw[i], al[i], t2)
-        _cross_to(c[i], Ff[i], vc)
-        for r in range(3):
-            Fn[i, r] = t2[r] + t1[r] + vc[r]
-    tau = np.zeros(n)
-    for i in range(n - 1, -1, -1):
-        _cross_to(p[i], z[i], pz)
-        tau[i] = z[i, 0] * Fn[i, 0] + z[i, 1] * Fn[i, 1] + z[i, 2] * Fn[i, 2] \
-            + pz[0] * Ff[i, 0] + pz[1] * Ff[i, 1] + pz[2] * Ff[i, 2]
-        j = parent[i]
-        if j >= 0:
-            for r in range(3):
-                Fn[j, r] += Fn[i, r]
-                Ff[j, r] += Ff[i, r]
-    return tau
-
-
-@njit(cache=True)
 def point_kinematics(q, v, parent, Xp_R, Xp_p, axis, body, point_R, point_p):
     """A point fixed on ``body`` at ``point_p`` (in the body's joint frame): its world position
     p (3,), translational Jacobian J (3, n), velocity (3,) and classical acceleration at zero
@@ -307,9 +200,9 @@ def point_kinematics(q, v, parent, Xp_R, Xp_p, axis, body, point_R, point_p):
 
 
 @njit(cache=True)
-def mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
-    """(M(q), h(q, v) = C v + G) with one forward-kinematics pass: what the plant and the
-    observer need at every evaluation (:func:`mass_matrix` and :func:`rnea` with a = 0)."""
+def _dynamics(q, v, a, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia, bias):
+    """M(q) (sum over bodies of m Jv^T Jv + Jw^T I Jw) and, when ``bias``, the inverse dynamics
+    M a + C v + G by recursive Newton-Euler, from one forward-kinematics pass."""
     n = q.shape[0]
     R, p, z = forward_kinematics(q, parent, Xp_R, Xp_p, axis)
     c, Iw = _bodies(R, p, com, inertia)
@@ -344,7 +237,9 @@ def mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
                     + z[jj, 0] * Iz[i, 0] + z[jj, 1] * Iz[i, 1] + z[jj, 2] * Iz[i, 2]
                 jj = parent[jj]
             i = parent[i]
-        # Newton-Euler forward pass (a = 0)
+        if not bias:
+            continue
+        # Newton-Euler forward pass
         _cross_to(p[k], z[k], pz[k])
         jp = parent[k]
         for r in range(3):
@@ -354,14 +249,14 @@ def mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
             t3[r] = sw
         _cross_to(w[k], t3, t1)
         for r in range(3):
-            al[k, r] = (al[jp, r] if jp >= 0 else 0.0) + t1[r]
+            al[k, r] = (al[jp, r] if jp >= 0 else 0.0) + z[k, r] * a[k] + t1[r]
             t3[r] = pz[k, r] * v[k]
         _cross_to(w[k], t3, t1)
         for r in range(3):
             t3[r] = z[k, r] * v[k]
         _cross_to(vo[k], t3, t2)
         for r in range(3):
-            ao[k, r] = (ao[jp, r] if jp >= 0 else -gravity[r]) + t1[r] + t2[r]
+            ao[k, r] = (ao[jp, r] if jp >= 0 else -gravity[r]) + pz[k, r] * a[k] + t1[r] + t2[r]
         _cross_to(w[k], c[k], t1)
         for r in range(3):
             d[r] = vo[k, r] + t1[r]            # velocity of the centre of mass
@@ -379,6 +274,8 @@ def mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
         for j in range(i):
             M[j, i] = M[i, j]
     h = np.zeros(n)
+    if not bias:
+        return M, h
     for i in range(n - 1, -1, -1):
         h[i] = z[i, 0] * Fn[i, 0] + z[i, 1] * Fn[i, 1] + z[i, 2] * Fn[i, 2] \
             + pz[i, 0] * Ff[i, 0] + pz[i, 1] * Ff[i, 1] + pz[i, 2] * Ff[i, 2]
@@ -388,3 +285,24 @@ def mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
                 Fn[j, r] += Fn[i, r]
                 Ff[j, r] += Ff[i, r]
     return M, h
+
+
+@njit(cache=True)
+def mass_matrix(q, parent, Xp_R, Xp_p, axis, mass, com, inertia):
+    """M(q), (n, n)."""
+    n = q.shape[0]
+    zero = np.zeros(n)
+    return _dynamics(q, zero, zero, np.zeros(3), parent, Xp_R, Xp_p, axis, mass, com, inertia, False)[0]
+
+
+@njit(cache=True)
+def rnea(q, v, a, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
+    """Inverse dynamics tau = M a + C v + G (gravity: the model's 3-vector, m/s^2)."""
+    return _dynamics(q, v, a, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia, True)[1]
+
+
+@njit(cache=True)
+def mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
+    """(M(q), h(q, v) = C v + G): what the plant and the observer need at every evaluation."""
+    return _dynamics(q, v, np.zeros(q.shape[0]), gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia, True)
+
