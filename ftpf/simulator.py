@@ -104,6 +104,26 @@ class _Eval:
     fault: np.ndarray
 
 
+def rank_loss_error(smin: float, t: float, q: np.ndarray) -> SimulationError:
+    """The error of a rank-deficient J_Phi (also raised for the compiled loop)."""
+    return SimulationError(
+        f"the constraint Jacobian J_Phi lost rank (smallest singular value {smin:.3e}): a "
+        "singular configuration, the paper's Assumption 2 is broken",
+        where=f"t = {t:.6g} s, q = {np.array2string(q, precision=5)}",
+        hint="keep the reference away from configurations where the surface normal has no joint-space component")
+
+
+def nonfinite_acceleration_error(t: float, q: np.ndarray) -> SimulationError:
+    return SimulationError("forward dynamics returned a non-finite acceleration or force",
+                           where=f"t = {t:.6g} s, q = {np.array2string(q, precision=4)}",
+                           hint="the state or the torque has blown up; look at the torque bound")
+
+
+def nonfinite_state_error(t: float) -> SimulationError:
+    return SimulationError("the state became non-finite", where=f"t = {t:.6g} s",
+                           hint="reduce dt or bound the torque")
+
+
 class Simulator:
     """Fixed-step simulator of a (constrained, faulty) robot.
 
@@ -185,9 +205,7 @@ class Simulator:
             a = pin.forwardDynamics(self.model, self.data, q, v, tau, cval.J, gamma).copy()
             lam = self.data.lambda_c.copy()
         if not np.isfinite(a.sum() + lam.sum()):  # one reduction: NaN and Inf propagate
-            raise SimulationError("forward dynamics returned a non-finite acceleration or force",
-                                  where=f"t = {t:.6g} s, q = {np.array2string(q, precision=4)}",
-                                  hint="the state or the torque has blown up; look at the torque bound")
+            raise nonfinite_acceleration_error(t, q)
         return _Eval(a, lam, cval, tau, fault)
 
     def _check_rank(self, J: np.ndarray, t: float, q: np.ndarray) -> None:
@@ -197,12 +215,7 @@ class Simulator:
             s = np.linalg.svd(J, compute_uv=False)
             smin, smax = float(s[-1]), float(s[0])
         if not np.isfinite(smin) or smin < self.params.rank_tol * max(1.0, smax):
-            raise SimulationError(
-                f"the constraint Jacobian J_Phi lost rank (smallest singular value {smin:.3e}): a "
-                "singular configuration, the paper's Assumption 2 is broken",
-                where=f"t = {t:.6g} s, q = {np.array2string(q, precision=5)}",
-                hint="keep the reference away from configurations where the surface normal "
-                     "has no joint-space component")
+            raise rank_loss_error(smin, t, q)
 
     # ------------------------------------------------------------------ locks
     def _update_locks(self) -> None:
@@ -267,8 +280,7 @@ class Simulator:
             q_new = pin.integrate(model, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
             v_new = v + (h / 6.0) * (e1.a + 2.0 * e2.a + 2.0 * e3.a + e4.a)
         if not np.isfinite(q_new.sum() + v_new.sum()):
-            raise SimulationError("the state became non-finite", where=f"t = {t + h:.6g} s",
-                                  hint="reduce dt or bound the torque")
+            raise nonfinite_state_error(t + h)
         self.t, self.q, self.v = t + h, q_new, v_new
         return self._record(self._evaluate(self.t, q_new, v_new, u), u)
 

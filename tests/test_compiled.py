@@ -140,3 +140,4 @@ def test_auto_falls_back_and_compiled_says_why():
     from ftpf.compiled.chain import unsupported_joint
 
     assert "JointModelRUBZ" in unsupported_joint(ftpf.Robot.from_example("kinova").model)
+

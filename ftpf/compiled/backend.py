@@ -103,28 +103,21 @@ def _controller_arrays(ctrl):
     return fp, ip, np.array(fu.k_deq), np.array(fu.k_eq), np.array(fu.k_tau), np.array(ctrl.identifier.centres)
 
 
-_MESSAGES = {
-    K.NONFINITE_TORQUE: "non-finite torque",
-    K.NONFINITE_VELOCITY: "non-finite velocity",
-}
+def _message(status, t_tick, t_stage, value, q, u, v, spec) -> str:
+    """The Python loop's message for the kernel's status, from the same builders (q, u, v: the
+    last logged tick)."""
+    from ..closed_loop import _divergence
+    from ..simulator import nonfinite_acceleration_error, nonfinite_state_error, rank_loss_error
 
-
-def _message(status, t_tick, t_stage, value, q, spec) -> str:
-    if status == K.DIVERGED_TORQUE:
-        return f"diverged at t = {t_tick:.4f} s: |u| = {value:.3g} N·m above the bound {spec.max_torque:g}"
-    if status == K.DIVERGED_VELOCITY:
-        return f"diverged at t = {t_tick:.4f} s: |v| = {value:.3g} rad/s above the bound {spec.max_velocity:g}"
-    if status in _MESSAGES:
-        return f"diverged at t = {t_tick:.4f} s: {_MESSAGES[status]}"
-    qs = np.array2string(q, precision=5)
+    if status in (K.DIVERGED_TORQUE, K.DIVERGED_VELOCITY, K.NONFINITE_TORQUE, K.NONFINITE_VELOCITY):
+        return f"diverged at t = {t_tick:.4f} s: {_divergence(u, v, spec)}"
     if status == K.RANK_LOSS:
-        what = (f"the constraint Jacobian J_Phi lost rank (smallest singular value {value:.3e}): a "
-                f"singular configuration, the paper's Assumption 2 is broken [t = {t_stage:.6g} s, q = {qs}]")
+        exc = rank_loss_error(value, t_stage, q)
     elif status == K.NONFINITE_ACCEL:
-        what = f"forward dynamics returned a non-finite acceleration or force [t = {t_stage:.6g} s, q = {qs}]"
+        exc = nonfinite_acceleration_error(t_stage, q)
     else:
-        what = f"the state became non-finite [t = {t_stage:.6g} s]"
-    return f"diverged at t = {t_tick:.4f} s: {what}"
+        exc = nonfinite_state_error(t_stage)
+    return f"diverged at t = {t_tick:.4f} s: {exc}"
 
 
 @dataclass
@@ -214,7 +207,7 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     t_end = time.perf_counter()
     success = status == K.OK
     message = f"completed {spec.duration:g} s" if success else _message(
-        status, (i - 1) * Tc, t_fail, value, logs["q"][i - 1], spec)
+        status, (i - 1) * Tc, t_fail, value, logs["q"][i - 1], logs["tau"][i - 1], logs["v"][i - 1], spec)
     arrays = {name: a[:i] for name, a in logs.items()}
     arrays.update(t=np.arange(i) * Tc, q_d=P.ref[0][:i], v_d=P.ref[1][:i], f_d=P.ref[3][:i])
     return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
