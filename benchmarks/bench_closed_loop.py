@@ -1,7 +1,7 @@
 """Closed-loop speed: controller step, closed-loop step, wall time of a 60 s run, against the
 bare Pinocchio calls the plant makes.
 
-Run: ``python benchmarks/bench_closed_loop.py [--duration 60] [--rate 1000]``. For each robot
+Run: ``python benchmarks/bench_closed_loop.py [--duration 60] [--rate 1000] [--backends compiled,python]``. For each robot
 (the paper's 2-joint arm, UR5 with 6 joints, Panda with its 7 arm joints) and controller it
 runs ``--duration`` s on each backend (``compiled``: the numba kernel of ftpf.compiled;
 ``python``), then prints a markdown table: us per controller step (python: timed in the
@@ -10,8 +10,10 @@ loop; compiled: the kernel's law timed alone along the run's states), us per pla
 included, divided by the ticks), the wall time scaled to 60 s of simulated time, the us of the
 bare ``pin.forwardDynamics`` calls one tick makes (5 for RK4: 4 stages and the measurement),
 and the ratio tick / bare. A run that diverges is reported as such (its per-tick costs still
-count the ticks it made). The first compiled run of a fresh install also compiles the kernel
-(about a minute, cached on disk afterwards); run the benchmark twice to see the steady state."""
+count the ticks it made). Before the table, one short compiled run loads the kernel (the
+first call in a process reads numba's on-disk cache, about 0.3 s; in a fresh install it
+compiles, about a minute); that one-off cost is printed after the table, not spread over the
+first row."""
 
 from __future__ import annotations
 
@@ -91,15 +93,26 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="simulated s per run (default 60)")
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz (default 1000)")
+    parser.add_argument("--backends", default="compiled,python",
+                        help="comma-separated backends to time (default compiled,python)")
     args = parser.parse_args(argv)
+    warm = None
+    if "compiled" in args.backends.split(","):
+        from ftpf.scenario import with_overrides
+
+        t0 = time.perf_counter()
+        simulate(with_overrides(paper_scenario("a", duration=0.01), {"simulation.backend": "compiled"}))
+        warm = time.perf_counter() - t0
     print("| run | backend | nv | ctrl us | plant us | tick us | 60 s wall s | bare us | ratio | status |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, make in [(f"paper-{c}", lambda ctrl, c=c: paper_scenario(c, controller=ctrl, duration=args.duration))
                        for c in ("a", "b")] + \
                       [(arm, lambda ctrl, arm=arm: arm_scenario(arm, ctrl, args.duration, args.rate)) for arm in ARMS]:
         for controller in ("adp", "baseline"):
-            for backend in ("compiled", "python"):
+            for backend in args.backends.split(","):
                 print(row(f"{name} {controller}", make(controller), backend), flush=True)
+    if warm is not None:
+        print(f"\nfirst compiled call in this process (kernel load, once): {warm:.2f} s")
     return 0
 
 

@@ -29,18 +29,18 @@ def _robots():
 @pytest.mark.parametrize("robot", _robots(), ids=lambda r: f"{r.name}-{r.nv}")
 def test_chain_dynamics_match_pinocchio(robot):
     m, d = robot.model, robot.model.createData()
-    par, XR, Xp, ax, ms, com, In, g, body, tR, tp = chain_arrays(m, robot.tool_frame_id)
+    chain = chain_arrays(m, robot.tool_frame_id)
     rng = np.random.default_rng(0)
     for _ in range(5):
         q, v, a = rng.uniform(-3, 3, m.nq), rng.normal(size=m.nv), rng.normal(size=m.nv)
         M = pin.crba(m, d, q)
         M = np.triu(M) + np.triu(M, 1).T
-        assert np.allclose(mass_matrix(q, par, XR, Xp, ax, ms, com, In), M, atol=1e-12)
-        assert np.allclose(rnea(q, v, a, g, par, XR, Xp, ax, ms, com, In), pin.rnea(m, d, q, v, a), atol=1e-11)
-        M2, h2 = mass_and_bias(q, v, g, par, XR, Xp, ax, ms, com, In)
+        assert np.allclose(mass_matrix(q, chain), M, atol=1e-12)
+        assert np.allclose(rnea(q, v, a, chain), pin.rnea(m, d, q, v, a), atol=1e-11)
+        M2, h2 = mass_and_bias(q, v, chain)
         assert np.allclose(M2, M, atol=1e-12)
         assert np.allclose(h2, pin.nonLinearEffects(m, d, q, v), atol=1e-11)
-        pos, J, vel, acc = point_kinematics(q, v, par, XR, Xp, ax, body, tR, tp)
+        pos, J, vel, acc = point_kinematics(q, v, chain)
         pin.forwardKinematics(m, d, q, v, np.zeros(m.nv))
         pin.updateFramePlacements(m, d)
         Jp = pin.computeFrameJacobian(m, d, q, robot.tool_frame_id, pin.LOCAL_WORLD_ALIGNED).reshape(6, m.nv)[:3]

@@ -126,9 +126,8 @@ class Packed:
 
     n_ticks: int
     Tc: float
-    dyn: tuple
-    cdyn: tuple
-    chain: tuple
+    model: tuple    # the plant's chain model (ftpf.compiled.chain.chain_arrays)
+    cmodel: tuple   # the controller's
     cons: tuple     # (kind, cf, cP, ci)
     faults: tuple   # (fk, fj, ff)
     ref: tuple      # (q_d, v_d, a_d, f_d), (T, ...) each
@@ -156,7 +155,6 @@ def pack(scenario, built) -> Packed:
     else:
         noise = np.zeros((0, 2 * nv + k))
     frame = getattr(built.constraint, "frame_id", robot.tool_frame_id)
-    arr = chain_arrays(sim.model, frame)
     d = ctrl.create_data(built.q0, built.v0)
     if ctrl.kind == "baseline":  # the force integral; no observer (F_hat NaN), no critic
         empty = np.zeros((nv, 0))
@@ -167,9 +165,8 @@ def pack(scenario, built) -> Packed:
                  d.observer.F_hat.copy(), d.identifier.Wf.copy(), d.identifier.Wg.copy(), d.critic.W.copy(),
                  np.eye(nv))
     fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
-    return Packed(n_ticks=n_ticks, Tc=Tc, dyn=arr[:8], cdyn=chain_arrays(ctrl.model, frame)[:8],
-                  chain=(arr[0], arr[1], arr[2], arr[3], arr[8], arr[9], arr[10]),
-                  cons=_constraint_arrays(scenario, built), faults=_fault_arrays(built.faults), ref=refs,
+    return Packed(n_ticks=n_ticks, Tc=Tc, model=chain_arrays(sim.model, frame),
+                  cmodel=chain_arrays(ctrl.model, frame), cons=_constraint_arrays(scenario, built), faults=_fault_arrays(built.faults), ref=refs,
                   noise=noise, state=state, gains=(kd, ke, kt, centres, fp, ip),
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]))
 
@@ -195,7 +192,7 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     while i < T and status == K.OK:
         i1 = min(T, i + chunk)
         i, status, t_fail, value = K.run(
-            i, i1, n_ticks, Tc, spec.substeps, p.integrator == "euler", P.x, P.dyn, P.cdyn, P.chain, *P.cons,
+            i, i1, n_ticks, Tc, spec.substeps, p.integrator == "euler", P.x, P.model, P.cmodel, *P.cons,
             *P.faults, p.baumgarte_alpha, p.baumgarte_beta, p.rank_tol, *P.ref, P.noise, P.state, *P.gains,
             spec.max_torque, spec.max_velocity, logs["q"], logs["v"], logs["tau"], logs["f_c"], logs["fault"],
             logs["fault_hat"], logs["W_K"], logs["phi"])
@@ -220,7 +217,7 @@ def controller_step_seconds(scenario, built, result) -> float:
     of ``scenario``): the kernel's law alone, as the benchmark reports it."""
     P = pack(scenario, built)
     n = len(result)
-    args = (result.q, result.v, result.f_c, *P.ref, P.Tc, P.cdyn, P.chain, *P.cons, *P.gains)
+    args = (result.q, result.v, result.f_c, *P.ref, P.Tc, P.cmodel, *P.cons, *P.gains)
     K.time_controller(2, tuple(a.copy() for a in P.state), *args)  # compile outside the timing
     t0 = time.perf_counter()
     K.time_controller(n, P.state, *args)

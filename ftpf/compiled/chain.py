@@ -1,17 +1,22 @@
 """Rigid-body dynamics of revolute kinematic trees, compiled with numba.
 
-The model is read once from a ``pin.Model`` (:func:`chain_arrays`); the kernels work in world
+Model/Data split, as in Pinocchio: the model is a tuple of arrays read once from a
+``pin.Model`` (:func:`chain_arrays`); the data (:func:`chain_data`) is a tuple of work arrays
+allocated once per run, which the kernels fill in place, so that a call allocates nothing
+(at these sizes an allocation costs as much as the arithmetic). The kernels work in world
 coordinates with spatial vectors taken at the world origin (angular part first), so no
 frame transforms are needed between bodies:
 
 * :func:`forward_kinematics`: joint frames and world axes z_i (the motion subspace of joint
-  i is S_i = (z_i, p_i x z_i));
-* :func:`mass_matrix`: M = sum over bodies of m Jvᵀ Jv + Jωᵀ I Jω;
-* :func:`rnea`: M a + C(q, v) v + G(q) by recursive Newton-Euler, and :func:`mass_and_bias`
-  (M and h = C v + G) for the plant and the observer, all from one kernel;
-* :func:`point_kinematics`: a point fixed on a body (the tool frame): position, translational
-  Jacobian (LOCAL_WORLD_ALIGNED), velocity and its classical acceleration at zero joint
-  acceleration (J̇ v).
+  i is S_i = (z_i, p_i x z_i)), into the data;
+* :func:`dynamics`: M = sum over bodies of m Jvᵀ Jv + Jωᵀ I Jω and, optionally, M a + C(q, v) v
+  + G(q) by recursive Newton-Euler, from one forward-kinematics pass;
+* :func:`tool_point`: the tool point (a point fixed on a body) from the data's kinematics:
+  position, translational Jacobian (LOCAL_WORLD_ALIGNED), velocity and classical acceleration
+  at zero joint acceleration (J̇ v).
+
+:func:`mass_matrix`, :func:`rnea`, :func:`mass_and_bias` and :func:`point_kinematics` are
+allocating conveniences over them (for tests and one-off calls).
 
 Each is tested against Pinocchio (``tests/test_compiled.py``). Supported joints: 1-DoF
 revolute (RX, RY, RZ, RevoluteUnaligned); anything else is refused by :func:`chain_arrays`.
@@ -21,6 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from .jit import kernel
 
 REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0),
             "JointModelRZ": (0.0, 0.0, 1.0)}
@@ -36,7 +43,7 @@ def unsupported_joint(model) -> str:
 
 
 def chain_arrays(model, frame_id: int) -> tuple:
-    """The arrays the kernels take: (parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity,
+    """The chain model the kernels take: (parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity,
     tool_joint, tool_R, tool_p), sized from the model (n = nv bodies)."""
     n = model.njoints - 1
     parent = np.array([model.parents[j] - 1 for j in range(1, model.njoints)], dtype=np.int64)
@@ -93,37 +100,115 @@ def _cross_to(a, b, out):
 
 
 @njit(cache=True)
-def forward_kinematics(q, parent, Xp_R, Xp_p, axis):
-    """World rotations R (n,3,3), joint origins p (n,3) and world joint axes z (n,3)."""
-    n = q.shape[0]
-    R = np.empty((n, 3, 3))
-    p = np.empty((n, 3))
-    z = np.empty((n, 3))
-    R0 = np.empty((3, 3))
-    Rj = np.empty((3, 3))
-    tmp = np.empty(3)
-    for i in range(n):
-        if parent[i] < 0:
-            R0[:, :] = Xp_R[i]
-            p[i] = Xp_p[i]
+def chain_data(n):
+    """Work arrays for an n-body chain: (R (n,3,3), p, z, c (n,3), Iw (n,3,3), Jv, Iz, w, vo, al,
+    ao, Fn, Ff, pz (n,3), M (n,n), h (n,), Jt (3,n), pt (3,3): tool position, velocity,
+    acceleration, s3 (5,3), s33 (3,3,3): scratch, path (n,) int: the tool body's path)."""
+    return (np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3, 3)),
+            np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
+            np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, n)),
+            np.zeros(n), np.zeros((3, n)), np.zeros((3, 3)), np.zeros((5, 3)), np.zeros((3, 3, 3)),
+            np.zeros(n, dtype=np.int64))
+
+
+@kernel
+def forward_kinematics(q, model, data):
+    """World rotations R, joint origins p and world joint axes z at q, into ``data``."""
+    parent, Xp_R, Xp_p, axis = model[0], model[1], model[2], model[3]
+    R, p, z = data[0], data[1], data[2]
+    R0, Rj = data[19][0], data[19][1]
+    tmp = data[18][0]
+    for i in range(q.shape[0]):
+        pi = parent[i]
+        if pi < 0:
+            for r in range(3):
+                p[i, r] = Xp_p[i, r]
+                for s in range(3):
+                    R0[r, s] = Xp_R[i, r, s]
         else:
-            _matmul3(R[parent[i]], Xp_R[i], R0)
-            _matvec3(R[parent[i]], Xp_p[i], tmp)
-            for k in range(3):
-                p[i, k] = p[parent[i], k] + tmp[k]
+            _matmul3(R[pi], Xp_R[i], R0)
+            _matvec3(R[pi], Xp_p[i], tmp)
+            for r in range(3):
+                p[i, r] = p[pi, r] + tmp[r]
         _rot(axis[i], q[i], Rj)
         _matmul3(R0, Rj, R[i])
         _matvec3(R0, axis[i], z[i])
-    return R, p, z
 
 
-@njit(cache=True)
-def _bodies(R, p, com, inertia):
-    """World centres of mass c (n,3) and world rotational inertias about them (n,3,3)."""
-    n = com.shape[0]
-    c = np.empty((n, 3))
-    Iw = np.empty((n, 3, 3))
-    tmp = np.empty((3, 3))
+@kernel
+def tool_point(v, model, data):
+    """The tool point of ``model`` from the kinematics in ``data`` (call
+    :func:`forward_kinematics` or :func:`dynamics` at q first): its world position, velocity
+    and classical acceleration at zero joint acceleration (J̇ v) into the rows of data[17],
+    its translational Jacobian (3, n) into data[16] (columns of joints off its path are 0)."""
+    parent, body, point_p = model[0], model[8], model[10]
+    R, p, z, Jt, pt = data[0], data[1], data[2], data[16], data[17]
+    s3 = data[18]
+    d, t1, t2 = s3[0], s3[1], s3[2]
+    pos, vel, acc = pt[0], pt[1], pt[2]
+    _matvec3(R[body], point_p, pos)
+    for r in range(3):
+        pos[r] += p[body, r]
+    Jt[:, :] = 0.0
+    j = body
+    while j >= 0:
+        for r in range(3):
+            d[r] = pos[r] - p[j, r]
+        _cross_to(z[j], d, t1)
+        for r in range(3):
+            Jt[r, j] = t1[r]
+        j = parent[j]
+    # spatial velocity (w, vo) and bias acceleration (al, ao) of the body, summed along its
+    # path from the root (each bias term needs the velocity of the joints before it)
+    w0 = w1 = w2 = 0.0
+    vo0 = vo1 = vo2 = 0.0
+    al0 = al1 = al2 = 0.0
+    ao0 = ao1 = ao2 = 0.0
+    path = data[20]
+    m = 0
+    j = body
+    while j >= 0:
+        path[m] = j
+        m += 1
+        j = parent[j]
+    for idx in range(m - 1, -1, -1):
+        i = path[idx]
+        sw0, sw1, sw2 = z[i, 0] * v[i], z[i, 1] * v[i], z[i, 2] * v[i]
+        sv0 = p[i, 1] * sw2 - p[i, 2] * sw1
+        sv1 = p[i, 2] * sw0 - p[i, 0] * sw2
+        sv2 = p[i, 0] * sw1 - p[i, 1] * sw0
+        w0 += sw0
+        w1 += sw1
+        w2 += sw2
+        vo0 += sv0
+        vo1 += sv1
+        vo2 += sv2
+        al0 += w1 * sw2 - w2 * sw1
+        al1 += w2 * sw0 - w0 * sw2
+        al2 += w0 * sw1 - w1 * sw0
+        ao0 += (w1 * sv2 - w2 * sv1) + (vo1 * sw2 - vo2 * sw1)
+        ao1 += (w2 * sv0 - w0 * sv2) + (vo2 * sw0 - vo0 * sw2)
+        ao2 += (w0 * sv1 - w1 * sv0) + (vo0 * sw1 - vo1 * sw0)
+    vel[0] = vo0 + (w1 * pos[2] - w2 * pos[1])
+    vel[1] = vo1 + (w2 * pos[0] - w0 * pos[2])
+    vel[2] = vo2 + (w0 * pos[1] - w1 * pos[0])
+    acc[0] = ao0 + (al1 * pos[2] - al2 * pos[1]) + (w1 * vel[2] - w2 * vel[1])
+    acc[1] = ao1 + (al2 * pos[0] - al0 * pos[2]) + (w2 * vel[0] - w0 * vel[2])
+    acc[2] = ao2 + (al0 * pos[1] - al1 * pos[0]) + (w0 * vel[1] - w1 * vel[0])
+
+
+@kernel
+def dynamics(q, v, a, model, data, bias):
+    """M(q) into data[14] and, when ``bias``, the inverse dynamics M a + C v + G by recursive
+    Newton-Euler into data[15] (h = 0 otherwise), from one forward-kinematics pass at q (left
+    in ``data`` for :func:`tool_point`)."""
+    parent, mass, com, inertia, gravity = model[0], model[4], model[5], model[6], model[7]
+    forward_kinematics(q, model, data)
+    R, p, z, c, Iw, Jv, Iz, w, vo, al, ao, Fn, Ff, pz, M, h = data[:16]
+    s3, tmp = data[18], data[19][2]
+    d, t1, t2, t3 = s3[0], s3[1], s3[2], s3[3]
+    n = q.shape[0]
+    # world centres of mass and rotational inertias about them
     for i in range(n):
         _matvec3(R[i], com[i], c[i])
         for k in range(3):
@@ -132,94 +217,7 @@ def _bodies(R, p, com, inertia):
         for r in range(3):
             for s in range(3):
                 Iw[i, r, s] = tmp[r, 0] * R[i, s, 0] + tmp[r, 1] * R[i, s, 1] + tmp[r, 2] * R[i, s, 2]
-    return c, Iw
-
-
-@njit(cache=True)
-def point_kinematics(q, v, parent, Xp_R, Xp_p, axis, body, point_R, point_p):
-    """A point fixed on ``body`` at ``point_p`` (in the body's joint frame): its world position
-    p (3,), translational Jacobian J (3, n), velocity (3,) and classical acceleration at zero
-    joint acceleration (3,), i.e. J̇ v."""
-    n = q.shape[0]
-    R, p, z = forward_kinematics(q, parent, Xp_R, Xp_p, axis)
-    pos = np.empty(3)
-    _matvec3(R[body], point_p, pos)
-    for r in range(3):
-        pos[r] += p[body, r]
-    J = np.zeros((3, n))
-    d = np.empty(3)
-    col = np.empty(3)
-    j = body
-    while j >= 0:
-        for r in range(3):
-            d[r] = pos[r] - p[j, r]
-        _cross_to(z[j], d, col)
-        J[:, j] = col
-        j = parent[j]
-    w = np.zeros(3)
-    vo = np.zeros(3)
-    al = np.zeros(3)
-    ao = np.zeros(3)
-    # the chain from the root to body: spatial velocity and bias acceleration
-    chain = np.empty(n, dtype=np.int64)
-    m = 0
-    j = body
-    while j >= 0:
-        chain[m] = j
-        m += 1
-        j = parent[j]
-    sw = np.empty(3)
-    sv = np.empty(3)
-    t1 = np.empty(3)
-    t2 = np.empty(3)
-    for idx in range(m - 1, -1, -1):
-        i = chain[idx]
-        for r in range(3):
-            sw[r] = z[i, r] * v[i]
-        _cross_to(p[i], sw, sv)
-        for r in range(3):
-            w[r] += sw[r]
-            vo[r] += sv[r]
-        _cross_to(w, sw, t1)
-        for r in range(3):
-            al[r] += t1[r]
-        _cross_to(w, sv, t1)
-        _cross_to(vo, sw, t2)
-        for r in range(3):
-            ao[r] += t1[r] + t2[r]
-    vel = np.empty(3)
-    _cross_to(w, pos, t1)
-    for r in range(3):
-        vel[r] = vo[r] + t1[r]
-    acc = np.empty(3)
-    _cross_to(al, pos, t1)
-    _cross_to(w, vel, t2)
-    for r in range(3):
-        acc[r] = ao[r] + t1[r] + t2[r]
-    return pos, J, vel, acc
-
-
-@njit(cache=True)
-def _dynamics(q, v, a, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia, bias):
-    """M(q) (sum over bodies of m Jv^T Jv + Jw^T I Jw) and, when ``bias``, the inverse dynamics
-    M a + C v + G by recursive Newton-Euler, from one forward-kinematics pass."""
-    n = q.shape[0]
-    R, p, z = forward_kinematics(q, parent, Xp_R, Xp_p, axis)
-    c, Iw = _bodies(R, p, com, inertia)
-    M = np.zeros((n, n))
-    Jv = np.empty((n, 3))
-    Iz = np.empty((n, 3))
-    w = np.zeros((n, 3))
-    vo = np.zeros((n, 3))
-    al = np.zeros((n, 3))
-    ao = np.zeros((n, 3))
-    Fn = np.zeros((n, 3))
-    Ff = np.zeros((n, 3))
-    pz = np.empty((n, 3))
-    d = np.empty(3)
-    t1 = np.empty(3)
-    t2 = np.empty(3)
-    t3 = np.empty(3)
+    M[:, :] = 0.0
     for k in range(n):
         # mass matrix: body k's contribution through every joint that moves it
         j = k
@@ -273,9 +271,9 @@ def _dynamics(q, v, a, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia, bi
     for i in range(n):
         for j in range(i):
             M[j, i] = M[i, j]
-    h = np.zeros(n)
+    h[:] = 0.0
     if not bias:
-        return M, h
+        return
     for i in range(n - 1, -1, -1):
         h[i] = z[i, 0] * Fn[i, 0] + z[i, 1] * Fn[i, 1] + z[i, 2] * Fn[i, 2] \
             + pz[i, 0] * Ff[i, 0] + pz[i, 1] * Ff[i, 1] + pz[i, 2] * Ff[i, 2]
@@ -284,25 +282,36 @@ def _dynamics(q, v, a, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia, bi
             for r in range(3):
                 Fn[j, r] += Fn[i, r]
                 Ff[j, r] += Ff[i, r]
-    return M, h
 
 
 @njit(cache=True)
-def mass_matrix(q, parent, Xp_R, Xp_p, axis, mass, com, inertia):
-    """M(q), (n, n)."""
-    n = q.shape[0]
-    zero = np.zeros(n)
-    return _dynamics(q, zero, zero, np.zeros(3), parent, Xp_R, Xp_p, axis, mass, com, inertia, False)[0]
+def mass_matrix(q, model):
+    """M(q), (n, n) (allocating)."""
+    data = chain_data(q.shape[0])
+    dynamics(q, q, q, model, data, False)
+    return data[14].copy()
 
 
 @njit(cache=True)
-def rnea(q, v, a, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
-    """Inverse dynamics tau = M a + C v + G (gravity: the model's 3-vector, m/s^2)."""
-    return _dynamics(q, v, a, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia, True)[1]
+def rnea(q, v, a, model):
+    """Inverse dynamics tau = M a + C v + G (allocating)."""
+    data = chain_data(q.shape[0])
+    dynamics(q, v, a, model, data, True)
+    return data[15].copy()
 
 
 @njit(cache=True)
-def mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia):
-    """(M(q), h(q, v) = C v + G): what the plant and the observer need at every evaluation."""
-    return _dynamics(q, v, np.zeros(q.shape[0]), gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia, True)
+def mass_and_bias(q, v, model):
+    """(M(q), h(q, v) = C v + G) (allocating)."""
+    data = chain_data(q.shape[0])
+    dynamics(q, v, np.zeros(q.shape[0]), model, data, True)
+    return data[14].copy(), data[15].copy()
 
+
+@njit(cache=True)
+def point_kinematics(q, v, model):
+    """The tool point at (q, v): (position (3,), Jacobian (3, n), velocity, J̇ v) (allocating)."""
+    data = chain_data(q.shape[0])
+    forward_kinematics(q, model, data)
+    tool_point(v, model, data)
+    return data[17][0].copy(), data[16].copy(), data[17][1].copy(), data[17][2].copy()

@@ -1,13 +1,18 @@
 """Small dense linear algebra for the compiled kernels (n <= a few dozen), with no LAPACK:
-Cholesky factor and solves, and the symmetric eigenproblem by cyclic Jacobi rotations."""
+Cholesky factor and solves, and the symmetric eigenproblem by cyclic Jacobi rotations.
+
+The ``..._to`` kernels write into arrays the caller owns (the loop allocates them once per
+run); :func:`cholesky`, :func:`chol_solve` and :func:`eigh` are allocating conveniences."""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
+from .jit import kernel
 
-@njit(cache=True)
+
+@kernel
 def dot(a, b):
     s = 0.0
     for i in range(a.shape[0]):
@@ -15,54 +20,32 @@ def dot(a, b):
     return s
 
 
-@njit(cache=True)
-def mv(A, x):
-    """A x for a small dense A (no BLAS call: faster at these sizes)."""
+@kernel
+def mv_to(A, x, y):
+    """y = A x for a small dense A (no BLAS call: faster at these sizes)."""
     n, m = A.shape
-    y = np.zeros(n)
     for i in range(n):
         s = 0.0
         for j in range(m):
             s += A[i, j] * x[j]
         y[i] = s
-    return y
 
 
-@njit(cache=True)
-def mtv(A, x):
-    """A^T x."""
+@kernel
+def mtv_to(A, x, y):
+    """y = A^T x."""
     n, m = A.shape
-    y = np.zeros(m)
+    y[:] = 0.0
     for i in range(n):
         for j in range(m):
             y[j] += A[i, j] * x[i]
-    return y
 
 
-@njit(cache=True)
-def congruence(V, A):
-    """V^T A V."""
+@kernel
+def cholesky_to(A, L):
+    """Lower L with L L^T = A (the strict upper part is left as it was); a non-SPD A gives NaN
+    in L, never an exception."""
     n = A.shape[0]
-    AV = np.zeros((n, n))
-    for i in range(n):
-        for k in range(n):
-            aik = A[i, k]
-            for j in range(n):
-                AV[i, j] += aik * V[k, j]
-    out = np.zeros((n, n))
-    for i in range(n):
-        for k in range(n):
-            vki = V[k, i]
-            for j in range(n):
-                out[i, j] += vki * AV[k, j]
-    return out
-
-
-@njit(cache=True)
-def cholesky(A):
-    """Lower L with L L^T = A; raises (a ZeroDivision-free failure: NaN) when A is not SPD."""
-    n = A.shape[0]
-    L = np.zeros((n, n))
     for i in range(n):
         for j in range(i + 1):
             s = A[i, j]
@@ -72,56 +55,58 @@ def cholesky(A):
                 L[i, i] = np.sqrt(s) if s > 0.0 else np.nan
             else:
                 L[i, j] = s / L[j, j]
-    return L
 
 
-@njit(cache=True)
-def solve_lower(L, b):
-    n = L.shape[0]
-    x = np.empty(n)
-    for i in range(n):
+@kernel
+def solve_lower_to(L, b, x):
+    """x with L x = b (x may be b)."""
+    for i in range(L.shape[0]):
         s = b[i]
         for k in range(i):
             s -= L[i, k] * x[k]
         x[i] = s / L[i, i]
-    return x
 
 
-@njit(cache=True)
-def solve_upper_t(L, b):
-    """x with L^T x = b."""
+@kernel
+def solve_upper_t_to(L, b, x):
+    """x with L^T x = b (x may be b)."""
     n = L.shape[0]
-    x = np.empty(n)
     for i in range(n - 1, -1, -1):
         s = b[i]
         for k in range(i + 1, n):
             s -= L[k, i] * x[k]
         x[i] = s / L[i, i]
-    return x
 
 
-@njit(cache=True)
-def chol_solve(L, b):
-    """x with (L L^T) x = b."""
-    return solve_upper_t(L, solve_lower(L, b))
+@kernel
+def chol_solve_to(L, b, x):
+    """x with (L L^T) x = b (x may be b)."""
+    solve_lower_to(L, b, x)
+    solve_upper_t_to(L, x, x)
 
 
-@njit(cache=True)
-def eigh(A):
-    """Eigenvalues (ascending) and eigenvectors (columns) of the symmetric A (cyclic Jacobi)."""
-    return eigh_warm(A, np.eye(A.shape[0]))
-
-
-@njit(cache=True)
-def eigh_warm(A, V0):
-    """:func:`eigh` started from the orthogonal V0 (the eigenvectors of a nearby matrix: a
-    slowly changing A then needs one or two sweeps instead of ten)."""
+@kernel
+def eigh_to(A, V, w, a, work):
+    """Eigenvalues (ascending, into w) and eigenvectors (columns, into V) of the symmetric A by
+    cyclic Jacobi rotations started from the orthogonal V it is given (the eigenvectors of a
+    nearby matrix: a slowly changing A then needs one or two sweeps instead of ten). a and work
+    are (n, n) scratch."""
     n = A.shape[0]
-    a = congruence(V0, A)
+    for i in range(n):  # a = V^T A V, via work = A V
+        for j in range(n):
+            s = 0.0
+            for k in range(n):
+                s += A[i, k] * V[k, j]
+            work[i, j] = s
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for k in range(n):
+                s += V[k, i] * work[k, j]
+            a[i, j] = s
     for i in range(n):  # exactly symmetric
         for j in range(i):
             a[i, j] = a[j, i] = 0.5 * (a[i, j] + a[j, i])
-    V = V0.copy()
     for _sweep in range(60):
         off = 0.0
         scale = 0.0
@@ -151,8 +136,39 @@ def eigh_warm(A, V0):
                     vkp, vkq = V[k, p], V[k, q]
                     V[k, p] = c * vkp - s * vkq
                     V[k, q] = s * vkp + c * vkq
-    w = np.empty(n)
     for i in range(n):
         w[i] = a[i, i]
-    order = np.argsort(w)
-    return w[order], V[:, order]
+    for i in range(n):  # selection sort, the columns of V with their eigenvalues
+        j = i
+        for k in range(i + 1, n):
+            if w[k] < w[j]:
+                j = k
+        if j != i:
+            w[i], w[j] = w[j], w[i]
+            for k in range(n):
+                V[k, i], V[k, j] = V[k, j], V[k, i]
+
+
+@njit(cache=True)
+def cholesky(A):
+    """Lower L with L L^T = A (allocating; NaN when A is not SPD)."""
+    L = np.zeros_like(A)
+    cholesky_to(A, L)
+    return L
+
+
+@njit(cache=True)
+def chol_solve(L, b):
+    """x with (L L^T) x = b (allocating)."""
+    x = np.empty_like(b)
+    chol_solve_to(L, b, x)
+    return x
+
+
+@njit(cache=True)
+def eigh(A):
+    """Eigenvalues (ascending) and eigenvectors (columns) of the symmetric A (allocating)."""
+    n = A.shape[0]
+    V, w = np.eye(n), np.empty(n)
+    eigh_to(A, V, w, np.empty((n, n)), np.empty((n, n)))
+    return w, V

@@ -4,6 +4,10 @@ baseline, and the digital loop, in one numba kernel. It mirrors ``ftpf.simulator
 ``ftpf.controllers``, ``ftpf.baselines`` and ``ftpf.closed_loop`` line by line (the Python path is the reference: ``tests/test_compiled.py``
 checks that both give the same run); ``ftpf.compiled.backend`` packs a built scenario into
 its arrays.
+
+Nothing here allocates per tick: every kernel writes into work arrays (``..._data``) that
+:func:`run` allocates once per call, as Pinocchio's Model/Data split does (at these sizes an
+allocation costs as much as the arithmetic it serves).
 """
 
 from __future__ import annotations
@@ -11,8 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .chain import mass_and_bias, mass_matrix, point_kinematics
-from .linalg import chol_solve, cholesky, dot, eigh_warm, mtv, mv, solve_lower
+from .jit import kernel
+
+from .chain import chain_data, dynamics, forward_kinematics, tool_point
+from .linalg import chol_solve_to, cholesky_to, dot, eigh_to, mtv_to, mv_to, solve_lower_to
 
 # constraint kinds
 C_PAPER_A, C_PAPER_B, C_PAPER_B_LITERAL, C_PLANE, C_RADIAL_DISTANCE, C_RADIAL_SQUARED = range(6)
@@ -24,18 +30,20 @@ OK, DIVERGED_TORQUE, DIVERGED_VELOCITY, NONFINITE_TORQUE, NONFINITE_VELOCITY, RA
 
 
 # ---------------------------------------------------------------------------- constraint
-@njit(cache=True)
-def constraint(kind, cf, cP, ci, q, v, chain):
-    """(phi, J (n,), Jdot v) of the scalar constraint ``kind``."""
-    parent, Xp_R, Xp_p, axis, body, point_R, point_p = chain
+@kernel
+def constraint(kind, cf, cP, ci, q, v, model, cd, J, need_fk):
+    """(phi, Jdot v) of the scalar constraint ``kind`` at (q, v), its Jacobian row into J (n,).
+    The point kinds read the tool point of ``model`` from the chain data ``cd``, whose
+    kinematics must be at q unless ``need_fk`` (then they are computed here)."""
     n = q.shape[0]
-    J = np.zeros(n)
     if kind == C_PAPER_A:
+        J[:] = 0.0
         j = ci[1]
         l2, off = cf[1], cf[2]
         J[j] = -l2 * np.sin(q[j])
-        return cf[0] + l2 * np.cos(q[j]) - off, J, -l2 * np.cos(q[j]) * v[j] ** 2
+        return cf[0] + l2 * np.cos(q[j]) - off, -l2 * np.cos(q[j]) * v[j] ** 2
     if kind == C_PAPER_B or kind == C_PAPER_B_LITERAL:
+        J[:] = 0.0
         i, j = ci[0], ci[1]
         l1, l2, wall = cf[0], cf[1], cf[2]
         rel = kind == C_PAPER_B
@@ -45,36 +53,47 @@ def constraint(kind, cf, cP, ci, q, v, chain):
         J[j] = -l2 * np.sin(b)
         da = v[i]
         db = v[i] + v[j] if rel else v[j]
-        return l1 * np.cos(a) + l2 * np.cos(b) - wall, J, -l1 * np.cos(a) * da ** 2 - l2 * np.cos(b) * db ** 2
-    pos, Jl, vel, acc = point_kinematics(q, v, parent, Xp_R, Xp_p, axis, body, point_R, point_p)
+        return l1 * np.cos(a) + l2 * np.cos(b) - wall, -l1 * np.cos(a) * da ** 2 - l2 * np.cos(b) * db ** 2
+    if need_fk:
+        forward_kinematics(q, model, cd)
+    tool_point(v, model, cd)
+    Jl, pos, vel, acc = cd[16], cd[17][0], cd[17][1], cd[17][2]
     if kind == C_PLANE:
-        nrm = cf[:3]
         for c in range(n):
-            J[c] = nrm[0] * Jl[0, c] + nrm[1] * Jl[1, c] + nrm[2] * Jl[2, c]
-        return dot(nrm, pos) - cf[3], J, dot(nrm, acc)
+            J[c] = cf[0] * Jl[0, c] + cf[1] * Jl[1, c] + cf[2] * Jl[2, c]
+        return (cf[0] * pos[0] + cf[1] * pos[1] + cf[2] * pos[2]) - cf[3], \
+            cf[0] * acc[0] + cf[1] * acc[1] + cf[2] * acc[2]
     # radial: d = P (p - c), sphere (P = I) or cylinder (P = I - a a^T)
-    centre, r = cf[:3], cf[3]
-    d = mv(cP, pos - centre)
-    dd = mv(cP, vel)
-    Pa = mv(cP, acc)
+    s3 = cd[18]
+    d, dd, Pa, un, uP = s3[0], s3[1], s3[2], s3[3], s3[4]
+    r = cf[3]
+    for k in range(3):
+        sd = sv = sa = 0.0
+        for m in range(3):
+            sd += cP[k, m] * (pos[m] - cf[m])
+            sv += cP[k, m] * vel[m]
+            sa += cP[k, m] * acc[m]
+        d[k], dd[k], Pa[k] = sd, sv, sa
     if kind == C_RADIAL_SQUARED:
-        dP = mtv(cP, d)
+        mtv_to(cP, d, uP)
         for c in range(n):
-            J[c] = dP[0] * Jl[0, c] + dP[1] * Jl[1, c] + dP[2] * Jl[2, c]
-        return 0.5 * (dot(d, d) - r * r), J, dot(d, Pa) + dot(dd, dd)
+            J[c] = uP[0] * Jl[0, c] + uP[1] * Jl[1, c] + uP[2] * Jl[2, c]
+        return 0.5 * (dot(d, d) - r * r), dot(d, Pa) + dot(dd, dd)
     dist = np.sqrt(dot(d, d))
-    u = d / dist
-    uP = mtv(cP, u)
+    for k in range(3):
+        un[k] = d[k] / dist
+    mtv_to(cP, un, uP)
     for c in range(n):
         J[c] = uP[0] * Jl[0, c] + uP[1] * Jl[1, c] + uP[2] * Jl[2, c]
-    return dist - r, J, dot(u, Pa) + (dot(dd, dd) - dot(u, dd) ** 2) / dist
+    return dist - r, dot(un, Pa) + (dot(dd, dd) - dot(un, dd) ** 2) / dist
 
 
 # ---------------------------------------------------------------------------- faults
-@njit(cache=True)
-def fault_torque(t, u, fk, fj, ff):
-    """F_a(t, u) (n,): rows of ff are (onset, end, p0, p1, p2, p3); end = inf never clears."""
-    out = np.zeros(u.shape[0])
+@kernel
+def fault_torque(t, u, fk, fj, ff, out):
+    """F_a(t, u) into out (n,): rows of ff are (onset, end, p0, p1, p2, p3); end = inf never
+    clears."""
+    out[:] = 0.0
     for s in range(fk.shape[0]):
         onset, end = ff[s, 0], ff[s, 1]
         if not (onset <= t and t < end):
@@ -95,25 +114,31 @@ def fault_torque(t, u, fk, fj, ff):
         else:
             val = ff[s, 2] * u[j]
         out[j] += val
-    return out
 
 
 # ---------------------------------------------------------------------------- plant
 @njit(cache=True)
-def plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol):
-    """What the constrained dynamics at (q, v) needs whatever the torque: (L (Cholesky of M),
-    h, M^-1 J^T, J M^-1 J^T, gamma, phi, J, status, smin)."""
-    parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity = dyn
-    M, h = mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
-    phi, J, jdv = constraint(ckind, cf, cP, ci, q, v, chain)
+def plant_data(n):
+    """Work arrays of the plant: (chain data, L (Cholesky of M), M^-1 J^T, J, work (2, n):
+    torque and fault, zero (n,))."""
+    return chain_data(n), np.zeros((n, n)), np.zeros(n), np.zeros(n), np.zeros((2, n)), np.zeros(n)
+
+
+@kernel
+def plant_terms(q, v, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol):
+    """What the constrained dynamics at (q, v) needs whatever the torque: L, h, M^-1 J^T and J
+    into ``pd``; returns (J M^-1 J^T, gamma, phi, status, smin)."""
+    cd, L, MinvJ, J, _, zero = pd
+    dynamics(q, v, zero, model, cd, True)
+    phi, jdv = constraint(ckind, cf, cP, ci, q, v, model, cd, J, False)
     n = q.shape[0]
     JJ = Jv = 0.0
     for c in range(n):
         JJ += J[c] * J[c]
         Jv += J[c] * v[c]
     smin = np.sqrt(JJ)
-    L = cholesky(M)
-    MinvJ = chol_solve(L, J)
+    cholesky_to(cd[14], L)
+    chol_solve_to(L, J, MinvJ)
     JMJ = 0.0
     for c in range(n):
         JMJ += J[c] * MinvJ[c]
@@ -121,39 +146,48 @@ def plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol):
     if not np.isfinite(smin) or smin < rank_tol * max(1.0, smin):
         status = RANK_LOSS
     gamma = jdv + 2.0 * alpha * Jv + beta * beta * phi
-    return L, h, MinvJ, JMJ, gamma, phi, J, status, smin
+    return JMJ, gamma, phi, status, smin
 
 
-@njit(cache=True)
-def plant_solve(terms, t, u, fk, fj, ff):
-    """Constrained forward dynamics under the commanded torque u at time t (faults applied):
-    (a, lam, phi, status, smin) from :func:`plant_terms`."""
-    L, h, MinvJ, JMJ, gamma, phi, J, status, smin = terms
+@kernel
+def plant_solve(pd, terms, t, u, fk, fj, ff, a):
+    """Constrained forward dynamics under the commanded torque u at time t (faults applied),
+    from :func:`plant_terms`: the acceleration into a; returns (lam, status)."""
+    cd, L, MinvJ, J, work, _ = pd
+    JMJ, gamma, phi, status, smin = terms
+    n = a.shape[0]
     if status != OK:
-        return np.zeros_like(h), 0.0, phi, status, smin
-    tau = u - fault_torque(t, u, fk, fj, ff)
-    a = chol_solve(L, tau - h)
+        a[:] = 0.0
+        return 0.0, status
+    h, tau, Fa = cd[15], work[0], work[1]
+    fault_torque(t, u, fk, fj, ff, Fa)
+    for c in range(n):
+        tau[c] = (u[c] - Fa[c]) - h[c]
+    chol_solve_to(L, tau, a)
     Ja0 = 0.0
-    for c in range(a.shape[0]):
+    for c in range(n):
         Ja0 += J[c] * a[c]
     lam = (-gamma - Ja0) / JMJ
-    for c in range(a.shape[0]):
+    total = lam
+    for c in range(n):
         a[c] += lam * MinvJ[c]
-    if not np.isfinite(a.sum() + lam):
-        return a, lam, phi, NONFINITE_ACCEL, smin
-    return a, lam, phi, OK, smin
-
-
-@njit(cache=True)
-def plant_eval(t, q, v, u, dyn, chain, ckind, cf, cP, ci, fk, fj, ff, alpha, beta, rank_tol):
-    """Constrained forward dynamics at (t, q, v) under u: (a, lam, phi, status, smin)."""
-    return plant_solve(plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol), t, u, fk, fj, ff)
+        total += a[c]
+    if not np.isfinite(total):
+        return lam, NONFINITE_ACCEL
+    return lam, OK
 
 
 # ---------------------------------------------------------------------------- ADP controller
 @njit(cache=True)
-def _P_of_W(W, n):
-    P = np.zeros((n, n))
+def controller_data(n, N, Nc):
+    """Work arrays of a controller: (chain data, vec (36, n), mat (7, n, n), crit (3, N),
+    rbf (3, n, Nc), w (2, n)). The rows are named where they are used."""
+    return (chain_data(n), np.zeros((36, n)), np.zeros((7, n, n)), np.zeros((3, N)), np.zeros((3, n, Nc)),
+            np.zeros((2, n)))
+
+
+@kernel
+def _P_of_W(W, n, P):
     r = 0
     for i in range(n):
         for j in range(i, n):
@@ -163,19 +197,18 @@ def _P_of_W(W, n):
                 P[i, j] = W[r]
                 P[j, i] = W[r]
             r += 1
-    return P
 
 
-@njit(cache=True)
-def _band(W, n, V0):
-    w, _ = eigh_warm(_P_of_W(W, n), V0)
-    return w[0], w[n - 1]
+@kernel
+def _copy(src, dst):
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
 
 
-@njit(cache=True)
-def _gershgorin(W, n):
-    """Bounds (lo, hi) on the eigenvalues of P(W): every eigenvalue lies in [lo, hi]."""
-    P = _P_of_W(W, n)
+@kernel
+def _gershgorin(P):
+    """Bounds (lo, hi) on the eigenvalues of the symmetric P: every eigenvalue lies in [lo, hi]."""
+    n = P.shape[0]
     lo, hi = np.inf, -np.inf
     for i in range(n):
         r = 0.0
@@ -187,188 +220,279 @@ def _gershgorin(W, n):
     return lo, hi
 
 
-@njit(cache=True)
-def _critic_update(W, Vc, m, u, F, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max):
-    """(35) with the band projection of ``ftpf.critic.update``; Vc (n, n) holds the last
-    eigenvectors of P(W) to warm-start the next eigendecomposition."""
+@kernel
+def _critic_update(W, Vc, P, m, u, F, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max, crit, mat, wv):
+    """(35) with the band projection of ``ftpf.critic.update``, in place on W. P is P(W); Vc
+    (n, n) holds the last eigenvectors of P(W) to warm-start the next eigendecomposition."""
     n = m.shape[0]
     N = W.shape[0]
-    h = np.empty(N)
+    h, dW, W_new = crit[0], crit[1], crit[2]
+    P_new, V2, dP, ea, eb = mat[2], mat[3], mat[4], mat[5], mat[6]
+    w, w2 = wv[0], wv[1]
     r = 0
     for i in range(n):
         for j in range(i, n):
             h[r] = m[j] * Mdot[i] + m[i] * Mdot[j]
             r += 1
     e = rho * dot(F, F) + Q * dot(m, m) + R * dot(u, u) + dot(W, h)
-    dW = -alpha_K * e * h
-    W_new = W + dt * dW
-    if band:
-        # Gershgorin discs strictly inside the band decide both tests of the Python path
-        # without an eigendecomposition (the usual case); near the band, the exact test
-        g_lo, g_hi = _gershgorin(W, n)
-        n_lo, n_hi = _gershgorin(W_new, n)
-        if g_lo > p_min and g_hi < p_max and n_lo >= p_min and n_hi <= p_max:
-            W[:] = W_new
-            return
-        w, V = eigh_warm(_P_of_W(W, n), Vc)
-        Vc[:, :] = V
-        dP = _P_of_W(dW, n)
-        lo, hi = V[:, 0], V[:, n - 1]
-        if (w[0] <= p_min and dot(lo, mv(dP, lo)) < 0.0) or (w[n - 1] >= p_max and dot(hi, mv(dP, hi)) > 0.0):
-            dW[:] = 0.0
-    W_new = W + dt * dW
-    if band:
-        lo0, hi0 = w[0], w[n - 1]
-        lo1, hi1 = _band(W_new, n, Vc)
-        if (lo1 < p_min and lo1 < lo0) or (hi1 > p_max and hi1 > hi0):
-            return
-    W[:] = W_new
+    for r in range(N):
+        dW[r] = -alpha_K * e * h[r]
+        W_new[r] = W[r] + dt * dW[r]
+    if not band:
+        _copy(W_new, W)
+        return
+    # Gershgorin discs strictly inside the band decide both tests of the Python path without
+    # an eigendecomposition (the usual case); near the band, the exact test
+    g_lo, g_hi = _gershgorin(P)
+    _P_of_W(W_new, n, P_new)
+    n_lo, n_hi = _gershgorin(P_new)
+    if g_lo > p_min and g_hi < p_max and n_lo >= p_min and n_hi <= p_max:
+        _copy(W_new, W)
+        return
+    eigh_to(P, Vc, w, ea, eb)
+    _P_of_W(dW, n, dP)
+    qlo = qhi = 0.0  # lo^T dP lo and hi^T dP hi, summed as the Python path does
+    for i in range(n):
+        slo = shi = 0.0
+        for j in range(n):
+            slo += dP[i, j] * Vc[j, 0]
+            shi += dP[i, j] * Vc[j, n - 1]
+        qlo += Vc[i, 0] * slo
+        qhi += Vc[i, n - 1] * shi
+    if (w[0] <= p_min and qlo < 0.0) or (w[n - 1] >= p_max and qhi > 0.0):
+        return  # dW = 0: W stays
+    if n_lo > p_min and n_hi < p_max:
+        _copy(W_new, W)  # the new band is inside: the second test cannot fail
+        return
+    for i in range(n):
+        for j in range(n):
+            V2[i, j] = Vc[i, j]
+    eigh_to(P_new, V2, w2, ea, eb)
+    if (w2[0] < p_min and w2[0] < w[0]) or (w2[n - 1] > p_max and w2[n - 1] > w[n - 1]):
+        return
+    _copy(W_new, W)
 
 
-@njit(cache=True)
-def adp_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, kd, ke, kt, centres,
+@kernel
+def adp_step(st, cw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt, cmodel, ckind, cf, cP, ci, kd, ke, kt, centres,
              fp, ip):
     """One tick of ``ftpf.controllers.ADPController.step`` on the state ``st`` = (I, x1, x2,
-    F_hat, Wf, Wg, W, Vc), updated in place; returns u.
+    F_hat, Wf, Wg, W, Vc), updated in place, with the work arrays cw
+    (:func:`controller_data`); the torque into u.
 
     fp = (R, Q, rho, alpha_K, p_min, p_max, alpha1, alpha2, alpha_F, gamma_F, width, alpha_f,
     alpha_g, g_min, g_max, m_ref); ip = (scalar force integral, physical contact sign,
     inertia observer gain, rigid observer model, g mode (0 adapt, 1 frozen, 2 projected),
     critic band, fault feedforward, inertia gain scaling)."""
     I, x1, x2, F_hat, Wf, Wg, W, Vc = st
-    parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity = cdyn
+    cd, vec, mat, crit, rbf, wv = cw
     R, Q, rho, alpha_K, p_min, p_max = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
     alpha1, alpha2, alpha_F, gamma_F, width = fp[6], fp[7], fp[8], fp[9], fp[10]
     alpha_f, alpha_g, g_min, g_max, m_ref = fp[11], fp[12], fp[13], fp[14], fp[15]
     scalar, physical, obs_inertia, rigid, g_mode, band, ff, scaling = \
         ip[0], ip[1], ip[2], ip[3], ip[4], ip[5], ip[6], ip[7]
     n = q.shape[0]
-    e = q - q_d
-    de = v - v_d
-    _, J, _ = constraint(ckind, cf, cP, ci, q, v, chain)
-    f_seen = f_c if physical else -f_c
     Nc = centres.shape[0]
-    D = np.empty((n, Nc))
+    e, de, J, f_hat, g_hat, m_motion, m_force, tau_ext = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], \
+        vec[7]
+    e_tau, v_motion, v_force, Jp, Jm, m_z, ext_z, F_z = vec[8], vec[9], vec[10], vec[11], vec[12], vec[13], \
+        vec[14], vec[15]
+    v_z, u_z, Mdot, km, g_old, g_new, E2, drive = vec[16], vec[17], vec[18], vec[19], vec[20], vec[21], vec[22], \
+        vec[23]
+    acc, dF, qs, zero, t1 = vec[24], vec[25], vec[26], vec[27], vec[28]
+    P, L = mat[0], mat[1]
+    D, Wg_new = rbf[0], rbf[1]
+    for c in range(n):
+        e[c] = q[c] - q_d[c]
+        de[c] = v[c] - v_d[c]
+    if scaling:  # L L^T = M(q) / m_ref; the kinematics at q stay in cd for the constraint
+        dynamics(q, zero, zero, cmodel, cd, False)
+        M = cd[14]
+        Ms = mat[2]
+        for i in range(n):
+            for j in range(n):
+                Ms[i, j] = M[i, j] / m_ref
+        cholesky_to(Ms, L)
+    constraint(ckind, cf, cP, ci, q, v, cmodel, cd, J, not scaling)
+    f_seen = f_c[0] if physical else -f_c[0]
     for i in range(n):
+        sf = sg = 0.0
         for j in range(Nc):
             D[i, j] = np.exp(-((q[i] - centres[j]) ** 2) / (2.0 * width * width))
-    f_hat = np.sum(Wf * D, axis=1)
-    g_hat = np.sum(Wg * D, axis=1)
-    m_motion = kd * de + ke * e
-    if scalar:
-        m_force = kt * (J * I[0])
-    else:
-        m_force = kt * I
-    tau_ext = -(J * f_c[0])
-    e_tau = J * (f_seen[0] - f_d[0])
-    v_motion = -kd * a_d + ke * de
-    v_force = kt * e_tau
+            sf += Wf[i, j] * D[i, j]
+            sg += Wg[i, j] * D[i, j]
+        f_hat[i], g_hat[i] = sf, sg
+    for c in range(n):
+        m_motion[c] = kd[c] * de[c] + ke[c] * e[c]
+        m_force[c] = kt[c] * (J[c] * I[0]) if scalar else kt[c] * I[c]
+        tau_ext[c] = -(J[c] * f_c[0])
+        e_tau[c] = J[c] * (f_seen - f_d[0])
+        v_motion[c] = -kd[c] * a_d[c] + ke[c] * de[c]
+        v_force[c] = kt[c] * e_tau[c]
     if scalar:  # k_tau Jdot^T I by the same central difference as the Python path
         hh = 1e-6
-        _, Jp, _ = constraint(ckind, cf, cP, ci, q + hh * v, v, chain)
-        _, Jm, _ = constraint(ckind, cf, cP, ci, q - hh * v, v, chain)
-        v_force = v_force + kt * ((Jp - Jm) / (2.0 * hh) * I[0])
-    gain = -kd / (2.0 * R)
-    P = _P_of_W(W, n)
+        for c in range(n):
+            qs[c] = q[c] + hh * v[c]
+        constraint(ckind, cf, cP, ci, qs, v, cmodel, cd, Jp, True)
+        for c in range(n):
+            qs[c] = q[c] - hh * v[c]
+        constraint(ckind, cf, cP, ci, qs, v, cmodel, cd, Jm, True)
+        for c in range(n):
+            v_force[c] = v_force[c] + kt[c] * ((Jp[c] - Jm[c]) / (2.0 * hh) * I[0])
+    _P_of_W(W, n, P)
     if scaling:
-        L = cholesky(mass_matrix(q, parent, Xp_R, Xp_p, axis, mass, com, inertia) / m_ref)
-        m_z = mtv(L, m_motion) + solve_lower(L, m_force)
-        ext_z = solve_lower(L, tau_ext)
-        F_z = solve_lower(L, F_hat)
-        v_z = mtv(L, v_motion) + solve_lower(L, v_force)
-        u_z = gain * g_hat * mv(P, m_z)
-        u = mv(L, u_z)
+        mtv_to(L, m_motion, m_z)
+        solve_lower_to(L, m_force, t1)
+        for c in range(n):
+            m_z[c] += t1[c]
+        solve_lower_to(L, tau_ext, ext_z)
+        solve_lower_to(L, F_hat, F_z)
+        mtv_to(L, v_motion, v_z)
+        solve_lower_to(L, v_force, t1)
+        for c in range(n):
+            v_z[c] += t1[c]
+        mv_to(P, m_z, t1)
+        for c in range(n):
+            u_z[c] = -kd[c] / (2.0 * R) * g_hat[c] * t1[c]
+        mv_to(L, u_z, u)
         if ff:
-            u = u + F_hat
-            u_z = u_z + F_z
+            for c in range(n):
+                u[c] = u[c] + F_hat[c]
+                u_z[c] = u_z[c] + F_z[c]
     else:
-        m_z = m_motion + m_force
-        ext_z = tau_ext
-        F_z = F_hat.copy()
-        v_z = v_motion + v_force
-        u = gain * g_hat * mv(P, m_z)
-        if ff:
-            u = u + F_hat
-        u_z = u
-    Mdot = kd * (f_hat + g_hat * (u_z + ext_z) - g_hat * F_z) + v_z
-    _critic_update(W, Vc, m_z, u_z, F_z, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max)
+        for c in range(n):
+            m_z[c] = m_motion[c] + m_force[c]
+            ext_z[c] = tau_ext[c]
+            F_z[c] = F_hat[c]
+            v_z[c] = v_motion[c] + v_force[c]
+        mv_to(P, m_z, t1)
+        for c in range(n):
+            u[c] = -kd[c] / (2.0 * R) * g_hat[c] * t1[c]
+            if ff:
+                u[c] = u[c] + F_hat[c]
+            u_z[c] = u[c]
+    for c in range(n):
+        Mdot[c] = kd[c] * (f_hat[c] + g_hat[c] * (u_z[c] + ext_z[c]) - g_hat[c] * F_z[c]) + v_z[c]
+    _critic_update(W, Vc, P, m_z, u_z, F_z, Mdot, dt, Q, R, rho, alpha_K, band, p_min, p_max, crit, mat, wv)
     # identifier (22)-(23)
-    km = kd * m_z
-    Wf_new = Wf + dt * alpha_f * np.expand_dims(km, 1) * D
+    for c in range(n):
+        km[c] = kd[c] * m_z[c]
     if not (g_mode == 1 or alpha_g == 0.0):
-        Wg_new = Wg + dt * alpha_g * np.expand_dims(km * (u_z + ext_z - F_z), 1) * D
-        if g_mode == 2:
-            g_old = np.sum(Wg * D, axis=1)
-            g_new = np.sum(Wg_new * D, axis=1)
-            for i in range(n):
-                if (g_new[i] < g_min and g_new[i] < g_old[i]) or (g_new[i] > g_max and g_new[i] > g_old[i]):
-                    Wg_new[i, :] = Wg[i, :]
-        Wg[:, :] = Wg_new
-    Wf[:, :] = Wf_new
+        for i in range(n):
+            x = km[i] * (u_z[i] + ext_z[i] - F_z[i])
+            so = sn = 0.0
+            for j in range(Nc):
+                Wg_new[i, j] = Wg[i, j] + dt * alpha_g * x * D[i, j]
+                so += Wg[i, j] * D[i, j]
+                sn += Wg_new[i, j] * D[i, j]
+            keep = g_mode == 2 and ((sn < g_min and sn < so) or (sn > g_max and sn > so))
+            if not keep:
+                for j in range(Nc):
+                    Wg[i, j] = Wg_new[i, j]
+    for i in range(n):
+        for j in range(Nc):
+            Wf[i, j] = Wf[i, j] + dt * alpha_f * km[i] * D[i, j]
     # observer (11)-(12)
-    E2 = v - x2
-    drive = u + tau_ext - F_hat
+    for c in range(n):
+        E2[c] = v[c] - x2[c]
+        drive[c] = u[c] + tau_ext[c] - F_hat[c]
     if rigid:
-        Mo, ho = mass_and_bias(x1, x2, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
-        Lo = cholesky(Mo)
-        acc = chol_solve(Lo, drive - ho)
-        dF = -gamma_F * mv(Mo, E2) if obs_inertia else -alpha_F * chol_solve(Lo, E2)
+        dynamics(x1, x2, zero, cmodel, cd, True)
+        Mo, ho, Lo = cd[14], cd[15], mat[1]
+        cholesky_to(Mo, Lo)
+        for c in range(n):
+            t1[c] = drive[c] - ho[c]
+        chol_solve_to(Lo, t1, acc)
+        if obs_inertia:
+            mv_to(Mo, E2, dF)
+            for c in range(n):
+                dF[c] = -gamma_F * dF[c]
+        else:
+            chol_solve_to(Lo, E2, dF)
+            for c in range(n):
+                dF[c] = -alpha_F * dF[c]
     else:
-        acc = f_hat + g_hat * drive
-        dF = -(gamma_F / g_hat) * E2 if obs_inertia else -(alpha_F * g_hat) * E2
-    dx1 = x2 + alpha1 * (q - x1)
-    x1 += dt * dx1
-    x2 += dt * (acc + alpha2 * E2)
-    F_hat += dt * dF
+        for c in range(n):
+            acc[c] = f_hat[c] + g_hat[c] * drive[c]
+            dF[c] = -(gamma_F / g_hat[c]) * E2[c] if obs_inertia else -(alpha_F * g_hat[c]) * E2[c]
+    for c in range(n):
+        dx1 = x2[c] + alpha1 * (q[c] - x1[c])
+        x1[c] += dt * dx1
+        x2[c] += dt * (acc[c] + alpha2 * E2[c])
+        F_hat[c] += dt * dF[c]
     # force integral
     if scalar:
-        I[0] += dt * (f_seen[0] - f_d[0])
+        I[0] += dt * (f_seen - f_d[0])
     else:
-        I += dt * (J * (f_seen[0] - f_d[0]))
-    return u
+        for c in range(n):
+            I[c] += dt * (J[c] * (f_seen - f_d[0]))
 
 
-@njit(cache=True)
-def baseline_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, fp, ip):
-    """One tick of ``ftpf.baselines.RobustHybridController.step``; st[0] is the force integral.
-    fp = (Lambda, K_s, k_r, phi, k_i, m_ref); ip[7] = inertia gain scaling."""
-    parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity = cdyn
+@kernel
+def baseline_step(st, cw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt, cmodel, ckind, cf, cP, ci, fp, ip):
+    """One tick of ``ftpf.baselines.RobustHybridController.step``; st[0] is the force integral;
+    the torque into u. fp = (Lambda, K_s, k_r, phi, k_i, m_ref); ip[7] = inertia gain scaling."""
+    cd, vec, mat = cw[0], cw[1], cw[2]
     Lam_s, K_s, k_r, phi_b, k_i, m_ref = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
     I = st[0]
     n = q.shape[0]
-    e = q - q_d
-    de = v - v_d
-    s_ = de + Lam_s * e
-    M, h = mass_and_bias(q, v, gravity, parent, Xp_R, Xp_p, axis, mass, com, inertia)
-    feedback = np.empty(n)
+    s_, feedback, J, MinvJ, t1, tau_m, zero = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[27]
+    L = mat[1]
+    dynamics(q, v, zero, cmodel, cd, True)
+    M, h = cd[14], cd[15]
     for c in range(n):
+        s_[c] = (v[c] - v_d[c]) + Lam_s * (q[c] - q_d[c])
         feedback[c] = K_s * s_[c] + k_r * min(max(s_[c] / phi_b, -1.0), 1.0)
     if ip[7]:
-        feedback = mv(M, feedback) / m_ref
-    tau_m = mv(M, a_d - Lam_s * de) + h - feedback
-    _, J, jdv = constraint(ckind, cf, cP, ci, q, v, chain)
-    L = cholesky(M)
-    MinvJ = chol_solve(L, J)
+        mv_to(M, feedback, t1)
+        for c in range(n):
+            feedback[c] = t1[c] / m_ref
+    for c in range(n):
+        t1[c] = a_d[c] - Lam_s * (v[c] - v_d[c])
+    mv_to(M, t1, tau_m)
+    for c in range(n):
+        tau_m[c] = tau_m[c] + h[c] - feedback[c]
+    _, jdv = constraint(ckind, cf, cP, ci, q, v, cmodel, cd, J, False)
+    cholesky_to(M, L)
+    chol_solve_to(L, J, MinvJ)
     Lam = 1.0 / dot(J, MinvJ)
-    Pc_tau = tau_m - J * (Lam * dot(MinvJ, tau_m))
+    proj = Lam * dot(MinvJ, tau_m)
     f_u = f_d[0] + Lam * (dot(MinvJ, h) - jdv) + k_i * I[0]
     I[0] += dt * (f_d[0] - f_c[0])
-    return Pc_tau + J * f_u
+    for c in range(n):
+        u[c] = (tau_m[c] - J[c] * proj) + J[c] * f_u
 
 
-@njit(cache=True)
-def controller_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, kd, ke, kt, centres,
-                    fp, ip):
-    """The ADP law (ip[8] = 0) or the baseline (ip[8] = 1)."""
+@kernel
+def controller_step(st, cw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt, cmodel, ckind, cf, cP, ci, kd, ke, kt,
+                    centres, fp, ip):
+    """The ADP law (ip[8] = 0) or the baseline (ip[8] = 1), the torque into u."""
     if ip[8] == 1:
-        return baseline_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, fp, ip)
-    return adp_step(st, q, v, f_c, q_d, v_d, a_d, f_d, dt, cdyn, chain, ckind, cf, cP, ci, kd, ke, kt, centres,
-                    fp, ip)
+        baseline_step(st, cw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt, cmodel, ckind, cf, cP, ci, fp, ip)
+    else:
+        adp_step(st, cw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt, cmodel, ckind, cf, cP, ci, kd, ke, kt, centres,
+                 fp, ip)
+
+
+@kernel
+def _finite(x):
+    for c in range(x.shape[0]):
+        if not np.isfinite(x[c]):
+            return False
+    return True
+
+
+@kernel
+def _absmax(x):
+    m = 0.0
+    for c in range(x.shape[0]):
+        m = max(m, abs(x[c]))
+    return m
 
 
 # ---------------------------------------------------------------------------- the loop
 @njit(cache=True)
-def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP, ci, fk, fj, ff,
+def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, ci, fk, fj, ff,
         alpha, beta, rank_tol, ref_q, ref_v, ref_a, ref_f, noise, st, kd, ke, kt, centres, fp, ip,
         max_torque, max_velocity, log_q, log_v, log_tau, log_fc, log_fault, log_Fh, log_W, log_phi):
     """Ticks i0 .. i1 - 1 of the digital loop of ``ftpf.closed_loop.simulate``, from the plant
@@ -376,36 +500,44 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP
     plant's time is accumulated step by step as the Python simulator does); fills the
     logs and returns (next tick, status, t of the failure, a value for the message). The run
     is over when the next tick exceeds n_ticks or the status is not OK."""
-    n = dyn[0].shape[0]
-    q, v = x[:n].copy(), x[n:2 * n].copy()
+    n = model[0].shape[0]
+    pd = plant_data(n)
+    cw = controller_data(n, st[6].shape[0], centres.shape[0])
+    buf = np.zeros((14, n))
+    q, v, q_m, v_m, u, qs, v2, v3, v4, a1, a2, a3, a4, v_new = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], \
+        buf[6], buf[7], buf[8], buf[9], buf[10], buf[11], buf[12], buf[13]
+    q[:], v[:] = x[:n], x[n:2 * n]
     f_c = np.array([x[2 * n]])
+    f_m = np.zeros(1)
     phi = x[2 * n + 1]
     tp = x[2 * n + 2]
     h = Tc / substeps
-    have_terms = False
-    terms = plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol)
+    terms = plant_terms(q, v, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
+    have_terms = True
     for i in range(i0, i1):
         t = i * Tc
-        q_m, v_m, f_m = q, v, f_c
         if noise.shape[0] > 0:
-            q_m = q + noise[i, :n]
-            v_m = v + noise[i, n:2 * n]
-            f_m = f_c + noise[i, 2 * n:]
-        u = controller_step(st, q_m, v_m, f_m, ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cdyn, chain, ckind,
-                            cf, cP, ci, kd, ke, kt, centres, fp, ip)
+            for c in range(n):
+                q_m[c] = q[c] + noise[i, c]
+                v_m[c] = v[c] + noise[i, n + c]
+            f_m[0] = f_c[0] + noise[i, 2 * n]
+        else:
+            q_m[:], v_m[:], f_m[0] = q, v, f_c[0]
+        controller_step(st, cw, u, q_m, v_m, f_m, ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cmodel, ckind,
+                        cf, cP, ci, kd, ke, kt, centres, fp, ip)
         log_q[i], log_v[i], log_fc[i, 0], log_phi[i, 0] = q, v, f_c[0], phi
-        log_fault[i] = fault_torque(t, u, fk, fj, ff)
+        fault_torque(t, u, fk, fj, ff, log_fault[i])
         log_tau[i] = u
         log_Fh[i] = st[3]
         log_W[i] = st[6]
-        if not np.all(np.isfinite(u)):
+        if not _finite(u):
             return i + 1, NONFINITE_TORQUE, t, 0.0
-        if not np.all(np.isfinite(v)):
+        if not _finite(v):
             return i + 1, NONFINITE_VELOCITY, t, 0.0
-        umax = np.max(np.abs(u))
+        umax = _absmax(u)
         if umax > max_torque:
             return i + 1, DIVERGED_TORQUE, t, umax
-        vmax = np.max(np.abs(v))
+        vmax = _absmax(v)
         if vmax > max_velocity:
             return i + 1, DIVERGED_VELOCITY, t, vmax
         if i == n_ticks:
@@ -413,53 +545,64 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, dyn, cdyn, chain, ckind, cf, cP
         for _s in range(substeps):
             ts = tp
             if not have_terms:  # the record's terms at (q, v) serve the first stage too
-                terms = plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol)
+                terms = plant_terms(q, v, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
             have_terms = False
-            a1, _, _, s1, sm = plant_solve(terms, ts, u, fk, fj, ff)
+            _, s1 = plant_solve(pd, terms, ts, u, fk, fj, ff, a1)
             if s1 != OK:
-                return i + 1, s1, ts, sm
+                return i + 1, s1, ts, terms[4]
             if euler:
-                v_new = v + h * a1
-                q_new = q + h * v_new
+                for c in range(n):
+                    v_new[c] = v[c] + h * a1[c]
+                    q[c] = q[c] + h * v_new[c]
             else:
-                v2 = v + 0.5 * h * a1
-                a2, _, _, s2, sm = plant_eval(ts + 0.5 * h, q + 0.5 * h * v, v2, u, dyn, chain, ckind, cf, cP,
-                                              ci, fk, fj, ff, alpha, beta, rank_tol)
+                for c in range(n):
+                    v2[c] = v[c] + 0.5 * h * a1[c]
+                    qs[c] = q[c] + 0.5 * h * v[c]
+                tm = plant_terms(qs, v2, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
+                _, s2 = plant_solve(pd, tm, ts + 0.5 * h, u, fk, fj, ff, a2)
                 if s2 != OK:
-                    return i + 1, s2, ts + 0.5 * h, sm
-                v3 = v + 0.5 * h * a2
-                a3, _, _, s3, sm = plant_eval(ts + 0.5 * h, q + 0.5 * h * v2, v3, u, dyn, chain, ckind, cf, cP,
-                                              ci, fk, fj, ff, alpha, beta, rank_tol)
+                    return i + 1, s2, ts + 0.5 * h, tm[4]
+                for c in range(n):
+                    v3[c] = v[c] + 0.5 * h * a2[c]
+                    qs[c] = q[c] + 0.5 * h * v2[c]
+                tm = plant_terms(qs, v3, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
+                _, s3 = plant_solve(pd, tm, ts + 0.5 * h, u, fk, fj, ff, a3)
                 if s3 != OK:
-                    return i + 1, s3, ts + 0.5 * h, sm
-                v4 = v + h * a3
-                a4, _, _, s4, sm = plant_eval(ts + h, q + h * v3, v4, u, dyn, chain, ckind, cf, cP, ci, fk, fj,
-                                              ff, alpha, beta, rank_tol)
+                    return i + 1, s3, ts + 0.5 * h, tm[4]
+                for c in range(n):
+                    v4[c] = v[c] + h * a3[c]
+                    qs[c] = q[c] + h * v3[c]
+                tm = plant_terms(qs, v4, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
+                _, s4 = plant_solve(pd, tm, ts + h, u, fk, fj, ff, a4)
                 if s4 != OK:
-                    return i + 1, s4, ts + h, sm
-                q_new = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
-                v_new = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            if not np.isfinite(q_new.sum() + v_new.sum()):
+                    return i + 1, s4, ts + h, tm[4]
+                for c in range(n):
+                    q[c] = q[c] + (h / 6.0) * (v[c] + 2.0 * v2[c] + 2.0 * v3[c] + v4[c])
+                    v_new[c] = v[c] + (h / 6.0) * (a1[c] + 2.0 * a2[c] + 2.0 * a3[c] + a4[c])
+            v[:] = v_new
+            if not (_finite(q) and _finite(v)):
                 return i + 1, NONFINITE_STATE, ts + h, 0.0
-            q, v = q_new, v_new
             tp = ts + h
-            terms = plant_terms(q, v, dyn, chain, ckind, cf, cP, ci, alpha, beta, rank_tol)
+            terms = plant_terms(q, v, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
             have_terms = True
-            _, lam, phi, s5, sm = plant_solve(terms, tp, u, fk, fj, ff)
+            lam, s5 = plant_solve(pd, terms, tp, u, fk, fj, ff, a1)
             if s5 != OK:
-                return i + 1, s5, ts + h, sm
+                return i + 1, s5, ts + h, terms[4]
+            phi = terms[2]
             f_c[0] = -lam
         x[:n], x[n:2 * n], x[2 * n], x[2 * n + 1], x[2 * n + 2] = q, v, f_c[0], phi, tp
     return i1, OK, (i1 - 1) * Tc, 0.0
 
 
 @njit(cache=True)
-def time_controller(n, st, q, v, f_c, ref_q, ref_v, ref_a, ref_f, Tc, cdyn, chain, ckind, cf, cP, ci, kd, ke, kt,
+def time_controller(n, st, q, v, f_c, ref_q, ref_v, ref_a, ref_f, Tc, cmodel, ckind, cf, cP, ci, kd, ke, kt,
                     centres, fp, ip):
     """Run :func:`controller_step` on n recorded measurements (for the benchmark)."""
+    cw = controller_data(q.shape[1], st[6].shape[0], centres.shape[0])
+    u = np.zeros(q.shape[1])
     s = 0.0
     for i in range(n):
-        u = controller_step(st, q[i], v[i], f_c[i], ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cdyn, chain,
-                            ckind, cf, cP, ci, kd, ke, kt, centres, fp, ip)
+        controller_step(st, cw, u, q[i], v[i], f_c[i], ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cmodel, ckind,
+                        cf, cP, ci, kd, ke, kt, centres, fp, ip)
         s += u[0]
     return s
