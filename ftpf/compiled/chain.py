@@ -143,8 +143,7 @@ def tool_point(v, model, data):
     its translational Jacobian (3, n) into data[16] (columns of joints off its path are 0)."""
     parent, body, point_p = model[0], model[8], model[10]
     R, p, z, Jt, pt = data[0], data[1], data[2], data[16], data[17]
-    s3 = data[18]
-    d, t1, t2 = s3[0], s3[1], s3[2]
+    d, t1 = data[18][0], data[18][1]
     pos, vel, acc = pt[0], pt[1], pt[2]
     _matvec3(R[body], point_p, pos)
     for r in range(3):

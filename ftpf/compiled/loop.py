@@ -178,11 +178,14 @@ def plant_solve(pd, terms, t, u, fk, fj, ff, a):
 
 
 # ---------------------------------------------------------------------------- ADP controller
+_ZERO = 26  # the row of controller_data's vec that stays zero
+
+
 @njit(cache=True)
 def controller_data(n, N, Nc):
-    """Work arrays of a controller: (chain data, vec (36, n), mat (7, n, n), crit (3, N),
-    rbf (3, n, Nc), w (2, n)). The rows are named where they are used."""
-    return (chain_data(n), np.zeros((36, n)), np.zeros((7, n, n)), np.zeros((3, N)), np.zeros((3, n, Nc)),
+    """Work arrays of a controller: (chain data, vec (27, n), mat (7, n, n), crit (3, N),
+    rbf (2, n, Nc), w (2, n)). The rows are named where they are used; vec[_ZERO] stays 0."""
+    return (chain_data(n), np.zeros((_ZERO + 1, n)), np.zeros((7, n, n)), np.zeros((3, N)), np.zeros((2, n, Nc)),
             np.zeros((2, n)))
 
 
@@ -293,13 +296,12 @@ def adp_step(st, cw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt, cmodel, ckind, cf, cP
         ip[0], ip[1], ip[2], ip[3], ip[4], ip[5], ip[6], ip[7]
     n = q.shape[0]
     Nc = centres.shape[0]
-    e, de, J, f_hat, g_hat, m_motion, m_force, tau_ext = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], \
-        vec[7]
-    e_tau, v_motion, v_force, Jp, Jm, m_z, ext_z, F_z = vec[8], vec[9], vec[10], vec[11], vec[12], vec[13], \
-        vec[14], vec[15]
-    v_z, u_z, Mdot, km, g_old, g_new, E2, drive = vec[16], vec[17], vec[18], vec[19], vec[20], vec[21], vec[22], \
-        vec[23]
-    acc, dF, qs, zero, t1 = vec[24], vec[25], vec[26], vec[27], vec[28]
+    e, de, J, f_hat, g_hat, m_motion, m_force, tau_ext, e_tau = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], \
+        vec[6], vec[7], vec[8]
+    v_motion, v_force, Jp, Jm, m_z, ext_z, F_z, v_z, u_z = vec[9], vec[10], vec[11], vec[12], vec[13], vec[14], \
+        vec[15], vec[16], vec[17]
+    Mdot, km, E2, drive, acc, dF, qs, t1, zero = vec[18], vec[19], vec[20], vec[21], vec[22], vec[23], vec[24], \
+        vec[25], vec[_ZERO]
     P, L = mat[0], mat[1]
     D, Wg_new = rbf[0], rbf[1]
     for c in range(n):
@@ -436,7 +438,7 @@ def baseline_step(st, cw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt, cmodel, ckind, c
     Lam_s, K_s, k_r, phi_b, k_i, m_ref = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
     I = st[0]
     n = q.shape[0]
-    s_, feedback, J, MinvJ, t1, tau_m, zero = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[27]
+    s_, feedback, J, MinvJ, t1, tau_m, zero = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[_ZERO]
     L = mat[1]
     dynamics(q, v, zero, cmodel, cd, True)
     M, h = cd[14], cd[15]
