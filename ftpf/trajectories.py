@@ -211,18 +211,21 @@ class TaskSpaceReference(Reference):
 
     The task is the tool position (its rows the arm can move: a planar arm has two); the
     remaining freedom goes to a null-space posture ``q_posture``: q_d(t) is the IK solution
-    reached by Gauss-Newton steps with a null-space pull towards the posture, continued along
-    the path from the previous sample. v_d and a_d are the differential-kinematics solutions
-    ``J+ (dp) `` and ``J+ (ddp - Jdot v_d)`` plus the null-space part of the numerical derivative
-    of q_d (so v_d follows dq_d/dt while J v_d = dp holds exactly). The path is solved on the
-    control grid at construction: an unreachable point or a singular configuration fails
-    before the run, saying where on the path.
+    reached by Gauss-Newton steps with a null-space pull towards the posture (``null_gain``
+    of the projected step N (q_posture - q); the default 1 is the full step, which converges
+    in two or three steps per sample where 0.5 took about twelve, to the same solution within
+    the 1e-10 tolerance), continued along the path from the linear extrapolation of the last two
+    samples. v_d and a_d are
+    the differential-kinematics solutions ``J+ (dp)`` and ``J+ (ddp - Jdot v_d)`` plus the
+    null-space part of the numerical derivative of q_d (so v_d follows dq_d/dt while J v_d = dp
+    holds exactly). The whole path is solved on the control grid at construction, with the
+    Jacobians of the IK's last step reused for v_d and a_d: an unreachable point or a singular
+    configuration fails before the run, saying where on the path, and :meth:`evaluate` and
+    :meth:`grid` only look the samples up.
     """
 
     def __init__(self, robot, path, *, duration: float, rate: float, q_posture, f_d, k: int = 1,
-                 frame: str | None = None, null_gain: float = 0.5, max_iter: int = 100):
-        import pinocchio as pin
-
+                 frame: str | None = None, null_gain: float = 1.0, max_iter: int = 100):
         self.robot, self.model = robot, robot.model
         self.nq, self.nv, self.k = robot.nq, robot.nv, k
         self.fid = robot.frame_id(frame or robot.tool_frame)
@@ -235,11 +238,22 @@ class TaskSpaceReference(Reference):
         self._data = robot.create_data()
         n = int(round(duration * rate)) + 1
         self._q = np.empty((n, self.nq))
+        self._v = np.empty((n, self.nv))
+        self._a = np.empty((n, self.nv))
+        import pinocchio as pin
+
         q = self.q_post.copy()
+        jac = []  # (J, J+) at the last two samples: sample i's derivatives need q[i + 1]
         for i in range(n):
-            q = self._solve(i / rate, q, null_gain, max_iter)
+            if i >= 2:  # start from the linear extrapolation of the last two solutions
+                q = pin.integrate(self.model, self._q[i - 1], pin.difference(self.model, self._q[i - 2],
+                                                                             self._q[i - 1]))
+            q, J, Jp = self._solve(i / rate, q, null_gain, max_iter)
             self._q[i] = q
-        self._pin = pin
+            jac = jac[-1:] + [(J, Jp)]
+            if i >= 1:
+                self._derivatives(i - 1, *jac[0])
+        self._derivatives(n - 1, *jac[-1])
 
     # -- kinematics helpers
     def _pos_jac(self, q):
@@ -262,6 +276,7 @@ class TaskSpaceReference(Reference):
         return (Vt[:rank].T / s[:rank]) @ U[:, :rank].T
 
     def _solve(self, t, q, null_gain, max_iter):
+        """(q, J, J+) at the IK solution for the path point at t, from the guess q."""
         import pinocchio as pin
 
         target = self.path(t).p
@@ -269,41 +284,55 @@ class TaskSpaceReference(Reference):
             p, J = self._pos_jac(q)
             Jp = self._pinv(J, t, q)
             r = target - p
-            r_task = J @ Jp @ r  # the part of the error the arm can correct
-            N = np.eye(self.nv) - Jp @ J
-            null = null_gain * (N @ pin.difference(self.model, q, self.q_post))
-            if np.linalg.norm(r) < IK_TOL and np.linalg.norm(null) < 1e-10:
-                return q
+            dq = pin.difference(self.model, q, self.q_post)
+            null = null_gain * (dq - Jp @ (J @ dq))
+            if r @ r < IK_TOL**2 and null @ null < 1e-20:
+                return q, J, Jp
             q = pin.integrate(self.model, q, Jp @ r + null)
-        if np.linalg.norm(r - r_task) > 1e-9 or np.linalg.norm(r) > 1e-9:
+        p, J = self._pos_jac(q)
+        r = target - p
+        if np.linalg.norm(r - J @ (self._pinv(J, t, q) @ r)) > 1e-9 or np.linalg.norm(r) > 1e-9:
             raise ScenarioError(f"the path point {np.array2string(target, precision=4)} m at t = {t:.4g} s "
                                 f"is not reachable (tool {np.linalg.norm(r):.3e} m away after {max_iter} steps)",
                                 where="task-space reference", hint="shrink the path or move it closer to the base")
-        return q
+        return q, J, self._pinv(J, t, q)
 
-    def evaluate(self, t: float) -> RefSample:
-        pin = self._pin
-        i = int(round(t * self.rate))
-        if abs(i / self.rate - t) > 1e-9 or not 0 <= i < len(self._q):
-            raise ScenarioError(f"t = {t} s is not on the reference's grid of {self.rate:g} Hz "
-                                f"over [0, {(len(self._q) - 1) / self.rate:g}] s", where="task-space reference",
-                                hint="evaluate at control ticks")
-        q = self._q[i]
-        h = 1.0 / self.rate
-        lo, hi = max(i - 1, 0), min(i + 1, len(self._q) - 1)
-        dq_fd = pin.difference(self.model, self._q[lo], self._q[hi]) / ((hi - lo) * h)
+    def _derivatives(self, i, J, Jp):
+        """v_d and a_d of sample i (J, J+ at q[i]; the neighbours q[i - 1], q[i + 1] solved)."""
+        import pinocchio as pin
+
+        q, h, last = self._q[i], 1.0 / self.rate, len(self._q) - 1
+        lo, hi = max(i - 1, 0), min(i + 1, last)
+        dq_fd = pin.difference(self.model, self._q[lo], self._q[hi]) / ((hi - lo) * h) if hi > lo \
+            else np.zeros(self.nv)
         ddq_fd = (pin.difference(self.model, q, self._q[hi]) - pin.difference(self.model, self._q[lo], q)) / h**2 \
             if hi - lo == 2 else np.zeros(self.nv)
-        s = self.path(t)
-        _, J = self._pos_jac(q)
-        Jp = self._pinv(J, t, q)
+        s = self.path(i * h)
         v = dq_fd + Jp @ (s.dp - J @ dq_fd)
         pin.forwardKinematics(self.model, self._data, q, v, np.zeros(self.nv))
         pin.updateFramePlacement(self.model, self._data, self.fid)
         acc0 = pin.getFrameClassicalAcceleration(self.model, self._data, self.fid,
                                                  pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
-        a = ddq_fd + Jp @ (s.ddp - acc0 - J @ ddq_fd)
-        return RefSample(q.copy(), v, a, self.f_d.copy())
+        self._v[i] = v
+        self._a[i] = ddq_fd + Jp @ (s.ddp - acc0 - J @ ddq_fd)
+
+    def _index(self, times) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(times, dtype=float))
+        i = np.rint(t * self.rate).astype(np.int64)
+        bad = (np.abs(i / self.rate - t) > 1e-9) | (i < 0) | (i >= len(self._q))
+        if np.any(bad):
+            raise ScenarioError(f"t = {t[np.argmax(bad)]} s is not on the reference's grid of {self.rate:g} Hz "
+                                f"over [0, {(len(self._q) - 1) / self.rate:g}] s", where="task-space reference",
+                                hint="evaluate at control ticks")
+        return i
+
+    def evaluate(self, t: float) -> RefSample:
+        i = self._index(t)[0]
+        return RefSample(self._q[i].copy(), self._v[i].copy(), self._a[i].copy(), self.f_d.copy())
+
+    def grid(self, times):
+        i = self._index(times)
+        return self._q[i], self._v[i], self._a[i], np.broadcast_to(self.f_d, (len(i), self.k)).copy()
 
 
 def project_onto_constraint(constraint, data, model, q, *, tol: float = 1e-12, max_iter: int = 50):

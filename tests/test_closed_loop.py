@@ -1,6 +1,6 @@
 """The closed loop: ADP corrected and baseline runs, the observer's lock, divergence handling,
-save/load, scenario errors. Runs are short; the 60 s paper runs are in the closing notes
-(and marked slow below)."""
+save/load, scenario errors. Runs are short but for the two 60 s paper runs at the end
+(about 1 s each on the compiled backend)."""
 
 from __future__ import annotations
 
@@ -178,7 +178,6 @@ def test_scenario_errors():
         simulate(with_overrides(Scenario(), {"controller.kind": "pid", "simulation.duration": 0.1}))
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("config", ["a", "b"])
 def test_paper_60s_corrected_and_baseline(config):
     for controller in ("adp", "baseline"):

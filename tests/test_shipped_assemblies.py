@@ -1,8 +1,8 @@
 """The shipped n-joint scenarios (issue 6) hold their documented bounds (docs/assemblies.md).
 
-CI runs each for 2 s with the fault moved from 10 s to 1 s, so that the fault estimate can be
-checked inside the window; errors are measured over [0.5 s, 2 s]. The full 20 s runs with the
-bounds of the 20 s table are the ``slow`` tests (``python -m pytest -m slow``).
+Each runs for 2 s with the fault moved from 10 s to 1 s, so that the fault estimate can be
+checked inside the window (errors over [0.5 s, 2 s]), and for the full 20 s against the
+bounds of the 20 s table (2 to 5 s a run on the compiled backend).
 """
 
 from __future__ import annotations
@@ -64,7 +64,6 @@ def test_shipped_scenario_2s_within_bounds(name, kind):
         assert t_lock is not None and t_lock < lock
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name,kind", sorted(BOUNDS_20S))
 def test_shipped_scenario_20s_within_bounds(name, kind):
     scenario, result = _run(name, kind)
