@@ -107,6 +107,8 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
         if monitor is not None and i % every_monitor == 0:
             monitor(t, rec.q, rec.f_c, log_["fault"][i])
     wall = time.perf_counter() - t_wall
+    if sim.notes:
+        message += "; " + "; ".join(sim.notes)
     arrays = {name: arr[:i] for name, arr in log_.items()}
     result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                     wall_time=wall, timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant,

@@ -10,11 +10,18 @@ The :class:`Simulator` owns its ``pin.Data`` (controllers never see it) and its 
 advanced with :meth:`Simulator.step` (one plant step) or :meth:`Simulator.hold` (one control
 period of plant sub-steps under a held torque). Joint locks (fault kind ``lock``) become extra
 constraint rows while active; at a lock's onset the velocity is projected onto the new
-constraint set in the metric of M (an inelastic impact).
+constraint set in the metric of M (an inelastic impact). A lock whose row is, at its onset,
+a combination of the rows already active (the joint is already held: locking joint 2 of the
+paper's configuration A, whose Phi_A fixes q2) adds no row: the rigid KKT system would be
+singular, and the load on the joint is carried by the constraint that already holds it. It
+is listed in :attr:`Simulator.redundant_locks`, said in :attr:`Simulator.notes` (which the
+closed loop appends to the run's message) and logged. A release tests the remaining
+redundant locks again.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -27,6 +34,8 @@ from .dynamics import mass_matrix
 from .errors import ConstraintError, SimulationError
 
 __all__ = ["SimulatorParams", "StepRecord", "Simulator", "INTEGRATORS"]
+
+log = logging.getLogger(__name__)
 
 INTEGRATORS = ("rk4", "euler")
 #: |Phi(q0)| above this at reset is an inconsistent initial state (m or rad).
@@ -159,6 +168,10 @@ class Simulator:
                                   where="Simulator", hint="build the fault set with the robot's nv")
         self.nv, self.nq = robot.nv, robot.nq
         self._locks: dict[int, JointLock] = {}
+        #: joints whose lock is active but adds no row (see the module docstring)
+        self.redundant_locks: set[int] = set()
+        #: what happened to the constraint set that a user should read (redundant locks)
+        self.notes: list[str] = []
         self._active: Constraint | None = constraint
         self._k_env = constraint.k if constraint is not None else 0
         self.t = 0.0
@@ -177,6 +190,8 @@ class Simulator:
             raise SimulationError(f"t = {t} is not finite", where="Simulator.reset", hint="start at 0")
         self.t = float(t)
         self._locks.clear()
+        self.redundant_locks = set()
+        self.notes = []
         self._active = self.constraint
         if self.constraint is not None:
             phi = self.constraint.phi(self.data, self.q)
@@ -208,13 +223,18 @@ class Simulator:
             raise nonfinite_acceleration_error(t, q)
         return _Eval(a, lam, cval, tau, fault)
 
-    def _check_rank(self, J: np.ndarray, t: float, q: np.ndarray) -> None:
+    def _full_rank(self, J: np.ndarray) -> tuple[bool, float]:
+        """(J has full row rank by ``rank_tol``, its smallest singular value)."""
         if J.shape[0] == 1:
             smin = smax = math.sqrt(float(J[0] @ J[0]))
         else:
             s = np.linalg.svd(J, compute_uv=False)
             smin, smax = float(s[-1]), float(s[0])
-        if not np.isfinite(smin) or smin < self.params.rank_tol * max(1.0, smax):
+        return bool(np.isfinite(smin) and smin >= self.params.rank_tol * max(1.0, smax)), smin
+
+    def _check_rank(self, J: np.ndarray, t: float, q: np.ndarray) -> None:
+        ok, smin = self._full_rank(J)
+        if not ok:
             raise rank_loss_error(smin, t, q)
 
     # ------------------------------------------------------------------ locks
@@ -223,18 +243,38 @@ class Simulator:
             return
         mask = self.faults.locked(self.t)
         want = set(np.flatnonzero(mask).tolist())
-        have = set(self._locks)
+        have = set(self._locks) | self.redundant_locks
         if want == have:
             return
-        for j in have - want:
-            del self._locks[j]
+        if have - want:  # a release: the redundant locks are tested again against what remains
+            for j in have - want:
+                self._locks.pop(j, None)
+            self.redundant_locks = set()
+            self._set_active()
+            have = set(self._locks)
+        added = False
         for j in sorted(want - have):
-            self._locks[j] = JointLock.holding(self.robot, j, self.q)
+            lock = JointLock.holding(self.robot, j, self.q)
+            rows = [lock.calc(self.data, self.q, self.v).J]
+            if self._active is not None:
+                rows.insert(0, self._active.calc(self.data, self.q, self.v).J)
+            if self._full_rank(np.vstack(rows))[0]:
+                self._locks[j] = lock
+                self._set_active()
+                added = True
+            else:
+                self.redundant_locks.add(j)
+                note = (f"the lock of joint {j} at t = {self.t:.4f} s adds no constraint row: the active "
+                        "constraints already hold the joint and carry its load")
+                self.notes.append(note)
+                log.info(note)
+        if added:
+            self.v = self._project_velocity(self.q, self.v)
+
+    def _set_active(self) -> None:
         parts = ([self.constraint] if self.constraint is not None else []) + \
             [self._locks[j] for j in sorted(self._locks)]
         self._active = ConstraintStack(parts) if len(parts) > 1 else (parts[0] if parts else None)
-        if want - have and self._active is not None:
-            self.v = self._project_velocity(self.q, self.v)
 
     def _project_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The velocity after an inelastic impact onto J v = 0, in the metric of M."""

@@ -227,3 +227,30 @@ def test_hold_is_zero_order_hold_of_substeps(paper_a):
         rb = b.step(u, 0.25e-3)
     np.testing.assert_array_equal(ra.q, rb.q)
     assert ra.t == pytest.approx(1e-3)
+
+
+def test_a_lock_the_constraint_already_implies_adds_no_row(paper_a):
+    """Phi_A fixes q2: locking joint 1 (0-based) would make the KKT system singular."""
+    faults = FaultSet((LockFault(1, onset=0.05, end=0.15), LockFault(0, onset=0.1)), 2)
+    sim = Simulator(paper_a, constraint=paper_constraint_a(paper_a), faults=faults)
+    sim.reset(np.array([0.2, np.pi / 3]), np.array([0.5, 0.0]))
+    u = np.array([1.0, -2.0])
+    for _ in range(60):
+        rec = sim.step(u)
+    assert sim.redundant_locks == {1} and len(sim.notes) == 1 and "joint 1" in sim.notes[0]
+    assert abs(rec.q[1] - np.pi / 3) < 1e-9 and rec.lam.shape == (1,)
+    for _ in range(45):  # joint 0 locked from 0.1 s: a real row (q1 held, v1 = 0)
+        rec = sim.step(u)
+    assert sim.redundant_locks == {1} and abs(rec.v[0]) < 1e-9
+    for _ in range(100):  # joint 1's lock ends at 0.15 s; joint 0 stays locked
+        rec = sim.step(u)
+    assert sim.redundant_locks == set() and abs(rec.v[0]) < 1e-9 and np.isfinite(rec.lam).all()
+
+
+def test_redundant_lock_is_said_in_the_run_message():
+    import ftpf
+
+    s = ftpf.load_scenario("paper-a", overrides={"simulation.duration": 0.3,
+                                                 "faults": [{"kind": "lock", "joint": 1, "onset": 0.1}]})
+    r = ftpf.simulate(s)
+    assert r.success and "lock of joint 1 at t = 0.1000 s adds no constraint row" in r.message
