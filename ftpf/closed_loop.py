@@ -20,6 +20,7 @@ import numpy as np
 from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
 from .scenario import Scenario, build, scenario_to_dict
+from . import validity
 from .simulator import Simulator
 
 __all__ = ["simulate"]
@@ -45,13 +46,14 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     Result
     """
     scenario = scenario or Scenario()
+    validity.check_policies(scenario.simulation)
     built = build(scenario)
     sim_spec = scenario.simulation
     if _use_compiled(scenario, built):
         from .compiled.backend import simulate_compiled
 
         result = simulate_compiled(scenario, built, progress=progress, monitor=monitor)
-        return _finish(result, scenario)
+        return _finish(result, scenario, built)
     robot, controller, ref = built.robot, built.controller, built.reference
     sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     Tc = 1.0 / sim_spec.control_rate
@@ -113,7 +115,7 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                     wall_time=wall, timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant,
                                             "ticks": i})
-    return _finish(result, scenario)
+    return _finish(result, scenario, built)
 
 
 BACKENDS = ("auto", "python", "compiled")
@@ -142,7 +144,8 @@ def _use_compiled(scenario: Scenario, built) -> bool:
     return not reason
 
 
-def _finish(result: Result, scenario: Scenario) -> Result:
+def _finish(result: Result, scenario: Scenario, built) -> Result:
+    result = validity.apply(result, scenario.simulation, built.robot.model)
     if not result.success:
         log.warning("%s: %s", scenario.name, result.message)
         if scenario.simulation.raise_on_failure:

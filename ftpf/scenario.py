@@ -145,6 +145,8 @@ class SimulationSpec:
     seed: int = 0               # seed of every random choice of the run
     backend: str = "auto"       # auto | python | compiled: the loop in Python, or the numba kernel
                                 # (ftpf.compiled; auto = compiled where supported and numba is installed)
+    joint_limits: str = "note"  # note | stop | ignore: q outside the model's position limits (ftpf.validity)
+    tensile_contact: str = "note"  # note | stop | ignore: f_c < 0, the robot pulling on the surface
 
 
 @dataclass(frozen=True)
