@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
+from . import validity
 from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
 from .scenario import Scenario, build, scenario_to_dict
-from . import validity
 from .simulator import Simulator
 
 __all__ = ["simulate"]

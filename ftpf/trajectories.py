@@ -202,6 +202,33 @@ class CirclePath:
 IK_TOL = 1e-12
 #: Smallest singular value of the task Jacobian (relative) before the path counts as singular.
 IK_SINGULAR = 1e-6
+#: Singular values below this (relative to the largest) are directions the arm cannot move
+#: (a planar arm's out-of-plane row): left out of the pseudo-inverse.
+IK_RANK = 1e-9
+
+
+def _singular_error(t: float, smin: float, q) -> ScenarioError:
+    return ScenarioError(f"the reference passes through a singular configuration at t = {t:.4g} s "
+                         f"(smallest task singular value {smin:.2e})",
+                         where=f"task-space reference, q = {np.array2string(np.asarray(q), precision=3)}",
+                         hint="move the path away from the workspace boundary or change the posture")
+
+
+def _unreachable_error(target, t: float, dist: float, max_iter: int) -> ScenarioError:
+    return ScenarioError(f"the path point {np.array2string(np.asarray(target), precision=4)} m at t = {t:.4g} s "
+                         f"is not reachable (tool {dist:.3e} m away after {max_iter} steps)",
+                         where="task-space reference", hint="shrink the path or move it closer to the base")
+
+
+def _compiled_ik_unsupported(robot) -> str:
+    """Why the compiled IK cannot solve for ``robot`` ('' when it can)."""
+    try:
+        from .compiled.chain import unsupported_joint
+    except ImportError as exc:  # numba missing
+        return f"numba is not installed ({exc})"
+    if robot.nq != robot.nv:
+        return f"nq = {robot.nq} != nv = {robot.nv}"
+    return unsupported_joint(robot.model)
 
 
 class TaskSpaceReference(Reference):
@@ -222,10 +249,14 @@ class TaskSpaceReference(Reference):
     Jacobians of the IK's last step reused for v_d and a_d: an unreachable point or a singular
     configuration fails before the run, saying where on the path, and :meth:`evaluate` and
     :meth:`grid` only look the samples up.
+
+    ``compiled``: on robots whose joints are all 1-DoF revolute the solve runs as one numba
+    kernel (``ftpf.compiled.ik``, the same steps; about 15x faster) unless False; None takes it
+    where it applies, True requires it. :attr:`backend` says which ran.
     """
 
     def __init__(self, robot, path, *, duration: float, rate: float, q_posture, f_d, k: int = 1,
-                 frame: str | None = None, null_gain: float = 1.0, max_iter: int = 100):
+                 frame: str | None = None, null_gain: float = 1.0, max_iter: int = 100, compiled=None):
         self.robot, self.model = robot, robot.model
         self.nq, self.nv, self.k = robot.nq, robot.nv, k
         self.fid = robot.frame_id(frame or robot.tool_frame)
@@ -240,20 +271,45 @@ class TaskSpaceReference(Reference):
         self._q = np.empty((n, self.nq))
         self._v = np.empty((n, self.nv))
         self._a = np.empty((n, self.nv))
+        samples = [path(i / rate) for i in range(n)]
+        self._P, self._dP, self._ddP = (np.array([getattr(s, name) for s in samples]) for name in ("p", "dp", "ddp"))
+        reason = _compiled_ik_unsupported(robot) if compiled is not False else "not asked for"
+        if compiled and reason:
+            raise ScenarioError(f"the compiled IK cannot solve this reference: {reason}",
+                                where="task-space reference", hint="compiled=None takes the Python path then")
+        self.backend = "python" if reason else "compiled"
+        if reason:
+            self._solve_python(null_gain, max_iter)
+        else:
+            self._solve_compiled(null_gain, max_iter)
+
+    def _solve_python(self, null_gain, max_iter):
         import pinocchio as pin
 
         q = self.q_post.copy()
         jac = []  # (J, J+) at the last two samples: sample i's derivatives need q[i + 1]
-        for i in range(n):
+        for i in range(len(self._q)):
             if i >= 2:  # start from the linear extrapolation of the last two solutions
                 q = pin.integrate(self.model, self._q[i - 1], pin.difference(self.model, self._q[i - 2],
                                                                              self._q[i - 1]))
-            q, J, Jp = self._solve(i / rate, q, null_gain, max_iter)
+            q, J, Jp = self._solve(i, q, null_gain, max_iter)
             self._q[i] = q
             jac = jac[-1:] + [(J, Jp)]
             if i >= 1:
                 self._derivatives(i - 1, *jac[0])
-        self._derivatives(n - 1, *jac[-1])
+        self._derivatives(len(self._q) - 1, *jac[-1])
+
+    def _solve_compiled(self, null_gain, max_iter):
+        from .compiled.chain import chain_arrays
+        from .compiled.ik import SINGULAR, solve_path
+
+        status, i, value = solve_path(chain_arrays(self.model, self.fid), self._P, self._dP, self._ddP, self.q_post,
+                                      float(null_gain), int(max_iter), IK_TOL, self.rate, IK_RANK, IK_SINGULAR,
+                                      self._q, self._v, self._a)
+        if status == SINGULAR:
+            raise _singular_error(i / self.rate, value, self._q[i])
+        if status != 0:
+            raise _unreachable_error(self._P[i], i / self.rate, value, max_iter)
 
     # -- kinematics helpers
     def _pos_jac(self, q):
@@ -267,19 +323,16 @@ class TaskSpaceReference(Reference):
 
     def _pinv(self, J, t, q):
         U, s, Vt = np.linalg.svd(J, full_matrices=False)
-        rank = int(np.sum(s > 1e-9 * max(s[0], 1e-12)))
+        rank = int(np.sum(s > IK_RANK * max(s[0], 1e-12)))
         if rank == 0 or s[rank - 1] < IK_SINGULAR * max(s[0], 1.0):
-            raise ScenarioError(f"the reference passes through a singular configuration at t = {t:.4g} s "
-                                f"(smallest task singular value {s[rank - 1] if rank else 0:.2e})",
-                                where=f"task-space reference, q = {np.array2string(q, precision=3)}",
-                                hint="move the path away from the workspace boundary or change the posture")
+            raise _singular_error(t, s[rank - 1] if rank else 0.0, q)
         return (Vt[:rank].T / s[:rank]) @ U[:, :rank].T
 
-    def _solve(self, t, q, null_gain, max_iter):
-        """(q, J, J+) at the IK solution for the path point at t, from the guess q."""
+    def _solve(self, i, q, null_gain, max_iter):
+        """(q, J, J+) at the IK solution for path sample i, from the guess q."""
         import pinocchio as pin
 
-        target = self.path(t).p
+        t, target = i / self.rate, self._P[i]
         for _ in range(max_iter):
             p, J = self._pos_jac(q)
             Jp = self._pinv(J, t, q)
@@ -292,9 +345,7 @@ class TaskSpaceReference(Reference):
         p, J = self._pos_jac(q)
         r = target - p
         if np.linalg.norm(r - J @ (self._pinv(J, t, q) @ r)) > 1e-9 or np.linalg.norm(r) > 1e-9:
-            raise ScenarioError(f"the path point {np.array2string(target, precision=4)} m at t = {t:.4g} s "
-                                f"is not reachable (tool {np.linalg.norm(r):.3e} m away after {max_iter} steps)",
-                                where="task-space reference", hint="shrink the path or move it closer to the base")
+            raise _unreachable_error(target, t, float(np.linalg.norm(r)), max_iter)
         return q, J, self._pinv(J, t, q)
 
     def _derivatives(self, i, J, Jp):
@@ -307,14 +358,13 @@ class TaskSpaceReference(Reference):
             else np.zeros(self.nv)
         ddq_fd = (pin.difference(self.model, q, self._q[hi]) - pin.difference(self.model, self._q[lo], q)) / h**2 \
             if hi - lo == 2 else np.zeros(self.nv)
-        s = self.path(i * h)
-        v = dq_fd + Jp @ (s.dp - J @ dq_fd)
+        v = dq_fd + Jp @ (self._dP[i] - J @ dq_fd)
         pin.forwardKinematics(self.model, self._data, q, v, np.zeros(self.nv))
         pin.updateFramePlacement(self.model, self._data, self.fid)
         acc0 = pin.getFrameClassicalAcceleration(self.model, self._data, self.fid,
                                                  pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
         self._v[i] = v
-        self._a[i] = ddq_fd + Jp @ (s.ddp - acc0 - J @ ddq_fd)
+        self._a[i] = ddq_fd + Jp @ (self._ddP[i] - acc0 - J @ ddq_fd)
 
     def _index(self, times) -> np.ndarray:
         t = np.atleast_1d(np.asarray(times, dtype=float))

@@ -29,8 +29,9 @@ def _plane_through_tool(robot, q):
     return p, U[:, 0], U[:, 1] if J.shape[1] > 1 else None
 
 
+@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
 @pytest.mark.parametrize("n", [3, 4, 5, 6, 7])
-def test_ik_reference_is_consistent_on_random_robots(n):
+def test_ik_reference_is_consistent_on_random_robots(n, compiled):
     """(Two-joint random chains are left out: a non-planar 2R arm reaches only a curved 2-D
     patch, which no straight line stays on; the paper's planar arm is tested below.)"""
     rng = np.random.default_rng(40 + n)
@@ -39,7 +40,8 @@ def test_ik_reference_is_consistent_on_random_robots(n):
     p0, normal, tangent = _plane_through_tool(robot, q0)
     constraint = Plane(robot, normal=normal, offset=float(normal @ p0))
     path = LinePath(p0, tangent, 0.02, 1.5)
-    ref = TaskSpaceReference(robot, path, duration=1.0, rate=500.0, q_posture=q0, f_d=5.0)
+    ref = TaskSpaceReference(robot, path, duration=1.0, rate=500.0, q_posture=q0, f_d=5.0, compiled=compiled)
+    assert ref.backend == ("compiled" if compiled else "python")
     data = robot.create_data()
     grid = np.arange(0, 501) / 500.0
     qs = []
@@ -86,20 +88,50 @@ def test_circle_on_the_6_joint_arm():
         assert abs(table.evaluate(data, s.q_d, s.v_d).phi[0]) < CONSISTENCY_TOL
 
 
-def test_unreachable_path_fails_before_the_run_saying_where():
+@pytest.mark.parametrize("n", [2, 5, 7])
+def test_compiled_ik_is_the_python_ik(n, paper_a):
+    """The numba solve (ftpf.compiled.ik) against the Python one, 4 s at 1 kHz: a_d carries
+    the second difference of q_d over h^2 = 1e-6, hence its looser bound."""
+    if n == 2:
+        robot, q0 = paper_a, np.array([0.0, 1.2])
+        path = LinePath([1.0, 0.8, 0.0], [0.0, 1.0, 0.0], 0.5, 1.0)
+    else:
+        rng = np.random.default_rng(40 + n)
+        robot = ftpf.assemble(random_chain(rng, n))
+        q0 = robot.random_configuration(rng)
+        p0, _, tangent = _plane_through_tool(robot, q0)
+        path = LinePath(p0, tangent, 0.02, 1.5)
+    refs = [TaskSpaceReference(robot, path, duration=4.0, rate=1000.0, q_posture=q0, f_d=5.0, compiled=c)
+            for c in (False, True)]
+    assert [r.backend for r in refs] == ["python", "compiled"]
+    (q0_, v0, a0, _), (q1, v1, a1, _) = (r.grid(np.arange(4001) / 1000.0) for r in refs)
+    assert np.max(np.abs(q0_ - q1)) < 1e-12 and np.max(np.abs(v0 - v1)) < 1e-10 and np.max(np.abs(a0 - a1)) < 1e-7
+
+
+def test_compiled_ik_refuses_what_it_cannot_solve():
+    robot = ftpf.Robot.from_example("panda")  # with the fingers: prismatic joints
+    path = LinePath([0.3, 0.0, 0.5], [0.0, 1.0, 0.0], 0.01, 1.0)
+    with pytest.raises(ScenarioError, match="compiled IK cannot solve.*panda_finger_joint1.*JointModelPY"):
+        TaskSpaceReference(robot, path, duration=0.1, rate=100.0, q_posture=robot.neutral(), f_d=5.0, compiled=True)
+
+
+@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
+def test_unreachable_path_fails_before_the_run_saying_where(compiled):
     robot = ftpf.load_assembly("planar_3")
     q0 = np.array([0.3, 0.8, 0.6])
     far = LinePath([2.0, 0.0, 0.0], [1.0, 0.0, 0.0], 1.0, 1.0)  # reaches x = 3 > 2.5 m of links
     with pytest.raises(ScenarioError, match=r"at t = 0\.5\d s is not reachable|singular configuration at t = "):
-        TaskSpaceReference(robot, far, duration=2.0, rate=100.0, q_posture=q0, f_d=5.0)
+        TaskSpaceReference(robot, far, duration=2.0, rate=100.0, q_posture=q0, f_d=5.0, compiled=compiled)
 
 
-def test_singular_path_fails_with_its_time():
+@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
+def test_singular_path_fails_with_its_time(compiled):
     robot = ftpf.load_assembly("planar_3")
     # a line that runs out to the fully stretched arm (|p| = 2.5 m) at t = pi/2
     path = LinePath([1.5, 0.0, 0.0], [1.0, 0.0, 0.0], 1.0, 1.0)
     with pytest.raises(ScenarioError, match=r"t = 1\.\d+ s"):
-        TaskSpaceReference(robot, path, duration=2.0, rate=100.0, q_posture=np.array([0.0, 0.6, 0.6]), f_d=5.0)
+        TaskSpaceReference(robot, path, duration=2.0, rate=100.0, q_posture=np.array([0.0, 0.6, 0.6]), f_d=5.0,
+                           compiled=compiled)
 
 
 def test_scenario_with_a_line_on_a_table_runs_the_baseline_at_1khz():
