@@ -563,9 +563,9 @@ def build(scenario: Scenario) -> Built:
         controller = ADPController(model_robot, constraint, ADPParams(**gains, switches=sw))
     elif cs.kind == "baseline":
         b = cs.baseline
+        gains = {f.name: getattr(b, f.name) for f in dataclasses.fields(b) if f.name != "mass_error"}
         controller = RobustHybridController(robot, constraint, BaselineParams(
-            Lambda=b.Lambda, K_s=b.K_s, k_r=b.k_r, phi=b.phi, k_i=b.k_i, mass_error=mass_errors(b.mass_error, mass_std, n_bodies, seed),
-            gain_scaling=b.gain_scaling, m_ref=b.m_ref))
+            **gains, mass_error=mass_errors(b.mass_error, mass_std, n_bodies, seed)))
     else:
         raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
                             hint="use 'adp' or 'baseline'")

@@ -183,3 +183,17 @@ def test_paper_60s_corrected_and_baseline(config):
     for controller in ("adp", "baseline"):
         result = simulate(paper_scenario(config, controller=controller))
         assert result.success, result.message
+
+
+def test_scenario_gain_defaults_are_the_params_defaults():
+    """The scenario's [controller.adp] / [controller.baseline] tables repeat the Params fields
+    with comments for the TOML reader; their defaults must not drift apart."""
+    from ftpf.baselines import BaselineParams
+    from ftpf.controllers import ADPParams
+    from ftpf.scenario import AdpSpec, BaselineSpec
+
+    for spec, params in ((AdpSpec(), ADPParams()), (BaselineSpec(), BaselineParams())):
+        shared = {f.name for f in dataclasses.fields(spec)} & {f.name for f in dataclasses.fields(params)}
+        assert len(shared) >= 8
+        for name in sorted(shared):
+            assert getattr(spec, name) == getattr(params, name), name

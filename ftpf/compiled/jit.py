@@ -3,14 +3,22 @@
 ``kernel`` compiles without numba's reference counting (its private ``_nrt=False`` option):
 with it, every array a call receives, alone or inside a tuple, costs an atomic increment
 and decrement, and the loop's kernels take the model and work arrays as tuples of some
-twenty arrays. Measured on paper A: the constraint call went from 685 ns to tens of ns. A
+twenty arrays. Measured on paper A: the constraint call went from 685 ns to 31 ns. A
 ``kernel`` cannot allocate (numba refuses to compile one that does); the functions that
 allocate the work arrays once per run (``chain_data``, ``plant_data``, ``run``...) keep
-``njit``.
+``njit``. Should a numba release drop the private option, ``kernel`` is plain ``njit``:
+the same results, with the reference counting's cost.
 """
 
 from __future__ import annotations
 
 from numba import njit
 
-kernel = njit(cache=True, _nrt=False)
+try:
+    from numba.core.cpu import CPUTargetOptions
+
+    NO_REFCOUNT = hasattr(CPUTargetOptions, "_nrt")
+except ImportError:  # numba moved its internals
+    NO_REFCOUNT = False
+
+kernel = njit(cache=True, _nrt=False) if NO_REFCOUNT else njit(cache=True)
