@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import ftpf
 from ftpf.baselines import nominal_model
 from ftpf.controllers import MODES, switches_for_mode
 from ftpf.errors import ScenarioError
