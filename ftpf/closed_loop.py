@@ -4,8 +4,8 @@ Digital control (SPEC 8): at each tick t_k = k / control_rate the controller get
 measurements q, v, f_c (the force measured at that instant, under the torque held since the
 previous tick) and the reference; it returns the torque u, held (zero-order hold) over the
 next period while the plant takes ``substeps`` steps. The controller never sees the
-simulator; with ``[noise]`` set it sees noisy measurements (ftpf.noise), the log keeps the
-true states. A run that diverges (a non-finite torque or state, |u| or |v| above its bound, a
+simulator; with ``[noise]`` set it sees noisy measurements (ftpf.noise), with ``[filter]``
+low-pass filtered ones (ftpf.filtering); the log keeps the true states. A run that diverges (a non-finite torque or state, |u| or |v| above its bound, a
 plant error) stops, keeps its data up to that point and says when and why in ``message``;
 it raises only with ``simulation.raise_on_failure``.
 """
@@ -64,7 +64,8 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     log_ = {name: np.full((n_ticks + 1, *shape), np.nan) for name, shape in shapes.items()}
     rec = sim.reset(built.q0, built.v0)
     data = controller.create_data(built.q0, built.v0)
-    noise = built.noise
+    noise, filt = built.noise, built.filter
+    filt_data = filt.create_data() if filt is not None else None
     success, message = True, f"completed {sim_spec.duration:g} s"
     every = max(1, n_ticks // 100)
     every_monitor = max(1, int(round(sim_spec.control_rate / getattr(monitor, "rate", 30.0))))
@@ -77,6 +78,8 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
         try:
             c0 = time.perf_counter()
             q_m, v_m, f_m = (rec.q, rec.v, rec.f_c) if noise is None else noise(rec.q, rec.v, rec.f_c)
+            if filt is not None:
+                q_m, v_m, f_m = filt.step(filt_data, q_m, v_m, f_m)
             u = controller.step(data, t, q_m, v_m, f_m, r, dt=Tc)
             t_ctrl += time.perf_counter() - c0
         except (FtpfError, np.linalg.LinAlgError, FloatingPointError) as exc:

@@ -23,7 +23,7 @@ import numpy as np
 from .errors import ScenarioError
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "BaselineSpec", "ControllerSpec",
-           "SimulationSpec", "NoiseSpec", "Scenario", "scenario_from_dict", "scenario_to_dict", "paper_scenario",
+           "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict", "paper_scenario",
            "build", "Built", "with_overrides", "load_scenario", "resolve_scenario_path",
            "shipped_scenarios", "parse_override", "robot_from_spec"]
 
@@ -165,6 +165,17 @@ class NoiseSpec:
 
 
 @dataclass(frozen=True)
+class FilterSpec:
+    """A first-order low-pass filter on what the controller measures (ftpf.filtering), after
+    the measurement noise. Cutoffs in Hz, a scalar or one per channel; 0 = not filtered (all
+    zero: no filter, the run is the unfiltered one)."""
+
+    q: float = field(default=0.0, metadata={"vector": True})    # Hz, joint angles
+    v: float = field(default=0.0, metadata={"vector": True})    # Hz, joint velocities
+    f_c: float = field(default=0.0, metadata={"vector": True})  # Hz, contact forces
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One closed-loop run."""
 
@@ -176,6 +187,7 @@ class Scenario:
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     noise: NoiseSpec = field(default_factory=NoiseSpec)
+    filter: FilterSpec = field(default_factory=FilterSpec)
 
 
 # ---------------------------------------------------------------------------- dict <-> tree
@@ -382,6 +394,7 @@ class Built:
     q0: np.ndarray
     v0: np.ndarray
     noise: object = None  # ftpf.noise.MeasurementNoise, or None without measurement noise
+    filter: object = None  # ftpf.filtering.FilterParams, or None without a measurement filter
 
 
 def robot_from_spec(spec: RobotSpec):
@@ -575,5 +588,8 @@ def build(scenario: Scenario) -> Built:
                                  gravity=None)  # already in robot.model
     from .noise import MeasurementNoise
 
+    from .filtering import FilterParams
+
     noise = MeasurementNoise.from_spec(scenario.noise, robot.model, constraint.k, seed)
-    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise)
+    filt = FilterParams.from_spec(scenario.filter, robot.model, constraint.k, sim.control_rate)
+    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise, filt)

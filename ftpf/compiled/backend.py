@@ -132,6 +132,7 @@ class Packed:
     faults: tuple   # (fk, fj, ff)
     ref: tuple      # (q_d, v_d, a_d, f_d), (T, ...) each
     noise: np.ndarray
+    filt: tuple     # (coefficients (2 nv + k,), last outputs): ftpf.filtering; empty without a filter
     state: tuple    # (I, x1, x2, F_hat, Wf, Wg, W, eigenvectors of P(W)), the controller's initial state
     gains: tuple    # (kd, ke, kt, centres, fp, ip)
     x: np.ndarray   # the plant record (q, v, f_c, phi, t)
@@ -154,6 +155,8 @@ def pack(scenario, built) -> Packed:
         noise = z * np.concatenate([built.noise.std_q, built.noise.std_v, built.noise.std_f])
     else:
         noise = np.zeros((0, 2 * nv + k))
+    f = built.filter
+    fa = np.concatenate([f.a_q, f.a_v, f.a_f]) if f is not None else np.zeros(0)
     frame = getattr(built.constraint, "frame_id", robot.tool_frame_id)
     d = ctrl.create_data(built.q0, built.v0)
     if ctrl.kind == "baseline":  # the force integral; no observer (F_hat NaN), no critic
@@ -167,7 +170,7 @@ def pack(scenario, built) -> Packed:
     fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
     return Packed(n_ticks=n_ticks, Tc=Tc, model=chain_arrays(sim.model, frame),
                   cmodel=chain_arrays(ctrl.model, frame), cons=_constraint_arrays(scenario, built), faults=_fault_arrays(built.faults), ref=refs,
-                  noise=noise, state=state, gains=(kd, ke, kt, centres, fp, ip),
+                  noise=noise, filt=(fa, np.zeros(2 * nv + k)), state=state, gains=(kd, ke, kt, centres, fp, ip),
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]))
 
 
@@ -193,7 +196,8 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
         i1 = min(T, i + chunk)
         i, status, t_fail, value = K.run(
             i, i1, n_ticks, Tc, spec.substeps, p.integrator == "euler", P.x, P.model, P.cmodel, *P.cons,
-            *P.faults, p.baumgarte_alpha, p.baumgarte_beta, p.rank_tol, *P.ref, P.noise, P.state, *P.gains,
+            *P.faults, p.baumgarte_alpha, p.baumgarte_beta, p.rank_tol, *P.ref, P.noise, *P.filt, P.state,
+            *P.gains,
             spec.max_torque, spec.max_velocity, logs["q"], logs["v"], logs["tau"], logs["f_c"], logs["fault"],
             logs["fault_hat"], logs["W_K"], logs["phi"])
         if status == K.OK and i < T:

@@ -492,16 +492,36 @@ def _absmax(x):
     return m
 
 
+@kernel
+def _filter_channel(first, a, y, x):
+    if first or a == 1.0:
+        return x
+    return y + a * (x - y)
+
+
+@kernel
+def _filter(first, fa, fy, q_m, v_m, f_m):
+    """The first-order low-pass of ``ftpf.filtering.FilterParams.step`` on the measurements, in
+    place (fy holds the last outputs: q, v, f_c)."""
+    n = q_m.shape[0]
+    for c in range(n):
+        fy[c] = q_m[c] = _filter_channel(first, fa[c], fy[c], q_m[c])
+        fy[n + c] = v_m[c] = _filter_channel(first, fa[n + c], fy[n + c], v_m[c])
+    fy[2 * n] = f_m[0] = _filter_channel(first, fa[2 * n], fy[2 * n], f_m[0])
+
+
 # ---------------------------------------------------------------------------- the loop
 @njit(cache=True)
 def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, ci, fk, fj, ff,
-        alpha, beta, rank_tol, ref_q, ref_v, ref_a, ref_f, noise, st, kd, ke, kt, centres, fp, ip,
+        alpha, beta, rank_tol, ref_q, ref_v, ref_a, ref_f, noise, fa, fy, st, kd, ke, kt, centres, fp, ip,
         max_torque, max_velocity, log_q, log_v, log_tau, log_fc, log_fault, log_Fh, log_W, log_phi):
     """Ticks i0 .. i1 - 1 of the digital loop of ``ftpf.closed_loop.simulate``, from the plant
     record x = (q, v, f_c, phi, t_plant) (updated in place, so that the loop runs in chunks; the
     plant's time is accumulated step by step as the Python simulator does); fills the
     logs and returns (next tick, status, t of the failure, a value for the message). The run
-    is over when the next tick exceeds n_ticks or the status is not OK."""
+    is over when the next tick exceeds n_ticks or the status is not OK. The measurement filter
+    of ``ftpf.filtering``: coefficients fa (q, v, f_c; 1 = unfiltered; empty: no filter) and
+    its last outputs fy, kept across chunks."""
     n = model[0].shape[0]
     pd = plant_data(n)
     cw = controller_data(n, st[6].shape[0], centres.shape[0])
@@ -525,6 +545,8 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, c
             f_m[0] = f_c[0] + noise[i, 2 * n]
         else:
             q_m[:], v_m[:], f_m[0] = q, v, f_c[0]
+        if fa.shape[0] > 0:
+            _filter(i == 0, fa, fy, q_m, v_m, f_m)
         controller_step(st, cw, u, q_m, v_m, f_m, ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cmodel, ckind,
                         cf, cP, ci, kd, ke, kt, centres, fp, ip)
         log_q[i], log_v[i], log_fc[i, 0], log_phi[i, 0] = q, v, f_c[0], phi
