@@ -241,11 +241,10 @@ class TaskSpaceReference(Reference):
     reached by Gauss-Newton steps with a null-space pull towards the posture (``null_gain``
     of the projected step N (q_posture - q); the default 1 is the full step, which converges
     in two or three steps per sample where 0.5 took about twelve, to the same solution within
-    the 1e-10 tolerance), continued along the path from the linear extrapolation of the last two
-    samples. v_d and a_d are
-    the differential-kinematics solutions ``J+ (dp)`` and ``J+ (ddp - Jdot v_d)`` plus the
-    null-space part of the numerical derivative of q_d (so v_d follows dq_d/dt while J v_d = dp
-    holds exactly). The whole path is solved on the control grid at construction, with the
+    the 1e-10 tolerance), continued along the path from the linear extrapolation of the last
+    two samples. v_d and a_d are the differential-kinematics solutions ``J+ (dp)`` and
+    ``J+ (ddp - Jdot v_d)`` plus the null-space part of the numerical derivative of q_d (so v_d
+    follows dq_d/dt while J v_d = dp holds exactly). The whole path is solved on the control grid at construction, with the
     Jacobians of the IK's last step reused for v_d and a_d: an unreachable point or a singular
     configuration fails before the run, saying where on the path, and :meth:`evaluate` and
     :meth:`grid` only look the samples up.
@@ -301,14 +300,14 @@ class TaskSpaceReference(Reference):
 
     def _solve_compiled(self, null_gain, max_iter):
         from .compiled.chain import chain_arrays
-        from .compiled.ik import SINGULAR, solve_path
+        from .compiled.ik import OK, SINGULAR, solve_path
 
         status, i, value = solve_path(chain_arrays(self.model, self.fid), self._P, self._dP, self._ddP, self.q_post,
                                       float(null_gain), int(max_iter), IK_TOL, self.rate, IK_RANK, IK_SINGULAR,
                                       self._q, self._v, self._a)
         if status == SINGULAR:
             raise _singular_error(i / self.rate, value, self._q[i])
-        if status != 0:
+        if status != OK:
             raise _unreachable_error(self._P[i], i / self.rate, value, max_iter)
 
     # -- kinematics helpers
