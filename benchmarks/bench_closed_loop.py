@@ -41,7 +41,7 @@ def arm_scenario(name: str, controller: str, duration: float, rate: float) -> Sc
     data = robot.create_data()
     pin.framesForwardKinematics(robot.model, data, np.array(q0))
     z = float(data.oMf[robot.tool_frame_id].translation[2])
-    return Scenario(name=name, robot=spec, environment=EnvironmentSpec(kind="plane", normal=(0, 0, 1.0), offset=z),
+    return Scenario(name=name, robot=spec, environment=EnvironmentSpec(kind="plane", normal=(0, 0, -1.0), offset=-z),
                     reference=ReferenceSpec(kind="hold", q0=q0, f_d=5.0),
                     faults=({"kind": "step", "joint": 1, "value": 2.0, "onset": duration / 2},),
                     controller=ControllerSpec(kind=controller, mode="corrected",

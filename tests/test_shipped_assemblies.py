@@ -27,12 +27,14 @@ BOUNDS_2S = {
 
 # 20 s runs as shipped (fault at 10 s): (max joint error over [2, 10] s, over [11, 20] s, max
 # force error over both windows, lock time s); the measured values with about 1.5x margin.
+# Panda's ADP force bound covers one 0.2 N step at 8.63 s, where the critic's band projection
+# stops the weight update and the torque jumps by 0.17 N·m (docs/assemblies.md).
 BOUNDS_20S = {
     ("planar-3-wall", "adp"): (0.008, 0.004, 0.001, 0.8), ("planar-3-wall", "baseline"): (1e-4, 0.036, 0.002, None),
     ("planar-4-wall", "adp"): (0.04, 0.12, 0.012, 0.8), ("planar-4-wall", "baseline"): (1e-4, 0.14, 0.002, None),
-    ("spatial-6-circle", "adp"): (0.09, 0.1, 0.004, 0.8), ("spatial-6-circle", "baseline"): (0.025, 0.66, 0.006, None),
-    ("ur5-table-line", "adp"): (0.03, 0.03, 0.004, 0.8), ("ur5-table-line", "baseline"): (0.0015, 0.0025, 0.004, None),
-    ("panda-table-line", "adp"): (0.12, 0.12, 0.017, 0.8), ("panda-table-line", "baseline"): (0.0025, 0.0055, 0.005, None),
+    ("spatial-6-circle", "adp"): (0.07, 0.085, 0.0025, 0.8), ("spatial-6-circle", "baseline"): (0.025, 0.66, 0.006, None),
+    ("ur5-table-line", "adp"): (0.027, 0.027, 0.0045, 0.8), ("ur5-table-line", "baseline"): (0.0015, 0.0025, 0.004, None),
+    ("panda-table-line", "adp"): (0.11, 0.11, 0.3, 0.8), ("panda-table-line", "baseline"): (0.0025, 0.0055, 0.005, None),
 }
 
 
