@@ -87,7 +87,7 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
             break
         log_["t"][i], log_["q"][i], log_["v"][i] = t, rec.q, rec.v
         log_["q_d"][i], log_["v_d"][i], log_["f_c"][i], log_["f_d"][i] = r.q_d, r.v_d, rec.f_c, r.f_d
-        log_["fault"][i], log_["phi"][i] = built.faults.torque(t, u), rec.phi
+        log_["fault"][i], log_["phi"][i] = built.faults.torque(t, sim.saturate(u)), rec.phi
         log_["tau"][i] = u
         log_["fault_hat"][i] = controller.fault_estimate(data)
         log_["W_K"][i] = controller.critic_weights(data)

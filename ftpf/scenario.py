@@ -146,6 +146,8 @@ class SimulationSpec:
     backend: str = "auto"       # auto | python | compiled: the loop in Python, or the numba kernel
                                 # (ftpf.compiled; auto = compiled where supported and numba is installed)
     joint_limits: str = "note"  # note | stop | ignore: q outside the model's position limits (ftpf.validity)
+    effort_limits: str = "note"  # note | stop | ignore | saturate: |u| above the model's effort limits
+                                 # (saturate: the actuators clip the torque the plant receives)
     tensile_contact: str = "note"  # note | stop | ignore: f_c < 0, the robot pulling on the surface
 
 
@@ -582,10 +584,14 @@ def build(scenario: Scenario) -> Built:
     else:
         raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
                             hint="use 'adp' or 'baseline'")
+    from .validity import effort_limit
+
     sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * sim.substeps), integrator=sim.integrator,
                                  baumgarte_alpha=scenario.environment.baumgarte_alpha,
                                  baumgarte_beta=scenario.environment.baumgarte_beta,
-                                 gravity=None)  # already in robot.model
+                                 gravity=None,  # already in robot.model
+                                 effort_limit=tuple(effort_limit(robot.model)) if sim.effort_limits == "saturate"
+                                 else ())
     from .noise import MeasurementNoise
 
     from .filtering import FilterParams

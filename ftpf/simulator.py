@@ -60,6 +60,9 @@ class SimulatorParams:
         ``rank_tol * max(1, largest)``.
     gravity : tuple of 3 floats or None
         Override of the model's gravity, m/s^2 (None keeps the URDF/Pinocchio default).
+    effort_limit : tuple
+        N·m per joint: the actuators saturate the commanded torque at +-effort_limit before
+        the fault acts (empty: no saturation).
     """
 
     dt: float = 1e-3
@@ -68,6 +71,7 @@ class SimulatorParams:
     baumgarte_beta: float = 20.0
     rank_tol: float = 1e-9
     gravity: tuple | None = None
+    effort_limit: tuple = ()
 
     def __post_init__(self):
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -81,6 +85,10 @@ class SimulatorParams:
             if not (np.isfinite(val) and val >= 0):
                 raise SimulationError(f"{name} = {val} must be finite and >= 0", where="SimulatorParams",
                                       hint="Baumgarte gains are rates in 1/s")
+        lim = np.asarray(self.effort_limit, dtype=float)
+        if lim.size and not np.all(lim > 0):
+            raise SimulationError(f"effort_limit = {self.effort_limit} must be > 0 N·m for every joint",
+                                  where="SimulatorParams", hint="leave it empty for no saturation")
 
 
 @dataclass(frozen=True)
@@ -167,6 +175,8 @@ class Simulator:
             raise SimulationError(f"fault set sized for nv = {faults.nv}, robot has nv = {robot.nv}",
                                   where="Simulator", hint="build the fault set with the robot's nv")
         self.nv, self.nq = robot.nv, robot.nq
+        self._limit = as_vector(self.params.effort_limit, self.nv, "effort_limit", where="SimulatorParams") \
+            if len(self.params.effort_limit) else None
         self._locks: dict[int, JointLock] = {}
         #: joints whose lock is active but adds no row (see the module docstring)
         self.redundant_locks: set[int] = set()
@@ -205,7 +215,13 @@ class Simulator:
         return self._record(self._evaluate(self.t, self.q, self.v, u), u)
 
     # ------------------------------------------------------------------ dynamics
+    def saturate(self, u: np.ndarray) -> np.ndarray:
+        """The torque the actuators deliver for the command u: u clipped at
+        ``params.effort_limit`` (u itself without limits)."""
+        return u if self._limit is None else np.clip(u, -self._limit, self._limit)
+
     def _evaluate(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> _Eval:
+        u = self.saturate(u)
         fault = self.faults.torque(t, u) if self.faults is not None else np.zeros(self.nv)
         tau = u - fault
         c = self._active

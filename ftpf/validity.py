@@ -3,13 +3,18 @@ real arm would not.
 
 * **Joint limits.** The plant does not enforce the model's position limits (Panda's, say).
   A run whose q leaves them is flagged.
+* **Actuator effort limits.** The commanded torque beyond the model's effort limits (URDF
+  ``effort``; 0 or above :data:`UNBOUNDED` is no limit). With ``"saturate"`` the plant
+  applies the clipped torque (``SimulatorParams.effort_limit``, before the fault acts) and the
+  message says how often it did.
 * **Tensile contact.** The contact is bilateral: the plant holds the tool on the surface
   whatever the sign of the force. With the convention of ``docs/conventions.md`` (f_c > 0
   pushes towards Phi > 0, the environment's side), f_c < 0 means the robot pulls on the
   surface, where a real contact would separate. The first sample is not checked: it is
   measured under zero torque, before the controller's first command.
 
-``simulation.joint_limits`` and ``simulation.tensile_contact`` choose what a violation does:
+``simulation.joint_limits``, ``simulation.effort_limits`` and ``simulation.tensile_contact``
+choose what a violation does:
 ``"note"`` (default) appends a sentence to the run's message and keeps the run, ``"stop"``
 ends the run at the first violating tick (``success`` false, the data up to that tick
 kept), ``"ignore"`` does nothing. The check reads the logged arrays, so both backends of the
@@ -25,7 +30,8 @@ import numpy as np
 from .errors import ScenarioError
 from .results import ARRAY_NAMES
 
-__all__ = ["POLICIES", "check_policies", "joint_limit_violation", "tensile_contact", "apply"]
+__all__ = ["POLICIES", "check_policies", "effort_limit", "joint_limit_violation", "effort_violation",
+           "tensile_contact", "apply"]
 
 POLICIES = ("note", "stop", "ignore")
 #: a limit beyond this (rad) is no limit (URDF continuous joints, Pinocchio's +-max float)
@@ -33,12 +39,39 @@ UNBOUNDED = 1e10
 
 
 def check_policies(spec) -> None:
-    """Raise :class:`ScenarioError` unless both policies of ``spec`` (a SimulationSpec) are known."""
-    for name in ("joint_limits", "tensile_contact"):
+    """Raise :class:`ScenarioError` unless the policies of ``spec`` (a SimulationSpec) are known."""
+    for name in ("joint_limits", "effort_limits", "tensile_contact"):
         value = getattr(spec, name)
-        if value not in POLICIES:
+        allowed = POLICIES + ("saturate",) if name == "effort_limits" else POLICIES
+        if value not in allowed:
             raise ScenarioError(f"simulation.{name} = {value!r}", where="scenario [simulation]",
-                                hint=f"use one of {POLICIES}")
+                                hint=f"use one of {allowed}")
+
+
+def effort_limit(model) -> np.ndarray:
+    """The model's effort limit per joint, N·m; inf where it gives none (0, negative, or above
+    :data:`UNBOUNDED`)."""
+    lim = np.asarray(model.effortLimit, dtype=float).copy()
+    lim[~((lim > 0) & (lim < UNBOUNDED))] = np.inf
+    return lim
+
+
+def effort_violation(t: np.ndarray, tau: np.ndarray, limit: np.ndarray, saturated: bool = False):
+    """(first tick, what happened there, a summary of the run) where a commanded torque tau
+    (T, nv) exceeds +-limit; None if it never does. ``saturated``: the plant clipped it (said
+    so in the sentences)."""
+    if tau.size == 0 or not np.isfinite(limit).any():
+        return None
+    out = np.abs(np.nan_to_num(tau, nan=0.0)) > limit
+    bad = out.any(axis=1)
+    if not bad.any():
+        return None
+    i = int(np.argmax(bad))
+    j = int(np.argmax(out[i]))
+    count = int(bad.sum())
+    verb, what = ("was saturated at", "saturated") if saturated else ("exceeded", "beyond the limits")
+    first = f"the torque command of joint {j} {verb} its effort limit {limit[j]:.4g} N·m (u = {tau[i, j]:.4g})"
+    return i, first, f"{first} at t = {t[i]:.4g} s; {count} tick{'s' * (count > 1)} {what}"
 
 
 def joint_limit_violation(t: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.ndarray):
@@ -84,6 +117,11 @@ def apply(result, spec, model):
         found = joint_limit_violation(result.t, result.q, model.lowerPositionLimit, model.upperPositionLimit)
         if found:
             checks.append((spec.joint_limits, found))
+    if spec.effort_limits != "ignore":
+        saturated = spec.effort_limits == "saturate"
+        found = effort_violation(result.t, result.tau, effort_limit(model), saturated)
+        if found:
+            checks.append(("note" if saturated else spec.effort_limits, found))
     if spec.tensile_contact != "ignore":
         found = tensile_contact(result.t, result.f_c)
         if found:

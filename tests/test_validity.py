@@ -69,7 +69,7 @@ def test_joint_limits_on_panda():
     s = ftpf.load_scenario("panda-table-line", overrides={"simulation.duration": 0.05})
     b = build(s)
     r = ftpf.simulate(s)
-    assert r.success and "limits" not in r.message
+    assert r.success and "position limits" not in r.message
     upper = b.robot.model.upperPositionLimit
     q = r.q.copy()
     q[30:, 3] = upper[3] + 0.1
@@ -86,3 +86,47 @@ def test_joint_limits_on_panda():
 def test_unknown_policy_is_a_clear_error(planar_3_start):
     with pytest.raises(ScenarioError, match=r"simulation.joint_limits = 'warn'.*note"):
         ftpf.simulate(with_overrides(planar_3_start, {"simulation.joint_limits": "warn"}))
+
+
+@pytest.mark.parametrize("n", [2, 7])
+def test_effort_violation_and_the_models_limits(n):
+    t = np.arange(20) * 1e-3
+    tau = np.zeros((20, n))
+    limit = np.full(n, 10.0)
+    limit[0] = np.inf
+    tau[:, 0] = 1e3  # no limit on joint 0
+    assert validity.effort_violation(t, tau, limit) is None
+    tau[5:8, n - 1] = -12.0
+    i, first, summary = validity.effort_violation(t, tau, limit)
+    assert i == 5 and f"joint {n - 1} exceeded its effort limit 10 N·m (u = -12)" in first and "3 ticks" in summary
+    assert "was saturated at" in validity.effort_violation(t, tau, limit, saturated=True)[1]
+    model = ftpf.Robot.from_example("panda").model.copy()
+    model.effortLimit[:2] = [0.0, 1e20]  # no limit given
+    lim = validity.effort_limit(model)
+    assert np.isinf(lim[:2]).all() and lim[2] == 87.0
+
+
+def test_effort_limits_note_stop_and_saturate_on_both_backends():
+    """Panda's ADP start commands -118.7 N·m on joint 0 (limit 87) at t = 0."""
+    s = ftpf.load_scenario("panda-table-line", overrides={"simulation.duration": 0.3})
+    noted = ftpf.simulate(s)
+    assert noted.success and "joint 0 exceeded its effort limit 87 N·m" in noted.message
+    stopped = ftpf.simulate(with_overrides(s, {"simulation.effort_limits": "stop"}))
+    assert not stopped.success and len(stopped) == 1 and stopped.message.startswith("stopped at t = 0.0000 s")
+    runs = [ftpf.simulate(with_overrides(s, {"simulation.effort_limits": "saturate", "simulation.backend": b}))
+            for b in ("python", "compiled")]
+    assert [r.timing["backend"] for r in runs] == ["python", "compiled"]
+    for r in runs:
+        assert r.success and "joint 0 was saturated at its effort limit 87 N·m" in r.message
+    for name in ("q", "v", "tau", "f_c", "fault", "fault_hat"):
+        np.testing.assert_allclose(runs[1].__dict__[name], runs[0].__dict__[name], rtol=0, atol=1e-9)
+    assert not np.allclose(runs[0].f_c, noted.f_c)  # the plant did see the clipped torque
+
+
+def test_saturation_applies_before_the_fault():
+    """Loss of effectiveness acts on the delivered torque: F_a = kappa * sat(u)."""
+    s = ftpf.load_scenario("panda-table-line", overrides={
+        "simulation.duration": 0.05, "simulation.effort_limits": "saturate", "simulation.backend": "python",
+        "faults": [{"kind": "loss_of_effectiveness", "joint": 0, "kappa": 0.5, "onset": 0.0}]})
+    r = ftpf.simulate(s)
+    assert abs(r.tau[0, 0]) > 87.0 and abs(r.fault[0, 0]) == pytest.approx(0.5 * 87.0)

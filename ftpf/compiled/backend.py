@@ -133,6 +133,7 @@ class Packed:
     ref: tuple      # (q_d, v_d, a_d, f_d), (T, ...) each
     noise: np.ndarray
     filt: tuple     # (coefficients (2 nv + k,), last outputs): ftpf.filtering; empty without a filter
+    effort: np.ndarray  # the actuators' saturation, N·m per joint; empty without
     state: tuple    # (I, x1, x2, F_hat, Wf, Wg, W, eigenvectors of P(W)), the controller's initial state
     gains: tuple    # (kd, ke, kt, centres, fp, ip)
     x: np.ndarray   # the plant record (q, v, f_c, phi, t)
@@ -170,7 +171,8 @@ def pack(scenario, built) -> Packed:
     fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
     return Packed(n_ticks=n_ticks, Tc=Tc, model=chain_arrays(sim.model, frame),
                   cmodel=chain_arrays(ctrl.model, frame), cons=_constraint_arrays(scenario, built), faults=_fault_arrays(built.faults), ref=refs,
-                  noise=noise, filt=(fa, np.zeros(2 * nv + k)), state=state, gains=(kd, ke, kt, centres, fp, ip),
+                  noise=noise, filt=(fa, np.zeros(2 * nv + k)),
+                  effort=np.array(built.sim_params.effort_limit, dtype=float), state=state, gains=(kd, ke, kt, centres, fp, ip),
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]))
 
 
@@ -197,9 +199,8 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
         i, status, t_fail, value = K.run(
             i, i1, n_ticks, Tc, spec.substeps, p.integrator == "euler", P.x, P.model, P.cmodel, *P.cons,
             *P.faults, p.baumgarte_alpha, p.baumgarte_beta, p.rank_tol, *P.ref, P.noise, *P.filt, P.state,
-            *P.gains,
-            spec.max_torque, spec.max_velocity, logs["q"], logs["v"], logs["tau"], logs["f_c"], logs["fault"],
-            logs["fault_hat"], logs["W_K"], logs["phi"])
+            *P.gains, P.effort, spec.max_torque, spec.max_velocity, logs["q"], logs["v"], logs["tau"], logs["f_c"],
+            logs["fault"], logs["fault_hat"], logs["W_K"], logs["phi"])
         if status == K.OK and i < T:
             if progress is not None:
                 progress(i - 1, n_ticks)

@@ -514,20 +514,22 @@ def _filter(first, fa, fy, q_m, v_m, f_m):
 @njit(cache=True)
 def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, ci, fk, fj, ff,
         alpha, beta, rank_tol, ref_q, ref_v, ref_a, ref_f, noise, fa, fy, st, kd, ke, kt, centres, fp, ip,
-        max_torque, max_velocity, log_q, log_v, log_tau, log_fc, log_fault, log_Fh, log_W, log_phi):
+        effort, max_torque, max_velocity, log_q, log_v, log_tau, log_fc, log_fault, log_Fh, log_W, log_phi):
     """Ticks i0 .. i1 - 1 of the digital loop of ``ftpf.closed_loop.simulate``, from the plant
     record x = (q, v, f_c, phi, t_plant) (updated in place, so that the loop runs in chunks; the
     plant's time is accumulated step by step as the Python simulator does); fills the
     logs and returns (next tick, status, t of the failure, a value for the message). The run
     is over when the next tick exceeds n_ticks or the status is not OK. The measurement filter
     of ``ftpf.filtering``: coefficients fa (q, v, f_c; 1 = unfiltered; empty: no filter) and
-    its last outputs fy, kept across chunks."""
+    its last outputs fy, kept across chunks. ``effort`` (empty: none) saturates the commanded
+    torque before the fault and the plant, as ``Simulator.saturate``."""
     n = model[0].shape[0]
     pd = plant_data(n)
     cw = controller_data(n, st[6].shape[0], centres.shape[0])
-    buf = np.zeros((14, n))
+    buf = np.zeros((15, n))
     q, v, q_m, v_m, u, qs, v2, v3, v4, a1, a2, a3, a4, v_new = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], \
         buf[6], buf[7], buf[8], buf[9], buf[10], buf[11], buf[12], buf[13]
+    u_app = buf[14]  # what the actuators deliver: u saturated at the effort limits
     q[:], v[:] = x[:n], x[n:2 * n]
     f_c = np.array([x[2 * n]])
     f_m = np.zeros(1)
@@ -550,7 +552,9 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, c
         controller_step(st, cw, u, q_m, v_m, f_m, ref_q[i], ref_v[i], ref_a[i], ref_f[i], Tc, cmodel, ckind,
                         cf, cP, ci, kd, ke, kt, centres, fp, ip)
         log_q[i], log_v[i], log_fc[i, 0], log_phi[i, 0] = q, v, f_c[0], phi
-        fault_torque(t, u, fk, fj, ff, log_fault[i])
+        for c in range(n):
+            u_app[c] = min(max(u[c], -effort[c]), effort[c]) if effort.shape[0] > 0 else u[c]
+        fault_torque(t, u_app, fk, fj, ff, log_fault[i])
         log_tau[i] = u
         log_Fh[i] = st[3]
         log_W[i] = st[6]
@@ -571,7 +575,7 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, c
             if not have_terms:  # the record's terms at (q, v) serve the first stage too
                 terms = plant_terms(q, v, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
             have_terms = False
-            _, s1 = plant_solve(pd, terms, ts, u, fk, fj, ff, a1)
+            _, s1 = plant_solve(pd, terms, ts, u_app, fk, fj, ff, a1)
             if s1 != OK:
                 return i + 1, s1, ts, terms[4]
             if euler:
@@ -583,21 +587,21 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, c
                     v2[c] = v[c] + 0.5 * h * a1[c]
                     qs[c] = q[c] + 0.5 * h * v[c]
                 tm = plant_terms(qs, v2, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
-                _, s2 = plant_solve(pd, tm, ts + 0.5 * h, u, fk, fj, ff, a2)
+                _, s2 = plant_solve(pd, tm, ts + 0.5 * h, u_app, fk, fj, ff, a2)
                 if s2 != OK:
                     return i + 1, s2, ts + 0.5 * h, tm[4]
                 for c in range(n):
                     v3[c] = v[c] + 0.5 * h * a2[c]
                     qs[c] = q[c] + 0.5 * h * v2[c]
                 tm = plant_terms(qs, v3, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
-                _, s3 = plant_solve(pd, tm, ts + 0.5 * h, u, fk, fj, ff, a3)
+                _, s3 = plant_solve(pd, tm, ts + 0.5 * h, u_app, fk, fj, ff, a3)
                 if s3 != OK:
                     return i + 1, s3, ts + 0.5 * h, tm[4]
                 for c in range(n):
                     v4[c] = v[c] + h * a3[c]
                     qs[c] = q[c] + h * v3[c]
                 tm = plant_terms(qs, v4, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
-                _, s4 = plant_solve(pd, tm, ts + h, u, fk, fj, ff, a4)
+                _, s4 = plant_solve(pd, tm, ts + h, u_app, fk, fj, ff, a4)
                 if s4 != OK:
                     return i + 1, s4, ts + h, tm[4]
                 for c in range(n):
@@ -609,7 +613,7 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, c
             tp = ts + h
             terms = plant_terms(q, v, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
             have_terms = True
-            lam, s5 = plant_solve(pd, terms, tp, u, fk, fj, ff, a1)
+            lam, s5 = plant_solve(pd, terms, tp, u_app, fk, fj, ff, a1)
             if s5 != OK:
                 return i + 1, s5, ts + h, terms[4]
             phi = terms[2]
