@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import DimensionError
+from .errors import DimensionError, ScenarioError
 
-__all__ = ["as_vector", "as_matrix"]
+__all__ = ["as_vector", "as_matrix", "per_channel"]
 
 
 def as_vector(x, n: int, name: str, *, where: str | None = None, finite: bool = True) -> np.ndarray:
@@ -31,4 +31,15 @@ def as_matrix(x, shape: tuple[int, int], name: str, *, where: str | None = None)
                              hint=f"{name} is sized from the robot model")
     if not np.all(np.isfinite(arr)):
         raise DimensionError(f"{name} has non-finite entries", where=where, hint="NaN or Inf")
+    return arr
+
+
+def per_channel(value, size: int, name: str, *, where: str, hint: str) -> np.ndarray:
+    """A scenario setting given as a scalar or one value per channel, as a float vector of
+    ``size``; a :class:`ScenarioError` naming ``name`` otherwise."""
+    arr = np.asarray(value, dtype=float).ravel()
+    if arr.size == 1:
+        arr = np.full(size, arr[0])
+    if arr.size != size:
+        raise ScenarioError(f"{name} has {arr.size} values, expected 1 or {size}", where=where, hint=hint)
     return arr

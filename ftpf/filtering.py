@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .arrays import per_channel
 from .errors import ScenarioError
 
 __all__ = ["FilterParams", "FilterData", "coefficient"]
@@ -29,17 +30,11 @@ _WHERE = "scenario [filter]"
 
 def coefficient(cutoff, size: int, rate: float, name: str) -> np.ndarray:
     """``a`` per channel (1.0 = not filtered) of the cutoff(s) in Hz at ``rate`` Hz."""
-    f = np.asarray(cutoff, dtype=float).ravel()
-    if f.size == 1:
-        f = np.full(size, f[0])
-    if f.size != size:
-        raise ScenarioError(f"filter.{name} has {f.size} values, expected 1 or {size}", where=_WHERE,
-                            hint="a cutoff in Hz, or one per channel")
+    f = per_channel(cutoff, size, f"filter.{name}", where=_WHERE, hint="a cutoff in Hz, or one per channel")
     if np.any(~np.isfinite(f)) or np.any(f < 0):
         raise ScenarioError(f"filter.{name} = {cutoff!r}: cutoffs are finite and >= 0 Hz", where=_WHERE,
                             hint="0 leaves the channel unfiltered")
-    a = np.where(f > 0, -np.expm1(-2.0 * math.pi * f / rate), 1.0)
-    return a
+    return np.where(f > 0, -np.expm1(-2.0 * math.pi * f / rate), 1.0)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .arrays import per_channel
 from .errors import ScenarioError
 
 __all__ = ["streams", "initial_offset", "mass_errors", "MeasurementNoise"]
@@ -34,12 +35,8 @@ def streams(seed: int) -> list[np.random.Generator]:
 
 
 def _std(value, size: int, name: str) -> np.ndarray:
-    std = np.asarray(value, dtype=float).ravel()
-    if std.size == 1:
-        std = np.full(size, std[0])
-    if std.size != size:
-        raise ScenarioError(f"noise.{name} has {std.size} values, expected 1 or {size}", where=_WHERE,
-                            hint="a scalar, or one standard deviation per channel")
+    std = per_channel(value, size, f"noise.{name}", where=_WHERE,
+                      hint="a scalar, or one standard deviation per channel")
     if np.any(std < 0):
         raise ScenarioError(f"noise.{name} = {value!r} has a negative standard deviation", where=_WHERE,
                             hint="standard deviations are >= 0")

@@ -98,6 +98,23 @@ def _jv(J, x, out):
 
 
 @kernel
+def _at(q, target, model, cd, J, Jp, A, V, s, r, zero, rank_tol, singular):
+    """J, J+ and the residual r = target - p(q) at q; returns (|r|^2, the pinv3 value)."""
+    n = q.shape[0]
+    forward_kinematics(q, model, cd)
+    tool_point(zero, model, cd)
+    for a in range(3):
+        for i in range(n):
+            J[a, i] = cd[16][a, i]
+    sm = pinv3(J, Jp, A, V, s, rank_tol, singular)
+    rr = 0.0
+    for a in range(3):
+        r[a] = target[a] - cd[17][0, a]
+        rr += r[a] * r[a]
+    return rr, sm
+
+
+@kernel
 def _ik_sample(q, target, q_post, null_gain, max_iter, tol, model, cd, J, Jp, A, V, s, w3, w_n, rank_tol,
                singular):
     """The IK solution for one path point from the guess q (in place), with J and J+ at it
@@ -108,18 +125,9 @@ def _ik_sample(q, target, q_post, null_gain, max_iter, tol, model, cd, J, Jp, A,
     r, Jdq = w3[0], w3[1]
     dq, null, step = w_n[0], w_n[1], w_n[2]
     for _it in range(max_iter):
-        forward_kinematics(q, model, cd)
-        tool_point(zero, model, cd)
-        for a in range(3):
-            for i in range(n):
-                J[a, i] = cd[16][a, i]
-        sm = pinv3(J, Jp, A, V, s, rank_tol, singular)
+        rr, sm = _at(q, target, model, cd, J, Jp, A, V, s, r, zero, rank_tol, singular)
         if sm <= 0.0:
             return SINGULAR, -sm
-        rr = 0.0
-        for a in range(3):
-            r[a] = target[a] - cd[17][0, a]
-            rr += r[a] * r[a]
         for i in range(n):
             dq[i] = q_post[i] - q[i]
         _jv(J, dq, Jdq)
@@ -133,18 +141,9 @@ def _ik_sample(q, target, q_post, null_gain, max_iter, tol, model, cd, J, Jp, A,
         _mv3(Jp, r, step)
         for i in range(n):
             q[i] = q[i] + (step[i] + null[i])
-    forward_kinematics(q, model, cd)
-    tool_point(zero, model, cd)
-    for a in range(3):
-        for i in range(n):
-            J[a, i] = cd[16][a, i]
-    sm = pinv3(J, Jp, A, V, s, rank_tol, singular)
+    rr, sm = _at(q, target, model, cd, J, Jp, A, V, s, r, zero, rank_tol, singular)
     if sm <= 0.0:
         return SINGULAR, -sm
-    rr = 0.0
-    for a in range(3):
-        r[a] = target[a] - cd[17][0, a]
-        rr += r[a] * r[a]
     _mv3(Jp, r, step)
     _jv(J, step, Jdq)
     left = 0.0
