@@ -1,7 +1,8 @@
 """Closed-loop speed: controller step, closed-loop step, wall time of a 60 s run, against the
 bare Pinocchio calls the plant makes.
 
-Run: ``python benchmarks/bench_closed_loop.py [--duration 60] [--rate 1000] [--backends compiled,python]``. For each robot
+Run: ``python benchmarks/bench_closed_loop.py [--duration 60] [--rate 1000]
+[--backends compiled,python]``. For each robot
 (the paper's 2-joint arm, UR5 with 6 joints, Panda with its 7 arm joints) and controller it
 runs ``--duration`` s on each backend (``compiled``: the numba kernel of ftpf.compiled;
 ``python``), then prints a markdown table: us per controller step (python: timed in the

@@ -211,7 +211,8 @@ def campaign_from_dict(data: dict, source: str = "campaign") -> CampaignSpec:
         _fail(f"report.metric = {metric!r} is not a metric column", where, f"use one of {list(METRIC_COLUMNS)}")
     settle = typed("settle", (int, float), 5.0, lambda v: math.isfinite(v) and v >= 0, "seconds, >= 0")
     post_delay = typed("post_delay", (int, float), 1.0, lambda v: math.isfinite(v) and v >= 0, "seconds, >= 0")
-    return CampaignSpec(name=name, settle=float(settle), post_delay=float(post_delay), base=base, sampling=sampling, samples=samples,
+    return CampaignSpec(name=name, settle=float(settle), post_delay=float(post_delay), base=base, sampling=sampling,
+                        samples=samples,
                         sampling_seed=typed("sampling_seed", int, 0), seeds=tuple(seeds),
                         save_results=typed("save_results", bool, False), fixed=tuple(fixed.items()),
                         axes=axes, heatmap=tuple(heatmap), metric=metric,

@@ -5,9 +5,10 @@ measurements q, v, f_c (the force measured at that instant, under the torque hel
 previous tick) and the reference; it returns the torque u, held (zero-order hold) over the
 next period while the plant takes ``substeps`` steps. The controller never sees the
 simulator; with ``[noise]`` set it sees noisy measurements (ftpf.noise), with ``[filter]``
-low-pass filtered ones (ftpf.filtering); the log keeps the true states. A run that diverges (a non-finite torque or state, |u| or |v| above its bound, a
-plant error) stops, keeps its data up to that point and says when and why in ``message``;
-it raises only with ``simulation.raise_on_failure``.
+low-pass filtered ones (ftpf.filtering); the log keeps the true states. A run that diverges
+(a non-finite torque or state, |u| or |v| above its bound, a plant error) stops, keeps its
+data up to that point and says when and why in ``message``; it raises only with
+``simulation.raise_on_failure``.
 """
 
 from __future__ import annotations

@@ -23,7 +23,8 @@ import numpy as np
 from .errors import ScenarioError
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "BaselineSpec", "ControllerSpec",
-           "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict", "paper_scenario",
+           "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
+           "paper_scenario",
            "build", "Built", "with_overrides", "load_scenario", "resolve_scenario_path",
            "shipped_scenarios", "parse_override", "robot_from_spec"]
 

@@ -244,10 +244,10 @@ class TaskSpaceReference(Reference):
     the 1e-10 tolerance), continued along the path from the linear extrapolation of the last
     two samples. v_d and a_d are the differential-kinematics solutions ``J+ (dp)`` and
     ``J+ (ddp - Jdot v_d)`` plus the null-space part of the numerical derivative of q_d (so v_d
-    follows dq_d/dt while J v_d = dp holds exactly). The whole path is solved on the control grid at construction, with the
-    Jacobians of the IK's last step reused for v_d and a_d: an unreachable point or a singular
-    configuration fails before the run, saying where on the path, and :meth:`evaluate` and
-    :meth:`grid` only look the samples up.
+    follows dq_d/dt while J v_d = dp holds exactly). The whole path is solved on the control
+    grid at construction, with the Jacobians of the IK's last step reused for v_d and a_d: an
+    unreachable point or a singular configuration fails before the run, saying where on the
+    path, and :meth:`evaluate` and :meth:`grid` only look the samples up.
 
     ``compiled``: on robots whose joints are all 1-DoF revolute the solve runs as one numba
     kernel (``ftpf.compiled.ik``, the same steps; about 15x faster) unless False; None takes it

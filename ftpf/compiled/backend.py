@@ -170,9 +170,10 @@ def pack(scenario, built) -> Packed:
                  np.eye(nv))
     fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
     return Packed(n_ticks=n_ticks, Tc=Tc, model=chain_arrays(sim.model, frame),
-                  cmodel=chain_arrays(ctrl.model, frame), cons=_constraint_arrays(scenario, built), faults=_fault_arrays(built.faults), ref=refs,
-                  noise=noise, filt=(fa, np.zeros(2 * nv + k)),
-                  effort=np.array(built.sim_params.effort_limit, dtype=float), state=state, gains=(kd, ke, kt, centres, fp, ip),
+                  cmodel=chain_arrays(ctrl.model, frame), cons=_constraint_arrays(scenario, built),
+                  faults=_fault_arrays(built.faults), ref=refs, noise=noise, filt=(fa, np.zeros(2 * nv + k)),
+                  effort=np.array(built.sim_params.effort_limit, dtype=float), state=state,
+                  gains=(kd, ke, kt, centres, fp, ip),
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]))
 
 

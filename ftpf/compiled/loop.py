@@ -1,9 +1,9 @@
 """The compiled closed loop: constrained plant (KKT + Baumgarte, RK4 or semi-implicit Euler,
 faults), the ADP controller law (40) with its observer, identifier and critic or the robust
 baseline, and the digital loop, in one numba kernel. It mirrors ``ftpf.simulator``,
-``ftpf.controllers``, ``ftpf.baselines`` and ``ftpf.closed_loop`` line by line (the Python path is the reference: ``tests/test_compiled.py``
-checks that both give the same run); ``ftpf.compiled.backend`` packs a built scenario into
-its arrays.
+``ftpf.controllers``, ``ftpf.baselines`` and ``ftpf.closed_loop`` line by line (the Python
+path is the reference: ``tests/test_compiled.py`` checks that both give the same run);
+``ftpf.compiled.backend`` packs a built scenario into its arrays.
 
 Nothing here allocates per tick: every kernel writes into work arrays (``..._data``) that
 :func:`run` allocates once per call, as Pinocchio's Model/Data split does (at these sizes an
@@ -510,6 +510,19 @@ def _filter(first, fa, fy, q_m, v_m, f_m):
     fy[2 * n] = f_m[0] = _filter_channel(first, fa[2 * n], fy[2 * n], f_m[0])
 
 
+@kernel
+def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, v_k, a_k, u, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol,
+               fk, fj, ff):
+    """One RK4 stage at time t: v_k = v + ch a_prev at q + ch v_prev, its acceleration into a_k;
+    returns (status, smin)."""
+    for c in range(q.shape[0]):
+        v_k[c] = v[c] + ch * a_prev[c]
+        qs[c] = q[c] + ch * v_prev[c]
+    terms = plant_terms(qs, v_k, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
+    _, status = plant_solve(pd, terms, t, u, fk, fj, ff, a_k)
+    return status, terms[4]
+
+
 # ---------------------------------------------------------------------------- the loop
 @njit(cache=True)
 def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, ci, fk, fj, ff,
@@ -583,27 +596,12 @@ def run(i0, i1, n_ticks, Tc, substeps, euler, x, model, cmodel, ckind, cf, cP, c
                     v_new[c] = v[c] + h * a1[c]
                     q[c] = q[c] + h * v_new[c]
             else:
-                for c in range(n):
-                    v2[c] = v[c] + 0.5 * h * a1[c]
-                    qs[c] = q[c] + 0.5 * h * v[c]
-                tm = plant_terms(qs, v2, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
-                _, s2 = plant_solve(pd, tm, ts + 0.5 * h, u_app, fk, fj, ff, a2)
-                if s2 != OK:
-                    return i + 1, s2, ts + 0.5 * h, tm[4]
-                for c in range(n):
-                    v3[c] = v[c] + 0.5 * h * a2[c]
-                    qs[c] = q[c] + 0.5 * h * v2[c]
-                tm = plant_terms(qs, v3, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
-                _, s3 = plant_solve(pd, tm, ts + 0.5 * h, u_app, fk, fj, ff, a3)
-                if s3 != OK:
-                    return i + 1, s3, ts + 0.5 * h, tm[4]
-                for c in range(n):
-                    v4[c] = v[c] + h * a3[c]
-                    qs[c] = q[c] + h * v3[c]
-                tm = plant_terms(qs, v4, model, pd, ckind, cf, cP, ci, alpha, beta, rank_tol)
-                _, s4 = plant_solve(pd, tm, ts + h, u_app, fk, fj, ff, a4)
-                if s4 != OK:
-                    return i + 1, s4, ts + h, tm[4]
+                for c_k, a_prev, v_prev, v_k, a_k in ((0.5, a1, v, v2, a2), (0.5, a2, v2, v3, a3),
+                                                      (1.0, a3, v3, v4, a4)):
+                    sk, sm = _rk4_stage(c_k * h, ts + c_k * h, q, v, a_prev, v_prev, qs, v_k, a_k, u_app, model, pd,
+                                        ckind, cf, cP, ci, alpha, beta, rank_tol, fk, fj, ff)
+                    if sk != OK:
+                        return i + 1, sk, ts + c_k * h, sm
                 for c in range(n):
                     q[c] = q[c] + (h / 6.0) * (v[c] + 2.0 * v2[c] + 2.0 * v3[c] + v4[c])
                     v_new[c] = v[c] + (h / 6.0) * (a1[c] + 2.0 * a2[c] + 2.0 * a3[c] + a4[c])
