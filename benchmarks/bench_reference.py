@@ -13,7 +13,8 @@ import time
 
 import numpy as np
 
-from ftpf.scenario import load_scenario, robot_from_spec, _tool_position
+from ftpf.scenario import load_scenario, robot_from_spec
+from ftpf.scenario.builder import _tool_position
 from ftpf.trajectories import CirclePath, LinePath, TaskSpaceReference
 
 SCENARIOS = ("planar-3-wall", "spatial-6-circle", "ur5-table-line", "panda-table-line")

@@ -1,4 +1,4 @@
-"""Turn SPEC's corrections off one at a time on configuration B and see which ones matter.
+"""Turn ftpf's corrections off one at a time on configuration B and see which ones matter.
 
 Each run starts from the corrected mode with one switch set back to the paper's choice.
 

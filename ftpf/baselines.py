@@ -1,8 +1,8 @@
 """The comparison controller: a "traditional robust position-force controller".
 
 The paper compares with a robust controller it cites as [19] (a hypersonic-vehicle paper;
-[20] is the likely intended one) without stating it. ftpf's baseline (SPEC 9, the
-prototype's choice):
+[20] is the likely intended one) without stating it. ftpf's baseline
+(docs/corrections.md#baseline):
 
 * computed torque on a **nominal model** whose link masses are off (default x1.2, x0.8, ...
   alternating, configurable), ``tau_m = M_hat (a_d - Lambda de) + h_hat - K_s s - k_r sat(s / phi)``
@@ -20,14 +20,18 @@ It follows the controller protocol of :mod:`ftpf.controllers`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
+from .compiled.jit import kernel
+from .compiled.linalg import chol_solve_to, cholesky_to, mv_to
 from .dynamics import symmetric_from_upper
 from .errors import ScenarioError
 
-__all__ = ["BaselineParams", "BaselineData", "RobustHybridController", "nominal_model"]
+__all__ = ["BaselineParams", "BaselineData", "BaselineConstants", "BaselineInputs", "BaselineWork",
+           "RobustHybridController", "nominal_model", "law"]
 
 
 def nominal_model(model: pin.Model, mass_error) -> pin.Model:
@@ -49,7 +53,7 @@ def nominal_model(model: pin.Model, mass_error) -> pin.Model:
 
 @dataclass(frozen=True)
 class BaselineParams:
-    """Gains of the baseline (the prototype's values).
+    """Gains of the baseline (tuned on the paper's 1 kg arm; docs/corrections.md#baseline).
 
     Attributes
     ----------
@@ -66,7 +70,7 @@ class BaselineParams:
     mass_error : float or tuple
         Relative error of the nominal link masses (see :func:`nominal_model`).
     gain_scaling : str
-        ``"none"``: K_s and k_r are joint torques (the prototype's, tuned on the paper's 1 kg
+        ``"none"``: K_s and k_r are joint torques (tuned on the paper's 1 kg
         arm); ``"inertia"``: the feedback is mapped through ``M_hat(q) / m_ref``, so light
         distal joints (a wrist of 0.01 kg·m^2) are not driven far beyond what a 1 kHz loop
         can hold.
@@ -84,12 +88,144 @@ class BaselineParams:
     m_ref: float = 1.0
 
 
-@dataclass
-class BaselineData:
-    """The force integral (k,) and the controller's pin.Data."""
+class BaselineConstants(NamedTuple):
+    """The constants the kernel :func:`law` reads (see :class:`BaselineParams`)."""
+
+    Lambda: float
+    K_s: float
+    k_r: float
+    phi: float
+    k_i: float
+    inertia_scaling: bool   # gain_scaling == "inertia"
+    m_ref: float
+
+
+class BaselineData(NamedTuple):
+    """The baseline's state: the force integral (k,), changed in place."""
 
     I: np.ndarray
+
+
+class BaselineInputs(NamedTuple):
+    """What :func:`law` reads at one tick, filled by the backend from the nominal model."""
+
+    e: np.ndarray       # q - q_d (nv,)
+    de: np.ndarray      # v - v_d (nv,)
+    a_d: np.ndarray     # (nv,)
+    f_c: np.ndarray     # (k,)
+    f_d: np.ndarray     # (k,)
+    M: np.ndarray       # M_hat(q) (nv, nv)
+    h: np.ndarray       # h_hat(q, v) = C v + G (nv,)
+    J: np.ndarray       # J_Phi(q) (k, nv)
+    Jdot_v: np.ndarray  # Jdot v (k,)
+
+    @classmethod
+    def create(cls, nv: int, k: int) -> "BaselineInputs":
+        return cls(np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(k), np.zeros(k), np.zeros((nv, nv)),
+                   np.zeros(nv), np.zeros((k, nv)), np.zeros(k))
+
+
+class BaselineWork(NamedTuple):
+    """Scratch of :func:`law`."""
+
+    s: np.ndarray         # (nv,) sliding variable
+    feedback: np.ndarray  # (nv,)
+    t1: np.ndarray        # (nv,)
+    tau_m: np.ndarray     # (nv,)
+    x: np.ndarray         # (nv,)
+    MinvJt: np.ndarray    # (k, nv): row r is M^-1 J_r^T
+    L: np.ndarray         # (nv, nv) Cholesky factor of M_hat
+    A: np.ndarray         # (k, k) J M^-1 J^T
+    Lam: np.ndarray       # (k, k) its inverse
+    LA: np.ndarray        # (k, k) Cholesky factor of A
+    y1: np.ndarray        # (k,)
+    y2: np.ndarray        # (k,)
+    proj: np.ndarray      # (k,)
+    f_u: np.ndarray       # (k,)
+
+    @classmethod
+    def create(cls, nv: int, k: int) -> "BaselineWork":
+        return cls(*(np.zeros(nv) for _ in range(5)), np.zeros((k, nv)), np.zeros((nv, nv)),
+                   *(np.zeros((k, k)) for _ in range(3)), *(np.zeros(k) for _ in range(4)))
+
+
+@kernel
+def _spd_inverse(A, L, col, Ainv):
+    """Ainv = A^-1 for the small SPD A (k, k); a 1 x 1 A is inverted by one division. col (k,)
+    is scratch."""
+    k = A.shape[0]
+    if k == 1:
+        Ainv[0, 0] = 1.0 / A[0, 0]
+        return
+    cholesky_to(A, L)
+    for j in range(k):
+        for i in range(k):
+            col[i] = 1.0 if i == j else 0.0
+        chol_solve_to(L, col, col)
+        for i in range(k):
+            Ainv[i, j] = col[i]
+
+
+@kernel
+def law(params, data, inp, work, u, dt):
+    """One tick of the baseline: the torque into u (nv,), then the force integral's Euler step.
+
+    ``tau_m = M_hat (a_d - Lambda de) + h_hat - K_s s - k_r sat(s / phi)`` with
+    ``s = de + Lambda e`` (the feedback through ``M_hat / m_ref`` with ``inertia_scaling``),
+    projected by ``P_c = I - J^T Lam J M_hat^-1`` (``Lam = (J M_hat^-1 J^T)^-1``), plus
+    ``J^T f_u`` with ``f_u = f_d + Lam (J M_hat^-1 h_hat - Jdot v) + k_i int(f_d - f_c)``."""
+    w = work
+    n, k = u.shape[0], inp.J.shape[0]
+    M, h, J = inp.M, inp.h, inp.J
+    for c in range(n):
+        w.s[c] = inp.de[c] + params.Lambda * inp.e[c]
+        w.feedback[c] = params.K_s * w.s[c] + params.k_r * min(max(w.s[c] / params.phi, -1.0), 1.0)
+    if params.inertia_scaling:  # the gains act on a joint of inertia m_ref
+        mv_to(M, w.feedback, w.t1)
+        for c in range(n):
+            w.feedback[c] = w.t1[c] / params.m_ref
+    for c in range(n):
+        w.t1[c] = inp.a_d[c] - params.Lambda * inp.de[c]
+    mv_to(M, w.t1, w.tau_m)
+    for c in range(n):
+        w.tau_m[c] = w.tau_m[c] + h[c] - w.feedback[c]
+    cholesky_to(M, w.L)
+    for r in range(k):
+        chol_solve_to(w.L, J[r], w.MinvJt[r])
+    for r in range(k):
+        for s in range(k):
+            a = 0.0
+            for c in range(n):
+                a += J[r, c] * w.MinvJt[s, c]
+            w.A[r, s] = a
+    _spd_inverse(w.A, w.LA, w.y1, w.Lam)
+    mv_to(w.MinvJt, w.tau_m, w.y1)  # J M^-1 tau_m
+    mv_to(w.Lam, w.y1, w.proj)
+    mv_to(w.MinvJt, h, w.y1)        # J M^-1 h
+    for r in range(k):
+        w.y1[r] = w.y1[r] - inp.Jdot_v[r]
+    mv_to(w.Lam, w.y1, w.y2)
+    for r in range(k):
+        w.f_u[r] = inp.f_d[r] + w.y2[r] + params.k_i * data.I[r]
+        data.I[r] += dt * (inp.f_d[r] - inp.f_c[r])
+    for c in range(n):
+        sp = sf = 0.0
+        for r in range(k):
+            sp += J[r, c] * w.proj[r]
+            sf += J[r, c] * w.f_u[r]
+        u[c] = (w.tau_m[c] - sp) + sf
+
+
+@dataclass
+class BaselineRunData:
+    """Mutable state of the Python baseline: the law's state, inputs and scratch, and the
+    controller's pin.Data."""
+
+    state: BaselineData
+    inputs: BaselineInputs
+    work: BaselineWork
     pdata: pin.Data
+    u: np.ndarray
 
 
 class RobustHybridController:
@@ -103,29 +239,37 @@ class RobustHybridController:
         self.robot, self.constraint, self.params = robot, constraint, params
         self.model = nominal_model(robot.model, params.mass_error)
         self.nv, self.k = robot.nv, constraint.k
+        p = params
+        self.constants = BaselineConstants(float(p.Lambda), float(p.K_s), float(p.k_r), float(p.phi), float(p.k_i),
+                                           p.gain_scaling == "inertia", float(p.m_ref))
 
-    def create_data(self, q0, v0) -> BaselineData:
-        return BaselineData(I=np.zeros(self.k), pdata=self.model.createData())
+    def create_state(self, q0=None, v0=None) -> BaselineData:
+        return BaselineData(I=np.zeros(self.k))
 
-    def step(self, data: BaselineData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
-        p, model, d = self.params, self.model, data.pdata
-        e = pin.difference(model, ref.q_d, q)
-        de = v - ref.v_d
-        s = de + p.Lambda * e
-        M = symmetric_from_upper(pin.crba(model, d, q))
-        h = pin.nonLinearEffects(model, d, q, v)
-        feedback = p.K_s * s + p.k_r * np.clip(s / p.phi, -1.0, 1.0)
-        if p.gain_scaling == "inertia":  # the gains act on a joint of inertia m_ref
-            feedback = M @ feedback / p.m_ref
-        tau_m = M @ (ref.a_d - p.Lambda * de) + h - feedback
+    def create_inputs(self) -> BaselineInputs:
+        return BaselineInputs.create(self.nv, self.k)
+
+    def create_work(self) -> BaselineWork:
+        return BaselineWork.create(self.nv, self.k)
+
+    def create_data(self, q0, v0) -> BaselineRunData:
+        return BaselineRunData(self.create_state(), self.create_inputs(), self.create_work(),
+                               self.model.createData(), np.zeros(self.nv))
+
+    def step(self, data: BaselineRunData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
+        model, d, inp = self.model, data.pdata, data.inputs
+        inp.e[:] = pin.difference(model, ref.q_d, q)
+        inp.de[:] = v - ref.v_d
+        inp.a_d[:] = ref.a_d
+        inp.f_c[:] = f_c
+        inp.f_d[:] = ref.f_d
+        inp.M[:] = symmetric_from_upper(pin.crba(model, d, q))
+        inp.h[:] = pin.nonLinearEffects(model, d, q, v)
         cval = self.constraint.calc(d, q, v)
-        J = cval.J
-        MinvJt = np.linalg.solve(M, J.T)
-        Lam = np.linalg.inv(J @ MinvJt)
-        Pc_tau = tau_m - J.T @ (Lam @ (MinvJt.T @ tau_m))  # P_c tau_m (M symmetric)
-        f_u = ref.f_d + Lam @ (MinvJt.T @ h - cval.Jdot_v) + p.k_i * data.I
-        data.I = data.I + dt * (ref.f_d - f_c)
-        return Pc_tau + J.T @ f_u
+        inp.J[:] = cval.J
+        inp.Jdot_v[:] = cval.Jdot_v
+        law(self.constants, data.state, inp, data.work, data.u, float(dt))
+        return data.u.copy()
 
     def fault_estimate(self, data) -> np.ndarray:
         return np.full(self.nv, np.nan)

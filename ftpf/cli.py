@@ -150,7 +150,7 @@ def _cmd_view(args) -> int:
 
 def _cmd_campaign(args) -> int:
     from .campaign import load_campaign, run_campaign
-    from .campaign_report import write_report
+    from .campaign.report import write_report
 
     campaign = load_campaign(args.file)
     out = Path(args.out or Path("campaigns") / campaign.name)

@@ -1,6 +1,6 @@
 """The closed loop: ``simulate(scenario) -> Result``.
 
-Digital control (SPEC 8): at each tick t_k = k / control_rate the controller gets the
+Digital control (docs/corrections.md#digital-loop): at each tick t_k = k / control_rate the controller gets the
 measurements q, v, f_c (the force measured at that instant, under the torque held since the
 previous tick) and the reference; it returns the torque u, held (zero-order hold) over the
 next period while the plant takes ``substeps`` steps. The controller never sees the
@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from . import validity
+from .digital import ControlGrid, divergence
 from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
 from .scenario import Scenario, build, scenario_to_dict
@@ -57,8 +58,8 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
         return _finish(result, scenario, built)
     robot, controller, ref = built.robot, built.controller, built.reference
     sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
-    Tc = 1.0 / sim_spec.control_rate
-    n_ticks = int(round(sim_spec.duration * sim_spec.control_rate))
+    grid = ControlGrid.of(sim_spec)
+    Tc, n_ticks = grid.Tc, grid.n_ticks
     nq, nv, k, N = robot.nq, robot.nv, built.constraint.k, controller.n_critic
     shapes = {"t": (), "q": (nq,), "v": (nv,), "q_d": (nq,), "v_d": (nv,), "tau": (nv,), "f_c": (k,),
               "f_d": (k,), "fault": (nv,), "fault_hat": (nv,), "W_K": (N,), "phi": (k,)}
@@ -92,7 +93,7 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
         log_["tau"][i] = u
         log_["fault_hat"][i] = controller.fault_estimate(data)
         log_["W_K"][i] = controller.critic_weights(data)
-        reason = _divergence(u, rec.v, sim_spec)
+        reason = divergence(u, rec.v, sim_spec)
         if reason:
             success, message = False, f"diverged at t = {t:.4f} s: {reason}"
             i += 1
@@ -102,7 +103,7 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
             break
         try:
             p0 = time.perf_counter()
-            rec = sim.hold(u, Tc, sim_spec.substeps)
+            rec = sim.hold(u, Tc, grid.substeps)
             t_plant += time.perf_counter() - p0
         except SimulationError as exc:
             success, message = False, f"diverged at t = {t:.4f} s: {exc}"
@@ -158,16 +159,3 @@ def _finish(result: Result, scenario: Scenario, built) -> Result:
                                        "set simulation.raise_on_failure = false to keep it")
     return result
 
-
-def _divergence(u: np.ndarray, v: np.ndarray, spec) -> str:
-    if not np.all(np.isfinite(u)):
-        return "non-finite torque"
-    if not np.all(np.isfinite(v)):
-        return "non-finite velocity"
-    umax = float(np.max(np.abs(u)))
-    if umax > spec.max_torque:
-        return f"|u| = {umax:.3g} N·m above the bound {spec.max_torque:g}"
-    vmax = float(np.max(np.abs(v)))
-    if vmax > spec.max_velocity:
-        return f"|v| = {vmax:.3g} rad/s above the bound {spec.max_velocity:g}"
-    return ""

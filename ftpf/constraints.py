@@ -4,8 +4,8 @@ Two families:
 
 * **joint-space** functions with analytic derivatives (:class:`JointSpaceConstraint`), among
   them the paper's :func:`paper_constraint_a` (Phi_A = l1 + l2 cos q2 - 1.5, the wheel) and
-  :func:`paper_constraint_b` (Phi_B, the wall x = 1; SPEC 10 item 14: relative angles by
-  default, the literal reading as an option);
+  :func:`paper_constraint_b` (Phi_B, the wall x = 1; relative angles by default, the literal
+  reading as an option: docs/corrections.md#relative-angles);
 * **task-space** surfaces touched by a named frame, through Pinocchio frame Jacobians in
   ``LOCAL_WORLD_ALIGNED``: :class:`Plane` (n.p - d), :class:`Sphere`, :class:`Cylinder`. Their
   ``Jdot v`` comes from the frame's classical acceleration at zero joint acceleration.
@@ -14,8 +14,9 @@ Two families:
 lock faults). Every constraint is constant once built and is evaluated as
 ``constraint.evaluate(data, q, v) -> ConstraintValue`` on a caller-owned ``pin.Data``.
 
-The sign convention (SPEC 1): with the KKT multiplier lambda of ``M a + h = tau + J^T lambda``,
-the measured contact force is ``f_c = -lambda``, the force the robot exerts along +grad Phi.
+The sign convention (docs/corrections.md#contact-sign): with the KKT multiplier lambda of
+``M a + h = tau + J^T lambda``, the measured contact force is ``f_c = -lambda``, the force the
+robot exerts along +grad Phi.
 """
 
 from __future__ import annotations
@@ -142,7 +143,7 @@ def paper_constraint_b(robot, *, l1: float = 1.0, l2: float = 1.0, wall: float =
                        relative: bool = True, joints=(0, 1)) -> JointSpaceConstraint:
     """Configuration B, the wall x = ``wall``.
 
-    ``relative=True`` (SPEC 10 item 14, the default): Phi_B = l1 cos q1 + l2 cos(q1 + q2) - wall,
+    ``relative=True`` (docs/corrections.md#relative-angles, the default): Phi_B = l1 cos q1 + l2 cos(q1 + q2) - wall,
     the tip's x with Pinocchio's relative joint angles. ``relative=False``: the paper's literal
     Phi_B = l1 cos q1 + l2 cos q2 - wall (a wall only if q2 were the absolute link angle).
     """

@@ -13,48 +13,62 @@ Protocol (shared with :class:`ftpf.baselines.RobustHybridController`)::
 A controller sees only the measurements q, v, f_c, the reference and its own models (a
 nominal robot model and the known environment); it never sees the simulator.
 
-Modes (SPEC 10): ``"paper"`` is the equations as printed (with the dimension resolutions of
-items 2, 3, 4, 7, 10); ``"corrected"`` turns on SPEC's five minimal corrections, each a named
-switch of :class:`ADPSwitches` (items 1, 6, 8, 9, 11).
+The law is one allocation-free kernel, :func:`law`, over named records: the constants
+(:class:`ADPConstants`), the states (:class:`ADPState`), what it reads at a tick
+(:class:`ADPInputs`: the measurements in tangent coordinates and the model terms) and its
+scratch (:class:`ADPWork`). :meth:`ADPController.step` fills the inputs from Pinocchio; the
+compiled loop (``ftpf.compiled``) fills the same record from its own chain kernels and calls
+the same :func:`law`.
+
+Modes (docs/corrections.md): ``"paper"`` is the equations as printed (with the resolutions
+of what the paper leaves open); ``"corrected"`` turns on ftpf's minimal corrections, each a
+named switch of :class:`ADPSwitches`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from . import critic as critic_mod
+from . import fusion as fusion_mod
+from . import identifier as identifier_mod
+from . import observer as observer_mod
+from .compiled.jit import kernel
+from .compiled.linalg import cholesky_to, mtv_to, mv_to, solve_lower_to
 from .dynamics import symmetric_from_upper
 from .errors import ScenarioError
-from .fusion import FusionData, FusionParams
-from .identifier import IdentifierData, IdentifierParams
-from .observer import ObserverData, ObserverParams
+from .fusion import FusionParams
+from .identifier import IdentifierParams
+from .observer import ObserverParams, ObserverWork
 
-__all__ = ["ADPSwitches", "ADPParams", "ADPData", "ADPController", "MODES", "switches_for_mode"]
+__all__ = ["ADPSwitches", "ADPParams", "ADPData", "ADPController", "MODES", "switches_for_mode",
+           "ADPConstants", "ADPState", "ADPInputs", "ADPWork", "law"]
 
 
 @dataclass(frozen=True)
 class ADPSwitches:
-    """The corrections of SPEC 10, one switch each (values of the ``corrected`` mode first).
+    """The corrections of docs/corrections.md, one switch each (values of the ``corrected`` mode first).
 
     Attributes
     ----------
     contact_sign : str
-        Item 1: ``"physical"`` (e_tau = J^T(f_c - f_d), f_c = -lambda) or ``"literal"``.
+        docs/corrections.md#contact-sign: ``"physical"`` (e_tau = J^T(f_c - f_d), f_c = -lambda) or ``"literal"``.
     observer_gain : str
-        Item 6: ``"inertia"`` (Gamma_F = gamma_F M M^T) or ``"paper"`` (alpha_F I).
+        docs/corrections.md#observer-gain: ``"inertia"`` (Gamma_F = gamma_F M M^T) or ``"paper"`` (alpha_F I).
     g_hat : str
-        Item 8: ``"frozen"``, ``"projected"`` or ``"adapt"`` (the paper's (23)).
+        docs/corrections.md#g-hat: ``"frozen"``, ``"projected"`` or ``"adapt"`` (the paper's (23)).
     force_integral : str
-        Item 9: ``"scalar"`` (J^T int(f_c - f_d)) or ``"joint"`` (int e_tau).
+        docs/corrections.md#force-integral: ``"scalar"`` (J^T int(f_c - f_d)) or ``"joint"`` (int e_tau).
     critic_band : bool
-        Item 11: keep eig P(W_K) in [p_min, p_max].
+        docs/corrections.md#critic-band: keep eig P(W_K) in [p_min, p_max].
     observer_model : str
-        Item 5 (not a correction of the corrected mode): ``"rigid"`` or ``"nn"``.
+        docs/corrections.md#observer-model (not a correction of the corrected mode): ``"rigid"`` or ``"nn"``.
     fault_ff : bool
-        Not in the paper: add F_hat to the torque (SPEC 7 option).
+        Not in the paper: add F_hat to the torque (docs/corrections.md#control-law).
     """
 
     contact_sign: str = "physical"
@@ -103,7 +117,8 @@ class ADPParams:
         Observer gains.
     centres, width, alpha_f, alpha_g, g_min, g_max : RBF identifier constants.
     gain_scaling : str
-        ``"none"`` (the paper) or ``"inertia"`` (SPEC 12): the law, the critic and the
+        ``"none"`` (the paper) or ``"inertia"`` (docs/corrections.md#inertia-scaling): the law, the
+        critic and the
         identifier work in coordinates z with ``dq = L^-T dz``, ``L L^T = M_hat(q) / m_ref``, in
         which every direction has the inertia ``m_ref``; the torque is ``u = L u_z``. Without it
         the paper's joint-independent gains make light distal links (wrist rolls, 1e-4 kg·m^2)
@@ -140,16 +155,168 @@ class ADPParams:
     switches: ADPSwitches = field(default_factory=ADPSwitches)
 
 
+class ADPConstants(NamedTuple):
+    """The constants the kernel :func:`law` reads."""
+
+    fusion: fusion_mod.FusionConstants
+    observer: observer_mod.ObserverConstants
+    identifier: identifier_mod.IdentifierConstants
+    critic: critic_mod.CriticConstants
+    inertia_scaling: bool   # gain_scaling == "inertia"
+    m_ref: float            # kg·m^2
+    fault_ff: bool          # add F_hat to the torque
+
+
+class ADPState(NamedTuple):
+    """The controller's states, changed in place by :func:`law` (x1 by the caller)."""
+
+    fusion: fusion_mod.FusionData
+    observer: observer_mod.ObserverData
+    identifier: identifier_mod.IdentifierData
+    critic: critic_mod.CriticData
+
+
+class ADPInputs(NamedTuple):
+    """What :func:`law` reads at one tick, filled by the backend: the measurements in tangent
+    coordinates and the controller's model terms (its nominal robot, the known environment).
+
+    Shapes: nv vectors, k-vectors for forces, (k, nv) Jacobians, (nv, nv) matrices."""
+
+    e: np.ndarray       # q - q_d (pin.difference(q_d, q))
+    de: np.ndarray      # v - v_d
+    v: np.ndarray       # the measured velocity
+    a_d: np.ndarray     # the reference acceleration
+    z: np.ndarray       # the RBF input: q - neutral (the joint coordinates)
+    e_obs: np.ndarray   # q - x1, the observer's position innovation
+    f_c: np.ndarray     # the measured contact force (k,)
+    f_d: np.ndarray     # the desired contact force (k,)
+    J: np.ndarray       # J_Phi(q)
+    Jdot: np.ndarray    # dJ_Phi/dt along v (read with the scalar force integral)
+    M: np.ndarray       # M_hat(q) (read with the inertia gain scaling)
+    M_obs: np.ndarray   # M_hat(x1) (read by the rigid observer)
+    h_obs: np.ndarray   # h_hat(x1, x2) = C v + G at the observer's state (rigid observer)
+
+    @classmethod
+    def create(cls, nv: int, k: int) -> "ADPInputs":
+        vec = [np.zeros(nv) for _ in range(6)]
+        return cls(*vec, np.zeros(k), np.zeros(k), np.zeros((k, nv)), np.zeros((k, nv)), np.zeros((nv, nv)),
+                   np.zeros((nv, nv)), np.zeros(nv))
+
+
+class ADPWork(NamedTuple):
+    """Scratch of :func:`law` (allocated once; nothing in it survives a tick)."""
+
+    observer: ObserverWork
+    critic: critic_mod.CriticWork
+    D: np.ndarray        # (nv, N_c) RBF activations
+    Wg_new: np.ndarray   # (nv, N_c)
+    f_hat: np.ndarray
+    g_hat: np.ndarray
+    m_motion: np.ndarray
+    m_force: np.ndarray
+    tau_ext: np.ndarray
+    e_tau: np.ndarray
+    v_motion: np.ndarray
+    v_force: np.ndarray
+    m_z: np.ndarray
+    ext_z: np.ndarray
+    F_z: np.ndarray
+    v_z: np.ndarray
+    u_z: np.ndarray
+    Mdot_a: np.ndarray
+    t1: np.ndarray
+    P: np.ndarray        # (nv, nv) P(W_K)
+    L: np.ndarray        # (nv, nv) Cholesky factor of M_hat(q) / m_ref
+    Ms: np.ndarray       # (nv, nv) M_hat(q) / m_ref
+
+    @classmethod
+    def create(cls, nv: int, n_centres: int) -> "ADPWork":
+        return cls(ObserverWork.create(nv), critic_mod.CriticWork.create(nv), np.zeros((nv, n_centres)),
+                   np.zeros((nv, n_centres)), *(np.zeros(nv) for _ in range(15)),
+                   *(np.zeros((nv, nv)) for _ in range(3)))
+
+
+@kernel
+def law(params, data, inp, work, u, dt):
+    """One control tick: the torque of law (40) into u (nv,), then an explicit-Euler step of
+    every state (the force integral, the critic (34)-(35), the identifier (22)-(23), the
+    observer (11)-(12)); the observer's dx1 is left in ``work.observer.dx1`` for the caller to
+    integrate on the configuration manifold.
+
+    (40): ``u = -(k_deq / 2) R^-1 g_hat P(W_K) m_a`` (P(W) m = grad_sigma(m)^T W).
+
+    With ``inertia_scaling`` (docs/corrections.md#inertia-scaling) the law works in
+    inertia-normalised coordinates z, dq = L^-T dz with L L^T = M_hat(q) / m_ref, in which every
+    direction has the inertia m_ref. Vectors (e, de, a_d) map by L^T, covectors (torques,
+    J^T I) by L^-1, so m_z = L^T m_motion + L^-1 m_force, and the torque is u = L u_z. The motion
+    feedback is then passive (v^T u is a quadratic form in L^T v) and the force loop has the
+    gain of a joint of inertia m_ref, whatever the robot's inertia."""
+    fu, ob, idn, cr = params.fusion, params.observer, params.identifier, params.critic
+    w = work
+    n = u.shape[0]
+    F_hat = data.observer.F_hat
+    kd = fu.k_deq
+    identifier_mod.activations(idn, inp.z, w.D)
+    identifier_mod.estimates(data.identifier, w.D, w.f_hat, w.g_hat)
+    fusion_mod.deviation_parts(fu, data.fusion, inp.e, inp.de, inp.J, w.m_motion, w.m_force)
+    fusion_mod.contact_torque(inp.J, inp.f_c, w.tau_ext)
+    fusion_mod.torque_error(fu, inp.J, inp.f_c, inp.f_d, w.e_tau)
+    fusion_mod.v_term_parts(fu, data.fusion, inp.a_d, inp.de, w.e_tau, inp.Jdot, w.v_motion, w.v_force)
+    critic_mod.p_of_w(data.critic.W, w.P)
+    if params.inertia_scaling:
+        for i in range(n):
+            for j in range(n):
+                w.Ms[i, j] = inp.M[i, j] / params.m_ref
+        cholesky_to(w.Ms, w.L)
+        mtv_to(w.L, w.m_motion, w.m_z)
+        solve_lower_to(w.L, w.m_force, w.t1)
+        for c in range(n):
+            w.m_z[c] += w.t1[c]
+        solve_lower_to(w.L, w.tau_ext, w.ext_z)
+        solve_lower_to(w.L, F_hat, w.F_z)
+        mtv_to(w.L, w.v_motion, w.v_z)
+        solve_lower_to(w.L, w.v_force, w.t1)
+        for c in range(n):
+            w.v_z[c] += w.t1[c]
+        mv_to(w.P, w.m_z, w.t1)
+        for c in range(n):
+            w.u_z[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]  # (40) in z
+        mv_to(w.L, w.u_z, u)
+        if params.fault_ff:
+            for c in range(n):
+                u[c] = u[c] + F_hat[c]
+                w.u_z[c] = w.u_z[c] + w.F_z[c]
+    else:
+        for c in range(n):
+            w.m_z[c] = w.m_motion[c] + w.m_force[c]
+            w.ext_z[c] = w.tau_ext[c]
+            w.F_z[c] = F_hat[c]
+            w.v_z[c] = w.v_motion[c] + w.v_force[c]
+        mv_to(w.P, w.m_z, w.t1)
+        for c in range(n):
+            u[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]  # (40)
+            if params.fault_ff:
+                u[c] = u[c] + F_hat[c]
+            w.u_z[c] = u[c]
+    for c in range(n):  # (25): dm_a/dt along the identified model
+        w.Mdot_a[c] = kd[c] * (w.f_hat[c] + w.g_hat[c] * (w.u_z[c] + w.ext_z[c]) - w.g_hat[c] * w.F_z[c]) + w.v_z[c]
+    critic_mod.update(cr, data.critic, w.P, w.m_z, w.u_z, w.F_z, w.Mdot_a, dt, w.critic)
+    identifier_mod.update(idn, data.identifier, w.D, kd, w.m_z, w.u_z, w.ext_z, w.F_z, dt, w.Wg_new)
+    observer_mod.update(ob, data.observer, inp.e_obs, inp.v, u, w.tau_ext, inp.M_obs, inp.h_obs, w.f_hat,
+                        w.g_hat, dt, w.observer)
+    fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
+
+
 @dataclass
 class ADPData:
-    """Mutable state of the ADP controller: its children's data and its own pin.Data."""
+    """Mutable state of the Python ADP controller: the law's states, inputs and scratch, and its
+    own pin.Data."""
 
-    fusion: FusionData
-    observer: ObserverData
-    identifier: IdentifierData
-    critic: critic_mod.CriticData
+    state: ADPState
+    inputs: ADPInputs
+    work: ADPWork
     pdata: pin.Data
-    m: np.ndarray  # last m_a, for telemetry
+    u: np.ndarray
 
 
 class ADPController:
@@ -173,6 +340,9 @@ class ADPController:
         nv, k = robot.nv, constraint.k
         sw = params.switches
         self.nv, self.k = nv, k
+        if params.gain_scaling not in ("none", "inertia") or not params.m_ref > 0:
+            raise ScenarioError(f"gain_scaling '{params.gain_scaling}' with m_ref = {params.m_ref}",
+                                where="ADP controller", hint="gain_scaling is 'none' or 'inertia', m_ref > 0 kg·m^2")
         self.fusion = FusionParams.make(nv, k, k_deq=params.k_deq, k_eq=params.k_eq, k_tau=params.k_tau,
                                         force_integral=sw.force_integral, contact_sign=sw.contact_sign)
         self.observer = ObserverParams(alpha1=params.alpha1, alpha2=params.alpha2, gain=sw.observer_gain,
@@ -185,68 +355,57 @@ class ADPController:
                                               projection=sw.critic_band, p_min=params.p_min,
                                               p_max=params.p_max)
         self.n_critic = critic_mod.basis_size(nv)
-        self.nq_is_nv = robot.nq == robot.nv  # RBF inputs: q_i, or the tangent coordinates
+        self.constants = ADPConstants(self.fusion.constants(), self.observer.constants(),
+                                      self.identifier.constants(), self.critic.constants(),
+                                      params.gain_scaling == "inertia", float(params.m_ref), bool(sw.fault_ff))
         self._q0 = pin.neutral(robot.model)
-        self._gain = -self.fusion.k_deq / (2.0 * params.R)
-        if params.gain_scaling not in ("none", "inertia") or not params.m_ref > 0:
-            raise ScenarioError(f"gain_scaling '{params.gain_scaling}' with m_ref = {params.m_ref}",
-                                where="ADP controller", hint="gain_scaling is 'none' or 'inertia', m_ref > 0 kg·m^2")
+
+    def create_state(self, q0, v0) -> ADPState:
+        return ADPState(self.fusion.create_data(), self.observer.create_data(q0, v0),
+                        self.identifier.create_data(), self.critic.create_data())
+
+    def create_inputs(self) -> ADPInputs:
+        return ADPInputs.create(self.nv, self.k)
+
+    def create_work(self) -> ADPWork:
+        return ADPWork.create(self.nv, len(self.identifier.centres))
 
     def create_data(self, q0, v0) -> ADPData:
-        return ADPData(fusion=self.fusion.create_data(), observer=self.observer.create_data(q0, v0),
-                       identifier=self.identifier.create_data(), critic=self.critic.create_data(),
-                       pdata=self.model.createData(), m=np.zeros(self.nv))
+        return ADPData(state=self.create_state(q0, v0), inputs=self.create_inputs(), work=self.create_work(),
+                       pdata=self.model.createData(), u=np.zeros(self.nv))
+
+    def _fill_inputs(self, data: ADPData, q, v, f_c, ref) -> None:
+        """The inputs of :func:`law` at this tick, from Pinocchio."""
+        model, pdata, inp, c = self.model, data.pdata, data.inputs, self.constants
+        obs = data.state.observer
+        inp.e[:] = pin.difference(model, ref.q_d, q)
+        inp.de[:] = v - ref.v_d
+        inp.v[:] = v
+        inp.a_d[:] = ref.a_d
+        inp.z[:] = pin.difference(model, self._q0, q)
+        inp.e_obs[:] = pin.difference(model, obs.x1, q)
+        inp.f_c[:] = f_c
+        inp.f_d[:] = ref.f_d
+        inp.J[:] = self.constraint.calc(pdata, q, v).J
+        if c.fusion.scalar_integral:
+            inp.Jdot[:] = self.constraint.jacobian_derivative(pdata, model, q, v)
+        if c.inertia_scaling:
+            inp.M[:] = symmetric_from_upper(pin.crba(model, pdata, q))
+        if c.observer.rigid_model:
+            inp.M_obs[:] = symmetric_from_upper(pin.crba(model, pdata, obs.x1))
+            inp.h_obs[:] = pin.nonLinearEffects(model, pdata, obs.x1, obs.x2)
 
     def step(self, data: ADPData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
-        """One control tick (SPEC 8): the torque u, then an explicit-Euler update of every state."""
-        fu, model = self.fusion, self.model
-        e = pin.difference(model, ref.q_d, q)
-        de = v - ref.v_d
-        cval = self.constraint.calc(data.pdata, q, v)
-        J = cval.J
-        Jdot = (self.constraint.jacobian_derivative(data.pdata, model, q, v)
-                if fu.force_integral == "scalar" else None)
-        D = self.identifier.activations(q if self.nq_is_nv else pin.difference(model, self._q0, q))
-        f_hat, g_hat = self.identifier.estimates(data.identifier, D)
-        m_motion, m_force = fu.deviation_parts(data.fusion, e, de, J)
-        m = m_motion + m_force
-        W = data.critic.W
-        F_hat = data.observer.F_hat
-        tau_ext = -(J.T @ f_c)  # J^T lambda: the contact force on the robot
-        e_tau = fu.torque_error(J, f_c, ref.f_d)
-        v_motion, v_force = fu.v_term_parts(data.fusion, ref.a_d, de, e_tau, Jdot)
-        if self.params.gain_scaling == "inertia":
-            # SPEC 12: the law works in inertia-normalised coordinates z, dq = L^-T dz with
-            # L L^T = M_hat(q) / m_ref, in which every direction has the inertia m_ref. Vectors
-            # (e, de, a_d) map by L^T, covectors (torques, J^T I) by L^-1, so m_z =
-            # L^T m_motion + L^-1 m_force, and the torque is u = L u_z. The motion feedback is
-            # then passive (v^T u is a quadratic form in L^T v) and the force loop has the gain
-            # of a joint of inertia m_ref, whatever the robot's inertia.
-            L = np.linalg.cholesky(symmetric_from_upper(pin.crba(model, data.pdata, q)) / self.params.m_ref)
-            cov_z = np.linalg.solve(L, np.column_stack((m_force, tau_ext, F_hat, v_force)))
-            m_z = L.T @ m_motion + cov_z[:, 0]
-            ext_z, F_z = cov_z[:, 1], cov_z[:, 2]
-            v_z = L.T @ v_motion + cov_z[:, 3]
-            u_z = self._gain * g_hat * (critic_mod.P_of_W(W, self.nv) @ m_z)  # (40) in z
-            u = L @ u_z
-            if self.params.switches.fault_ff:
-                u, u_z = u + F_hat, u_z + F_z
-        else:
-            m_z, ext_z, F_z, v_z = m, tau_ext, F_hat, v_motion + v_force
-            u = u_z = self._gain * g_hat * (critic_mod.P_of_W(W, self.nv) @ m)  # (40)
-            if self.params.switches.fault_ff:
-                u = u_z = u + F_hat
-        Mdot_a = fu.k_deq * (f_hat + g_hat * (u_z + ext_z) - g_hat * F_z) + v_z  # (25)
-        critic_mod.update(self.critic, data.critic, m_z, u_z, F_z, Mdot_a, dt=dt)  # (34)-(35)
-        self.identifier.update(data.identifier, D, m_z, fu.k_deq, u_z, ext_z, F_z, dt=dt)  # (22)-(23)
-        self.observer.update(data.observer, model, data.pdata, q, v, u, tau_ext, dt=dt,
-                             f_hat=f_hat, g_hat=g_hat)  # (11)-(12)
-        data.fusion.I = data.fusion.I + dt * fu.integral_rate(J, f_c, ref.f_d)
-        data.m = m
-        return u
+        """One control tick (docs/corrections.md#digital-loop): the torque u, then an
+        explicit-Euler update of every state."""
+        self._fill_inputs(data, q, v, f_c, ref)
+        law(self.constants, data.state, data.inputs, data.work, data.u, float(dt))
+        obs = data.state.observer
+        obs.x1[:] = pin.integrate(self.model, obs.x1, dt * data.work.observer.dx1)
+        return data.u.copy()
 
     def fault_estimate(self, data: ADPData) -> np.ndarray:
-        return data.observer.F_hat.copy()
+        return data.state.observer.F_hat.copy()
 
     def critic_weights(self, data: ADPData) -> np.ndarray:
-        return data.critic.W.copy()
+        return data.state.critic.W.copy()

@@ -1,5 +1,6 @@
 """Critic NN of the ADP controller: quadratic basis, gradient through P(W), HJB residual (34)
-and weight law (35), with SPEC 6's eigenvalue-band projection as a switch.
+and weight law (35), with the eigenvalue-band projection of docs/corrections.md#critic-band as
+a switch.
 
 The value function is approximated as ``K_N(m) = W^T sigma(m)`` over all ``N = n(n+1)/2``
 monomials ``m_i m_j`` (i <= j) in lexicographic order (the paper's ``[m1^2, m1 m2, m2^2]`` for
@@ -7,22 +8,25 @@ n = 2). Its gradient is ``grad_sigma(m)^T W = P(W) m`` with ``P_ii = 2 W_ii`` an
 ``P_ij = P_ji = W_ij``.
 
 Model/Data split: :class:`CriticParams` is frozen; :class:`CriticData` holds the weights and is
-changed only by :func:`update`.
+changed only by the kernel :func:`update`, which allocates nothing (the Python controller and
+the compiled loop call the same code).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
 from .arrays import as_vector
+from .compiled.jit import kernel
+from .compiled.linalg import copy_matrix_to, copy_to, dot, eigh_to
 from .errors import DimensionError
 
-__all__ = ["basis_size", "basis_pairs", "sigma", "grad_sigma", "P_of_W", "W_of_P",
-           "initial_weights", "CriticParams", "CriticData", "hjb_residual", "weight_rate",
-           "update", "PAPER_W0"]
+__all__ = ["basis_size", "basis_pairs", "P_of_W", "W_of_P", "initial_weights", "CriticParams", "CriticData",
+           "CriticConstants", "CriticWork", "p_of_w", "hjb_residual", "update", "PAPER_W0"]
 
 #: The paper's initial critic weights for n = 2 (Table 1).
 PAPER_W0 = (20.0, 25.0, 30.0)
@@ -36,36 +40,33 @@ def basis_size(n: int) -> int:
 @lru_cache(maxsize=None)
 def basis_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Index arrays (I, J), each of length N, of the monomials m_I m_J, I <= J, lexicographic
-    (cached per n and read-only: they are used at every control tick)."""
+    (cached per n and read-only)."""
     I, J = np.triu_indices(n)
     I.setflags(write=False)
     J.setflags(write=False)
     return I, J
 
 
-def sigma(m: np.ndarray) -> np.ndarray:
-    """The quadratic basis sigma(m), shape (N,)."""
-    I, J = basis_pairs(m.shape[0])
-    return m[I] * m[J]
-
-
-def grad_sigma(m: np.ndarray) -> np.ndarray:
-    """d sigma / d m, shape (N, n): row (i, j) is m_j e_i + m_i e_j."""
-    n = m.shape[0]
-    I, J = basis_pairs(n)
-    G = np.zeros((I.size, n))
-    rows = np.arange(I.size)
-    G[rows, I] += m[J]
-    G[rows, J] += m[I]
-    return G
+@kernel
+def p_of_w(W, P):
+    """P(W) into P (n, n): the symmetric matrix with grad_sigma(m)^T W = P(W) m
+    (P_ii = 2 W_ii, P_ij = P_ji = W_ij)."""
+    n = P.shape[0]
+    r = 0
+    for i in range(n):
+        for j in range(i, n):
+            if i == j:
+                P[i, i] = 2.0 * W[r]
+            else:
+                P[i, j] = W[r]
+                P[j, i] = W[r]
+            r += 1
 
 
 def P_of_W(W: np.ndarray, n: int) -> np.ndarray:
-    """The symmetric matrix with grad_sigma(m)^T W = P(W) m: P_ii = 2 W_ii, P_ij = W_ij."""
-    I, J = basis_pairs(n)
+    """P(W), (n, n) (allocating, for tests and plots)."""
     P = np.zeros((n, n))
-    P[I, J] = W
-    P = P + P.T  # doubles the diagonal, mirrors the off-diagonal
+    p_of_w(np.ascontiguousarray(W, dtype=float), P)
     return P
 
 
@@ -79,11 +80,11 @@ def W_of_P(P: np.ndarray) -> np.ndarray:
 def initial_weights(n: int, W0=None) -> np.ndarray:
     """Initial critic weights for n joints.
 
-    n = 2 without ``W0``: the paper's [20, 25, 30]. For other n (the documented rule, SPEC 12):
-    diagonal weights W_ii spread linearly from 20 to 30 over the joints (P_ii from 40 to 60, as
-    in the paper), off-diagonal weights W_ij = 25 / (n - 1), which gives the paper's 25 at
-    n = 2 and keeps P(W0) diagonally dominant (off-diagonal row sum 25 < 40), hence positive
-    definite, for every n.
+    n = 2 without ``W0``: the paper's [20, 25, 30]. For other n
+    (docs/corrections.md#critic-initial-weights): diagonal weights W_ii spread linearly from 20
+    to 30 over the joints (P_ii from 40 to 60, as in the paper), off-diagonal weights
+    W_ij = 25 / (n - 1), which gives the paper's 25 at n = 2 and keeps P(W0) diagonally
+    dominant (off-diagonal row sum 25 < 40), hence positive definite, for every n.
     """
     if W0 is not None:
         return as_vector(W0, basis_size(n), "W0", where="critic initial weights").copy()
@@ -92,6 +93,47 @@ def initial_weights(n: int, W0=None) -> np.ndarray:
     I, J = basis_pairs(n)
     diag = np.linspace(20.0, 30.0, n)
     return np.where(I == J, diag[I], 25.0 / (n - 1))
+
+
+class CriticConstants(NamedTuple):
+    """The record the kernels read (see :class:`CriticParams`)."""
+
+    Q: float
+    R: float
+    rho: float
+    alpha_K: float
+    band: bool      # the eigenvalue-band projection
+    p_min: float
+    p_max: float
+
+
+class CriticData(NamedTuple):
+    """Mutable critic state: the weights W (N,) and the eigenvectors of P(W) (n, n) from the
+    last band test (they warm-start the next one); changed in place."""
+
+    W: np.ndarray
+    V: np.ndarray
+
+
+class CriticWork(NamedTuple):
+    """Scratch of :func:`update`: h, dW, W_new (N,); P_new, V2, dP, a, b (n, n); w, w2 (n,)."""
+
+    h: np.ndarray
+    dW: np.ndarray
+    W_new: np.ndarray
+    P_new: np.ndarray
+    V2: np.ndarray
+    dP: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    w: np.ndarray
+    w2: np.ndarray
+
+    @classmethod
+    def create(cls, n: int) -> "CriticWork":
+        N = basis_size(n)
+        return cls(*(np.zeros(N) for _ in range(3)), *(np.zeros((n, n)) for _ in range(5)), np.zeros(n),
+                   np.zeros(n))
 
 
 @dataclass(frozen=True)
@@ -111,8 +153,8 @@ class CriticParams:
     W0 : tuple of float
         Initial weights, length n(n+1)/2 (see :func:`initial_weights`).
     projection : bool
-        SPEC 6 [fix]: keep the eigenvalues of P(W) in [p_min, p_max] by zeroing the update that
-        would push them out.
+        Keep the eigenvalues of P(W) in [p_min, p_max] by zeroing the update that would push
+        them out.
     p_min, p_max : float
         The eigenvalue band.
     """
@@ -133,59 +175,87 @@ class CriticParams:
         W0 = initial_weights(self.n, self.W0 if len(self.W0) else None)
         object.__setattr__(self, "W0", tuple(float(w) for w in W0))
 
-    def create_data(self) -> "CriticData":
-        return CriticData(W=np.array(self.W0))
+    def create_data(self) -> CriticData:
+        return CriticData(W=np.array(self.W0), V=np.eye(self.n))
+
+    def constants(self) -> CriticConstants:
+        return CriticConstants(float(self.Q), float(self.R), float(self.rho), float(self.alpha_K),
+                               bool(self.projection), float(self.p_min), float(self.p_max))
 
 
-@dataclass
-class CriticData:
-    """Mutable critic state: the weights W, shape (N,)."""
-
-    W: np.ndarray
-
-
-def hjb_residual(params: CriticParams, W: np.ndarray, m: np.ndarray, u: np.ndarray,
-                 F_hat: np.ndarray, Mdot_a: np.ndarray) -> tuple[float, np.ndarray]:
-    """HJB residual (34): e_K = rho |F_hat|^2 + Q |m|^2 + R |u|^2 + W^T h, h = grad_sigma(m) Mdot_a.
-
-    Returns ``(e_K, h)`` with h of shape (N,).
-    """
-    h = grad_sigma(m) @ Mdot_a
-    e = params.rho * (F_hat @ F_hat) + params.Q * (m @ m) + params.R * (u @ u) + W @ h
-    return float(e), h
+@kernel
+def hjb_residual(params, W, m, u, F_hat, Mdot_a, h):
+    """HJB residual (34): returns e_K = rho |F_hat|^2 + Q |m|^2 + R |u|^2 + W^T h, with
+    h = grad_sigma(m) Mdot_a written into h (N,)."""
+    n = m.shape[0]
+    r = 0
+    for i in range(n):
+        for j in range(i, n):
+            h[r] = m[j] * Mdot_a[i] + m[i] * Mdot_a[j]
+            r += 1
+    return params.rho * dot(F_hat, F_hat) + params.Q * dot(m, m) + params.R * dot(u, u) + dot(W, h)
 
 
-def weight_rate(params: CriticParams, W: np.ndarray, m: np.ndarray, u: np.ndarray,
-                F_hat: np.ndarray, Mdot_a: np.ndarray) -> np.ndarray:
-    """Critic weight law (35): dW/dt = -alpha_K e_K h, projected onto the eigenvalue band of
-    P(W) when ``params.projection`` (an update that would lower lambda_min below p_min, or
-    raise lambda_max above p_max, is zeroed)."""
-    e, h = hjb_residual(params, W, m, u, F_hat, Mdot_a)
-    dW = -params.alpha_K * e * h
-    if params.projection:
-        eig, vec = np.linalg.eigh(P_of_W(W, params.n))
-        dP = P_of_W(dW, params.n)
-        lo, hi = vec[:, 0], vec[:, -1]
-        if (eig[0] <= params.p_min and lo @ dP @ lo < 0.0) or \
-                (eig[-1] >= params.p_max and hi @ dP @ hi > 0.0):
-            return np.zeros_like(dW)
-    return dW
+@kernel
+def _gershgorin(P):
+    """Bounds (lo, hi) on the eigenvalues of the symmetric P: every eigenvalue lies in [lo, hi]."""
+    n = P.shape[0]
+    lo, hi = np.inf, -np.inf
+    for i in range(n):
+        r = 0.0
+        for j in range(n):
+            if j != i:
+                r += abs(P[i, j])
+        lo = min(lo, P[i, i] - r)
+        hi = max(hi, P[i, i] + r)
+    return lo, hi
 
 
-def _band(W: np.ndarray, n: int) -> tuple[float, float]:
-    eig = np.linalg.eigvalsh(P_of_W(W, n))
-    return float(eig[0]), float(eig[-1])
+@kernel
+def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
+    """Explicit-Euler step of the weight law (35), dW/dt = -alpha_K e_K h, in place on
+    ``data.W``; P is P(W) (n, n).
 
-
-def update(params: CriticParams, data: CriticData, m, u, F_hat, Mdot_a, *, dt: float) -> None:
-    """Explicit-Euler step of (35) on ``data.W``. With ``params.projection`` a step that would
-    take lambda_min(P) below p_min (or lambda_max above p_max) further than it already is, is
-    not taken: the discrete form of the projection, which one large step cannot overshoot."""
-    W_new = data.W + dt * weight_rate(params, data.W, np.asarray(m), np.asarray(u),
-                                      np.asarray(F_hat), np.asarray(Mdot_a))
-    if params.projection:
-        lo, hi = _band(data.W, params.n)
-        lo_new, hi_new = _band(W_new, params.n)
-        if (lo_new < params.p_min and lo_new < lo) or (hi_new > params.p_max and hi_new > hi):
-            return
-    data.W = W_new
+    With ``params.band`` the update is projected onto the eigenvalue band of P(W): a rate that
+    would lower lambda_min below p_min (or raise lambda_max above p_max) at the band is zeroed,
+    and a step that would take lambda_min(P) below p_min (or lambda_max above p_max) further
+    than it already is, is not taken (the discrete form of the projection, which one large
+    step cannot overshoot). Gershgorin discs strictly inside the band decide both tests
+    without an eigendecomposition (the usual case)."""
+    n = m.shape[0]
+    W, V = data.W, data.V
+    h, dW, W_new, P_new, V2, dP, ea, eb, w, w2 = work
+    e = hjb_residual(params, W, m, u, F_hat, Mdot_a, h)
+    for r in range(W.shape[0]):
+        dW[r] = -params.alpha_K * e * h[r]
+        W_new[r] = W[r] + dt * dW[r]
+    if not params.band:
+        copy_to(W_new, W)
+        return
+    p_min, p_max = params.p_min, params.p_max
+    g_lo, g_hi = _gershgorin(P)
+    p_of_w(W_new, P_new)
+    n_lo, n_hi = _gershgorin(P_new)
+    if g_lo > p_min and g_hi < p_max and n_lo >= p_min and n_hi <= p_max:
+        copy_to(W_new, W)
+        return
+    eigh_to(P, V, w, ea, eb)
+    p_of_w(dW, dP)
+    qlo = qhi = 0.0  # v_lo^T dP v_lo and v_hi^T dP v_hi
+    for i in range(n):
+        slo = shi = 0.0
+        for j in range(n):
+            slo += dP[i, j] * V[j, 0]
+            shi += dP[i, j] * V[j, n - 1]
+        qlo += V[i, 0] * slo
+        qhi += V[i, n - 1] * shi
+    if (w[0] <= p_min and qlo < 0.0) or (w[n - 1] >= p_max and qhi > 0.0):
+        return  # dW = 0: W stays
+    if n_lo > p_min and n_hi < p_max:
+        copy_to(W_new, W)  # the new band is inside: the second test cannot fail
+        return
+    copy_matrix_to(V, V2)
+    eigh_to(P_new, V2, w2, ea, eb)
+    if (w2[0] < p_min and w2[0] < w[0]) or (w2[n - 1] > p_max and w2[n - 1] > w[n - 1]):
+        return
+    copy_to(W_new, W)

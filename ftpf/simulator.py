@@ -1,10 +1,11 @@
 """The constrained plant: KKT forward dynamics with Baumgarte stabilisation, actuator faults,
 fixed-step integrators and a zero-order hold of the commanded torque.
 
-Plant (eq. (1) with SPEC 1's sign): ``M a + h = tau + J^T lambda`` and ``J a = -gamma`` with
-``gamma = Jdot v + 2 alpha J v + beta^2 Phi``, solved by ``pin.forwardDynamics(model, data, q,
-v, tau, J, gamma)``; the applied torque is ``tau = u - F_a(t, u)`` and the measured contact
-force ``f_c = -lambda`` (the force the robot exerts along +grad Phi).
+Plant (eq. (1) with the sign of docs/corrections.md#contact-sign): ``M a + h = tau + J^T lambda``
+and ``J a = -gamma`` with ``gamma = Jdot v + 2 alpha J v + beta^2 Phi``, solved by
+``pin.forwardDynamics(model, data, q, v, tau, J, gamma)``; the applied torque is
+``tau = u - F_a(t, u)`` and the measured contact force ``f_c = -lambda`` (the force the robot
+exerts along +grad Phi).
 
 The :class:`Simulator` owns its ``pin.Data`` (controllers never see it) and its state; it is
 advanced with :meth:`Simulator.step` (one plant step) or :meth:`Simulator.hold` (one control

@@ -6,7 +6,7 @@ paper's two (Sec. IV):
 * :class:`PaperReferenceA`: q1d = sin 2t + 0.2 cos t, q2d = pi/3 (the elbow angle the wheel
   Phi_A fixes), f_d = 5;
 * :class:`PaperReferenceB`: q1d = cos t + 0.5 sin 2t and q2d from the wall, in relative angles
-  (SPEC 10 item 14): q2d = arccos((wall - l1 cos q1d) / l2) - q1d, f_d = 10 N; with
+  (docs/corrections.md#relative-angles): q2d = arccos((wall - l1 cos q1d) / l2) - q1d, f_d = 10 N; with
   ``relative=False`` the literal joint-space reading q2d = arccos((wall - l1 cos q1d) / l2).
 
 Both satisfy Phi(q_d) = 0, J v_d = 0 and J a_d + Jdot v_d = 0 for their constraint.
@@ -232,7 +232,7 @@ def _compiled_ik_unsupported(robot) -> str:
 
 
 class TaskSpaceReference(Reference):
-    """q_d(t), v_d, a_d from a tool path by inverse kinematics (issue 6), consistent with the
+    """q_d(t), v_d, a_d from a tool path by inverse kinematics (docs/assemblies.md), consistent with the
     constraint: Phi(q_d) = 0, J v_d = 0, J a_d + Jdot v_d = 0 to round-off when the path lies
     on the surface.
 

@@ -39,7 +39,8 @@ def test_shipped_name_resolves_like_the_path():
 
 
 def test_paper_arm_is_two_uniform_rods(paper_a):
-    """SPEC 11: l1 = l2 = 1 m, uniform 1 kg rods, COM at l/2, I_zz = m l^2/12, G = 0."""
+    """l1 = l2 = 1 m, uniform 1 kg rods, COM at l/2, I_zz = m l^2/12, G = 0
+    (docs/corrections.md#plant-parameters)."""
     data = paper_a.create_data()
     for q2 in (0.0, 0.7, np.pi / 3):
         q = np.array([0.3, q2])

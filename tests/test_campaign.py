@@ -15,7 +15,7 @@ pytest.importorskip("dask.distributed")
 
 from ftpf.campaign import (METRIC_COLUMNS, campaign_from_dict, expand, load_campaign, read_table,
                            run_campaign, scenario_of)
-from ftpf.campaign_report import summarize, write_report
+from ftpf.campaign.report import summarize, write_report
 from ftpf.cli import main
 from ftpf.errors import CampaignError
 

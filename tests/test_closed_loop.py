@@ -21,7 +21,7 @@ from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSp
                            with_overrides)
 from ftpf.trajectories import PaperReferenceB
 
-#: The observer's claim: the fault estimate follows within 1 s (SPEC 4: with Gamma_F = 56 M M^T
+#: The observer's claim: the fault estimate follows within 1 s (docs/corrections.md#observer-gain: with Gamma_F = 56 M M^T
 #: the B step is within 10 % after ~0.53 s).
 LOCK_TOL = 0.5  # N·m, 10 % of the 5 N·m step
 
@@ -57,7 +57,7 @@ def test_corrected_observer_recovers_a_constant_fault_within_1s():
 
 
 def test_paper_observer_gain_does_not_recover_within_1s():
-    """SPEC 10 item 6: alpha_F = 0.05 is far too slow for 1 kg links."""
+    """alpha_F = 0.05 is far too slow for 1 kg links (docs/corrections.md#observer-gain)."""
     s = _fault_at(paper_scenario("b", duration=2.5), onset=0.5)
     s = with_overrides(s, {"controller.switches": {"observer_gain": "paper"}})
     result = simulate(s)
@@ -85,7 +85,7 @@ def _hold_scenario(assembly, q0, normal, *, duration):
         faults=({"kind": "step", "joint": 1, "value": 2.0, "onset": duration / 2},),
         controller=ControllerSpec(kind="adp", mode="corrected", adp=AdpSpec(gain_scaling="inertia")),
         # 1 kHz: with the inertia-normalised law (gain_scaling = "inertia") the paper's gains
-        # hold any arm; without it, beyond two joints they needed a 0.1 ms loop (SPEC 12)
+        # hold any arm; without it, beyond two joints they needed a 0.1 ms loop (docs/corrections.md#inertia-scaling)
         simulation=SimulationSpec(duration=duration, control_rate=1000.0, gravity=(0.0, 0.0, 0.0)))
 
 
@@ -109,7 +109,7 @@ def test_baseline_runs_and_has_no_estimates():
 
 def test_baseline_with_inertia_scaling_holds_the_panda_at_1khz():
     """The baseline's torque gains, tuned on the paper's 1 kg arm, are far too stiff for the
-    Panda's wrist at 1 kHz; mapped through M_hat / m_ref they hold it (issue 6, item 2)."""
+    Panda's wrist at 1 kHz; mapped through M_hat / m_ref they hold it (docs/corrections.md#inertia-scaling)."""
     from ftpf.scenario import BaselineSpec, robot_from_spec
 
     spec = RobotSpec(assembly="", example="panda", lock=("panda_finger_joint1", "panda_finger_joint2"))
@@ -129,7 +129,8 @@ def test_baseline_with_inertia_scaling_holds_the_panda_at_1khz():
 
 
 def test_paper_mode_diverges_and_says_when():
-    """SPEC 10 items 1, 8, 11: the printed equations diverge; the run stops and keeps its data."""
+    """The printed equations diverge (docs/corrections.md#contact-sign, docs/corrections.md#g-hat,
+    docs/corrections.md#critic-band); the run stops and keeps its data."""
     result = simulate(paper_scenario("a", mode="paper", duration=5.0))
     assert not result.success
     assert result.message.startswith("diverged at t = ")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ftpf import fusion, identifier
 from ftpf.baselines import nominal_model
 from ftpf.controllers import MODES, switches_for_mode
 from ftpf.errors import ScenarioError
@@ -12,16 +13,27 @@ from ftpf.fusion import FusionParams
 from ftpf.identifier import IdentifierParams
 
 
+def _rbf(p, d, q):
+    D = np.zeros(d.Wf.shape)
+    f_hat, g_hat = np.zeros(p.nv), np.zeros(p.nv)
+    identifier.activations(p.constants(), q, D)
+    identifier.estimates(d, D, f_hat, g_hat)
+    return D, f_hat, g_hat
+
+
+def _learn(p, d, D, m, k_deq, u, tau, F, dt):
+    identifier.update(p.constants(), d, D, k_deq, m, u, tau, F, dt, np.zeros(d.Wf.shape))
+
+
 @pytest.mark.parametrize("n", [2, 5])
 def test_identifier_laws_match_a_plain_loop(n):
     rng = np.random.default_rng(n)
     p = IdentifierParams(nv=n, centres=(-1.0, 0.0, 1.0, 2.0), g_mode="adapt")
     d = p.create_data()
-    d.Wf, d.Wg = rng.standard_normal(d.Wf.shape), rng.standard_normal(d.Wg.shape)
+    d.Wf[:], d.Wg[:] = rng.standard_normal(d.Wf.shape), rng.standard_normal(d.Wg.shape)
     q, m, u, tau, F = (rng.standard_normal(n) for _ in range(5))
     k_deq, dt = np.full(n, 1.1), 1e-3
-    D = p.activations(q)
-    f_hat, g_hat = p.estimates(d, D)
+    D, f_hat, g_hat = _rbf(p, d, q)
     Wf_ref, Wg_ref = d.Wf.copy(), d.Wg.copy()
     for i in range(n):
         for j, c in enumerate(p.centres):
@@ -31,7 +43,7 @@ def test_identifier_laws_match_a_plain_loop(n):
             Wg_ref[i, j] += dt * p.alpha_g * k_deq[i] * m[i] * Dij * (u[i] + tau[i] - F[i])
         assert f_hat[i] == pytest.approx(sum(d.Wf[i, j] * D[i, j] for j in range(4)))
         assert g_hat[i] == pytest.approx(sum(d.Wg[i, j] * D[i, j] for j in range(4)))
-    p.update(d, D, m, k_deq, u, tau, F, dt=dt)
+    _learn(p, d, D, m, k_deq, u, tau, F, dt)
     np.testing.assert_allclose(d.Wf, Wf_ref)
     np.testing.assert_allclose(d.Wg, Wg_ref)
 
@@ -40,14 +52,26 @@ def test_frozen_and_projected_g_hat():
     p = IdentifierParams(nv=2, g_mode="frozen")
     d = p.create_data()
     Wg0 = d.Wg.copy()
-    D = p.activations(np.zeros(2))
-    p.update(d, D, np.ones(2), np.ones(2), -100 * np.ones(2), np.zeros(2), np.zeros(2), dt=1.0)
+    D = _rbf(p, d, np.zeros(2))[0]
+    _learn(p, d, D, np.ones(2), np.ones(2), -100 * np.ones(2), np.zeros(2), np.zeros(2), 1.0)
     np.testing.assert_array_equal(d.Wg, Wg0)
     p = IdentifierParams(nv=2, g_mode="projected", g_min=1.0)
     d = p.create_data()
-    for _ in range(100):  # m u < 0 drives g_hat down (SPEC 5): the band stops it
-        p.update(d, D, np.ones(2), np.ones(2), -10 * np.ones(2), np.zeros(2), np.zeros(2), dt=1e-2)
-    assert np.all(p.estimates(d, D)[1] >= 1.0)
+    for _ in range(100):  # m u < 0 drives g_hat down (docs/corrections.md#g-hat): the band stops it
+        _learn(p, d, D, np.ones(2), np.ones(2), -10 * np.ones(2), np.zeros(2), np.zeros(2), 1e-2)
+    assert np.all(_rbf(p, d, np.zeros(2))[2] >= 1.0)
+
+
+def _deviation(p, data, e, de, J):
+    m_motion, m_force = np.zeros(p.nv), np.zeros(p.nv)
+    fusion.deviation_parts(p.constants(), data, e, de, J, m_motion, m_force)
+    return m_motion + m_force
+
+
+def _torque_error(p, J, f_c, f_d):
+    e_tau = np.zeros(p.nv)
+    fusion.torque_error(p.constants(), J, f_c, f_d, e_tau)
+    return e_tau
 
 
 def test_fusion_forms():
@@ -58,13 +82,13 @@ def test_fusion_forms():
     scalar = FusionParams.make(3, 1, k_deq=1.1, k_eq=6.4, k_tau=4.1, force_integral="scalar")
     dj, ds = joint.create_data(), scalar.create_data()
     assert dj.I.shape == (3,) and ds.I.shape == (1,)
-    dj.I = dj.I + joint.integral_rate(J, f_c, f_d)
-    ds.I = ds.I + scalar.integral_rate(J, f_c, f_d)
-    # with J fixed the two forms agree (SPEC 3: configuration A)
-    np.testing.assert_allclose(joint.deviation(dj, e, de, J), scalar.deviation(ds, e, de, J))
-    np.testing.assert_allclose(joint.torque_error(J, f_c, f_d), J.T @ (f_c - f_d))
+    fusion.integrate_force(joint.constants(), dj, J, f_c, f_d, 1.0)
+    fusion.integrate_force(scalar.constants(), ds, J, f_c, f_d, 1.0)
+    # with J fixed the two forms agree (docs/corrections.md#force-integral: configuration A)
+    np.testing.assert_allclose(_deviation(joint, dj, e, de, J), _deviation(scalar, ds, e, de, J))
+    np.testing.assert_allclose(_torque_error(joint, J, f_c, f_d), J.T @ (f_c - f_d))
     literal = FusionParams.make(3, 1, k_deq=1.1, k_eq=6.4, k_tau=4.1, contact_sign="literal")
-    np.testing.assert_allclose(literal.torque_error(J, f_c, f_d), J.T @ (-f_c - f_d))
+    np.testing.assert_allclose(_torque_error(literal, J, f_c, f_d), J.T @ (-f_c - f_d))
     with pytest.raises(ScenarioError, match="k_eq"):
         FusionParams.make(3, 1, k_deq=1.1, k_eq=[1, 2], k_tau=4.1)
 

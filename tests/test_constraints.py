@@ -72,8 +72,9 @@ def test_paper_constraints_match_finite_differences(paper_a):
 
 
 def test_phi_a_is_the_cylinder_of_radius_sqrt3_about_the_base(paper_a):
-    """SPEC 11: Phi_A = cos q2 - 1/2 = (|p|^2 - 3)/2 for l1 = l2 = 1: the same function as the
-    squared-form cylinder, and the distance form up to the scale |p| = sqrt(3) on the surface."""
+    """Phi_A = cos q2 - 1/2 = (|p|^2 - 3)/2 for l1 = l2 = 1 with relative angles
+    (docs/corrections.md#relative-angles): the same function as the squared-form cylinder, and
+    the distance form up to the scale |p| = sqrt(3) on the surface."""
     data = paper_a.create_data()
     A = paper_constraint_a(paper_a)
     sq = Cylinder(paper_a, point=[0, 0, 0], axis=[0, 0, 1], radius=np.sqrt(3), form="squared")

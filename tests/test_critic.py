@@ -1,13 +1,14 @@
 """Critic NN: gradient of the quadratic basis against finite differences for n = 1..7,
-P(W) m = grad_sigma^T W, vectorised laws against a plain-loop reference, projection."""
+P(W) m = grad_sigma^T W, the kernels against the printed equations, projection."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from ftpf.critic import (CriticParams, P_of_W, W_of_P, basis_size, grad_sigma, hjb_residual,
-                         initial_weights, sigma, update, weight_rate)
+from ftpf.critic import CriticParams, CriticWork, P_of_W, W_of_P, basis_size, hjb_residual, initial_weights, update
+
+from .reference.critic import grad_sigma, sigma
 
 FD_H = 1e-6
 #: sigma is quadratic, so the central difference is exact up to round-off eps |m| / h.
@@ -69,14 +70,22 @@ def test_weight_law_matches_the_printed_equations(n):
     p = CriticParams(n=n)
     W, m, u, F, Md = (rng.standard_normal(basis_size(n)), rng.standard_normal(n), rng.standard_normal(n),
                       rng.standard_normal(n), rng.standard_normal(n))
-    e, h = hjb_residual(p, W, m, u, F, Md)
+    h = np.zeros(basis_size(n))
+    e = hjb_residual(p.constants(), W, m, u, F, Md, h)
     h_ref = _loop_grad(m) @ Md
     e_ref = p.rho * sum(F**2) + p.Q * sum(m**2) + p.R * sum(u**2) + sum(W * h_ref)
     assert e == pytest.approx(e_ref)
-    np.testing.assert_allclose(weight_rate(p, W, m, u, F, Md), -p.alpha_K * e_ref * h_ref)
+    np.testing.assert_allclose(h, h_ref, atol=1e-14)
     data = p.create_data()
-    update(p, data, m, u, F, Md, dt=1e-3)
-    np.testing.assert_allclose(data.W, np.array(p.W0) + 1e-3 * weight_rate(p, np.array(p.W0), m, u, F, Md))
+    W0 = data.W.copy()
+    e0 = p.rho * sum(F**2) + p.Q * sum(m**2) + p.R * sum(u**2) + W0 @ h_ref
+    _step(p, data, m, u, F, Md, 1e-3)
+    np.testing.assert_allclose(data.W, W0 + 1e-3 * (-p.alpha_K * e0 * h_ref))
+
+
+def _step(p, data, m, u, F, Md, dt):
+    """One Euler step of the critic kernel (P(W) and the scratch made here)."""
+    update(p.constants(), data, P_of_W(data.W, p.n), m, u, F, Md, dt, CriticWork.create(p.n))
 
 
 def test_projection_stops_lambda_min_at_the_band():
@@ -87,13 +96,13 @@ def test_projection_stops_lambda_min_at_the_band():
     lam_min = []
     for _ in range(2000):
         m = rng.standard_normal(n)
-        update(p, data, m, 0.5 * rng.standard_normal(n), np.ones(n), -10 * m, dt=1e-3)
+        _step(p, data, m, 0.5 * rng.standard_normal(n), np.ones(n), -10 * m, 1e-3)
         lam_min.append(np.linalg.eigvalsh(P_of_W(data.W, n))[0])
     free = CriticParams(n=n, alpha_K=0.05)
     fdata = free.create_data()
     rng = np.random.default_rng(0)
     for _ in range(2000):
         m = rng.standard_normal(n)
-        update(free, fdata, m, 0.5 * rng.standard_normal(n), np.ones(n), -10 * m, dt=1e-3)
+        _step(free, fdata, m, 0.5 * rng.standard_normal(n), np.ones(n), -10 * m, 1e-3)
     assert np.linalg.eigvalsh(P_of_W(fdata.W, n))[0] < 15.0 - 1.0  # the paper law drifts below
     assert min(lam_min) >= 15.0  # the projected one stops at the band

@@ -1,4 +1,4 @@
-"""The shipped n-joint scenarios (issue 6) hold their documented bounds (docs/assemblies.md).
+"""The shipped n-joint scenarios hold their documented bounds (docs/assemblies.md).
 
 Each runs for 2 s with the fault moved from 10 s to 1 s, so that the fault estimate can be
 checked inside the window (errors over [0.5 s, 2 s]), and for the full 20 s against the

@@ -1,4 +1,4 @@
-"""Task-space references by IK (issue 6, item 1): consistency with the constraint on random
+"""Task-space references by IK (docs/assemblies.md): consistency with the constraint on random
 kit robots, and clear failures for unreachable or singular paths."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from ftpf.trajectories import CirclePath, LinePath, TaskSpaceReference
 
 from .conftest import random_chain
 
-#: The issue's bound for Phi(q_d), J v_d and J a_d + Jdot v_d; measured ~1e-15 (round-off).
+#: The bound for Phi(q_d), J v_d and J a_d + Jdot v_d; measured ~1e-15 (round-off).
 CONSISTENCY_TOL = 1e-8
 
 

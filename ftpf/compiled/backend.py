@@ -15,31 +15,40 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..digital import ControlGrid, divergence
 from ..results import Result
 from ..scenario import scenario_to_dict
 from ..simulator import Simulator
-from . import loop as K
 from .chain import chain_arrays, unsupported_joint
+from .controllers import ControllerRecord, record
+from .loop import Logs, LoopSettings, Measurement, Plant, Reference, run, time_controller
+from .plant import ConstraintKind, ConstraintModel, FaultKind, FaultTable, Status
 
-_FAULT_KINDS = {"bias": K.F_CONST, "step": K.F_CONST, "ramp": K.F_RAMP, "sinusoid": K.F_SINUSOID,
-                "intermittent": K.F_INTERMITTENT, "loss_of_effectiveness": K.F_LOE}
+_FAULT_KINDS = {"bias": FaultKind.CONSTANT, "step": FaultKind.CONSTANT, "ramp": FaultKind.RAMP,
+                "sinusoid": FaultKind.SINUSOID, "intermittent": FaultKind.INTERMITTENT,
+                "loss_of_effectiveness": FaultKind.LOSS_OF_EFFECTIVENESS}
 
 
-def _constraint_arrays(scenario, built):
+def _environment(scenario, built) -> ConstraintModel | None:
+    """The scalar environment as the kernel's record (None: not a kind it knows)."""
     from ..constraints import Cylinder, Plane, Sphere
 
     env, c = scenario.environment, built.constraint
-    cP, ci = np.eye(3), np.array([0, 1], dtype=np.int64)
+    blank = dict(i=0, j=1, l1=0.0, l2=0.0, offset=0.0, normal=np.zeros(3), center=np.zeros(3), radius=0.0,
+                 P=np.eye(3))
     if env.kind == "paper_a":
-        return K.C_PAPER_A, np.array([env.l1, env.l2, env.offset, 0.0]), cP, ci
+        return ConstraintModel(kind=ConstraintKind.PAPER_A, **{**blank, "l1": env.l1, "l2": env.l2,
+                                                               "offset": env.offset})
     if env.kind in ("paper_b", "paper_b_literal"):
-        kind = K.C_PAPER_B if env.kind == "paper_b" else K.C_PAPER_B_LITERAL
-        return kind, np.array([env.l1, env.l2, env.wall, 0.0]), cP, ci
+        kind = ConstraintKind.PAPER_B if env.kind == "paper_b" else ConstraintKind.PAPER_B_LITERAL
+        return ConstraintModel(kind=kind, **{**blank, "l1": env.l1, "l2": env.l2, "offset": env.wall})
     if isinstance(c, Plane):
-        return K.C_PLANE, np.array([*c.normal, c.offset]), cP, ci
+        return ConstraintModel(kind=ConstraintKind.PLANE, **{**blank, "normal": np.array(c.normal, dtype=float),
+                                                             "offset": float(c.offset)})
     if isinstance(c, (Sphere, Cylinder)):
-        kind = K.C_RADIAL_SQUARED if c.form == "squared" else K.C_RADIAL_DISTANCE
-        return kind, np.array([*c.center, c.radius]), np.array(c._P, dtype=float), ci
+        kind = ConstraintKind.RADIAL_SQUARED if c.form == "squared" else ConstraintKind.RADIAL_DISTANCE
+        return ConstraintModel(kind=kind, **{**blank, "center": np.array(c.center, dtype=float),
+                                             "radius": float(c.radius), "P": np.array(c._P, dtype=float)})
     return None
 
 
@@ -56,64 +65,45 @@ def unsupported(scenario, built) -> str:
             return reason
     if any(s.kind not in _FAULT_KINDS for s in built.faults.specs):
         return "a lock fault changes the constraint set during the run"
-    if built.constraint.k != 1 or _constraint_arrays(scenario, built) is None:
+    if built.constraint.k != 1 or _environment(scenario, built) is None:
         return f"the environment '{scenario.environment.kind}' is not a scalar kind the kernel knows"
     return ""
 
 
-def _fault_arrays(faults):
+def _fault_table(faults) -> FaultTable:
     specs = faults.specs
-    fk = np.array([_FAULT_KINDS[s.kind] for s in specs], dtype=np.int64)
-    fj = np.array([s.joint for s in specs], dtype=np.int64)
-    ff = np.zeros((len(specs), 6))
+    F = len(specs)
+    col = {name: np.zeros(F) for name in FaultTable._fields}
+    col["kind"] = np.array([int(_FAULT_KINDS[s.kind]) for s in specs], dtype=np.int64)
+    col["joint"] = np.array([s.joint for s in specs], dtype=np.int64)
     for r, s in enumerate(specs):
-        ff[r, 0] = s.onset
-        ff[r, 1] = math.inf if s.end is None else s.end
-        if s.kind in ("bias", "step"):
-            ff[r, 2] = s.value
-        elif s.kind == "ramp":
-            ff[r, 2:4] = s.rate, (-1.0 if s.limit is None else s.limit)
+        col["onset"][r] = s.onset
+        col["end"][r] = math.inf if s.end is None else s.end
+        if s.kind in ("bias", "step", "intermittent"):
+            col["value"][r] = s.value
+        if s.kind == "ramp":
+            col["rate"][r], col["limit"][r] = s.rate, (-1.0 if s.limit is None else s.limit)
         elif s.kind == "sinusoid":
-            ff[r, 2:6] = s.amplitude, s.omega, s.phase, s.offset
+            col["amplitude"][r], col["omega"][r], col["phase"][r], col["bias"][r] = \
+                s.amplitude, s.omega, s.phase, s.offset
         elif s.kind == "intermittent":
-            ff[r, 2:5] = s.value, s.on_time, s.off_time
-        else:
-            ff[r, 2] = s.kappa
-    return fk, fj, ff
-
-
-def _baseline_arrays(ctrl):
-    p = ctrl.params
-    fp = np.array([p.Lambda, p.K_s, p.k_r, p.phi, p.k_i, p.m_ref], dtype=float)
-    ip = np.zeros(9, dtype=np.int64)
-    ip[7], ip[8] = p.gain_scaling == "inertia", 1
-    none = np.zeros(ctrl.nv)
-    return fp, ip, none, none, none, np.zeros(1)
-
-
-def _controller_arrays(ctrl):
-    if ctrl.kind == "baseline":
-        return _baseline_arrays(ctrl)
-    p, sw, fu = ctrl.params, ctrl.params.switches, ctrl.fusion
-    fp = np.array([p.R, p.Q, p.rho, p.alpha_K, p.p_min, p.p_max, p.alpha1, p.alpha2, p.alpha_F, p.gamma_F,
-                   p.width, p.alpha_f, p.alpha_g, p.g_min, p.g_max, p.m_ref], dtype=float)
-    ip = np.array([fu.force_integral == "scalar", fu.contact_sign == "physical", sw.observer_gain == "inertia",
-                   sw.observer_model == "rigid", {"adapt": 0, "frozen": 1, "projected": 2}[sw.g_hat],
-                   bool(sw.critic_band), bool(sw.fault_ff), p.gain_scaling == "inertia", 0], dtype=np.int64)
-    return fp, ip, np.array(fu.k_deq), np.array(fu.k_eq), np.array(fu.k_tau), np.array(ctrl.identifier.centres)
+            col["on_time"][r], col["off_time"][r] = s.on_time, s.off_time
+        elif s.kind == "loss_of_effectiveness":
+            col["kappa"][r] = s.kappa
+    return FaultTable(**col)
 
 
 def _message(status, t_tick, t_stage, value, q, u, v, spec) -> str:
     """The Python loop's message for the kernel's status, from the same builders (q, u, v: the
     last logged tick)."""
-    from ..closed_loop import _divergence
     from ..simulator import nonfinite_acceleration_error, nonfinite_state_error, rank_loss_error
 
-    if status in (K.DIVERGED_TORQUE, K.DIVERGED_VELOCITY, K.NONFINITE_TORQUE, K.NONFINITE_VELOCITY):
-        return f"diverged at t = {t_tick:.4f} s: {_divergence(u, v, spec)}"
-    if status == K.RANK_LOSS:
+    if status in (Status.DIVERGED_TORQUE, Status.DIVERGED_VELOCITY, Status.NONFINITE_TORQUE,
+                  Status.NONFINITE_VELOCITY):
+        return f"diverged at t = {t_tick:.4f} s: {divergence(u, v, spec)}"
+    if status == Status.RANK_LOSS:
         exc = rank_loss_error(value, t_stage, q)
-    elif status == K.NONFINITE_ACCEL:
+    elif status == Status.NONFINITE_ACCEL:
         exc = nonfinite_acceleration_error(t_stage, q)
     else:
         exc = nonfinite_state_error(t_stage)
@@ -122,58 +112,47 @@ def _message(status, t_tick, t_stage, value, q, u, v, spec) -> str:
 
 @dataclass
 class Packed:
-    """A built scenario as the kernel's arrays (see :func:`ftpf.compiled.loop.run`)."""
+    """A built scenario as the kernel's records (see :func:`ftpf.compiled.loop.run`)."""
 
-    n_ticks: int
-    Tc: float
-    model: tuple    # the plant's chain model (ftpf.compiled.chain.chain_arrays)
-    cmodel: tuple   # the controller's
-    cons: tuple     # (kind, cf, cP, ci)
-    faults: tuple   # (fk, fj, ff)
-    ref: tuple      # (q_d, v_d, a_d, f_d), (T, ...) each
-    noise: np.ndarray
-    filt: tuple     # (coefficients (2 nv + k,), last outputs): ftpf.filtering; empty without a filter
-    effort: np.ndarray  # the actuators' saturation, N·m per joint; empty without
-    state: tuple    # (I, x1, x2, F_hat, Wf, Wg, W, eigenvectors of P(W)), the controller's initial state
-    gains: tuple    # (kd, ke, kt, centres, fp, ip)
-    x: np.ndarray   # the plant record (q, v, f_c, phi, t)
+    settings: LoopSettings
+    plant: Plant
+    cmodel: tuple                       # the controller's chain model
+    adp: ControllerRecord | None        # the controller: one of the two
+    baseline: ControllerRecord | None
+    ref: Reference
+    meas: Measurement
+    x: np.ndarray                       # the plant record (q, v, f_c, phi, t)
 
 
 def pack(scenario, built) -> Packed:
-    """The kernel's arrays for a built scenario (the reference sampled on the control grid,
+    """The kernel's records for a built scenario (the reference sampled on the control grid,
     the noise drawn from the run's stream)."""
     spec = scenario.simulation
     robot, ctrl, ref = built.robot, built.controller, built.reference
     sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     rec = sim.reset(built.q0, built.v0)  # the Python checks of the initial state, and its record
-    Tc = 1.0 / spec.control_rate
-    n_ticks = int(round(spec.duration * spec.control_rate))
+    grid = ControlGrid.of(spec)
     nv, k = robot.nv, built.constraint.k
-    T = n_ticks + 1
-    refs = tuple(np.ascontiguousarray(a, dtype=float) for a in ref.grid(np.arange(T) * Tc))
+    refs = Reference(*(np.ascontiguousarray(a, dtype=float) for a in ref.grid(grid.times)))
     if built.noise is not None:
-        z = built.noise.rng.standard_normal((T, 2 * nv + k))
+        z = built.noise.rng.standard_normal((grid.n_ticks + 1, 2 * nv + k))
         noise = z * np.concatenate([built.noise.std_q, built.noise.std_v, built.noise.std_f])
     else:
         noise = np.zeros((0, 2 * nv + k))
     f = built.filter
     fa = np.concatenate([f.a_q, f.a_v, f.a_f]) if f is not None else np.zeros(0)
     frame = getattr(built.constraint, "frame_id", robot.tool_frame_id)
-    d = ctrl.create_data(built.q0, built.v0)
-    if ctrl.kind == "baseline":  # the force integral; no observer (F_hat NaN), no critic
-        empty = np.zeros((nv, 0))
-        state = (d.I.astype(float).copy(), built.q0.copy(), built.v0.copy(), np.full(nv, np.nan), empty, empty.copy(),
-                 np.zeros(0), np.eye(nv))
-    else:
-        state = (d.fusion.I.astype(float).copy(), d.observer.x1.copy(), d.observer.x2.copy(),
-                 d.observer.F_hat.copy(), d.identifier.Wf.copy(), d.identifier.Wg.copy(), d.critic.W.copy(),
-                 np.eye(nv))
-    fp, ip, kd, ke, kt, centres = _controller_arrays(ctrl)
-    return Packed(n_ticks=n_ticks, Tc=Tc, model=chain_arrays(sim.model, frame),
-                  cmodel=chain_arrays(ctrl.model, frame), cons=_constraint_arrays(scenario, built),
-                  faults=_fault_arrays(built.faults), ref=refs, noise=noise, filt=(fa, np.zeros(2 * nv + k)),
-                  effort=np.array(built.sim_params.effort_limit, dtype=float), state=state,
-                  gains=(kd, ke, kt, centres, fp, ip),
+    p = built.sim_params
+    settings = LoopSettings(grid.n_ticks, grid.Tc, int(spec.substeps), p.integrator == "euler",
+                            float(p.baumgarte_alpha), float(p.baumgarte_beta), float(p.rank_tol),
+                            float(spec.max_torque), float(spec.max_velocity))
+    env = _environment(scenario, built)
+    plant = Plant(chain_arrays(sim.model, frame), env, _fault_table(built.faults),
+                  np.array(p.effort_limit, dtype=float))
+    rec_ctrl = record(ctrl, built.q0, built.v0)
+    adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
+    return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,
+                  baseline=baseline, ref=refs, meas=Measurement(noise, fa, np.zeros(2 * nv + k)),
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]))
 
 
@@ -183,36 +162,31 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     t_wall = time.perf_counter()
     P = pack(scenario, built)
     nv, k, N = built.robot.nv, built.constraint.k, built.controller.n_critic
-    n_ticks, Tc, T = P.n_ticks, P.Tc, P.n_ticks + 1
-    logs = {"q": np.full((T, nv), np.nan), "v": np.full((T, nv), np.nan), "tau": np.full((T, nv), np.nan),
-            "f_c": np.full((T, k), np.nan), "fault": np.full((T, nv), np.nan),
-            "fault_hat": np.full((T, nv), np.nan), "W_K": np.full((T, N), np.nan), "phi": np.full((T, k), np.nan)}
-    p = built.sim_params
+    n_ticks, Tc = P.settings.n_ticks, P.settings.Tc
+    T = n_ticks + 1
+    logs = Logs(*(np.full((T, size), np.nan) for size in (nv, nv, nv, k, nv, nv, N, k)))
     chunk = T
     if progress is not None:
         chunk = max(1, n_ticks // 100)
     if monitor is not None:
         chunk = min(chunk, max(1, int(round(spec.control_rate / getattr(monitor, "rate", 30.0)))))
-    i, status, t_fail, value = 0, K.OK, 0.0, 0.0
+    i, status, t_fail, value = 0, Status.OK, 0.0, 0.0
     t_loop = time.perf_counter()
-    while i < T and status == K.OK:
+    while i < T and status == Status.OK:
         i1 = min(T, i + chunk)
-        i, status, t_fail, value = K.run(
-            i, i1, n_ticks, Tc, spec.substeps, p.integrator == "euler", P.x, P.model, P.cmodel, *P.cons,
-            *P.faults, p.baumgarte_alpha, p.baumgarte_beta, p.rank_tol, *P.ref, P.noise, *P.filt, P.state,
-            *P.gains, P.effort, spec.max_torque, spec.max_velocity, logs["q"], logs["v"], logs["tau"], logs["f_c"],
-            logs["fault"], logs["fault_hat"], logs["W_K"], logs["phi"])
-        if status == K.OK and i < T:
+        i, status, t_fail, value = run(i, i1, P.x, P.settings, P.plant, P.cmodel, P.adp, P.baseline, P.ref, P.meas,
+                                       logs)
+        if status == Status.OK and i < T:
             if progress is not None:
                 progress(i - 1, n_ticks)
             if monitor is not None:
-                monitor((i - 1) * Tc, P.x[:nv].copy(), P.x[2 * nv:2 * nv + k].copy(), logs["fault"][i - 1])
+                monitor((i - 1) * Tc, P.x[:nv].copy(), P.x[2 * nv:2 * nv + k].copy(), logs.fault[i - 1])
     t_end = time.perf_counter()
-    success = status == K.OK
+    success = status == Status.OK
     message = f"completed {spec.duration:g} s" if success else _message(
-        status, (i - 1) * Tc, t_fail, value, logs["q"][i - 1], logs["tau"][i - 1], logs["v"][i - 1], spec)
-    arrays = {name: a[:i] for name, a in logs.items()}
-    arrays.update(t=np.arange(i) * Tc, q_d=P.ref[0][:i], v_d=P.ref[1][:i], f_d=P.ref[3][:i])
+        status, (i - 1) * Tc, t_fail, value, logs.q[i - 1], logs.tau[i - 1], logs.v[i - 1], spec)
+    arrays = {name: a[:i] for name, a in logs._asdict().items()}
+    arrays.update(t=np.arange(i) * Tc, q_d=P.ref.q_d[:i], v_d=P.ref.v_d[:i], f_d=P.ref.f_d[:i])
     return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                   wall_time=t_end - t_wall, timing={"backend": "compiled", "loop_s": t_end - t_loop,
                                                     "setup_s": t_loop - t_wall, "ticks": i})
@@ -221,10 +195,14 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
 def controller_step_seconds(scenario, built, result) -> float:
     """Seconds per compiled controller step, timed along the states of ``result`` (a run
     of ``scenario``): the kernel's law alone, as the benchmark reports it."""
-    P = pack(scenario, built)
     n = len(result)
-    args = (result.q, result.v, result.f_c, *P.ref, P.Tc, P.cmodel, *P.cons, *P.gains)
-    K.time_controller(2, tuple(a.copy() for a in P.state), *args)  # compile outside the timing
-    t0 = time.perf_counter()
-    K.time_controller(n, P.state, *args)
-    return (time.perf_counter() - t0) / max(1, n)
+
+    def timed(count):
+        P = pack(scenario, built)  # a fresh controller state each time
+        args = (P.cmodel, P.plant.env, P.adp, P.baseline, result.q, result.v, result.f_c, P.ref, P.settings.Tc)
+        t0 = time.perf_counter()
+        time_controller(count, *args)
+        return time.perf_counter() - t0
+
+    timed(2)  # compile outside the timing
+    return timed(n) / max(1, n)

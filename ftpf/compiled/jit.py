@@ -21,4 +21,7 @@ try:
 except ImportError:  # numba moved its internals
     NO_REFCOUNT = False
 
-kernel = njit(cache=True, _nrt=False) if NO_REFCOUNT else njit(cache=True)
+#: error_model="numpy": a division by zero gives inf or NaN, as in numpy, which the loop's
+#: finiteness checks then report, instead of raising ZeroDivisionError from inside a kernel.
+kernel = njit(cache=True, _nrt=False, error_model="numpy") if NO_REFCOUNT else \
+    njit(cache=True, error_model="numpy")

@@ -21,6 +21,21 @@ def dot(a, b):
 
 
 @kernel
+def copy_to(src, dst):
+    """dst[:] = src for vectors (a slice assignment may allocate: it checks for overlap)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@kernel
+def copy_matrix_to(src, dst):
+    """dst[:, :] = src."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@kernel
 def mv_to(A, x, y):
     """y = A x for a small dense A (no BLAS call: faster at these sizes)."""
     n, m = A.shape

@@ -1,18 +1,12 @@
-"""Fault campaigns and parameter sweeps: many runs of one base scenario, on Dask.
+"""The campaign file: its schema, its runs and checking them.
 
 A campaign file (TOML, see ``docs/campaigns.md``) names a base scenario, fixed overrides
 (``[set]``), the axes to sweep (``[axes]``, each a dotted scenario key with a list of values
-or a range) and the seeds; :func:`expand` turns it into :class:`Run` s, full factorial or
+or a range) and the seeds; :func:`load_campaign` / :func:`campaign_from_dict` read it into a
+:class:`CampaignSpec` and :func:`expand` turns it into :class:`Run` s, full factorial or
 sampled at random from a seed. Every run is checked before anything runs (:func:`validate`):
-an unknown key or a bad value fails naming the field and the axis value.
-
-:func:`run_campaign` sends each run as one task to a ``dask.distributed`` cluster (a
-``LocalCluster`` of worker processes, or the scheduler of a running cluster). A task returns
-one row of metrics (:func:`execute`); the client appends it to ``table.csv`` as it arrives and
-syncs the file, so an interrupted campaign keeps every finished run and ``resume`` runs only
-the missing ones. A run that diverges or raises is a row with its status and message. A task
-whose worker is lost is retried by Dask (``retries``), and a run that still fails to come back
-gets no row: the next ``resume`` runs it.
+an unknown key or a bad value fails naming the field and the axis value. :func:`scenario_of`
+is the resolved scenario of a run, :func:`label` an axis value as a table cell.
 
 Special axis keys besides the scenario's dotted keys:
 
@@ -22,35 +16,31 @@ Special axis keys besides the scenario's dotted keys:
   the run;
 * the seeds (top-level ``seeds``) set ``simulation.seed``, which draws the measurement noise,
   the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.noise`).
+
+The metric columns live here too (``report.metric`` must name one of them); the rest of the
+results table is :mod:`ftpf.campaign.table`.
 """
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import itertools
 import json
 import math
-import os
-import sys
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write_text
-from .errors import CampaignError, FtpfError
+from ..errors import CampaignError, FtpfError
 
 __all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict", "expand", "validate",
-           "execute", "run_campaign", "read_table", "METRIC_COLUMNS", "CampaignOutcome"]
+           "scenario_of", "label", "METRIC_COLUMNS", "TOP_KEYS", "REPORT_KEYS", "SAMPLING"]
 
 TOP_KEYS = ("name", "description", "base", "sampling", "samples", "sampling_seed", "seeds",
             "save_results", "settle", "post_delay", "set", "axes", "report")
 REPORT_KEYS = ("heatmap", "metric")
 SAMPLING = ("factorial", "random")
-TABLE = "table.csv"
 
 #: Metric columns of every row (max over joints / contact rows / faulty joints), see
 #: docs/campaigns.md. Pre-fault window [settle, onset], post-fault [onset + post_delay, end]
@@ -59,9 +49,6 @@ TABLE = "table.csv"
 METRIC_COLUMNS = ("joint_rms_pre", "joint_max_pre", "joint_rms_post", "joint_max_post",
                   "force_rms_pre", "force_max_pre", "force_rms_post", "force_max_post",
                   "fault_rms_error", "fault_lock_time", "peak_torque", "max_abs_phi", "sim_time")
-ROW_COLUMNS = ("run_id", "index", "status", "message", "scenario", "controller", "fault_kind",
-               "seed")
-TAIL_COLUMNS = ("wall_s", "worker")
 
 
 def _fail(what: str, where: str, hint: str):
@@ -298,7 +285,7 @@ def _base_path(name: str, source: str) -> str:
 
 def scenario_of(run: Run, source: str = ""):
     """The resolved :class:`~ftpf.scenario.Scenario` of a run."""
-    from .scenario import load_scenario, scenario_from_dict, scenario_to_dict, with_overrides
+    from ..scenario import load_scenario, scenario_from_dict, scenario_to_dict, with_overrides
 
     over = dict(run.overrides)
     scenario = load_scenario(_base_path(over.pop("scenario"), source))
@@ -332,7 +319,7 @@ def validate(campaign: CampaignSpec, runs: list[Run]) -> None:
     CampaignError
         Naming the run's axis values and the field that is wrong.
     """
-    from .scenario import build, with_overrides
+    from ..scenario import build, with_overrides
 
     checked = set()
     for run in runs:
@@ -351,282 +338,3 @@ def validate(campaign: CampaignSpec, runs: list[Run]) -> None:
             where = f"{campaign.source}, run {run.index} ({point})" if point else campaign.source
             raise CampaignError(f"{exc.what} [{exc.where}]" if exc.where else exc.what, where=where,
                                 hint=exc.hint or "see docs/campaigns.md") from None
-
-
-# ---------------------------------------------------------------------------- one task
-def _max(values) -> float:
-    arr = np.asarray(values, dtype=float)
-    return float(np.max(arr)) if arr.size and not np.all(np.isnan(arr)) else math.nan
-
-
-def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
-    from .metrics import fault_estimate_error, summary
-
-    onsets = [float(f.get("onset", 0.0)) for f in scenario.faults]
-    onset = min(onsets) if onsets else None
-    if onset is None:
-        windows = {"pre": (settle, math.inf)}
-    else:
-        windows = {"pre": (settle, max(onset, settle)), "post": (onset + post_delay, math.inf)}
-    s = summary(result, fault_onset=onset, windows=windows)
-    row = {}
-    for w in ("pre", "post"):
-        m = s["windows"].get(w)
-        for col, name in (("joint_rms", "rms_joint_error"), ("joint_max", "max_joint_error"),
-                          ("force_rms", "rms_force_error"), ("force_max", "max_force_error")):
-            row[f"{col}_{w}"] = _max(m[name]) if m and m["samples"] else math.nan
-    if onset is not None:  # the estimate error over the campaign's post-fault window
-        post = result.t >= onset + post_delay
-        err = fault_estimate_error(result)[post][:, s["faulty_joints"]]
-        row["fault_rms_error"] = _max(np.sqrt(np.mean(err ** 2, axis=0))) if err.size else math.nan
-    locks = s["lock_time"]
-    row["fault_lock_time"] = (math.nan if not locks or any(v is None for v in locks)
-                              else max(float(v) for v in locks))
-    row["peak_torque"] = _max(s["peak_torque"])
-    row["max_abs_phi"] = float(s["max_abs_phi"])
-    row["sim_time"] = float(s["duration"])
-    return row
-
-
-def execute(task: dict) -> dict:
-    """Run one campaign task and return its row (the Dask task; never raises for the run's
-    own failures: a diverged run has status ``diverged``, an exception status ``error``)."""
-    import logging
-
-    from .closed_loop import simulate
-    from .scenario import scenario_from_dict
-
-    # a diverged run is a row with its message; the loop's warning would only repeat it
-    logging.getLogger("ftpf.closed_loop").setLevel(logging.ERROR)
-    t0 = time.perf_counter()
-    row = {"run_id": task["run_id"], "index": task["index"], "status": "error", "message": "",
-           "worker": f"{os.uname().nodename}:{os.getpid()}"}
-    row.update({c: math.nan for c in METRIC_COLUMNS})
-    try:
-        scenario = scenario_from_dict(task["scenario"])
-        result = simulate(scenario)
-        if task.get("save"):
-            result.save(task["save"])
-        row.update(_row_metrics(result, scenario, task["settle"], task["post_delay"]))
-        row["status"] = "ok" if result.success else "diverged"
-        row["message"] = result.message
-    except Exception as exc:  # a run's failure is a row, not a lost campaign
-        row["message"] = f"{type(exc).__name__}: {exc}"
-    row["wall_s"] = time.perf_counter() - t0
-    return row
-
-
-# ---------------------------------------------------------------------------- the table
-def _columns(campaign: CampaignSpec) -> list[str]:
-    axis_cols = [a.key for a in campaign.axes if a.key not in ROW_COLUMNS]
-    return [*ROW_COLUMNS, *axis_cols, *METRIC_COLUMNS, *TAIL_COLUMNS]
-
-
-def _describe(run: Run, scenario) -> dict:
-    kinds = "+".join(f["kind"] for f in scenario.faults) or "none"
-    cells = {"scenario": scenario.name, "controller": scenario.controller.kind + (
-        f"-{scenario.controller.mode}" if scenario.controller.kind == "adp" else ""),
-        "fault_kind": kinds, "seed": run.seed}
-    for key, value in run.overrides:
-        if key not in ROW_COLUMNS:
-            cells[key] = label(value)
-    return cells
-
-
-def read_table(path) -> list[dict]:
-    """The rows of a campaign table (an unfinished last line, from a campaign killed while
-    writing it, is dropped)."""
-    path = Path(path)
-    if not path.is_file():
-        return []
-    text = path.read_bytes().decode()
-    if text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-    return list(csv.DictReader(io.StringIO(text, newline="")))
-
-
-class _Table:
-    """Append-only CSV: one synced line per finished run."""
-
-    def __init__(self, path: Path, columns: list[str]):
-        self.path, self.columns = path, columns
-        if path.exists():
-            raw = path.read_bytes()
-            header = next(csv.reader([raw.decode().split("\n", 1)[0]])) if raw else []
-            if header != columns:
-                _fail(f"the table's columns {header} are not this campaign's", str(path),
-                      "the campaign's axes changed: use another --out folder")
-            if not raw.endswith(b"\n"):  # drop a half-written last line (bytes, not characters)
-                with open(path, "r+b") as fh:
-                    fh.truncate(raw.rfind(b"\n") + 1)
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with open(path, "w", newline="") as fh:
-                csv.writer(fh, lineterminator="\n").writerow(columns)
-        self.fh = open(path, "a", newline="")
-        self.writer = csv.DictWriter(self.fh, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
-
-    def append(self, row: dict) -> None:
-        self.writer.writerow({c: _cell(row.get(c, "")) for c in self.columns})
-        self.fh.flush()
-        os.fsync(self.fh.fileno())
-
-    def close(self) -> None:
-        self.fh.close()
-
-
-def _cell(value):
-    if isinstance(value, float):
-        return "" if math.isnan(value) else f"{value:.6g}"
-    return value
-
-
-# ---------------------------------------------------------------------------- running
-@dataclass
-class CampaignOutcome:
-    """What :func:`run_campaign` did."""
-
-    out: Path
-    total: int                     # runs in the campaign
-    done_before: int               # rows found in the table when resuming
-    ran: int = 0                   # rows added by this call
-    lost: list = field(default_factory=list)  # run ids whose task never came back
-    wall_s: float = 0.0            # from the first submission to the last row
-    workers: int = 0
-    interrupted: bool = False
-
-    @property
-    def complete(self) -> bool:
-        return not self.lost and not self.interrupted and self.done_before + self.ran == self.total
-
-
-def _client(workers: int, scheduler: str | None):
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError:
-        _fail("dask.distributed is not installed", "ftpf campaign", "pip install 'dask[distributed]'")
-    import logging
-
-    # Dask's own INFO lines only with ftpf -v (the root logger's level)
-    logging.getLogger("distributed").setLevel(logging.getLogger().getEffectiveLevel())
-    if scheduler:
-        try:
-            return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as exc:
-            _fail(f"cannot reach the Dask scheduler ({exc})", scheduler,
-                  "start it with `dask scheduler` and give its tcp://HOST:PORT address")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        _fail(f"workers = {workers!r} must be an integer >= 1", "ftpf campaign", "e.g. --workers 2")
-    try:  # the scheduler's HTTP server on a free port: two campaigns never collide
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.WARNING)
-    except RuntimeError as exc:
-        _fail(f"the local Dask cluster did not start ({exc})", "ftpf campaign",
-              "from a script, call run_campaign under `if __name__ == '__main__':` (Dask starts "
-              "its workers by re-importing the main module)")
-    return Client(cluster), cluster
-
-
-def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
-                 scheduler: str | None = None, resume: bool = False, progress: bool | None = None,
-                 retries: int = 2, limit: int | None = None) -> CampaignOutcome:
-    """Run a campaign into the folder ``out`` (``table.csv``, ``campaign.json``, ``results/``).
-
-    Parameters
-    ----------
-    campaign : CampaignSpec or path
-    out : path
-        The output folder. Without ``resume`` it must not hold a table yet.
-    workers : int
-        Worker processes of the LocalCluster (ignored with ``scheduler``).
-    scheduler : str, optional
-        Address of a running Dask scheduler (``tcp://host:port``).
-    resume : bool
-        Keep the rows already in the table and run only the missing runs.
-    progress : bool, optional
-        A tqdm bar (default: when stderr is a terminal).
-    retries : int
-        Dask retries of a task whose worker died.
-    limit : int, optional
-        Run at most this many of the missing runs (then stop, as if interrupted).
-    """
-    if not isinstance(campaign, CampaignSpec):
-        campaign = load_campaign(campaign)
-    out = Path(out)
-    runs = expand(campaign)
-    validate(campaign, runs)
-    columns = _columns(campaign)
-    table_path = out / TABLE
-    if table_path.exists() and not resume:
-        _fail("the folder already holds a campaign table", str(out),
-              "add --resume to run only the missing runs, or give another --out")
-    ids = {r.run_id for r in runs}
-    done = {row["run_id"] for row in read_table(table_path) if row.get("run_id") in ids}
-    todo = [r for r in runs if r.run_id not in done]
-    if limit is not None:
-        todo = todo[:max(0, int(limit))]
-    atomic_write_text(out / "campaign.json", json.dumps({
-        "name": campaign.name, "source": campaign.source, "description": campaign.description,
-        "sampling": campaign.sampling, "axes": [a.key for a in campaign.axes],
-        "heatmap": list(campaign.heatmap), "metric": campaign.metric,
-        "settle": campaign.settle, "post_delay": campaign.post_delay,
-        "runs": {r.run_id: dict(r.overrides) for r in runs}}, indent=1, default=str))
-    outcome = CampaignOutcome(out=out, total=len(runs), done_before=len(done))
-    table = _Table(table_path, columns)
-    try:
-        if todo:
-            _submit_all(campaign, todo, out, table, outcome, workers, scheduler, progress, retries)
-    finally:
-        table.close()
-    return outcome
-
-
-def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, progress, retries):
-    from dask.distributed import as_completed
-
-    from .scenario import scenario_to_dict
-
-    cells = {}
-    tasks = []
-    for run in todo:
-        scenario = scenario_of(run, campaign.source)
-        cells[run.run_id] = _describe(run, scenario)
-        tasks.append({"run_id": run.run_id, "index": run.index, "scenario": scenario_to_dict(scenario),
-                      "settle": campaign.settle, "post_delay": campaign.post_delay,
-                      "save": str((out / "results" / f"{run.run_id}.npz").resolve())
-                      if campaign.save_results else None})
-    client, cluster = _client(workers, scheduler)
-    bar = None
-    try:
-        outcome.workers = len(client.scheduler_info().get("workers", {}))
-        if progress is None:
-            progress = sys.stderr.isatty()
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(tasks), desc=campaign.name, unit="run")
-        t0 = time.perf_counter()
-        futures = [client.submit(execute, task, key=f"ftpf-run-{task['run_id']}-{os.getpid()}-{time.time_ns()}",
-                                 pure=False, retries=retries) for task in tasks]
-        by_key = {f.key: task["run_id"] for f, task in zip(futures, tasks)}
-        try:
-            for future in as_completed(futures):
-                run_id = by_key[future.key]
-                try:
-                    row = future.result()
-                except Exception:  # the task itself never raises: its worker was lost too often
-                    outcome.lost.append(run_id)
-                    continue
-                table.append({**row, **cells[run_id]})
-                outcome.ran += 1
-                if bar is not None:
-                    bar.update(1)
-        except KeyboardInterrupt:
-            outcome.interrupted = True
-        outcome.wall_s = time.perf_counter() - t0
-    finally:
-        if bar is not None:
-            bar.close()
-        client.close()
-        if cluster is not None:
-            cluster.close()

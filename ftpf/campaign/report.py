@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write_text
-from .campaign import TABLE, read_table
-from .errors import CampaignError
+from .._io import atomic_write_text
+from ..errors import CampaignError
+from .table import TABLE, read_table
 
 __all__ = ["summarize", "write_report", "numeric"]
 

@@ -1,32 +1,31 @@
-"""Scenarios: a tree of frozen dataclasses describing one closed-loop run, and its building.
+"""The scenario tree: frozen dataclasses describing one closed-loop run, and its files.
 
 ``Scenario()`` with the defaults alone is a valid run (the paper's configuration A, corrected
 ADP). Every field comments its unit. Plain dicts (from TOML or JSON) fill the tree with
 :func:`scenario_from_dict`; unknown keys raise :class:`~ftpf.errors.ScenarioError` listing the
 allowed ones; :func:`scenario_to_dict` gives the resolved scenario stored with the results.
-:func:`paper_scenario` gives the paper's two configurations with Table 1's values.
+:func:`with_overrides` and :func:`parse_override` change it by dotted keys, :func:`load_scenario`
+reads a scenario file or a shipped name (:func:`shipped_scenarios`), and :func:`paper_scenario`
+gives the paper's two configurations with Table 1's values.
 
-:func:`build` turns a scenario into the objects of a run: the true robot, the constraint,
-the reference, the faults, the controller (with its own model) and the simulator settings.
+Turning a scenario into the objects of a run is :mod:`ftpf.scenario.builder`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "BaselineSpec", "ControllerSpec",
            "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
-           "paper_scenario",
-           "build", "Built", "with_overrides", "load_scenario", "resolve_scenario_path",
-           "shipped_scenarios", "parse_override", "robot_from_spec"]
+           "with_overrides", "parse_override", "load_scenario", "resolve_scenario_path", "shipped_scenarios",
+           "default_scenarios_dir", "paper_scenario"]
 
 
 @dataclass(frozen=True)
@@ -94,14 +93,15 @@ class AdpSpec:
     alpha1: float = 18.0        # 1/s, observer gain on q
     alpha2: float = 15.0        # 1/s, observer gain on v
     alpha_F: float = 0.05       # paper's fault adaptation gain
-    gamma_F: float = 56.0       # 1/s^2, inertia-scaled fault adaptation gain (SPEC 4)
+    gamma_F: float = 56.0       # 1/s^2, inertia-scaled fault adaptation gain (docs/corrections.md#observer-gain)
     centres: tuple = (-1.0, 0.0, 1.0)  # rad, RBF centres
     width: float = 1.5          # rad, RBF width b
     alpha_f: float = 0.48       # RBF f learning rate
     alpha_g: float = 2.3        # RBF g learning rate
     g_min: float = 0.5          # band of g_hat for g_hat = "projected"
     g_max: float = 10.0
-    gain_scaling: str = "none"  # none | inertia: the law in inertia-normalised coordinates (SPEC 12)
+    gain_scaling: str = "none"  # none | inertia: the law in inertia-normalised coordinates
+                                # (docs/corrections.md#inertia-scaling)
     m_ref: float = 1.0 / 3.0    # kg·m^2, the inertia whose loop gain the paper's gains set
     model_mass_error: float = 0.0  # relative mass error of the observer's rigid-body model
 
@@ -297,7 +297,7 @@ def with_overrides(scenario: Scenario, overrides: dict) -> Scenario:
 # ---------------------------------------------------------------------------- files
 def default_scenarios_dir() -> Path:
     """The shipped scenario files (examples/scenarios in a checkout, ftpf/_scenarios in a wheel)."""
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # ftpf/ (this file is ftpf/scenario/schema.py)
     checkout = here.parent / "examples" / "scenarios"
     return checkout if checkout.is_dir() else here / "_scenarios"
 
@@ -381,222 +381,3 @@ def paper_scenario(config: str = "a", *, controller: str = "adp", mode: str = "c
                                   adp=AdpSpec(k_deq=k_deq, k_eq=k_eq, k_tau=k_tau,
                                               W0=(20.0, 25.0, 30.0))),
         simulation=SimulationSpec(duration=duration))
-
-
-# ---------------------------------------------------------------------------- building
-@dataclass
-class Built:
-    """The objects of one run, made from a scenario."""
-
-    robot: object
-    constraint: object
-    reference: object
-    faults: object
-    controller: object
-    sim_params: object
-    q0: np.ndarray
-    v0: np.ndarray
-    noise: object = None  # ftpf.noise.MeasurementNoise, or None without measurement noise
-    filter: object = None  # ftpf.filtering.FilterParams, or None without a measurement filter
-
-
-def robot_from_spec(spec: RobotSpec):
-    """The Robot a RobotSpec names (assembly, URDF or example-robot-data), joints locked.
-
-    Robots are cached per process (by the spec and the modification time of its file), so a
-    campaign worker builds each model once; every user of the cached Robot copies its model
-    into its own ``pin.Data`` and never changes it."""
-    stamps = tuple(Path(p).stat().st_mtime_ns if Path(p).is_file() else None
-                   for p in (spec.urdf, spec.assembly) if p)
-    return _cached_robot(spec, stamps)
-
-
-@functools.lru_cache(maxsize=16)
-def _cached_robot(spec: RobotSpec, stamps):
-    from .assembly import load_assembly
-    from .robot import Robot
-
-    tool = spec.tool_frame or None
-    sources = [s for s in (spec.urdf, spec.example) if s]
-    if len(sources) > 1:
-        raise ScenarioError("robot.urdf and robot.example are both set", where="scenario [robot]",
-                            hint="give one source")
-    if spec.urdf:
-        robot = Robot.from_urdf(Path(spec.urdf), tool_frame=tool)
-    elif spec.example:
-        robot = Robot.from_example(spec.example, tool_frame=tool)
-    elif spec.assembly:
-        robot = load_assembly(spec.assembly)
-        if tool:
-            robot.frame_id(tool)
-            robot.tool_frame = tool
-    else:
-        raise ScenarioError("no robot given", where="scenario [robot]",
-                            hint="set robot.assembly, robot.urdf or robot.example")
-    return robot.reduced(list(spec.lock)) if spec.lock else robot
-
-
-ENVIRONMENTS = ("paper_a", "paper_b", "paper_b_literal", "plane", "sphere", "cylinder")
-
-
-def _tool_position(robot, q, frame) -> np.ndarray:
-    import pinocchio as pin
-
-    data = robot.create_data()
-    pin.framesForwardKinematics(robot.model, data, np.asarray(q, dtype=float))
-    return data.oMf[robot.frame_id(frame or robot.tool_frame)].translation.copy()
-
-
-def _constraint(spec: EnvironmentSpec, robot, frame, tool_at_q0=None):
-    from . import constraints as c
-
-    if spec.kind == "paper_a":
-        return c.paper_constraint_a(robot, l1=spec.l1, l2=spec.l2, offset=spec.offset)
-    if spec.kind in ("paper_b", "paper_b_literal"):
-        return c.paper_constraint_b(robot, l1=spec.l1, l2=spec.l2, wall=spec.wall,
-                                    relative=spec.kind == "paper_b")
-    if spec.kind == "plane":
-        offset = spec.offset if tool_at_q0 is None else float(
-            np.asarray(spec.normal, dtype=float) @ tool_at_q0 / np.linalg.norm(spec.normal))
-        return c.Plane(robot, normal=spec.normal, offset=offset, frame=frame)
-    if spec.kind == "sphere":
-        return c.Sphere(robot, center=spec.center, radius=spec.radius, frame=frame, form=spec.form)
-    if spec.kind == "cylinder":
-        return c.Cylinder(robot, point=spec.center, axis=spec.axis, radius=spec.radius, frame=frame,
-                          form=spec.form)
-    raise ScenarioError(f"unknown environment kind '{spec.kind}'", where="scenario [environment]",
-                        hint=f"use one of {ENVIRONMENTS}")
-
-
-def _reference(scenario: Scenario, robot, constraint, data):
-    from .trajectories import PaperReferenceA, PaperReferenceB, consistent_initial_state
-
-    spec, env = scenario.reference, scenario.environment
-    if spec.kind == "paper_a":
-        ref = PaperReferenceA(robot.nv, f_d=spec.f_d,
-                              elbow=float(np.arccos(np.clip((env.offset - env.l1) / env.l2, -1, 1))))
-        solve = None
-    elif spec.kind == "paper_b":
-        ref = PaperReferenceB(robot.nv, f_d=spec.f_d, l1=env.l1, l2=env.l2, wall=env.wall,
-                              relative=env.kind != "paper_b_literal")
-
-        def solve(q):
-            q = q.copy()
-            q[1] = ref.elbow_from(q[0])[0]
-            return q
-    elif spec.kind in ("line", "circle"):
-        from .trajectories import CirclePath, LinePath, TaskSpaceReference, project_onto_constraint
-
-        if len(spec.q0) != robot.nq:
-            raise ScenarioError(f"reference.q0 has {len(spec.q0)} values, the robot has nq = {robot.nq}",
-                                where="scenario [reference]", hint="the IK posture: one angle per joint, rad")
-        frame = scenario.robot.tool_frame or None
-        centre = _tool_position(robot, spec.q0, frame) + np.asarray(spec.path_offset, dtype=float)
-        path = (LinePath(centre, spec.path_dir, spec.path_size, spec.path_omega) if spec.kind == "line" else
-                CirclePath(centre, spec.path_dir, spec.path_dir2, spec.path_size, spec.path_omega))
-        ref = TaskSpaceReference(robot, path, duration=scenario.simulation.duration,
-                                 rate=scenario.simulation.control_rate, q_posture=np.array(spec.q0, dtype=float),
-                                 f_d=spec.f_d, k=constraint.k, frame=frame)
-
-        def solve(q):
-            return project_onto_constraint(constraint, data, robot.model, q)
-    elif spec.kind == "hold":
-        from .trajectories import HoldReference, project_onto_constraint
-
-        if len(spec.q0) != robot.nq:
-            raise ScenarioError(f"reference.q0 has {len(spec.q0)} values, the robot has nq = {robot.nq}",
-                                where="scenario [reference]", hint="give one angle per joint, rad")
-        q_d = project_onto_constraint(constraint, data, robot.model, np.array(spec.q0, dtype=float))
-        ref = HoldReference(q_d, robot.nv, f_d=spec.f_d, k=constraint.k)
-
-        def solve(q):
-            return project_onto_constraint(constraint, data, robot.model, q)
-    else:
-        raise ScenarioError(f"unknown reference kind '{spec.kind}'", where="scenario [reference]",
-                            hint="use paper_a, paper_b, hold, line or circle")
-    if not 0 <= spec.offset_joint < robot.nv:
-        raise ScenarioError(f"reference.offset_joint = {spec.offset_joint} is not a joint of a "
-                            f"{robot.nv}-joint robot", where="scenario [reference]", hint="0-based index")
-    from .noise import initial_offset
-
-    offset = spec.initial_offset + initial_offset(scenario.noise.initial_offset, scenario.simulation.seed)
-    q0, v0 = consistent_initial_state(ref, constraint, data, offset=offset,
-                                      joint=spec.offset_joint, solve=solve)
-    return ref, q0, v0
-
-
-def build(scenario: Scenario) -> Built:
-    """Make the robot, environment, reference, faults, controller and plant settings."""
-    from .baselines import BaselineParams, RobustHybridController, nominal_model
-    from .controllers import ADPController, ADPParams, switches_for_mode
-    from .faults import FaultSet
-    from .robot import Robot
-    from .simulator import SimulatorParams
-
-    robot = robot_from_spec(scenario.robot)
-    if scenario.simulation.gravity:  # the plant's and every controller model's gravity
-        robot = robot.with_gravity(scenario.simulation.gravity)
-    frame = scenario.robot.tool_frame or None
-    env = scenario.environment
-    tool_at_q0 = (_tool_position(robot, scenario.reference.q0, frame)
-                  if env.through_tool and len(scenario.reference.q0) == robot.nq else None)
-    if env.through_tool and tool_at_q0 is None:
-        raise ScenarioError("environment.through_tool needs reference.q0 (one angle per joint)",
-                            where="scenario [environment]", hint="set reference.q0")
-    constraint = _constraint(env, robot, frame, tool_at_q0)
-    reference, q0, v0 = _reference(scenario, robot, constraint, robot.create_data())
-    faults = FaultSet.from_dict(list(scenario.faults), robot.nv)
-    cs = scenario.controller
-    sim = scenario.simulation
-    for name, value, ok in (("simulation.duration", sim.duration, sim.duration > 0),
-                            ("simulation.control_rate", sim.control_rate, sim.control_rate > 0),
-                            ("simulation.substeps", sim.substeps, sim.substeps >= 1)):
-        if not ok:
-            raise ScenarioError(f"{name} = {value} must be positive", where="scenario [simulation]",
-                                hint="e.g. duration = 60 s, control_rate = 1000 Hz, substeps = 1")
-    from .noise import mass_errors
-
-    n_bodies = robot.model.njoints - 1
-    seed, mass_std = sim.seed, scenario.noise.mass_error
-    if cs.kind == "adp":
-        a = cs.adp
-        for name in ("k_deq", "k_eq", "k_tau"):
-            value = getattr(a, name)
-            if isinstance(value, tuple) and len(value) != robot.nv:
-                raise ScenarioError(f"controller.adp.{name} has {len(value)} values, the robot has "
-                                    f"nv = {robot.nv} joints", where="scenario [controller.adp]",
-                                    hint="give a scalar or one value per joint")
-        gains = {f.name: getattr(a, f.name) for f in dataclasses.fields(a) if f.name != "model_mass_error"}
-        gains["W0"] = tuple(a.W0)
-        gains["centres"] = tuple(a.centres)
-        sw = switches_for_mode(cs.mode, **dict(cs.switches))
-        model_robot = robot
-        model_error = mass_errors(a.model_mass_error, mass_std, n_bodies, seed)
-        if np.any(np.asarray(model_error) != 0):
-            model_robot = Robot(nominal_model(robot.model, model_error), robot.visual_model,
-                                robot.collision_model, urdf=robot.to_urdf(), name=robot.name + "-nominal",
-                                tool_frame=robot.tool_frame)
-        controller = ADPController(model_robot, constraint, ADPParams(**gains, switches=sw))
-    elif cs.kind == "baseline":
-        b = cs.baseline
-        gains = {f.name: getattr(b, f.name) for f in dataclasses.fields(b) if f.name != "mass_error"}
-        controller = RobustHybridController(robot, constraint, BaselineParams(
-            **gains, mass_error=mass_errors(b.mass_error, mass_std, n_bodies, seed)))
-    else:
-        raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
-                            hint="use 'adp' or 'baseline'")
-    from .validity import effort_limit
-
-    sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * sim.substeps), integrator=sim.integrator,
-                                 baumgarte_alpha=scenario.environment.baumgarte_alpha,
-                                 baumgarte_beta=scenario.environment.baumgarte_beta,
-                                 gravity=None,  # already in robot.model
-                                 effort_limit=tuple(effort_limit(robot.model)) if sim.effort_limits == "saturate"
-                                 else ())
-    from .noise import MeasurementNoise
-
-    from .filtering import FilterParams
-
-    noise = MeasurementNoise.from_spec(scenario.noise, robot.model, constraint.k, seed)
-    filt = FilterParams.from_spec(scenario.filter, robot.model, constraint.k, sim.control_rate)
-    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise, filt)

@@ -1,0 +1,48 @@
+"""Fault campaigns and parameter sweeps: many runs of one base scenario, on Dask.
+
+A campaign file (TOML, see ``docs/campaigns.md``) names a base scenario, fixed overrides
+(``[set]``), the axes to sweep (``[axes]``, each a dotted scenario key with a list of values
+or a range) and the seeds; :func:`expand` turns it into :class:`Run` s, full factorial or
+sampled at random from a seed. Every run is checked before anything runs (:func:`validate`):
+an unknown key or a bad value fails naming the field and the axis value.
+
+:func:`run_campaign` sends each run as one task to a ``dask.distributed`` cluster (a
+``LocalCluster`` of worker processes, or the scheduler of a running cluster). A task returns
+one row of metrics (:func:`execute`); the client appends it to ``table.csv`` as it arrives and
+syncs the file, so an interrupted campaign keeps every finished run and ``resume`` runs only
+the missing ones. A run that diverges or raises is a row with its status and message. A task
+whose worker is lost is retried by Dask (``retries``), and a run that still fails to come back
+gets no row: the next ``resume`` runs it.
+
+Special axis keys besides the scenario's dotted keys:
+
+* ``scenario``: the base scenario itself (shipped names or files), e.g. one axis over robots;
+* ``faults``: a list of fault tables or of lists of fault tables (several faults at once);
+* ``faults.FIELD``: sets ``FIELD`` (``joint``, ``onset``, ``value``, ...) on every fault of
+  the run;
+* the seeds (top-level ``seeds``) set ``simulation.seed``, which draws the measurement noise,
+  the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.noise`).
+
+The package re-exports the public names of its modules (and of the former
+``ftpf.campaign_report``):
+
+* :mod:`ftpf.campaign.spec`: the campaign file (:class:`CampaignSpec`, :class:`Axis`,
+  :func:`load_campaign`, :func:`campaign_from_dict`), its runs (:class:`Run`, :func:`expand`,
+  :func:`scenario_of`, :func:`label`) and checking them (:func:`validate`), ``METRIC_COLUMNS``;
+* :mod:`ftpf.campaign.table`: the append-only results table, :func:`read_table`;
+* :mod:`ftpf.campaign.runner`: :func:`execute`, :func:`run_campaign`, :class:`CampaignOutcome`;
+* :mod:`ftpf.campaign.report`: :func:`summarize`, :func:`write_report`, :func:`numeric`.
+"""
+
+from .report import SUMMARY_COLUMNS, numeric, summarize, write_report
+from .runner import CampaignOutcome, execute, run_campaign
+from .spec import (METRIC_COLUMNS, REPORT_KEYS, SAMPLING, TOP_KEYS, Axis, CampaignSpec, Run, campaign_from_dict,
+                   expand, label, load_campaign, scenario_of, validate)
+from .table import ROW_COLUMNS, TABLE, TAIL_COLUMNS, read_table
+
+# the __all__ of the former ftpf.campaign and ftpf.campaign_report, then their other public names
+__all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict", "expand", "validate",
+           "execute", "run_campaign", "read_table", "METRIC_COLUMNS", "CampaignOutcome",
+           "summarize", "write_report", "numeric",
+           "scenario_of", "label", "TABLE", "TOP_KEYS", "REPORT_KEYS", "SAMPLING", "ROW_COLUMNS", "TAIL_COLUMNS",
+           "SUMMARY_COLUMNS"]

@@ -1,0 +1,127 @@
+"""The controllers in the compiled loop: the model terms each law reads, from the chain
+kernels of the controller's own model, then the law itself, which is the one in
+``ftpf.controllers`` (the ADP law (40)) or ``ftpf.baselines`` (the robust baseline): the same
+kernel the Python controllers call with Pinocchio's terms.
+
+A controller travels as a :class:`ControllerRecord` (its constants, state, inputs and
+scratch); :func:`controller_step` takes one for the ADP law and ``None`` for the baseline or
+the other way round (numba compiles one specialisation per controller).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .. import baselines, controllers
+from .chain import chain_data, dynamics
+from .jit import kernel
+from .linalg import copy_matrix_to
+from .plant import constraint
+
+__all__ = ["ControllerRecord", "TermsWork", "terms_work", "adp_inputs", "baseline_inputs", "controller_step",
+           "record", "JDOT_STEP"]
+
+#: step of the central difference of J_Phi along v (the Python path's
+#: Constraint.jacobian_derivative uses the same)
+JDOT_STEP = 1e-6
+
+
+class ControllerRecord(NamedTuple):
+    """A controller for the kernel: ``params`` (constants), ``data`` (its states, changed in
+    place), ``inputs`` (filled every tick) and ``work`` (scratch)."""
+
+    params: tuple
+    data: tuple
+    inputs: tuple
+    work: tuple
+
+
+class TermsWork(NamedTuple):
+    """Scratch of the model terms: the controller's chain data, a shifted configuration and two
+    Jacobian rows, a zero vector."""
+
+    chain: tuple
+    qs: np.ndarray
+    Jp: np.ndarray
+    Jm: np.ndarray
+    zero: np.ndarray
+
+
+@njit(cache=True)
+def terms_work(n):
+    return TermsWork(chain_data(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+
+
+@kernel
+def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
+    """The inputs of ``ftpf.controllers.law`` at a tick (revolute chains: tangent = q)."""
+    p, inp, obs = ctrl.params, ctrl.inputs, ctrl.data.observer
+    cd = tw.chain
+    n = q.shape[0]
+    for c in range(n):
+        inp.e[c] = q[c] - q_d[c]
+        inp.de[c] = v[c] - v_d[c]
+        inp.v[c] = v[c]
+        inp.a_d[c] = a_d[c]
+        inp.z[c] = q[c]
+        inp.e_obs[c] = q[c] - obs.x1[c]
+    inp.f_c[0] = f_c[0]
+    inp.f_d[0] = f_d[0]
+    if p.inertia_scaling:  # M(q); its kinematics at q stay in cd for the constraint
+        dynamics(q, tw.zero, tw.zero, cmodel, cd, False)
+        copy_matrix_to(cd[14], inp.M)
+    constraint(env, q, v, cmodel, cd, inp.J[0], not p.inertia_scaling)
+    if p.fusion.scalar_integral:  # dJ/dt along v by a central difference
+        for sign, row in ((1.0, tw.Jp), (-1.0, tw.Jm)):
+            for c in range(n):
+                tw.qs[c] = q[c] + sign * JDOT_STEP * v[c]
+            constraint(env, tw.qs, v, cmodel, cd, row, True)
+        for c in range(n):
+            inp.Jdot[0, c] = (tw.Jp[c] - tw.Jm[c]) / (2.0 * JDOT_STEP)
+    if p.observer.rigid_model:
+        dynamics(obs.x1, obs.x2, tw.zero, cmodel, cd, True)
+        copy_matrix_to(cd[14], inp.M_obs)
+        for c in range(n):
+            inp.h_obs[c] = cd[15][c]
+
+
+@kernel
+def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
+    """The inputs of ``ftpf.baselines.law`` at a tick, from the nominal model."""
+    inp, cd = ctrl.inputs, tw.chain
+    n = q.shape[0]
+    dynamics(q, v, tw.zero, cmodel, cd, True)
+    copy_matrix_to(cd[14], inp.M)
+    for c in range(n):
+        inp.h[c] = cd[15][c]
+        inp.e[c] = q[c] - q_d[c]
+        inp.de[c] = v[c] - v_d[c]
+        inp.a_d[c] = a_d[c]
+    _, jdv = constraint(env, q, v, cmodel, cd, inp.J[0], False)
+    inp.Jdot_v[0] = jdv
+    inp.f_c[0] = f_c[0]
+    inp.f_d[0] = f_d[0]
+
+
+@kernel
+def controller_step(adp, baseline, cmodel, env, tw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt):
+    """One tick of the controller that is not None: its inputs, its law, the torque into u."""
+    if adp is not None:
+        adp_inputs(adp, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d)
+        controllers.law(adp.params, adp.data, adp.inputs, adp.work, u, dt)
+        x1, dx1 = adp.data.observer.x1, adp.work.observer.dx1
+        for c in range(x1.shape[0]):  # x1 <- x1 + dt dx1 on a revolute chain
+            x1[c] += dt * dx1[c]
+    if baseline is not None:
+        baseline_inputs(baseline, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d)
+        baselines.law(baseline.params, baseline.data, baseline.inputs, baseline.work, u, dt)
+
+
+def record(controller, q0, v0) -> ControllerRecord:
+    """A Python controller (``ADPController`` or ``RobustHybridController``) as the kernel's
+    record, its state initialised at (q0, v0)."""
+    return ControllerRecord(controller.constants, controller.create_state(q0, v0), controller.create_inputs(),
+                            controller.create_work())
