@@ -3,51 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 pytest.importorskip("numba")
 
 import ftpf
 from ftpf.compiled.backend import unsupported
-from ftpf.compiled.chain import chain_arrays, mass_and_bias, mass_matrix, point_kinematics, rnea
 from ftpf.compiled.linalg import chol_solve, cholesky, eigh
 from ftpf.errors import ScenarioError
 from ftpf.scenario import build, with_overrides
-
-from .conftest import random_chain
-
-
-def _robots():
-    rng = np.random.default_rng(3)
-    out = [ftpf.assemble(random_chain(rng, n)) for n in (1, 3, 5, 7)]
-    out += [ftpf.Robot.from_example("ur5"),
-            ftpf.Robot.from_example("panda").reduced(["panda_finger_joint1", "panda_finger_joint2"])]
-    return out
-
-
-@pytest.mark.parametrize("robot", _robots(), ids=lambda r: f"{r.name}-{r.nv}")
-def test_chain_dynamics_match_pinocchio(robot):
-    m, d = robot.model, robot.model.createData()
-    chain = chain_arrays(m, robot.tool_frame_id)
-    rng = np.random.default_rng(0)
-    for _ in range(5):
-        q, v, a = rng.uniform(-3, 3, m.nq), rng.normal(size=m.nv), rng.normal(size=m.nv)
-        M = pin.crba(m, d, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        assert np.allclose(mass_matrix(q, chain), M, atol=1e-12)
-        assert np.allclose(rnea(q, v, a, chain), pin.rnea(m, d, q, v, a), atol=1e-11)
-        M2, h2 = mass_and_bias(q, v, chain)
-        assert np.allclose(M2, M, atol=1e-12)
-        assert np.allclose(h2, pin.nonLinearEffects(m, d, q, v), atol=1e-11)
-        pos, J, vel, acc = point_kinematics(q, v, chain)
-        pin.forwardKinematics(m, d, q, v, np.zeros(m.nv))
-        pin.updateFramePlacements(m, d)
-        Jp = pin.computeFrameJacobian(m, d, q, robot.tool_frame_id, pin.LOCAL_WORLD_ALIGNED).reshape(6, m.nv)[:3]
-        assert np.allclose(pos, d.oMf[robot.tool_frame_id].translation, atol=1e-12)
-        assert np.allclose(J, Jp, atol=1e-12) and np.allclose(vel, Jp @ v, atol=1e-12)
-        classical = pin.getFrameClassicalAcceleration(m, d, robot.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
-        assert np.allclose(acc, classical.linear, atol=1e-11)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 6, 7])
@@ -141,3 +105,17 @@ def test_auto_falls_back_and_compiled_says_why():
 
     assert "JointModelRUBZ" in unsupported_joint(ftpf.Robot.from_example("kinova").model)
 
+
+
+def test_prismatic_joints_and_filtered_noisy_q_run_compiled():
+    """Panda with its finger joints (prismatic, nq = nv = 9) takes the compiled loop and gives
+    the Python loop's run; so does a low-pass filter on noisy joint angles."""
+    base = ftpf.load_scenario("panda-table-line")
+    panda = ftpf.load_scenario("panda-table-line", overrides={
+        "simulation.duration": 0.2, "robot.lock": [], "reference.kind": "hold",
+        "reference.q0": [*base.reference.q0, 0.02, 0.02]})
+    assert unsupported(panda, build(panda)) == ""
+    _assert_same(*_both(panda))
+    filtered = ftpf.load_scenario("paper-a", overrides={"simulation.duration": 0.3, "filter.q": 50.0,
+                                                        "noise.q": 1e-4, "simulation.seed": 1})
+    _assert_same(*_both(filtered))

@@ -109,9 +109,9 @@ def test_compiled_ik_is_the_python_ik(n, paper_a):
 
 
 def test_compiled_ik_refuses_what_it_cannot_solve():
-    robot = ftpf.Robot.from_example("panda")  # with the fingers: prismatic joints
+    robot = ftpf.Robot.from_example("kinova")  # continuous joints: nq != nv
     path = LinePath([0.3, 0.0, 0.5], [0.0, 1.0, 0.0], 0.01, 1.0)
-    with pytest.raises(ScenarioError, match="compiled IK cannot solve.*panda_finger_joint1.*JointModelPY"):
+    with pytest.raises(ScenarioError, match=r"compiled IK cannot solve.*nq = 9 != nv = 6"):
         TaskSpaceReference(robot, path, duration=0.1, rate=100.0, q_posture=robot.neutral(), f_d=5.0, compiled=True)
 
 

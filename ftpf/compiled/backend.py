@@ -1,9 +1,10 @@
-"""Packing a built scenario into the arrays of the compiled loop, and running it.
+"""Packing a built scenario into the records of the compiled loop, and running it.
 
 :func:`unsupported` says why a scenario cannot take the compiled path ('' when it can):
-the robot has a joint other than a 1-DoF revolute one, the controller is neither the ADP
-law nor the baseline, a fault is a lock, or the constraint is not one of the scalar kinds the
-kernel knows.
+the robot has a joint other than a 1-DoF revolute, prismatic or continuous one, the
+controller is neither the ADP law nor the baseline (a user's own controller object runs on
+the Python backend), a fault is a lock, or the environment is not one of the scalar kinds
+the kernel knows (a constraint stack of k > 1 rows runs on the Python backend).
 :func:`simulate_compiled` returns the same :class:`~ftpf.results.Result` as the Python loop.
 """
 
@@ -152,7 +153,7 @@ def pack(scenario, built) -> Packed:
     rec_ctrl = record(ctrl, built.q0, built.v0)
     adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
     return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,
-                  baseline=baseline, ref=refs, meas=Measurement(noise, fa, np.zeros(2 * nv + k)),
+                  baseline=baseline, ref=refs, meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k)),
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]))
 
 
@@ -161,10 +162,10 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     spec = scenario.simulation
     t_wall = time.perf_counter()
     P = pack(scenario, built)
-    nv, k, N = built.robot.nv, built.constraint.k, built.controller.n_critic
+    nq, nv, k, N = built.robot.nq, built.robot.nv, built.constraint.k, built.controller.n_critic
     n_ticks, Tc = P.settings.n_ticks, P.settings.Tc
     T = n_ticks + 1
-    logs = Logs(*(np.full((T, size), np.nan) for size in (nv, nv, nv, k, nv, nv, N, k)))
+    logs = Logs(*(np.full((T, size), np.nan) for size in (nq, nv, nv, k, nv, nv, N, k)))
     chunk = T
     if progress is not None:
         chunk = max(1, n_ticks // 100)
@@ -180,7 +181,7 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
             if progress is not None:
                 progress(i - 1, n_ticks)
             if monitor is not None:
-                monitor((i - 1) * Tc, P.x[:nv].copy(), P.x[2 * nv:2 * nv + k].copy(), logs.fault[i - 1])
+                monitor((i - 1) * Tc, P.x[:nq].copy(), P.x[nq + nv:nq + nv + k].copy(), logs.fault[i - 1])
     t_end = time.perf_counter()
     success = status == Status.OK
     message = f"completed {spec.duration:g} s" if success else _message(

@@ -1,71 +1,166 @@
-"""Rigid-body dynamics of revolute kinematic trees, compiled with numba.
+"""Rigid-body dynamics of kinematic trees of 1-DoF joints, compiled with numba.
 
-Model/Data split, as in Pinocchio: the model is a tuple of arrays read once from a
-``pin.Model`` (:func:`chain_arrays`); the data (:func:`chain_data`) is a tuple of work arrays
-allocated once per run, which the kernels fill in place, so that a call allocates nothing
-(at these sizes an allocation costs as much as the arithmetic). The kernels work in world
-coordinates with spatial vectors taken at the world origin (angular part first), so no
-frame transforms are needed between bodies:
+Model/Data split, as in Pinocchio: the model (:class:`ChainModel`, read once from a
+``pin.Model`` by :func:`chain_arrays`) and the data (:class:`ChainData`, work arrays allocated
+once per run by :func:`chain_data`) are named tuples of arrays, which the kernels fill in
+place, so that a call allocates nothing (at these sizes an allocation costs as much as the
+arithmetic). The kernels work in world coordinates with spatial vectors taken at the world
+origin (angular part first), so no frame transforms are needed between bodies:
 
 * :func:`forward_kinematics`: joint frames and world axes z_i (the motion subspace of joint
-  i is S_i = (z_i, p_i x z_i)), into the data;
+  i is S_i = (z_i, p_i x z_i) for a rotational joint, (0, z_i) for a prismatic one), into the
+  data;
 * :func:`dynamics`: M = sum over bodies of m Jvᵀ Jv + Jωᵀ I Jω and, optionally, M a + C(q, v) v
   + G(q) by recursive Newton-Euler, from one forward-kinematics pass;
 * :func:`tool_point`: the tool point (a point fixed on a body) from the data's kinematics:
   position, translational Jacobian (LOCAL_WORLD_ALIGNED), velocity and classical acceleration
-  at zero joint acceleration (J̇ v).
+  at zero joint acceleration (J̇ v);
+* :func:`integrate`, :func:`difference`, :func:`neutral`: the configuration space's
+  operations, as ``pin.integrate``, ``pin.difference`` and ``pin.neutral``.
+
+Joints (``ChainModel.kind``): :data:`REVOLUTE` (RX, RY, RZ, RevoluteUnaligned: q = θ),
+:data:`PRISMATIC` (PX, PY, PZ, PrismaticUnaligned: q = the displacement) and
+:data:`CONTINUOUS` (RUBX, RUBY, RUBZ, RevoluteUnboundedUnaligned: q = (cos θ, sin θ)), each
+with one velocity. Body i is the child of joint i + 1 of the ``pin.Model``; there are n = nv
+bodies, q has ``model.nq`` entries (joint i's from ``model.idx_q[i]``) and v, a have n.
 
 :func:`mass_matrix`, :func:`rnea`, :func:`mass_and_bias` and :func:`point_kinematics` are
 allocating conveniences over them (for tests and one-off calls).
 
-Each is tested against Pinocchio (``tests/test_compiled.py``). Supported joints: 1-DoF
-revolute (RX, RY, RZ, RevoluteUnaligned); anything else is refused by :func:`chain_arrays`.
+Each is tested against Pinocchio (``tests/test_chain.py``).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from .jit import kernel
 
-REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0),
-            "JointModelRZ": (0.0, 0.0, 1.0)}
+#: joint kinds (``ChainModel.kind``): q = θ; q = the displacement along the axis; q = (cos θ, sin θ)
+REVOLUTE, PRISMATIC, CONTINUOUS = 0, 1, 2
+
+# Pinocchio's 1-DoF joints: shortname -> (kind, axis, or None when the joint model holds it)
+_JOINTS = {
+    "JointModelRX": (REVOLUTE, (1.0, 0.0, 0.0)), "JointModelRY": (REVOLUTE, (0.0, 1.0, 0.0)),
+    "JointModelRZ": (REVOLUTE, (0.0, 0.0, 1.0)), "JointModelRevoluteUnaligned": (REVOLUTE, None),
+    "JointModelPX": (PRISMATIC, (1.0, 0.0, 0.0)), "JointModelPY": (PRISMATIC, (0.0, 1.0, 0.0)),
+    "JointModelPZ": (PRISMATIC, (0.0, 0.0, 1.0)), "JointModelPrismaticUnaligned": (PRISMATIC, None),
+    "JointModelRUBX": (CONTINUOUS, (1.0, 0.0, 0.0)), "JointModelRUBY": (CONTINUOUS, (0.0, 1.0, 0.0)),
+    "JointModelRUBZ": (CONTINUOUS, (0.0, 0.0, 1.0)), "JointModelRevoluteUnboundedUnaligned": (CONTINUOUS, None),
+}
 
 
-def unsupported_joint(model) -> str:
-    """'' when every joint of ``model`` is 1-DoF revolute, else the first one that is not."""
+class ChainModel(NamedTuple):
+    """The chain model the kernels take (n bodies, body i moved by joint i + 1 of the
+    ``pin.Model``). The first eleven fields keep the positions of the former plain tuple."""
+    parent: np.ndarray      # (n,) int: the parent body, -1 for a child of the world
+    Xp_R: np.ndarray        # (n, 3, 3): joint placement in the parent body, rotation
+    Xp_p: np.ndarray        # (n, 3): and translation
+    axis: np.ndarray        # (n, 3): the joint axis, in the joint frame
+    mass: np.ndarray        # (n,)
+    com: np.ndarray         # (n, 3): centre of mass, in the joint frame
+    inertia: np.ndarray     # (n, 3, 3): rotational inertia about the centre of mass, joint frame
+    gravity: np.ndarray     # (3,)
+    tool_joint: int         # the body the tool point is fixed on
+    tool_R: np.ndarray      # (3, 3): the tool frame in that body, rotation
+    tool_p: np.ndarray      # (3,): and translation (the tool point)
+    kind: np.ndarray        # (n,) int: REVOLUTE, PRISMATIC or CONTINUOUS
+    idx_q: np.ndarray       # (n,) int: the joint's first entry in q
+    nq: int                 # the size of q
+
+
+class ChainData(NamedTuple):
+    """The work arrays of an n-body chain (:func:`chain_data`); the first 21 fields keep the
+    positions of the former plain tuple. World coordinates, spatial vectors at the origin."""
+    R: np.ndarray       # (n, 3, 3): body rotations
+    p: np.ndarray       # (n, 3): joint origins
+    z: np.ndarray       # (n, 3): joint axes
+    c: np.ndarray       # (n, 3): centres of mass
+    Iw: np.ndarray      # (n, 3, 3): rotational inertias about them
+    Jv: np.ndarray      # (n, 3): one body's centre-of-mass Jacobian columns (mass matrix)
+    Iz: np.ndarray      # (n, 3): Iw zw, one body's (mass matrix)
+    w: np.ndarray       # (n, 3): body angular velocities
+    vo: np.ndarray      # (n, 3): linear velocities of the body point at the origin
+    al: np.ndarray      # (n, 3): angular accelerations (+ gravity as a base acceleration)
+    ao: np.ndarray      # (n, 3): linear accelerations at the origin
+    Fn: np.ndarray      # (n, 3): moments at the origin (Newton-Euler)
+    Ff: np.ndarray      # (n, 3): forces
+    pz: np.ndarray      # (n, 3): the linear part of the motion subspace (p x z; z if prismatic)
+    M: np.ndarray       # (n, n): mass matrix
+    h: np.ndarray       # (n,): inverse dynamics M a + C v + G (a = 0: the bias h)
+    Jt: np.ndarray      # (3, n): the tool point's translational Jacobian
+    pt: np.ndarray      # (3, 3): its position, velocity, J̇ v (rows)
+    s3: np.ndarray      # (5, 3): scratch
+    s33: np.ndarray     # (3, 3, 3): scratch
+    path: np.ndarray    # (n,) int: the tool body's path to the root
+    zw: np.ndarray      # (n, 3): the angular part of the motion subspace (z; 0 if prismatic)
+
+
+def _joint(model, j):
+    """(kind, axis) of joint j of ``model``, or None if the kernels do not know it. An unaligned
+    joint's axis is read from its motion subspace S = (linear, angular), which every joint
+    model exposes (the bindings give RevoluteUnboundedUnaligned no ``axis``)."""
+    jm = model.joints[j]
+    entry = _JOINTS.get(jm.shortname())
+    if entry is None:
+        return None
+    kind, axis = entry
+    if axis is None:
+        jd = jm.createData()
+        jm.calc(jd, np.array([1.0, 0.0]) if kind == CONTINUOUS else np.zeros(1))
+        S = np.array(jd.S, dtype=float).reshape(6)
+        axis = S[:3] if kind == PRISMATIC else S[3:]
+    return kind, axis
+
+
+def unsupported_joint(model, continuous: bool = False) -> str:
+    """'' when the kernels can take every joint of ``model``, else why not (the first joint
+    that they cannot take, and its type). They take 1-DoF revolute, prismatic and continuous
+    joints; continuous ones (nq = 2 != nv = 1) only with ``continuous=True``, since the
+    compiled closed loop (``ftpf.compiled.loop``, guarded by ``ftpf.compiled.backend`` with the
+    default) still takes q and v of the same size."""
     for j in range(1, model.njoints):
         name = model.joints[j].shortname()
-        if name not in REVOLUTE and name != "JointModelRevoluteUnaligned":
-            return f"joint '{model.names[j]}' is a {name}"
+        entry = _joint(model, j)
+        if entry is None:
+            return (f"joint '{model.names[j]}' is a {name} (nq = {model.joints[j].nq}, nv = {model.joints[j].nv}): "
+                    f"the compiled kernels take 1-DoF revolute, prismatic and continuous joints only")
+        if entry[0] == CONTINUOUS and not continuous:
+            return (f"joint '{model.names[j]}' is a {name}, a continuous joint (nq = 2 != nv = 1), which the "
+                    f"compiled loop does not take")
     return ""
 
 
-def chain_arrays(model, frame_id: int) -> tuple:
-    """The chain model the kernels take: (parent, Xp_R, Xp_p, axis, mass, com, inertia, gravity,
-    tool_joint, tool_R, tool_p), sized from the model (n = nv bodies)."""
+def chain_arrays(model, frame_id: int) -> ChainModel:
+    """The :class:`ChainModel` of ``model`` with the tool point at the origin of frame
+    ``frame_id`` (n = nv bodies). Raises ValueError for a joint the kernels do not know."""
+    reason = unsupported_joint(model, continuous=True)
+    if reason:
+        raise ValueError(reason)
     n = model.njoints - 1
     parent = np.array([model.parents[j] - 1 for j in range(1, model.njoints)], dtype=np.int64)
     Xp_R = np.array([model.jointPlacements[j].rotation for j in range(1, n + 1)]).reshape(n, 3, 3)
     Xp_p = np.array([model.jointPlacements[j].translation for j in range(1, n + 1)]).reshape(n, 3)
     axis = np.zeros((n, 3))
+    kind = np.zeros(n, dtype=np.int64)
+    idx_q = np.array([model.joints[j].idx_q for j in range(1, n + 1)], dtype=np.int64)
     for j in range(1, n + 1):
-        jm = model.joints[j]
-        name = jm.shortname()
-        axis[j - 1] = REVOLUTE[name] if name in REVOLUTE else np.asarray(jm.extract().axis, dtype=float)
+        kind[j - 1], axis[j - 1] = _joint(model, j)
     mass = np.array([model.inertias[j].mass for j in range(1, n + 1)], dtype=float)
     com = np.array([model.inertias[j].lever for j in range(1, n + 1)]).reshape(n, 3)
     inertia = np.array([model.inertias[j].inertia for j in range(1, n + 1)]).reshape(n, 3, 3)
     frame = model.frames[frame_id]
-    return (parent, Xp_R, Xp_p, axis, mass, com, inertia, np.array(model.gravity.linear, dtype=float),
-            int(frame.parentJoint) - 1, np.array(frame.placement.rotation), np.array(frame.placement.translation))
+    return ChainModel(parent, Xp_R, Xp_p, axis, mass, com, inertia, np.array(model.gravity.linear, dtype=float),
+                      int(frame.parentJoint) - 1, np.array(frame.placement.rotation),
+                      np.array(frame.placement.translation), kind, idx_q, int(model.nq))
 
 
 @njit(cache=True, inline="always")
-def _rot(axis, angle, R):
-    """Rodrigues, into R: the rotation by ``angle`` about the unit ``axis``."""
-    c, s = np.cos(angle), np.sin(angle)
+def _rot_cs(axis, c, s, R):
+    """Rodrigues, into R: the rotation about the unit ``axis`` by the angle of cosine c, sine s."""
     x, y, z = axis[0], axis[1], axis[2]
     C = 1.0 - c
     R[0, 0] = c + x * x * C
@@ -77,6 +172,12 @@ def _rot(axis, angle, R):
     R[2, 0] = z * x * C - y * s
     R[2, 1] = z * y * C + x * s
     R[2, 2] = c + z * z * C
+
+
+@njit(cache=True, inline="always")
+def _rot(axis, angle, R):
+    """Rodrigues, into R: the rotation by ``angle`` about the unit ``axis``."""
+    _rot_cs(axis, np.cos(angle), np.sin(angle), R)
 
 
 @njit(cache=True, inline="always")
@@ -101,24 +202,33 @@ def _cross_to(a, b, out):
 
 @njit(cache=True)
 def chain_data(n):
-    """Work arrays for an n-body chain: (R (n,3,3), p, z, c (n,3), Iw (n,3,3), Jv, Iz, w, vo, al,
-    ao, Fn, Ff, pz (n,3), M (n,n), h (n,), Jt (3,n), pt (3,3): tool position, velocity,
-    acceleration, s3 (5,3), s33 (3,3,3): scratch, path (n,) int: the tool body's path)."""
-    return (np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3, 3)),
-            np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
-            np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, n)),
-            np.zeros(n), np.zeros((3, n)), np.zeros((3, 3)), np.zeros((5, 3)), np.zeros((3, 3, 3)),
-            np.zeros(n, dtype=np.int64))
+    """The :class:`ChainData` work arrays of an n-body chain."""
+    return ChainData(np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
+                     np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
+                     np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
+                     np.zeros((n, n)), np.zeros(n), np.zeros((3, n)), np.zeros((3, 3)), np.zeros((5, 3)),
+                     np.zeros((3, 3, 3)), np.zeros(n, dtype=np.int64), np.zeros((n, 3)))
 
 
-@kernel
-def forward_kinematics(q, model, data):
-    """World rotations R, joint origins p and world joint axes z at q, into ``data``."""
-    parent, Xp_R, Xp_p, axis = model[0], model[1], model[2], model[3]
-    R, p, z = data[0], data[1], data[2]
-    R0, Rj = data[19][0], data[19][1]
-    tmp = data[18][0]
-    for i in range(q.shape[0]):
+@njit(cache=True, inline="always")
+def _revolute_only(kind):
+    """True when every joint is REVOLUTE. The kernels then run the copy of their body compiled
+    with ``general=False``, which has no per-joint branch: the arithmetic, and the speed, of the
+    revolute-only kernels (a branch per joint pair costs ~10% on the paper's 2-joint arm)."""
+    for i in range(kind.shape[0]):
+        if kind[i] != REVOLUTE:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _forward_kinematics(q, model, data, general):
+    parent, Xp_R, Xp_p, axis, kind, idx_q = model.parent, model.Xp_R, model.Xp_p, model.axis, model.kind, \
+        model.idx_q
+    R, p, z, zw = data.R, data.p, data.z, data.zw
+    R0, Rj = data.s33[0], data.s33[1]
+    tmp = data.s3[0]
+    for i in range(parent.shape[0]):
         pi = parent[i]
         if pi < 0:
             for r in range(3):
@@ -130,20 +240,39 @@ def forward_kinematics(q, model, data):
             _matvec3(R[pi], Xp_p[i], tmp)
             for r in range(3):
                 p[i, r] = p[pi, r] + tmp[r]
-        _rot(axis[i], q[i], Rj)
-        _matmul3(R0, Rj, R[i])
+        iq = idx_q[i]
         _matvec3(R0, axis[i], z[i])
+        if general and kind[i] == PRISMATIC:
+            for r in range(3):
+                p[i, r] += z[i, r] * q[iq]
+                zw[i, r] = 0.0
+                for s in range(3):
+                    R[i, r, s] = R0[r, s]
+            continue
+        if general and kind[i] == CONTINUOUS:  # q = (cos, sin), used as they are (as Pinocchio does)
+            _rot_cs(axis[i], q[iq], q[iq + 1], Rj)
+        else:
+            _rot(axis[i], q[iq], Rj)
+        _matmul3(R0, Rj, R[i])
+        for r in range(3):
+            zw[i, r] = z[i, r]
 
 
 @kernel
-def tool_point(v, model, data):
-    """The tool point of ``model`` from the kinematics in ``data`` (call
-    :func:`forward_kinematics` or :func:`dynamics` at q first): its world position, velocity
-    and classical acceleration at zero joint acceleration (J̇ v) into the rows of data[17],
-    its translational Jacobian (3, n) into data[16] (columns of joints off its path are 0)."""
-    parent, body, point_p = model[0], model[8], model[10]
-    R, p, z, Jt, pt = data[0], data[1], data[2], data[16], data[17]
-    d, t1 = data[18][0], data[18][1]
+def forward_kinematics(q, model, data):
+    """World rotations R, joint origins p, world joint axes z and angular subspaces zw at q
+    (size ``model.nq``), into ``data``."""
+    if _revolute_only(model.kind):
+        _forward_kinematics(q, model, data, False)
+    else:
+        _forward_kinematics(q, model, data, True)
+
+
+@njit(cache=True, inline="always")
+def _tool_point(v, model, data, general):
+    parent, kind, body, point_p = model.parent, model.kind, model.tool_joint, model.tool_p
+    R, p, z, Jt, pt = data.R, data.p, data.z, data.Jt, data.pt
+    d, t1 = data.s3[0], data.s3[1]
     pos, vel, acc = pt[0], pt[1], pt[2]
     _matvec3(R[body], point_p, pos)
     for r in range(3):
@@ -151,11 +280,15 @@ def tool_point(v, model, data):
     Jt[:, :] = 0.0
     j = body
     while j >= 0:
-        for r in range(3):
-            d[r] = pos[r] - p[j, r]
-        _cross_to(z[j], d, t1)
-        for r in range(3):
-            Jt[r, j] = t1[r]
+        if general and kind[j] == PRISMATIC:
+            for r in range(3):
+                Jt[r, j] = z[j, r]
+        else:
+            for r in range(3):
+                d[r] = pos[r] - p[j, r]
+            _cross_to(z[j], d, t1)
+            for r in range(3):
+                Jt[r, j] = t1[r]
         j = parent[j]
     # spatial velocity (w, vo) and bias acceleration (al, ao) of the body, summed along its
     # path from the root (each bias term needs the velocity of the joints before it)
@@ -163,7 +296,7 @@ def tool_point(v, model, data):
     vo0 = vo1 = vo2 = 0.0
     al0 = al1 = al2 = 0.0
     ao0 = ao1 = ao2 = 0.0
-    path = data[20]
+    path = data.path
     m = 0
     j = body
     while j >= 0:
@@ -172,10 +305,14 @@ def tool_point(v, model, data):
         j = parent[j]
     for idx in range(m - 1, -1, -1):
         i = path[idx]
-        sw0, sw1, sw2 = z[i, 0] * v[i], z[i, 1] * v[i], z[i, 2] * v[i]
-        sv0 = p[i, 1] * sw2 - p[i, 2] * sw1
-        sv1 = p[i, 2] * sw0 - p[i, 0] * sw2
-        sv2 = p[i, 0] * sw1 - p[i, 1] * sw0
+        if general and kind[i] == PRISMATIC:
+            sw0 = sw1 = sw2 = 0.0
+            sv0, sv1, sv2 = z[i, 0] * v[i], z[i, 1] * v[i], z[i, 2] * v[i]
+        else:
+            sw0, sw1, sw2 = z[i, 0] * v[i], z[i, 1] * v[i], z[i, 2] * v[i]
+            sv0 = p[i, 1] * sw2 - p[i, 2] * sw1
+            sv1 = p[i, 2] * sw0 - p[i, 0] * sw2
+            sv2 = p[i, 0] * sw1 - p[i, 1] * sw0
         w0 += sw0
         w1 += sw1
         w2 += sw2
@@ -197,16 +334,27 @@ def tool_point(v, model, data):
 
 
 @kernel
-def dynamics(q, v, a, model, data, bias):
-    """M(q) into data[14] and, when ``bias``, the inverse dynamics M a + C v + G by recursive
-    Newton-Euler into data[15] (h = 0 otherwise), from one forward-kinematics pass at q (left
-    in ``data`` for :func:`tool_point`)."""
-    parent, mass, com, inertia, gravity = model[0], model[4], model[5], model[6], model[7]
-    forward_kinematics(q, model, data)
-    R, p, z, c, Iw, Jv, Iz, w, vo, al, ao, Fn, Ff, pz, M, h = data[:16]
-    s3, tmp = data[18], data[19][2]
+def tool_point(v, model, data):
+    """The tool point of ``model`` from the kinematics in ``data`` (call
+    :func:`forward_kinematics` or :func:`dynamics` at q first): its world position, velocity
+    and classical acceleration at zero joint acceleration (J̇ v) into the rows of ``data.pt``,
+    its translational Jacobian (3, n) into ``data.Jt`` (columns of joints off its path are 0)."""
+    if _revolute_only(model.kind):
+        _tool_point(v, model, data, False)
+    else:
+        _tool_point(v, model, data, True)
+
+
+@njit(cache=True, inline="always")
+def _dynamics(v, a, model, data, bias, general):
+    """:func:`dynamics` from the kinematics in ``data``."""
+    parent, kind, mass, com, inertia, gravity = model.parent, model.kind, model.mass, model.com, model.inertia, \
+        model.gravity
+    R, p, z, zw, c, Iw, Jv, Iz = data.R, data.p, data.z, data.zw, data.c, data.Iw, data.Jv, data.Iz
+    w, vo, al, ao, Fn, Ff, pz, M, h = data.w, data.vo, data.al, data.ao, data.Fn, data.Ff, data.pz, data.M, data.h
+    s3, tmp = data.s3, data.s33[2]
     d, t1, t2, t3 = s3[0], s3[1], s3[2], s3[3]
-    n = q.shape[0]
+    n = parent.shape[0]
     # world centres of mass and rotational inertias about them
     for i in range(n):
         _matvec3(R[i], com[i], c[i])
@@ -221,36 +369,45 @@ def dynamics(q, v, a, model, data, bias):
         # mass matrix: body k's contribution through every joint that moves it
         j = k
         while j >= 0:
-            for r in range(3):
-                d[r] = c[k, r] - p[j, r]
-            _cross_to(z[j], d, Jv[j])
-            _matvec3(Iw[k], z[j], Iz[j])
+            if general and kind[j] == PRISMATIC:
+                for r in range(3):
+                    Jv[j, r] = z[j, r]
+                    Iz[j, r] = 0.0
+            else:
+                for r in range(3):
+                    d[r] = c[k, r] - p[j, r]
+                _cross_to(z[j], d, Jv[j])
+                _matvec3(Iw[k], z[j], Iz[j])
             j = parent[j]
         i = k
         while i >= 0:
             jj = i
             while jj >= 0:
                 M[i, jj] += mass[k] * (Jv[i, 0] * Jv[jj, 0] + Jv[i, 1] * Jv[jj, 1] + Jv[i, 2] * Jv[jj, 2]) \
-                    + z[jj, 0] * Iz[i, 0] + z[jj, 1] * Iz[i, 1] + z[jj, 2] * Iz[i, 2]
+                    + zw[jj, 0] * Iz[i, 0] + zw[jj, 1] * Iz[i, 1] + zw[jj, 2] * Iz[i, 2]
                 jj = parent[jj]
             i = parent[i]
         if not bias:
             continue
         # Newton-Euler forward pass
-        _cross_to(p[k], z[k], pz[k])
+        if general and kind[k] == PRISMATIC:
+            for r in range(3):
+                pz[k, r] = z[k, r]
+        else:
+            _cross_to(p[k], z[k], pz[k])
         jp = parent[k]
         for r in range(3):
-            sw = z[k, r] * v[k]
+            sw = zw[k, r] * v[k]
             w[k, r] = (w[jp, r] if jp >= 0 else 0.0) + sw
             vo[k, r] = (vo[jp, r] if jp >= 0 else 0.0) + pz[k, r] * v[k]
             t3[r] = sw
         _cross_to(w[k], t3, t1)
         for r in range(3):
-            al[k, r] = (al[jp, r] if jp >= 0 else 0.0) + z[k, r] * a[k] + t1[r]
+            al[k, r] = (al[jp, r] if jp >= 0 else 0.0) + zw[k, r] * a[k] + t1[r]
             t3[r] = pz[k, r] * v[k]
         _cross_to(w[k], t3, t1)
         for r in range(3):
-            t3[r] = z[k, r] * v[k]
+            t3[r] = zw[k, r] * v[k]
         _cross_to(vo[k], t3, t2)
         for r in range(3):
             ao[k, r] = (ao[jp, r] if jp >= 0 else -gravity[r]) + pz[k, r] * a[k] + t1[r] + t2[r]
@@ -274,7 +431,7 @@ def dynamics(q, v, a, model, data, bias):
     if not bias:
         return
     for i in range(n - 1, -1, -1):
-        h[i] = z[i, 0] * Fn[i, 0] + z[i, 1] * Fn[i, 1] + z[i, 2] * Fn[i, 2] \
+        h[i] = zw[i, 0] * Fn[i, 0] + zw[i, 1] * Fn[i, 1] + zw[i, 2] * Fn[i, 2] \
             + pz[i, 0] * Ff[i, 0] + pz[i, 1] * Ff[i, 1] + pz[i, 2] * Ff[i, 2]
         j = parent[i]
         if j >= 0:
@@ -283,34 +440,111 @@ def dynamics(q, v, a, model, data, bias):
                 Ff[j, r] += Ff[i, r]
 
 
+@kernel
+def dynamics(q, v, a, model, data, bias):
+    """M(q) into ``data.M`` and, when ``bias``, the inverse dynamics M a + C v + G by recursive
+    Newton-Euler into ``data.h`` (h = 0 otherwise), from one forward-kinematics pass at q (left
+    in ``data`` for :func:`tool_point`). q has ``model.nq`` entries, v and a n."""
+    if _revolute_only(model.kind):
+        _forward_kinematics(q, model, data, False)
+        _dynamics(v, a, model, data, bias, False)
+    else:
+        _forward_kinematics(q, model, data, True)
+        _dynamics(v, a, model, data, bias, True)
+
+
+# ---------------------------------------------------------------------------- configuration space
+@kernel
+def integrate(model, q, dv, out):
+    """out (nq,) = q ⊕ dv (dv (n,)), as ``pin.integrate``; ``out`` may be ``q``. A continuous
+    joint turns (cos, sin) by the angle dv and renormalises to first order, as Pinocchio's
+    SO(2): out *= (3 - |out|²) / 2."""
+    kind, idx_q = model.kind, model.idx_q
+    for i in range(kind.shape[0]):
+        iq = idx_q[i]
+        if kind[i] == CONTINUOUS:
+            ca, sa = q[iq], q[iq + 1]
+            co, so = np.cos(dv[i]), np.sin(dv[i])
+            x = co * ca - so * sa
+            y = so * ca + co * sa
+            scale = (3.0 - (x * x + y * y)) / 2.0
+            out[iq] = x * scale
+            out[iq + 1] = y * scale
+        else:
+            out[iq] = q[iq] + dv[i]
+
+
+@kernel
+def difference(model, q0, q1, out):
+    """out (n,) = q1 ⊖ q0, as ``pin.difference``: the tangent dv with q0 ⊕ dv = q1. A
+    continuous joint gives the angle of the relative rotation R0ᵀ R1 by Pinocchio's SO(2) log
+    (asin near 0, acos elsewhere, ±π beyond), in [-π, π]."""
+    kind, idx_q = model.kind, model.idx_q
+    for i in range(kind.shape[0]):
+        iq = idx_q[i]
+        if kind[i] == CONTINUOUS:
+            c0, s0, c1, s1 = q0[iq], q0[iq + 1], q1[iq], q1[iq + 1]
+            cos_ = c0 * c1 + s0 * s1        # R(0, 0) = R(1, 1)
+            sin_ = c0 * s1 - s0 * c1        # R(1, 0) = -R(0, 1)
+            tr = cos_ + cos_
+            if tr > 2.0:
+                out[i] = 0.0
+            elif tr < -2.0:
+                out[i] = np.pi if sin_ >= 0.0 else -np.pi
+            elif tr > 2.0 - 1e-2:
+                out[i] = np.arcsin((sin_ + sin_) / 2.0)
+            else:
+                out[i] = np.arccos(tr / 2.0) if sin_ >= 0.0 else -np.arccos(tr / 2.0)
+        else:
+            out[i] = q1[iq] - q0[iq]
+
+
+@kernel
+def neutral(model, out):
+    """The neutral configuration (nq,) into out, as ``pin.neutral``: 0, and (1, 0) for a
+    continuous joint."""
+    kind, idx_q = model.kind, model.idx_q
+    for i in range(kind.shape[0]):
+        iq = idx_q[i]
+        if kind[i] == CONTINUOUS:
+            out[iq] = 1.0
+            out[iq + 1] = 0.0
+        else:
+            out[iq] = 0.0
+
+
+# ---------------------------------------------------------------------------- allocating conveniences
 @njit(cache=True)
 def mass_matrix(q, model):
     """M(q), (n, n) (allocating)."""
-    data = chain_data(q.shape[0])
-    dynamics(q, q, q, model, data, False)
-    return data[14].copy()
+    n = model.parent.shape[0]
+    data = chain_data(n)
+    zero = np.zeros(n)
+    dynamics(q, zero, zero, model, data, False)
+    return data.M.copy()
 
 
 @njit(cache=True)
 def rnea(q, v, a, model):
     """Inverse dynamics tau = M a + C v + G (allocating)."""
-    data = chain_data(q.shape[0])
+    data = chain_data(model.parent.shape[0])
     dynamics(q, v, a, model, data, True)
-    return data[15].copy()
+    return data.h.copy()
 
 
 @njit(cache=True)
 def mass_and_bias(q, v, model):
     """(M(q), h(q, v) = C v + G) (allocating)."""
-    data = chain_data(q.shape[0])
-    dynamics(q, v, np.zeros(q.shape[0]), model, data, True)
-    return data[14].copy(), data[15].copy()
+    n = model.parent.shape[0]
+    data = chain_data(n)
+    dynamics(q, v, np.zeros(n), model, data, True)
+    return data.M.copy(), data.h.copy()
 
 
 @njit(cache=True)
 def point_kinematics(q, v, model):
     """The tool point at (q, v): (position (3,), Jacobian (3, n), velocity, J̇ v) (allocating)."""
-    data = chain_data(q.shape[0])
+    data = chain_data(model.parent.shape[0])
     forward_kinematics(q, model, data)
     tool_point(v, model, data)
-    return data[17][0].copy(), data[16].copy(), data[17][1].copy(), data[17][2].copy()
+    return data.pt[0].copy(), data.Jt.copy(), data.pt[1].copy(), data.pt[2].copy()

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from .. import baselines, controllers
-from .chain import chain_data, dynamics
+from .chain import chain_data, difference, dynamics, integrate, neutral
 from .jit import kernel
 from .linalg import copy_matrix_to
 from .plant import constraint
@@ -40,34 +40,40 @@ class ControllerRecord(NamedTuple):
 
 
 class TermsWork(NamedTuple):
-    """Scratch of the model terms: the controller's chain data, a shifted configuration and two
-    Jacobian rows, a zero vector."""
+    """Scratch of the model terms: the controller's chain data, the neutral configuration and a
+    shifted one (nq,), a tangent step and two Jacobian rows (nv,), a zero vector."""
 
     chain: tuple
+    q0: np.ndarray
     qs: np.ndarray
+    dq: np.ndarray
     Jp: np.ndarray
     Jm: np.ndarray
     zero: np.ndarray
 
 
 @njit(cache=True)
-def terms_work(n):
-    return TermsWork(chain_data(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+def terms_work(n, cmodel):
+    tw = TermsWork(chain_data(n), np.zeros(cmodel.nq), np.zeros(cmodel.nq), np.zeros(n), np.zeros(n), np.zeros(n),
+                   np.zeros(n))
+    neutral(cmodel, tw.q0)
+    return tw
 
 
 @kernel
 def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
-    """The inputs of ``ftpf.controllers.law`` at a tick (revolute chains: tangent = q)."""
+    """The inputs of ``ftpf.controllers.law`` at a tick (the tangent vectors by
+    ``ftpf.compiled.chain.difference``, as ``pin.difference`` in the Python controller)."""
     p, inp, obs = ctrl.params, ctrl.inputs, ctrl.data.observer
     cd = tw.chain
-    n = q.shape[0]
+    n = v.shape[0]
+    difference(cmodel, q_d, q, inp.e)
+    difference(cmodel, tw.q0, q, inp.z)
+    difference(cmodel, obs.x1, q, inp.e_obs)
     for c in range(n):
-        inp.e[c] = q[c] - q_d[c]
         inp.de[c] = v[c] - v_d[c]
         inp.v[c] = v[c]
         inp.a_d[c] = a_d[c]
-        inp.z[c] = q[c]
-        inp.e_obs[c] = q[c] - obs.x1[c]
     inp.f_c[0] = f_c[0]
     inp.f_d[0] = f_d[0]
     if p.inertia_scaling:  # M(q); its kinematics at q stay in cd for the constraint
@@ -77,7 +83,8 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     if p.fusion.scalar_integral:  # dJ/dt along v by a central difference
         for sign, row in ((1.0, tw.Jp), (-1.0, tw.Jm)):
             for c in range(n):
-                tw.qs[c] = q[c] + sign * JDOT_STEP * v[c]
+                tw.dq[c] = sign * JDOT_STEP * v[c]
+            integrate(cmodel, q, tw.dq, tw.qs)
             constraint(env, tw.qs, v, cmodel, cd, row, True)
         for c in range(n):
             inp.Jdot[0, c] = (tw.Jp[c] - tw.Jm[c]) / (2.0 * JDOT_STEP)
@@ -92,12 +99,12 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
 def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     """The inputs of ``ftpf.baselines.law`` at a tick, from the nominal model."""
     inp, cd = ctrl.inputs, tw.chain
-    n = q.shape[0]
+    n = v.shape[0]
     dynamics(q, v, tw.zero, cmodel, cd, True)
     copy_matrix_to(cd[14], inp.M)
+    difference(cmodel, q_d, q, inp.e)
     for c in range(n):
         inp.h[c] = cd[15][c]
-        inp.e[c] = q[c] - q_d[c]
         inp.de[c] = v[c] - v_d[c]
         inp.a_d[c] = a_d[c]
     _, jdv = constraint(env, q, v, cmodel, cd, inp.J[0], False)
@@ -113,8 +120,9 @@ def controller_step(adp, baseline, cmodel, env, tw, u, q, v, f_c, q_d, v_d, a_d,
         adp_inputs(adp, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d)
         controllers.law(adp.params, adp.data, adp.inputs, adp.work, u, dt)
         x1, dx1 = adp.data.observer.x1, adp.work.observer.dx1
-        for c in range(x1.shape[0]):  # x1 <- x1 + dt dx1 on a revolute chain
-            x1[c] += dt * dx1[c]
+        for c in range(dx1.shape[0]):
+            tw.dq[c] = dt * dx1[c]
+        integrate(cmodel, x1, tw.dq, x1)  # x1 <- x1 + dt dx1 on the manifold
     if baseline is not None:
         baseline_inputs(baseline, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d)
         baselines.law(baseline.params, baseline.data, baseline.inputs, baseline.work, u, dt)

@@ -1,7 +1,8 @@
 """The task-space reference's inverse kinematics (``ftpf.trajectories.TaskSpaceReference``) as
-one numba kernel for revolute chains: the same projected Gauss-Newton steps, warm start,
-stopping rule and differential kinematics as the Python path, with the pseudo-inverse from a
-one-sided Jacobi SVD of the 3 x n task Jacobian instead of LAPACK's. ``tests/test_compiled.py``
+one numba kernel for chains with nq == nv (revolute and prismatic joints; the reference checks
+it): the same projected Gauss-Newton steps, warm start, stopping rule and differential
+kinematics as the Python path, with the pseudo-inverse from a one-sided Jacobi SVD of the
+3 x n task Jacobian instead of LAPACK's. ``tests/test_compiled.py``
 checks that both give the same reference.
 """
 
@@ -105,11 +106,11 @@ def _at(q, target, model, cd, J, Jp, A, V, s, r, zero, rank_tol, singular):
     tool_point(zero, model, cd)
     for a in range(3):
         for i in range(n):
-            J[a, i] = cd[16][a, i]
+            J[a, i] = cd.Jt[a, i]
     sm = pinv3(J, Jp, A, V, s, rank_tol, singular)
     rr = 0.0
     for a in range(3):
-        r[a] = target[a] - cd[17][0, a]
+        r[a] = target[a] - cd.pt[0, a]
         rr += r[a] * r[a]
     return rr, sm
 
@@ -177,7 +178,7 @@ def _derivatives(i, Q, Vd, Ad, dP, ddP, J, Jp, h, model, cd, w3, w_n):
     tool_point(v, model, cd)
     _jv(J, ddq, y3)
     for a in range(3):
-        x3[a] = ddP[i, a] - cd[17][2, a] - y3[a]
+        x3[a] = ddP[i, a] - cd.pt[2, a] - y3[a]
     _mv3(Jp, x3, tmp)
     for c in range(n):
         Ad[i, c] = ddq[c] + tmp[c]

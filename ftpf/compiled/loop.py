@@ -16,8 +16,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .chain import difference, integrate
 from .controllers import controller_step, terms_work
 from .jit import kernel
+from .linalg import copy_to
 from .plant import Status, fault_torque, plant_data, plant_solve, plant_terms
 
 
@@ -55,13 +57,15 @@ class Reference(NamedTuple):
 
 
 class Measurement(NamedTuple):
-    """What stands between the plant and the controller: additive noise (T, 2n + k; empty: none)
-    and the filter (coefficients a (2n + k,): 1 passes, empty: no filter; y: its last outputs,
-    kept across chunks)."""
+    """What stands between the plant and the controller: additive noise (T, 2 nv + k, the q
+    part a tangent vector; empty: none) and the filter (coefficients a (2 nv + k,): 1 passes,
+    empty: no filter; y_q (nq,), y_v (nv,), y_f (k,): its last outputs, kept across chunks)."""
 
     noise: np.ndarray
     a: np.ndarray
-    y: np.ndarray
+    y_q: np.ndarray
+    y_v: np.ndarray
+    y_f: np.ndarray
 
 
 class Logs(NamedTuple):
@@ -101,24 +105,35 @@ def _filter_channel(first, a, y, x):
 
 
 @kernel
-def _filter(first, meas, q_m, v_m, f_m):
+def _filter(first, meas, model, q_m, v_m, f_m, dq):
     """The first-order low-pass of ``ftpf.filtering.FilterParams.step`` on the measurements, in
-    place (meas.y holds the last outputs: q, v, f_c)."""
-    n = q_m.shape[0]
-    fa, fy = meas.a, meas.y
+    place (q on the configuration manifold; dq (nv,) is scratch)."""
+    n = v_m.shape[0]
+    fa = meas.a
+    if first:
+        copy_to(q_m, meas.y_q)
+    elif model.nq == n:  # an unfiltered joint passes through exactly
+        for c in range(n):
+            meas.y_q[c] = _filter_channel(first, fa[c], meas.y_q[c], q_m[c])
+    else:
+        difference(model, meas.y_q, q_m, dq)
+        for c in range(n):
+            dq[c] = fa[c] * dq[c]
+        integrate(model, meas.y_q, dq, meas.y_q)
+    copy_to(meas.y_q, q_m)
     for c in range(n):
-        fy[c] = q_m[c] = _filter_channel(first, fa[c], fy[c], q_m[c])
-        fy[n + c] = v_m[c] = _filter_channel(first, fa[n + c], fy[n + c], v_m[c])
-    fy[2 * n] = f_m[0] = _filter_channel(first, fa[2 * n], fy[2 * n], f_m[0])
+        meas.y_v[c] = v_m[c] = _filter_channel(first, fa[n + c], meas.y_v[c], v_m[c])
+    meas.y_f[0] = f_m[0] = _filter_channel(first, fa[2 * n], meas.y_f[0], f_m[0])
 
 
 @kernel
-def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, v_k, a_k, u, plant, pd, s):
-    """One RK4 stage at time t: v_k = v + ch a_prev at q + ch v_prev, its acceleration into a_k;
-    returns (status, smin)."""
-    for c in range(q.shape[0]):
+def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
+    """One RK4 stage at time t: v_k = v + ch a_prev at q + ch v_prev (on the manifold, into qs;
+    dv (nv,) is scratch), its acceleration into a_k; returns (status, smin)."""
+    for c in range(v.shape[0]):
         v_k[c] = v[c] + ch * a_prev[c]
-        qs[c] = q[c] + ch * v_prev[c]
+        dv[c] = ch * v_prev[c]
+    integrate(plant.model, q, dv, qs)
     terms = plant_terms(qs, v_k, plant.model, pd, plant.env, s.alpha, s.beta, s.rank_tol)
     _, status = plant_solve(pd, terms, t, u, plant.faults, a_k)
     return status, terms.smin
@@ -134,18 +149,21 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
     ``baseline`` (the other is None) on the chain model ``cmodel``; ``plant.effort``
     saturates the commanded torque before the fault and the plant, as
     ``Simulator.saturate``."""
-    n = plant.model[0].shape[0]
+    n, nq = plant.model.parent.shape[0], plant.model.nq
     pd = plant_data(n)
-    tw = terms_work(n)
-    buf = np.zeros((15, n))
-    q, v, q_m, v_m, u, qs, v2, v3, v4, a1, a2, a3, a4, v_new = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], \
-        buf[6], buf[7], buf[8], buf[9], buf[10], buf[11], buf[12], buf[13]
-    u_app = buf[14]  # what the actuators deliver: u saturated at the effort limits
-    q[:], v[:] = x[:n], x[n:2 * n]
-    f_c = np.array([x[2 * n]])
+    tw = terms_work(n, cmodel)
+    qbuf = np.zeros((3, nq))
+    q, q_m, qs = qbuf[0], qbuf[1], qbuf[2]
+    buf = np.zeros((14, n))
+    v, v_m, u, v2, v3, v4, a1, a2, a3, a4, v_new, dv = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], \
+        buf[7], buf[8], buf[9], buf[10], buf[11]
+    u_app = buf[12]  # what the actuators deliver: u saturated at the effort limits
+    dq = buf[13]
+    q[:], v[:] = x[:nq], x[nq:nq + n]
+    f_c = np.array([x[nq + n]])
     f_m = np.zeros(1)
-    phi = x[2 * n + 1]
-    tp = x[2 * n + 2]
+    phi = x[nq + n + 1]
+    tp = x[nq + n + 2]
     Tc, effort, faults = s.Tc, plant.effort, plant.faults
     h = Tc / s.substeps
     terms = plant_terms(q, v, plant.model, pd, plant.env, s.alpha, s.beta, s.rank_tol)
@@ -154,13 +172,14 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
         t = i * Tc
         if meas.noise.shape[0] > 0:
             for c in range(n):
-                q_m[c] = q[c] + meas.noise[i, c]
+                dq[c] = meas.noise[i, c]
                 v_m[c] = v[c] + meas.noise[i, n + c]
+            integrate(plant.model, q, dq, q_m)
             f_m[0] = f_c[0] + meas.noise[i, 2 * n]
         else:
             q_m[:], v_m[:], f_m[0] = q, v, f_c[0]
         if meas.a.shape[0] > 0:
-            _filter(i == 0, meas, q_m, v_m, f_m)
+            _filter(i == 0, meas, plant.model, q_m, v_m, f_m, dq)
         controller_step(adp, baseline, cmodel, plant.env, tw, u, q_m, v_m, f_m, ref.q_d[i], ref.v_d[i],
                         ref.a_d[i], ref.f_d[i], Tc)
         logs.q[i], logs.v[i], logs.f_c[i, 0], logs.phi[i, 0] = q, v, f_c[0], phi
@@ -194,17 +213,19 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
             if s.euler:
                 for c in range(n):
                     v_new[c] = v[c] + h * a1[c]
-                    q[c] = q[c] + h * v_new[c]
+                    dv[c] = h * v_new[c]
+                integrate(plant.model, q, dv, q)
             else:
                 for c_k, a_prev, v_prev, v_k, a_k in ((0.5, a1, v, v2, a2), (0.5, a2, v2, v3, a3),
                                                       (1.0, a3, v3, v4, a4)):
-                    sk, sm = _rk4_stage(c_k * h, ts + c_k * h, q, v, a_prev, v_prev, qs, v_k, a_k, u_app, plant,
-                                        pd, s)
+                    sk, sm = _rk4_stage(c_k * h, ts + c_k * h, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u_app,
+                                        plant, pd, s)
                     if sk != Status.OK:
                         return i + 1, sk, ts + c_k * h, sm
                 for c in range(n):
-                    q[c] = q[c] + (h / 6.0) * (v[c] + 2.0 * v2[c] + 2.0 * v3[c] + v4[c])
+                    dv[c] = (h / 6.0) * (v[c] + 2.0 * v2[c] + 2.0 * v3[c] + v4[c])
                     v_new[c] = v[c] + (h / 6.0) * (a1[c] + 2.0 * a2[c] + 2.0 * a3[c] + a4[c])
+                integrate(plant.model, q, dv, q)
             v[:] = v_new
             if not (_finite(q) and _finite(v)):
                 return i + 1, Status.NONFINITE_STATE, ts + h, 0.0
@@ -216,15 +237,15 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
                 return i + 1, s5, ts + h, terms.smin
             phi = terms.phi
             f_c[0] = -lam
-        x[:n], x[n:2 * n], x[2 * n], x[2 * n + 1], x[2 * n + 2] = q, v, f_c[0], phi, tp
+        x[:nq], x[nq:nq + n], x[nq + n], x[nq + n + 1], x[nq + n + 2] = q, v, f_c[0], phi, tp
     return i1, Status.OK, (i1 - 1) * Tc, 0.0
 
 
 @njit(cache=True)
 def time_controller(n, cmodel, env, adp, baseline, q, v, f_c, ref, Tc):
     """Run the controller on n recorded measurements (for the benchmark)."""
-    tw = terms_work(q.shape[1])
-    u = np.zeros(q.shape[1])
+    tw = terms_work(v.shape[1], cmodel)
+    u = np.zeros(v.shape[1])
     total = 0.0
     for i in range(n):
         controller_step(adp, baseline, cmodel, env, tw, u, q[i], v[i], f_c[i], ref.q_d[i], ref.v_d[i], ref.a_d[i],

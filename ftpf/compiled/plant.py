@@ -122,7 +122,7 @@ def constraint(env, q, v, model, cd, J, need_fk):
     """(phi, Jdot v) of the scalar environment ``env`` at (q, v), its Jacobian row into J (n,).
     The point kinds read the tool point of ``model`` from the chain data ``cd``, whose
     kinematics must be at q unless ``need_fk`` (then they are computed here)."""
-    n = q.shape[0]
+    n = v.shape[0]
     kind = env.kind
     if kind == ConstraintKind.PAPER_A:
         J[:] = 0.0
@@ -207,7 +207,7 @@ def plant_terms(q, v, model, pd, env, alpha, beta, rank_tol):
     cd, L, MinvJ, J = pd.chain, pd.L, pd.MinvJ, pd.J
     dynamics(q, v, pd.zero, model, cd, True)
     phi, jdv = constraint(env, q, v, model, cd, J, False)
-    n = q.shape[0]
+    n = v.shape[0]
     JJ = Jv = 0.0
     for c in range(n):
         JJ += J[c] * J[c]
