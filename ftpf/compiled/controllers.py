@@ -78,7 +78,7 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     inp.f_d[0] = f_d[0]
     if p.inertia_scaling:  # M(q); its kinematics at q stay in cd for the constraint
         dynamics(q, tw.zero, tw.zero, cmodel, cd, False)
-        copy_matrix_to(cd[14], inp.M)
+        copy_matrix_to(cd.M, inp.M)
     constraint(env, q, v, cmodel, cd, inp.J[0], not p.inertia_scaling)
     if p.fusion.scalar_integral:  # dJ/dt along v by a central difference
         for sign, row in ((1.0, tw.Jp), (-1.0, tw.Jm)):
@@ -90,9 +90,9 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
             inp.Jdot[0, c] = (tw.Jp[c] - tw.Jm[c]) / (2.0 * JDOT_STEP)
     if p.observer.rigid_model:
         dynamics(obs.x1, obs.x2, tw.zero, cmodel, cd, True)
-        copy_matrix_to(cd[14], inp.M_obs)
+        copy_matrix_to(cd.M, inp.M_obs)
         for c in range(n):
-            inp.h_obs[c] = cd[15][c]
+            inp.h_obs[c] = cd.h[c]
 
 
 @kernel
@@ -101,10 +101,10 @@ def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     inp, cd = ctrl.inputs, tw.chain
     n = v.shape[0]
     dynamics(q, v, tw.zero, cmodel, cd, True)
-    copy_matrix_to(cd[14], inp.M)
+    copy_matrix_to(cd.M, inp.M)
     difference(cmodel, q_d, q, inp.e)
     for c in range(n):
-        inp.h[c] = cd[15][c]
+        inp.h[c] = cd.h[c]
         inp.de[c] = v[c] - v_d[c]
         inp.a_d[c] = a_d[c]
     _, jdv = constraint(env, q, v, cmodel, cd, inp.J[0], False)

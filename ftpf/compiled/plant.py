@@ -143,7 +143,7 @@ def constraint(env, q, v, model, cd, J, need_fk):
     if need_fk:
         forward_kinematics(q, model, cd)
     tool_point(v, model, cd)
-    Jl, pos, vel, acc = cd[16], cd[17][0], cd[17][1], cd[17][2]
+    Jl, pos, vel, acc = cd.Jt, cd.pt[0], cd.pt[1], cd.pt[2]
     if kind == ConstraintKind.PLANE:
         nrm = env.normal
         for c in range(n):
@@ -151,7 +151,7 @@ def constraint(env, q, v, model, cd, J, need_fk):
         return (nrm[0] * pos[0] + nrm[1] * pos[1] + nrm[2] * pos[2]) - env.offset, \
             nrm[0] * acc[0] + nrm[1] * acc[1] + nrm[2] * acc[2]
     # radial: d = P (p - c), sphere (P = I) or cylinder (P = I - a a^T)
-    s3 = cd[18]
+    s3 = cd.s3
     d, dd, Pa, un, uP = s3[0], s3[1], s3[2], s3[3], s3[4]
     cP, ctr, r = env.P, env.center, env.radius
     for k in range(3):
@@ -213,7 +213,7 @@ def plant_terms(q, v, model, pd, env, alpha, beta, rank_tol):
         JJ += J[c] * J[c]
         Jv += J[c] * v[c]
     smin = np.sqrt(JJ)
-    cholesky_to(cd[14], L)
+    cholesky_to(cd.M, L)
     chol_solve_to(L, J, MinvJ)
     JMJ = 0.0
     for c in range(n):
@@ -232,7 +232,7 @@ def plant_solve(pd, terms, t, u, faults, a):
     if terms.status != Status.OK:
         a[:] = 0.0
         return 0.0, terms.status
-    h, tau, Fa, L, J, MinvJ = pd.chain[15], pd.tau, pd.fault, pd.L, pd.J, pd.MinvJ
+    h, tau, Fa, L, J, MinvJ = pd.chain.h, pd.tau, pd.fault, pd.L, pd.J, pd.MinvJ
     fault_torque(t, u, faults, Fa)
     for c in range(n):
         tau[c] = (u[c] - Fa[c]) - h[c]
