@@ -27,6 +27,7 @@ import pinocchio as pin
 
 from .compiled.jit import kernel
 from .compiled.linalg import chol_solve_to, cholesky_to, mv_to
+from .controllers import ControllerData
 from .dynamics import symmetric_from_upper
 from .errors import ScenarioError
 
@@ -216,18 +217,6 @@ def law(params, data, inp, work, u, dt):
         u[c] = (w.tau_m[c] - sp) + sf
 
 
-@dataclass
-class BaselineRunData:
-    """Mutable state of the Python baseline: the law's state, inputs and scratch, and the
-    controller's pin.Data."""
-
-    state: BaselineData
-    inputs: BaselineInputs
-    work: BaselineWork
-    pdata: pin.Data
-    u: np.ndarray
-
-
 class RobustHybridController:
     """Computed-torque + sliding-mode position control in the constraint's tangent space,
     with force feedforward and integral along J^T; no fault observer."""
@@ -252,11 +241,11 @@ class RobustHybridController:
     def create_work(self) -> BaselineWork:
         return BaselineWork.create(self.nv, self.k)
 
-    def create_data(self, q0, v0) -> BaselineRunData:
-        return BaselineRunData(self.create_state(), self.create_inputs(), self.create_work(),
-                               self.model.createData(), np.zeros(self.nv))
+    def create_data(self, q0, v0) -> ControllerData:
+        return ControllerData(self.create_state(), self.create_inputs(), self.create_work(),
+                              self.model.createData(), np.zeros(self.nv))
 
-    def step(self, data: BaselineRunData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
+    def step(self, data: ControllerData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
         model, d, inp = self.model, data.pdata, data.inputs
         inp.e[:] = pin.difference(model, ref.q_d, q)
         inp.de[:] = v - ref.v_d

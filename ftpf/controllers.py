@@ -45,7 +45,7 @@ from .fusion import FusionParams
 from .identifier import IdentifierParams
 from .observer import ObserverParams, ObserverWork
 
-__all__ = ["ADPSwitches", "ADPParams", "ADPData", "ADPController", "MODES", "switches_for_mode",
+__all__ = ["ADPSwitches", "ADPParams", "ControllerData", "ADPController", "MODES", "switches_for_mode",
            "ADPConstants", "ADPState", "ADPInputs", "ADPWork", "law"]
 
 
@@ -308,13 +308,13 @@ def law(params, data, inp, work, u, dt):
 
 
 @dataclass
-class ADPData:
-    """Mutable state of the Python ADP controller: the law's states, inputs and scratch, and its
-    own pin.Data."""
+class ControllerData:
+    """Mutable data of a Python controller (the ADP law or the baseline): its law's state,
+    inputs and scratch records, its own pin.Data and the torque of the last tick."""
 
-    state: ADPState
-    inputs: ADPInputs
-    work: ADPWork
+    state: tuple
+    inputs: tuple
+    work: tuple
     pdata: pin.Data
     u: np.ndarray
 
@@ -370,11 +370,11 @@ class ADPController:
     def create_work(self) -> ADPWork:
         return ADPWork.create(self.nv, len(self.identifier.centres))
 
-    def create_data(self, q0, v0) -> ADPData:
-        return ADPData(state=self.create_state(q0, v0), inputs=self.create_inputs(), work=self.create_work(),
-                       pdata=self.model.createData(), u=np.zeros(self.nv))
+    def create_data(self, q0, v0) -> ControllerData:
+        return ControllerData(self.create_state(q0, v0), self.create_inputs(), self.create_work(),
+                              self.model.createData(), np.zeros(self.nv))
 
-    def _fill_inputs(self, data: ADPData, q, v, f_c, ref) -> None:
+    def _fill_inputs(self, data: ControllerData, q, v, f_c, ref) -> None:
         """The inputs of :func:`law` at this tick, from Pinocchio."""
         model, pdata, inp, c = self.model, data.pdata, data.inputs, self.constants
         obs = data.state.observer
@@ -395,7 +395,7 @@ class ADPController:
             inp.M_obs[:] = symmetric_from_upper(pin.crba(model, pdata, obs.x1))
             inp.h_obs[:] = pin.nonLinearEffects(model, pdata, obs.x1, obs.x2)
 
-    def step(self, data: ADPData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
+    def step(self, data: ControllerData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
         """One control tick (docs/corrections.md#digital-loop): the torque u, then an
         explicit-Euler update of every state."""
         self._fill_inputs(data, q, v, f_c, ref)
@@ -404,8 +404,8 @@ class ADPController:
         obs.x1[:] = pin.integrate(self.model, obs.x1, dt * data.work.observer.dx1)
         return data.u.copy()
 
-    def fault_estimate(self, data: ADPData) -> np.ndarray:
+    def fault_estimate(self, data: ControllerData) -> np.ndarray:
         return data.state.observer.F_hat.copy()
 
-    def critic_weights(self, data: ADPData) -> np.ndarray:
+    def critic_weights(self, data: ControllerData) -> np.ndarray:
         return data.state.critic.W.copy()
