@@ -1,7 +1,7 @@
 """The closed loop: ``simulate(scenario) -> Result``.
 
-Digital control (docs/corrections.md#digital-loop): at each tick t_k = k / control_rate the controller gets the
-measurements q, v, f_c (the force measured at that instant, under the torque held since the
+Digital control (docs/corrections.md#digital-loop): at each tick t_k = k / control_rate the
+controller gets the measurements q, v, f_c (the force measured at that instant, under the torque held since the
 previous tick) and the reference; it returns the torque u, held (zero-order hold) over the
 next period while the plant takes ``substeps`` steps. The controller never sees the
 simulator; with ``[noise]`` set it sees noisy measurements (ftpf.noise), with ``[filter]``

@@ -21,8 +21,8 @@ from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSp
                            with_overrides)
 from ftpf.trajectories import PaperReferenceB
 
-#: The observer's claim: the fault estimate follows within 1 s (docs/corrections.md#observer-gain: with Gamma_F = 56 M M^T
-#: the B step is within 10 % after ~0.53 s).
+#: The observer's claim: the fault estimate follows within 1 s (docs/corrections.md#observer-gain:
+#: with Gamma_F = 56 M M^T the B step is within 10 % after ~0.53 s).
 LOCK_TOL = 0.5  # N·m, 10 % of the 5 N·m step
 
 

@@ -6,13 +6,8 @@ or a range) and the seeds; :func:`expand` turns it into :class:`Run` s, full fac
 sampled at random from a seed. Every run is checked before anything runs (:func:`validate`):
 an unknown key or a bad value fails naming the field and the axis value.
 
-:func:`run_campaign` sends each run as one task to a ``dask.distributed`` cluster (a
-``LocalCluster`` of worker processes, or the scheduler of a running cluster). A task returns
-one row of metrics (:func:`execute`); the client appends it to ``table.csv`` as it arrives and
-syncs the file, so an interrupted campaign keeps every finished run and ``resume`` runs only
-the missing ones. A run that diverges or raises is a row with its status and message. A task
-whose worker is lost is retried by Dask (``retries``), and a run that still fails to come back
-gets no row: the next ``resume`` runs it.
+:func:`run_campaign` runs them as Dask tasks into a ``table.csv`` that survives interruption
+(``resume``); :mod:`ftpf.campaign.runner` says how.
 
 Special axis keys besides the scenario's dotted keys:
 
@@ -23,8 +18,7 @@ Special axis keys besides the scenario's dotted keys:
 * the seeds (top-level ``seeds``) set ``simulation.seed``, which draws the measurement noise,
   the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.noise`).
 
-The package re-exports the public names of its modules (and of the former
-``ftpf.campaign_report``):
+The package re-exports the public names of its modules:
 
 * :mod:`ftpf.campaign.spec`: the campaign file (:class:`CampaignSpec`, :class:`Axis`,
   :func:`load_campaign`, :func:`campaign_from_dict`), its runs (:class:`Run`, :func:`expand`,
@@ -40,7 +34,6 @@ from .spec import (METRIC_COLUMNS, REPORT_KEYS, SAMPLING, TOP_KEYS, Axis, Campai
                    expand, label, load_campaign, scenario_of, validate)
 from .table import ROW_COLUMNS, TABLE, TAIL_COLUMNS, read_table
 
-# the __all__ of the former ftpf.campaign and ftpf.campaign_report, then their other public names
 __all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict", "expand", "validate",
            "execute", "run_campaign", "read_table", "METRIC_COLUMNS", "CampaignOutcome",
            "summarize", "write_report", "numeric",

@@ -153,7 +153,8 @@ def pack(scenario, built) -> Packed:
     rec_ctrl = record(ctrl, built.q0, built.v0)
     adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
     return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,
-                  baseline=baseline, ref=refs, meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k)),
+                  baseline=baseline, ref=refs,
+                  meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k)),
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]))
 
 
