@@ -31,18 +31,21 @@ _FAULT_KINDS = {"bias": FaultKind.CONSTANT, "step": FaultKind.CONSTANT, "ramp": 
 
 
 def _environment(scenario, built) -> ConstraintModel | None:
-    """The scalar environment as the kernel's record (None: not a kind it knows)."""
+    """The scalar environment as the kernel's record (None: not a kind it knows). Every scalar
+    is cast to float: a field that arrived as an int (``l1 = 1`` in a file) would make numba
+    compile another specialisation of the whole loop, some ten seconds inside the run."""
     from ..constraints import Cylinder, Plane, Sphere
 
     env, c = scenario.environment, built.constraint
     blank = dict(i=0, j=1, l1=0.0, l2=0.0, offset=0.0, normal=np.zeros(3), center=np.zeros(3), radius=0.0,
                  P=np.eye(3))
     if env.kind == "paper_a":
-        return ConstraintModel(kind=ConstraintKind.PAPER_A, **{**blank, "l1": env.l1, "l2": env.l2,
-                                                               "offset": env.offset})
+        return ConstraintModel(kind=ConstraintKind.PAPER_A, **{**blank, "l1": float(env.l1), "l2": float(env.l2),
+                                                               "offset": float(env.offset)})
     if env.kind in ("paper_b", "paper_b_literal"):
         kind = ConstraintKind.PAPER_B if env.kind == "paper_b" else ConstraintKind.PAPER_B_LITERAL
-        return ConstraintModel(kind=kind, **{**blank, "l1": env.l1, "l2": env.l2, "offset": env.wall})
+        return ConstraintModel(kind=kind, **{**blank, "l1": float(env.l1), "l2": float(env.l2),
+                                             "offset": float(env.wall)})
     if isinstance(c, Plane):
         return ConstraintModel(kind=ConstraintKind.PLANE, **{**blank, "normal": np.array(c.normal, dtype=float),
                                                              "offset": float(c.offset)})
