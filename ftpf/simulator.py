@@ -142,6 +142,12 @@ def nonfinite_state_error(t: float) -> SimulationError:
                            hint="reduce dt or bound the torque")
 
 
+def redundant_lock_note(joint: int, t: float) -> str:
+    """The note of a lock that adds no row (also built for the compiled loop)."""
+    return (f"the lock of joint {joint} at t = {t:.4f} s adds no constraint row: the active "
+            "constraints already hold the joint and carry its load")
+
+
 class Simulator:
     """Fixed-step simulator of a (constrained, faulty) robot.
 
@@ -281,8 +287,7 @@ class Simulator:
                 added = True
             else:
                 self.redundant_locks.add(j)
-                note = (f"the lock of joint {j} at t = {self.t:.4f} s adds no constraint row: the active "
-                        "constraints already hold the joint and carry its load")
+                note = redundant_lock_note(j, self.t)
                 self.notes.append(note)
                 log.info(note)
         if added:

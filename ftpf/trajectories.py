@@ -400,16 +400,27 @@ def project_onto_constraint(constraint, data, model, q, *, tol: float = 1e-12, m
 
 
 def consistent_initial_state(reference: Reference, constraint, data, *, offset: float = 0.05,
-                             joint: int = 0, solve=None):
-    """The paper-style initial state: q(0) = q_d(0) with ``joint`` offset by ``offset`` rad
-    along the constraint, v(0) the projection of v_d(0) onto the null space of J_Phi.
+                             joint: int = 0, solve=None, model=None):
+    """The paper-style initial state: q(0) = q_d(0) with ``joint`` (a velocity index) offset
+    by ``offset`` rad along the constraint, v(0) the projection of v_d(0) onto the null space
+    of J_Phi.
 
     ``solve(q) -> q`` puts a configuration back on the constraint (e.g. re-solving the elbow
     for the wall); None keeps q as offset (A: the offset joint does not enter Phi_A).
+    ``model`` (a ``pin.Model``) applies the offset on the configuration manifold, as
+    ``pin.integrate``: needed when nq != nv (a continuous joint's (cos, sin) stays on the unit
+    circle); None adds it to ``q[joint]``.
     """
     r0 = reference.evaluate(0.0)
     q = r0.q_d.copy()
-    q[joint] += offset
+    if model is None:
+        q[joint] += offset
+    else:
+        import pinocchio as pin
+
+        dq = np.zeros(model.nv)
+        dq[joint] = offset
+        q = pin.integrate(model, q, dq)
     if solve is not None:
         q = solve(q)
     J = constraint.evaluate(data, q, np.zeros(reference.nv)).J

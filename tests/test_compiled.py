@@ -92,19 +92,121 @@ def test_sphere_and_cylinder_environments():
         _assert_same(python, compiled)
 
 
-def test_auto_falls_back_and_compiled_says_why():
-    lock = ftpf.load_scenario("paper-a", overrides={"simulation.duration": 0.05,
-                                                    "faults": [{"kind": "lock", "joint": 0, "onset": 0.01}]})
-    assert "lock" in unsupported(lock, build(lock))
-    assert ftpf.simulate(lock).timing["backend"] == "python"
-    with pytest.raises(ScenarioError, match="compiled backend cannot run this scenario"):
+LOCKS = [{"kind": "lock", "joint": 1, "onset": 1.0, "end": 2.0}]
+
+
+@pytest.mark.parametrize("name,over", [
+    # the environment's row and a lock: a two-row stack, held and released
+    ("planar-3-wall", {"faults": LOCKS}),
+    ("planar-3-wall", {"controller.kind": "baseline", "faults": LOCKS}),
+    # two locks, one released while the other holds: up to three rows
+    ("planar-4-wall", {"faults": [{"kind": "lock", "joint": 1, "onset": 1.0},
+                                  {"kind": "lock", "joint": 3, "onset": 1.5, "end": 2.5}]}),
+    # a lock from t = 0 that, with the wall, holds a 2-joint arm still (k = n = 2)
+    ("paper-b", {"controller.kind": "baseline", "faults": [{"kind": "lock", "joint": 0, "onset": 0.0}]}),
+    # a lock that adds no row (Phi_A holds q2 already): the same note in the message
+    ("paper-a", {"faults": [{"kind": "lock", "joint": 1, "onset": 0.5, "end": 1.0},
+                            {"kind": "step", "joint": 0, "value": 2.0, "onset": 0.2}]}),
+])
+def test_locks_run_compiled(name, over):
+    """Lock faults as rows of the plant's constraint stack, with the velocity projected at each
+    onset, in the compiled loop as in ftpf.simulator."""
+    scenario = ftpf.load_scenario(name, overrides={"simulation.duration": 3.0, **over})
+    assert unsupported(scenario, build(scenario)) == ""
+    python, compiled = _both(scenario)
+    _assert_same(python, compiled)
+    if name == "paper-a":
+        assert "adds no constraint row" in compiled.message
+
+
+def _on_circle(q, pairs):
+    return np.allclose([np.hypot(q[i], q[i + 1]) for i in pairs], 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["adp", "baseline"])
+def test_continuous_joints_run_compiled(kind):
+    """nq != nv: the double pendulum of two continuous joints (nq = 4, nv = 2) on a plane and
+    kinova (nq = 9, nv = 6, three continuous joints) on a table, the initial offset applied on
+    the manifold so that every (cos, sin) pair starts and stays on the unit circle."""
+    import pinocchio as pin
+
+    pendulum = ftpf.Robot.from_example("double_pendulum_continuous")
+    q0 = pin.integrate(pendulum.model, pendulum.neutral(), np.array([0.3, 0.5]))
+    s = ftpf.load_scenario("planar-3-wall", overrides={
+        "simulation.duration": 1.0, "robot": {"example": "double_pendulum_continuous"}, "controller.kind": kind,
+        "environment": {"kind": "plane", "normal": [0.0, 1.0, 0.0], "through_tool": True},
+        "reference.kind": "hold", "reference.q0": q0.tolist(), "reference.f_d": 1.0,
+        "faults": [{"kind": "step", "joint": 0, "value": 0.2, "onset": 0.5}]})
+    python, compiled = _both(s)
+    _assert_same(python, compiled)
+    assert compiled.success and _on_circle(compiled.q[0], (0, 2)) and _on_circle(compiled.q[-1], (0, 2))
+    kinova = ftpf.Robot.from_example("kinova")
+    q0 = pin.integrate(kinova.model, kinova.neutral(), np.array([0.0, 2.9, 1.3, -2.07, 1.4, 0.0]))
+    s = ftpf.load_scenario("ur5-table-line", overrides={
+        "simulation.duration": 0.5, "robot": {"example": "kinova"}, "controller.kind": kind,
+        "reference.kind": "hold", "reference.q0": q0.tolist(), "noise.q": 1e-4, "filter.q": 50.0,
+        "simulation.seed": 3, "faults": [{"kind": "step", "joint": 1, "value": 2.0, "onset": 0.25}]})
+    assert unsupported(s, build(s)) == ""
+    python, compiled = _both(s)
+    _assert_same(python, compiled)
+
+
+def test_every_shipped_scenario_and_example_takes_the_compiled_loop():
+    """backend = "auto" picks the compiled loop for every shipped scenario (either controller),
+    every fault kind and every run of the example campaigns."""
+    from ftpf.faults import FAULT_KINDS
+    from ftpf.scenario import shipped_scenarios
+
+    for name in shipped_scenarios():
+        for kind in ("adp", "baseline"):
+            s = ftpf.load_scenario(name, overrides={"controller.kind": kind})
+            assert unsupported(s, build(s)) == "", name
+    for fault in FAULT_KINDS:
+        s = ftpf.load_scenario("paper-a", overrides={"faults": [{**_fault_of_kind(fault), "joint": 0}]})
+        assert unsupported(s, build(s)) == "", fault
+    from pathlib import Path
+
+    from ftpf.campaign.spec import expand, load_campaign, scenario_of
+
+    campaigns = sorted((Path(__file__).parents[1] / "examples" / "campaigns").glob("*.toml"))
+    assert campaigns
+    for path in campaigns:
+        for run in expand(load_campaign(path)):
+            s = scenario_of(run, str(path))
+            assert unsupported(s, build(s)) == "", (path.name, run)
+
+
+def _fault_of_kind(kind):
+    from ftpf.faults import FAULT_KINDS
+
+    cls = FAULT_KINDS[kind]
+    values = {"value": 1.0, "rate": 1.0, "amplitude": 1.0, "omega": 1.0, "on_time": 0.1, "off_time": 0.1,
+              "kappa": 0.5}
+    from dataclasses import MISSING, fields
+
+    return {"kind": kind, **{f.name: values[f.name] for f in fields(cls)
+                             if f.default is MISSING and f.name != "joint"}}
+
+
+def test_compiled_says_which_feature_is_missing():
+    """What the compiled loop cannot take falls back under "auto" and is named under "compiled"."""
+    kinova = ftpf.Robot.from_example("kinova")
+    import pinocchio as pin
+
+    q0 = pin.integrate(kinova.model, kinova.neutral(), np.array([0.0, 2.9, 1.3, -2.07, 1.4, 0.0]))
+    lock = ftpf.load_scenario("ur5-table-line", overrides={
+        "simulation.duration": 0.05, "robot": {"example": "kinova"}, "reference.kind": "hold",
+        "reference.q0": q0.tolist(), "faults": [{"kind": "lock", "joint": 0, "onset": 0.01}]})
+    assert "lock of joint 0, whose nq = 2 != nv = 1" in unsupported(lock, build(lock))
+    with pytest.raises(ScenarioError, match="compiled backend cannot run this scenario: a lock of joint 0"):
         ftpf.simulate(with_overrides(lock, {"simulation.backend": "compiled"}))
     with pytest.raises(ScenarioError, match="backend"):
         ftpf.simulate(with_overrides(lock, {"simulation.backend": "gpu"}))
     from ftpf.compiled.chain import unsupported_joint
 
-    assert "JointModelRUBZ" in unsupported_joint(ftpf.Robot.from_example("kinova").model)
-
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    assert "JointModelSpherical" in unsupported_joint(model)
 
 
 def test_prismatic_joints_and_filtered_noisy_q_run_compiled():

@@ -3,8 +3,9 @@
 :func:`unsupported` says why a scenario cannot take the compiled path ('' when it can):
 the robot has a joint other than a 1-DoF revolute, prismatic or continuous one, the
 controller is neither the ADP law nor the baseline (a user's own controller object runs on
-the Python backend), a fault is a lock, or the environment is not one of the scalar kinds
-the kernel knows (a constraint stack of k > 1 rows runs on the Python backend).
+the Python backend), a lock holds a continuous joint, or the environment is not one of the
+scalar kinds the kernel knows. The plant's constraint stack is the environment's row plus a
+row per held lock, as in ``ftpf.simulator``.
 :func:`simulate_compiled` returns the same :class:`~ftpf.results.Result` as the Python loop.
 """
 
@@ -19,15 +20,15 @@ import numpy as np
 from ..digital import ControlGrid, divergence
 from ..results import Result
 from ..scenario import scenario_to_dict
-from ..simulator import Simulator
+from ..simulator import Simulator, redundant_lock_note
 from .chain import chain_arrays, unsupported_joint
 from .controllers import ControllerRecord, record
 from .loop import Logs, LoopSettings, Measurement, Plant, Reference, run, time_controller
-from .plant import ConstraintKind, ConstraintModel, FaultKind, FaultTable, Status
+from .plant import ConstraintKind, ConstraintModel, FaultKind, FaultTable, Status, lock_state
 
 _FAULT_KINDS = {"bias": FaultKind.CONSTANT, "step": FaultKind.CONSTANT, "ramp": FaultKind.RAMP,
                 "sinusoid": FaultKind.SINUSOID, "intermittent": FaultKind.INTERMITTENT,
-                "loss_of_effectiveness": FaultKind.LOSS_OF_EFFECTIVENESS}
+                "loss_of_effectiveness": FaultKind.LOSS_OF_EFFECTIVENESS, "lock": FaultKind.LOCK}
 
 
 def _environment(scenario, built) -> ConstraintModel | None:
@@ -64,11 +65,17 @@ def unsupported(scenario, built) -> str:
     if not isinstance(built.controller, (ADPController, RobustHybridController)):
         return f"the compiled loop does not know the controller '{scenario.controller.kind}'"
     for model in (built.robot.model, built.controller.model):
-        reason = unsupported_joint(model)
+        reason = unsupported_joint(model, continuous=True)
         if reason:
             return reason
-    if any(s.kind not in _FAULT_KINDS for s in built.faults.specs):
-        return "a lock fault changes the constraint set during the run"
+    unknown = sorted({s.kind for s in built.faults.specs} - set(_FAULT_KINDS))
+    if unknown:
+        return f"the compiled plant does not know the fault kind(s) {unknown}"
+    model = built.robot.model
+    for s in built.faults.specs:
+        jm = model.joints[model.getJointId(built.robot.joint_of_dof(s.joint))]
+        if s.kind == "lock" and jm.nq != jm.nv:
+            return f"a lock of joint {s.joint}, whose nq = {jm.nq} != nv = {jm.nv} (only joints with one angle lock)"
     if built.constraint.k != 1 or _environment(scenario, built) is None:
         return f"the environment '{scenario.environment.kind}' is not a scalar kind the kernel knows"
     return ""
@@ -152,7 +159,7 @@ def pack(scenario, built) -> Packed:
                             float(spec.max_torque), float(spec.max_velocity))
     env = _environment(scenario, built)
     plant = Plant(chain_arrays(sim.model, frame), env, _fault_table(built.faults),
-                  np.array(p.effort_limit, dtype=float))
+                  np.array(p.effort_limit, dtype=float), lock_state(nv))
     rec_ctrl = record(ctrl, built.q0, built.v0)
     adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
     return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,
@@ -190,6 +197,11 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     success = status == Status.OK
     message = f"completed {spec.duration:g} s" if success else _message(
         status, (i - 1) * Tc, t_fail, value, logs.q[i - 1], logs.tau[i - 1], logs.v[i - 1], spec)
+    locks = P.plant.locks
+    events = min(int(locks.count[1]), locks.event_t.shape[0])
+    notes = [redundant_lock_note(int(j), float(t)) for j, t in zip(locks.event_joint[:events], locks.event_t[:events])]
+    if notes:
+        message += "; " + "; ".join(notes)
     arrays = {name: a[:i] for name, a in logs._asdict().items()}
     arrays.update(t=np.arange(i) * Tc, q_d=P.ref.q_d[:i], v_d=P.ref.v_d[:i], f_d=P.ref.f_d[:i])
     return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),

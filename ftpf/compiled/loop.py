@@ -20,7 +20,7 @@ from .chain import difference, integrate
 from .controllers import controller_step, terms_work
 from .jit import kernel
 from .linalg import copy_to
-from .plant import Status, fault_torque, plant_data, plant_solve, plant_terms
+from .plant import Status, fault_torque, plant_data, plant_solve, plant_terms, update_locks
 
 
 class LoopSettings(NamedTuple):
@@ -38,13 +38,15 @@ class LoopSettings(NamedTuple):
 
 
 class Plant(NamedTuple):
-    """The plant: the true robot's chain model, the environment, the faults and the actuators'
-    effort limits (N·m per joint; empty: none)."""
+    """The plant: the true robot's chain model, the environment, the faults, the actuators'
+    effort limits (N·m per joint; empty: none) and the state of the joint locks
+    (:class:`~ftpf.compiled.plant.LockState`, changed in place)."""
 
     model: tuple
     env: tuple
     faults: tuple
     effort: np.ndarray
+    locks: tuple
 
 
 class Reference(NamedTuple):
@@ -134,7 +136,7 @@ def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
         v_k[c] = v[c] + ch * a_prev[c]
         dv[c] = ch * v_prev[c]
     integrate(plant.model, q, dv, qs)
-    terms = plant_terms(qs, v_k, plant.model, pd, plant.env, s.alpha, s.beta, s.rank_tol)
+    terms = plant_terms(qs, v_k, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol)
     _, status = plant_solve(pd, terms, t, u, plant.faults, a_k)
     return status, terms.smin
 
@@ -166,7 +168,8 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
     tp = x[nq + n + 2]
     Tc, effort, faults = s.Tc, plant.effort, plant.faults
     h = Tc / s.substeps
-    terms = plant_terms(q, v, plant.model, pd, plant.env, s.alpha, s.beta, s.rank_tol)
+    update_locks(tp, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol)  # as Simulator.reset
+    terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol)
     have_terms = True
     for i in range(i0, i1):
         t = i * Tc
@@ -204,8 +207,10 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
             return i + 1, Status.OK, t, 0.0
         for _s in range(s.substeps):
             ts = tp
+            if update_locks(ts, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol):
+                have_terms = False
             if not have_terms:  # the record's terms at (q, v) serve the first stage too
-                terms = plant_terms(q, v, plant.model, pd, plant.env, s.alpha, s.beta, s.rank_tol)
+                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol)
             have_terms = False
             _, s1 = plant_solve(pd, terms, ts, u_app, faults, a1)
             if s1 != Status.OK:
@@ -230,7 +235,7 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
             if not (_finite(q) and _finite(v)):
                 return i + 1, Status.NONFINITE_STATE, ts + h, 0.0
             tp = ts + h
-            terms = plant_terms(q, v, plant.model, pd, plant.env, s.alpha, s.beta, s.rank_tol)
+            terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol)
             have_terms = True
             lam, s5 = plant_solve(pd, terms, tp, u_app, faults, a1)
             if s5 != Status.OK:

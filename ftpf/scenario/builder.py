@@ -159,7 +159,7 @@ def _reference(scenario: Scenario, robot, constraint, data):
 
     offset = spec.initial_offset + initial_offset(scenario.noise.initial_offset, scenario.simulation.seed)
     q0, v0 = consistent_initial_state(ref, constraint, data, offset=offset,
-                                      joint=spec.offset_joint, solve=solve)
+                                      joint=spec.offset_joint, solve=solve, model=robot.model)
     return ref, q0, v0
 
 
