@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .arrays import as_vector
-from .compiled.jit import kernel
+from .compiled.jit import inline_kernel
 from .compiled.linalg import copy_matrix_to, copy_to, dot, eigh_to
 from .errors import DimensionError
 
@@ -47,7 +47,7 @@ def basis_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return I, J
 
 
-@kernel
+@inline_kernel
 def p_of_w(W, P):
     """P(W) into P (n, n): the symmetric matrix with grad_sigma(m)^T W = P(W) m
     (P_ii = 2 W_ii, P_ij = P_ji = W_ij)."""
@@ -183,7 +183,7 @@ class CriticParams:
                                bool(self.projection), float(self.p_min), float(self.p_max))
 
 
-@kernel
+@inline_kernel
 def hjb_residual(params, W, m, u, F_hat, Mdot_a, h):
     """HJB residual (34): returns e_K = rho |F_hat|^2 + Q |m|^2 + R |u|^2 + W^T h, with
     h = grad_sigma(m) Mdot_a written into h (N,)."""
@@ -196,7 +196,7 @@ def hjb_residual(params, W, m, u, F_hat, Mdot_a, h):
     return params.rho * dot(F_hat, F_hat) + params.Q * dot(m, m) + params.R * dot(u, u) + dot(W, h)
 
 
-@kernel
+@inline_kernel
 def _gershgorin(P):
     """Bounds (lo, hi) on the eigenvalues of the symmetric P: every eigenvalue lies in [lo, hi]."""
     n = P.shape[0]
@@ -211,7 +211,7 @@ def _gershgorin(P):
     return lo, hi
 
 
-@kernel
+@inline_kernel
 def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     """Explicit-Euler step of the weight law (35), dW/dt = -alpha_K e_K h, in place on
     ``data.W``; P is P(W) (n, n).

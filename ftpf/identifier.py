@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiled.jit import kernel
+from .compiled.jit import inline_kernel
 from .errors import ScenarioError
 
 __all__ = ["IdentifierParams", "IdentifierData", "IdentifierConstants", "GMode", "G_MODES", "activations",
@@ -110,7 +110,7 @@ class IdentifierParams:
                                    float(self.g_max))
 
 
-@kernel
+@inline_kernel
 def activations(params, z, D):
     """D (nv, N_c): D_ij = exp(-(z_i - c_j)^2 / (2 b^2)), eq. (16)."""
     c, b = params.centres, params.width
@@ -119,7 +119,7 @@ def activations(params, z, D):
             D[i, j] = np.exp(-((z[i] - c[j]) ** 2) / (2.0 * b * b))
 
 
-@kernel
+@inline_kernel
 def estimates(data, D, f_hat, g_hat):
     """f_hat (nv,) and the diagonal of g_hat (nv,), eqs. (17)-(18)."""
     for i in range(D.shape[0]):
@@ -130,7 +130,7 @@ def estimates(data, D, f_hat, g_hat):
         f_hat[i], g_hat[i] = sf, sg
 
 
-@kernel
+@inline_kernel
 def update(params, data, D, k_deq, m, u, tau_ext, F_hat, dt, Wg_new):
     """Explicit-Euler step of (22)-(23) on the weights; Wg_new (nv, N_c) is scratch."""
     Wf, Wg = data.Wf, data.Wg

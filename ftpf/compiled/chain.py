@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .jit import kernel
+from .jit import inline_kernel, kernel
 
 #: joint kinds (``ChainModel.kind``): q = θ; q = the displacement along the axis; q = (cos θ, sin θ)
 REVOLUTE, PRISMATIC, CONTINUOUS = 0, 1, 2
@@ -454,7 +454,7 @@ def dynamics(q, v, a, model, data, bias):
 
 
 # ---------------------------------------------------------------------------- configuration space
-@kernel
+@inline_kernel
 def integrate(model, q, dv, out):
     """out (nq,) = q ⊕ dv (dv (n,)), as ``pin.integrate``; ``out`` may be ``q``. A continuous
     joint turns (cos, sin) by the angle dv and renormalises to first order, as Pinocchio's
@@ -474,7 +474,7 @@ def integrate(model, q, dv, out):
             out[iq] = q[iq] + dv[i]
 
 
-@kernel
+@inline_kernel
 def difference(model, q0, q1, out):
     """out (n,) = q1 ⊖ q0, as ``pin.difference``: the tangent dv with q0 ⊕ dv = q1. A
     continuous joint gives the angle of the relative rotation R0ᵀ R1 by Pinocchio's SO(2) log

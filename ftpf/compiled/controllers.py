@@ -17,7 +17,7 @@ from numba import njit
 
 from .. import baselines, controllers
 from .chain import chain_data, difference, dynamics, integrate, neutral
-from .jit import kernel
+from .jit import inline_kernel, kernel
 from .linalg import copy_matrix_to
 from .plant import constraint
 
@@ -60,7 +60,7 @@ def terms_work(n, cmodel):
     return tw
 
 
-@kernel
+@inline_kernel
 def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     """The inputs of ``ftpf.controllers.law`` at a tick (the tangent vectors by
     ``ftpf.compiled.chain.difference``, as ``pin.difference`` in the Python controller)."""
@@ -95,7 +95,7 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
             inp.h_obs[c] = cd.h[c]
 
 
-@kernel
+@inline_kernel
 def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     """The inputs of ``ftpf.baselines.law`` at a tick, from the nominal model."""
     inp, cd = ctrl.inputs, tw.chain

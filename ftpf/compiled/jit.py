@@ -25,3 +25,11 @@ except ImportError:  # numba moved its internals
 #: finiteness checks then report, instead of raising ZeroDivisionError from inside a kernel.
 kernel = njit(cache=True, _nrt=False, error_model="numpy") if NO_REFCOUNT else \
     njit(cache=True, error_model="numpy")
+
+#: a ``kernel`` that numba inlines into its callers (its own ``inline="always"``, at the level
+#: of numba's IR): for the small kernels called several times a tick with the large records
+#: (the plant's work, the chain data). A call that is not inlined copies every array of every
+#: record it is given (some 40 arrays of 7 to 11 words for the plant's work): 60 to 80 ns a
+#: call, more than the arithmetic of most of them on a 2-joint arm.
+inline_kernel = njit(cache=True, _nrt=False, error_model="numpy", inline="always") if NO_REFCOUNT else \
+    njit(cache=True, error_model="numpy", inline="always")

@@ -18,7 +18,7 @@ from numba import njit
 
 from .chain import difference, integrate
 from .controllers import controller_step, terms_work
-from .jit import kernel
+from .jit import inline_kernel, kernel
 from .linalg import copy_to
 from .plant import Status, fault_torque, plant_data, plant_solve, plant_terms, update_locks
 
@@ -83,7 +83,7 @@ class Logs(NamedTuple):
     phi: np.ndarray
 
 
-@kernel
+@inline_kernel
 def _finite(x):
     for c in range(x.shape[0]):
         if not np.isfinite(x[c]):
@@ -91,7 +91,7 @@ def _finite(x):
     return True
 
 
-@kernel
+@inline_kernel
 def _absmax(x):
     m = 0.0
     for c in range(x.shape[0]):
@@ -99,7 +99,7 @@ def _absmax(x):
     return m
 
 
-@kernel
+@inline_kernel
 def _filter_channel(first, a, y, x):
     if first or a == 1.0:
         return x
@@ -128,7 +128,7 @@ def _filter(first, meas, model, q_m, v_m, f_m, dq):
     meas.y_f[0] = f_m[0] = _filter_channel(first, fa[2 * n], meas.y_f[0], f_m[0])
 
 
-@kernel
+@inline_kernel
 def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
     """One RK4 stage at time t: v_k = v + ch a_prev at q + ch v_prev (on the manifold, into qs;
     dv (nv,) is scratch), its acceleration into a_k; returns (status, smin)."""
@@ -139,6 +139,17 @@ def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
     terms = plant_terms(qs, v_k, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol)
     _, status = plant_solve(pd, terms, t, u, plant.faults, a_k)
     return status, terms.smin
+
+
+class LoopWork(NamedTuple):
+    """The loop's work arrays, allocated once per call of :func:`run`: the plant's, the
+    controller's model terms', configurations (3, nq), vectors (14, nv) and forces (2, 1)."""
+
+    plant: tuple
+    terms: tuple
+    qbuf: np.ndarray
+    buf: np.ndarray
+    fbuf: np.ndarray
 
 
 @njit(cache=True)
@@ -152,18 +163,30 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
     saturates the commanded torque before the fault and the plant, as
     ``Simulator.saturate``."""
     n, nq = plant.model.parent.shape[0], plant.model.nq
-    pd = plant_data(n)
-    tw = terms_work(n, cmodel)
-    qbuf = np.zeros((3, nq))
+    work = LoopWork(plant_data(n), terms_work(n, cmodel), np.zeros((3, nq)), np.zeros((14, n)), np.zeros((2, 1)))
+    return _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work)
+
+
+@kernel
+def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
+    """The body of :func:`run`, without reference counting (a ``kernel``): in an ``njit``
+    function every read of a record's field inside the loop increments and decrements the
+    reference count of each of its arrays, which cost more than the arithmetic of a tick (the
+    plant's forward kinematics of the paper's arm: 460 ns against 115 ns)."""
+    n, nq = plant.model.parent.shape[0], plant.model.nq
+    pd, tw = work.plant, work.terms
+    qbuf, buf = work.qbuf, work.buf
     q, q_m, qs = qbuf[0], qbuf[1], qbuf[2]
-    buf = np.zeros((14, n))
     v, v_m, u, v2, v3, v4, a1, a2, a3, a4, v_new, dv = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], \
         buf[7], buf[8], buf[9], buf[10], buf[11]
     u_app = buf[12]  # what the actuators deliver: u saturated at the effort limits
     dq = buf[13]
-    q[:], v[:] = x[:nq], x[nq:nq + n]
-    f_c = np.array([x[nq + n]])
-    f_m = np.zeros(1)
+    f_c, f_m = work.fbuf[0], work.fbuf[1]
+    for c in range(nq):
+        q[c] = x[c]
+    for c in range(n):
+        v[c] = x[nq + c]
+    f_c[0] = x[nq + n]
     phi = x[nq + n + 1]
     tp = x[nq + n + 2]
     Tc, effort, faults = s.Tc, plant.effort, plant.faults
@@ -180,19 +203,23 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
             integrate(plant.model, q, dq, q_m)
             f_m[0] = f_c[0] + meas.noise[i, 2 * n]
         else:
-            q_m[:], v_m[:], f_m[0] = q, v, f_c[0]
+            copy_to(q, q_m)
+            copy_to(v, v_m)
+            f_m[0] = f_c[0]
         if meas.a.shape[0] > 0:
             _filter(i == 0, meas, plant.model, q_m, v_m, f_m, dq)
         controller_step(adp, baseline, cmodel, plant.env, tw, u, q_m, v_m, f_m, ref.q_d[i], ref.v_d[i],
                         ref.a_d[i], ref.f_d[i], Tc)
-        logs.q[i], logs.v[i], logs.f_c[i, 0], logs.phi[i, 0] = q, v, f_c[0], phi
+        copy_to(q, logs.q[i])
+        copy_to(v, logs.v[i])
+        logs.f_c[i, 0], logs.phi[i, 0] = f_c[0], phi
         for c in range(n):
             u_app[c] = min(max(u[c], -effort[c]), effort[c]) if effort.shape[0] > 0 else u[c]
         fault_torque(t, u_app, faults, logs.fault[i])
-        logs.tau[i] = u
+        copy_to(u, logs.tau[i])
         if adp is not None:
-            logs.fault_hat[i] = adp.data.observer.F_hat
-            logs.W_K[i] = adp.data.critic.W
+            copy_to(adp.data.observer.F_hat, logs.fault_hat[i])
+            copy_to(adp.data.critic.W, logs.W_K[i])
         if not _finite(u):
             return i + 1, Status.NONFINITE_TORQUE, t, 0.0
         if not _finite(v):
@@ -231,7 +258,7 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
                     dv[c] = (h / 6.0) * (v[c] + 2.0 * v2[c] + 2.0 * v3[c] + v4[c])
                     v_new[c] = v[c] + (h / 6.0) * (a1[c] + 2.0 * a2[c] + 2.0 * a3[c] + a4[c])
                 integrate(plant.model, q, dv, q)
-            v[:] = v_new
+            copy_to(v_new, v)
             if not (_finite(q) and _finite(v)):
                 return i + 1, Status.NONFINITE_STATE, ts + h, 0.0
             tp = ts + h
@@ -242,15 +269,23 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
                 return i + 1, s5, ts + h, terms.smin
             phi = terms.phi
             f_c[0] = -lam
-        x[:nq], x[nq:nq + n], x[nq + n], x[nq + n + 1], x[nq + n + 2] = q, v, f_c[0], phi, tp
+        for c in range(nq):
+            x[c] = q[c]
+        for c in range(n):
+            x[nq + c] = v[c]
+        x[nq + n], x[nq + n + 1], x[nq + n + 2] = f_c[0], phi, tp
     return i1, Status.OK, (i1 - 1) * Tc, 0.0
 
 
 @njit(cache=True)
 def time_controller(n, cmodel, env, adp, baseline, q, v, f_c, ref, Tc):
     """Run the controller on n recorded measurements (for the benchmark)."""
-    tw = terms_work(v.shape[1], cmodel)
-    u = np.zeros(v.shape[1])
+    return _time_ticks(n, cmodel, env, adp, baseline, q, v, f_c, ref, Tc, terms_work(v.shape[1], cmodel),
+                       np.zeros(v.shape[1]))
+
+
+@kernel
+def _time_ticks(n, cmodel, env, adp, baseline, q, v, f_c, ref, Tc, tw, u):
     total = 0.0
     for i in range(n):
         controller_step(adp, baseline, cmodel, env, tw, u, q[i], v[i], f_c[i], ref.q_d[i], ref.v_d[i], ref.a_d[i],

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from .chain import chain_data, dynamics, forward_kinematics, tool_point
-from .jit import kernel
+from .jit import inline_kernel, kernel
 from .linalg import chol_solve_to, cholesky_to, dot, eigh_to, mtv_to
 
 
@@ -159,7 +159,7 @@ def lock_state(n):
                      np.zeros(MAX_LOCK_EVENTS, dtype=np.int64), np.zeros(MAX_LOCK_EVENTS))
 
 
-@kernel
+@inline_kernel
 def constraint(env, q, v, model, cd, J, need_fk):
     """(phi, Jdot v) of the scalar environment ``env`` at (q, v), its Jacobian row into J (n,).
     The point kinds read the tool point of ``model`` from the chain data ``cd``, whose
@@ -217,7 +217,7 @@ def constraint(env, q, v, model, cd, J, need_fk):
     return dist - r, dot(un, Pa) + (dot(dd, dd) - dot(un, dd) ** 2) / dist
 
 
-@kernel
+@inline_kernel
 def fault_torque(t, u, faults, out):
     """F_a(t, u) into out (n,)."""
     out[:] = 0.0
@@ -245,7 +245,7 @@ def fault_torque(t, u, faults, out):
         out[f.joint[s]] += val
 
 
-@kernel
+@inline_kernel
 def _rows(q, v, model, pd, env, locks, need_fk):
     """The active constraint rows at (q, v) into pd.J and pd.gamma's Jdot v part (the
     environment's row first, then the held locks, Phi = q_j - q_lock); returns (k, the
@@ -261,7 +261,7 @@ def _rows(q, v, model, pd, env, locks, need_fk):
     return k, phi, jdv
 
 
-@kernel
+@inline_kernel
 def _rank_ok(pd, k, rank_tol):
     """(J's first k rows have full row rank by ``rank_tol``, the smallest singular value): as
     ``Simulator._full_rank``, from the eigenvalues of J J^T when k > 1."""
@@ -282,7 +282,7 @@ def _rank_ok(pd, k, rank_tol):
     return np.isfinite(smin) and smin >= rank_tol * max(1.0, smax), smin
 
 
-@kernel
+@inline_kernel
 def _factor(pd, k):
     """M^-1 J^T (rows) from pd.L, and J M^-1 J^T with its Cholesky factor when k > 1."""
     for r in range(k):
@@ -295,7 +295,7 @@ def _factor(pd, k):
         cholesky_to(A, pd.LA[:k, :k])
 
 
-@kernel
+@inline_kernel
 def plant_terms(q, v, model, pd, env, locks, alpha, beta, rank_tol):
     """L, h, the active rows J, M^-1 J^T and gamma at (q, v) into ``pd``; returns the
     :class:`PlantTerms`."""
@@ -320,7 +320,7 @@ def plant_terms(q, v, model, pd, env, locks, alpha, beta, rank_tol):
     return PlantTerms(JMJ, pd.gamma[0], phi, status, smin, k)
 
 
-@kernel
+@inline_kernel
 def plant_solve(pd, terms, t, u, faults, a):
     """Constrained forward dynamics under the commanded torque u at time t (faults applied),
     from :func:`plant_terms`: the acceleration into a; returns (the environment's multiplier,
@@ -361,7 +361,7 @@ def plant_solve(pd, terms, t, u, faults, a):
     return lam, Status.OK
 
 
-@kernel
+@inline_kernel
 def _hold(locks, j, q, model):
     """Joint j's lock becomes a row, at its position in q (rows kept ascending)."""
     m = locks.count[0]
