@@ -15,19 +15,95 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields, replace
+from enum import IntEnum
+from functools import cached_property
 from types import MappingProxyType
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
+from numba import njit
 
+from .compiled.jit import inline_kernel
 from .errors import DimensionError, FaultError
 
 __all__ = [
     "FaultSpec", "BiasFault", "StepFault", "RampFault", "SinusoidFault", "IntermittentFault",
     "LossOfEffectivenessFault", "LockFault", "FaultSet", "FAULT_KINDS",
-    "make_fault", "fault_set", "paper_fault_a", "paper_fault_b",
+    "make_fault", "fault_set", "paper_fault_a", "paper_fault_b", "FaultKind", "FaultTable", "fault_torque",
 ]
+
+
+class FaultKind(IntEnum):
+    """How a row of a :class:`FaultTable` makes its torque."""
+
+    CONSTANT = 0           # bias, step: value
+    RAMP = 1               # rate (t - onset), saturated at +-limit (limit < 0: none)
+    SINUSOID = 2           # amplitude sin(omega t + phase) + bias, absolute time t
+    INTERMITTENT = 3       # value for on_time, 0 for off_time, repeating from onset
+    LOSS_OF_EFFECTIVENESS = 4  # kappa u_joint
+    LOCK = 5               # no torque: the plant holds the joint (a constraint row)
+
+
+class FaultTable(NamedTuple):
+    """The faults of a :class:`FaultSet` as columns, one row per fault (the form the kernels
+    read); a column a kind does not use is 0, ``end`` = inf never clears."""
+
+    kind: np.ndarray      # (F,) int: a FaultKind
+    joint: np.ndarray     # (F,) int
+    onset: np.ndarray     # s
+    end: np.ndarray       # s
+    value: np.ndarray     # N·m: bias, step, intermittent
+    rate: np.ndarray      # N·m/s: ramp
+    limit: np.ndarray     # N·m: ramp's saturation (< 0: none)
+    amplitude: np.ndarray
+    omega: np.ndarray     # rad/s
+    phase: np.ndarray     # rad
+    bias: np.ndarray      # N·m: the sinusoid's offset
+    on_time: np.ndarray   # s
+    off_time: np.ndarray  # s
+    kappa: np.ndarray     # loss of effectiveness, 1
+
+
+@inline_kernel
+def fault_torque(t, u, faults, out):
+    """F_a(t, u) of eq. (1) into out (nv,): the sum of the rows of the :class:`FaultTable`
+    ``faults`` active at t (onset <= t < end); u (nv,) is the commanded torque."""
+    out[:] = 0.0
+    f = faults
+    for s in range(f.kind.shape[0]):
+        onset = f.onset[s]
+        if not (onset <= t and t < f.end[s]):
+            continue
+        kind = f.kind[s]
+        if kind == FaultKind.LOCK:
+            continue
+        if kind == FaultKind.CONSTANT:
+            val = f.value[s]
+        elif kind == FaultKind.RAMP:
+            val = f.rate[s] * (t - onset)
+            if f.limit[s] >= 0.0:
+                val = min(max(val, -f.limit[s]), f.limit[s])
+        elif kind == FaultKind.SINUSOID:
+            val = f.amplitude[s] * np.sin(f.omega[s] * t + f.phase[s]) + f.bias[s]
+        elif kind == FaultKind.INTERMITTENT:
+            phase = np.mod(t - onset, f.on_time[s] + f.off_time[s])
+            val = f.value[s] if phase < f.on_time[s] else 0.0
+        else:
+            val = f.kappa[s] * u[f.joint[s]]
+        out[f.joint[s]] += val
+
+
+@njit(cache=True)
+def _profile(times, u, faults, out):
+    """:func:`fault_torque` at every time: out[k] = F_a(times[k], u[k])."""
+    for k in range(times.shape[0]):
+        fault_torque(times[k], u[k], faults, out[k])
+
+
+_KIND_OF = {"bias": FaultKind.CONSTANT, "step": FaultKind.CONSTANT, "ramp": FaultKind.RAMP,
+            "sinusoid": FaultKind.SINUSOID, "intermittent": FaultKind.INTERMITTENT,
+            "loss_of_effectiveness": FaultKind.LOSS_OF_EFFECTIVENESS, "lock": FaultKind.LOCK}
 
 
 @dataclass(frozen=True)
@@ -89,12 +165,8 @@ class FaultSpec:
         loss of effectiveness; ``None`` means zeros. Zero outside the active window.
         """
         t = np.asarray(times, dtype=float)
-        u = np.zeros_like(t) if u_joint is None else np.asarray(u_joint, dtype=float)
-        return np.where(self.window(t), self._raw(t, u), 0.0)
-
-    def _raw(self, t: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The profile as if always active (masked by :meth:`profile`)."""
-        return np.zeros_like(t)
+        u = None if u_joint is None else np.asarray(u_joint, dtype=float).reshape(-1, 1)
+        return FaultSet((replace(self, joint=0),), 1).profile(t, u)[:, 0]
 
     def to_dict(self) -> dict:
         """``{"kind": kind, **fields}``, with ``None`` fields left out (TOML has no null)."""
@@ -111,8 +183,6 @@ class BiasFault(FaultSpec):
     kind: ClassVar[str] = "bias"
     value: float  # N·m
 
-    def _raw(self, t, u):
-        return np.full_like(t, self.value)
 
 
 @dataclass(frozen=True)
@@ -138,9 +208,6 @@ class RampFault(FaultSpec):
             self._fail(f"limit must be >= 0 N·m, got {self.limit!r}",
                        "limit is a magnitude; the sign follows rate")
 
-    def _raw(self, t, u):
-        r = self.rate * (t - self.onset)
-        return r if self.limit is None else np.clip(r, -self.limit, self.limit)
 
 
 @dataclass(frozen=True)
@@ -153,8 +220,6 @@ class SinusoidFault(FaultSpec):
     phase: float = 0.0  # rad
     offset: float = 0.0  # N·m
 
-    def _raw(self, t, u):
-        return self.amplitude * np.sin(self.omega * t + self.phase) + self.offset
 
 
 @dataclass(frozen=True)
@@ -172,9 +237,6 @@ class IntermittentFault(FaultSpec):
                 self._fail(f"{name} must be > 0 s, got {getattr(self, name)!r}",
                            "use a step fault for a fault that stays on")
 
-    def _raw(self, t, u):
-        phase = np.mod(t - self.onset, self.on_time + self.off_time)
-        return np.where(phase < self.on_time, self.value, 0.0)
 
 
 @dataclass(frozen=True)
@@ -189,8 +251,6 @@ class LossOfEffectivenessFault(FaultSpec):
             self._fail(f"kappa must be in [0, 1], got {self.kappa!r}",
                        "kappa is the lost fraction of the commanded torque")
 
-    def _raw(self, t, u):
-        return self.kappa * u
 
 
 @dataclass(frozen=True)
@@ -291,9 +351,7 @@ class FaultSet:
             raise DimensionError(f"u: expected ({self.nv},), got {u.shape}",
                                  where="FaultSet.torque", hint="u is the commanded joint torque")
         out = np.zeros(self.nv)
-        for s in self.specs:  # scalar path: called at every plant stage
-            if s.onset <= t and (s.end is None or t < s.end):
-                out[s.joint] += float(s._raw(t, u[s.joint]))
+        fault_torque(t, np.ascontiguousarray(u), self.table, out)
         return out
 
     def locked(self, t: float) -> np.ndarray:
@@ -332,9 +390,31 @@ class FaultSet:
             raise DimensionError(f"u: expected ({t.size}, {self.nv}), got {u.shape}",
                                  where="FaultSet.profile", hint="time first: u[k] is u(times[k])")
         out = np.zeros((t.size, self.nv))
-        for s in self.specs:
-            out[:, s.joint] += s.profile(t, u[:, s.joint])
+        _profile(np.ascontiguousarray(t), np.ascontiguousarray(u), self.table, out)
         return out
+
+    @cached_property
+    def table(self) -> FaultTable:
+        """The specs as a :class:`FaultTable` (what :func:`fault_torque` reads)."""
+        F = len(self.specs)
+        col = {name: np.zeros(F) for name in FaultTable._fields}
+        col["kind"] = np.array([int(_KIND_OF[s.kind]) for s in self.specs], dtype=np.int64)
+        col["joint"] = np.array([s.joint for s in self.specs], dtype=np.int64)
+        for r, s in enumerate(self.specs):
+            col["onset"][r] = s.onset
+            col["end"][r] = math.inf if s.end is None else s.end
+            if s.kind in ("bias", "step", "intermittent"):
+                col["value"][r] = s.value
+            if s.kind == "ramp":
+                col["rate"][r], col["limit"][r] = s.rate, (-1.0 if s.limit is None else s.limit)
+            elif s.kind == "sinusoid":
+                col["amplitude"][r], col["omega"][r], col["phase"][r], col["bias"][r] = \
+                    s.amplitude, s.omega, s.phase, s.offset
+            elif s.kind == "intermittent":
+                col["on_time"][r], col["off_time"][r] = s.on_time, s.off_time
+            elif s.kind == "loss_of_effectiveness":
+                col["kappa"][r] = s.kappa
+        return FaultTable(**col)
 
     def to_dict(self) -> list[dict]:
         """The specs as a list of ``{"kind": ..., **fields}`` dicts (``nv`` is not stored)."""

@@ -11,7 +11,6 @@ row per held lock, as in ``ftpf.simulator``.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -24,12 +23,7 @@ from ..simulator import Simulator, redundant_lock_note
 from .chain import chain_arrays, unsupported_joint
 from .controllers import ControllerRecord, record
 from .loop import Logs, LoopSettings, Measurement, Plant, Reference, run, time_controller
-from .plant import ConstraintKind, ConstraintModel, FaultKind, FaultTable, Status, lock_state
-
-_FAULT_KINDS = {"bias": FaultKind.CONSTANT, "step": FaultKind.CONSTANT, "ramp": FaultKind.RAMP,
-                "sinusoid": FaultKind.SINUSOID, "intermittent": FaultKind.INTERMITTENT,
-                "loss_of_effectiveness": FaultKind.LOSS_OF_EFFECTIVENESS, "lock": FaultKind.LOCK}
-
+from .plant import ConstraintKind, ConstraintModel, Status, lock_state
 
 def _environment(scenario, built) -> ConstraintModel | None:
     """The scalar environment as the kernel's record (None: not a kind it knows). Every scalar
@@ -68,9 +62,6 @@ def unsupported(scenario, built) -> str:
         reason = unsupported_joint(model, continuous=True)
         if reason:
             return reason
-    unknown = sorted({s.kind for s in built.faults.specs} - set(_FAULT_KINDS))
-    if unknown:
-        return f"the compiled plant does not know the fault kind(s) {unknown}"
     model = built.robot.model
     for s in built.faults.specs:
         jm = model.joints[model.getJointId(built.robot.joint_of_dof(s.joint))]
@@ -79,29 +70,6 @@ def unsupported(scenario, built) -> str:
     if built.constraint.k != 1 or _environment(scenario, built) is None:
         return f"the environment '{scenario.environment.kind}' is not a scalar kind the kernel knows"
     return ""
-
-
-def _fault_table(faults) -> FaultTable:
-    specs = faults.specs
-    F = len(specs)
-    col = {name: np.zeros(F) for name in FaultTable._fields}
-    col["kind"] = np.array([int(_FAULT_KINDS[s.kind]) for s in specs], dtype=np.int64)
-    col["joint"] = np.array([s.joint for s in specs], dtype=np.int64)
-    for r, s in enumerate(specs):
-        col["onset"][r] = s.onset
-        col["end"][r] = math.inf if s.end is None else s.end
-        if s.kind in ("bias", "step", "intermittent"):
-            col["value"][r] = s.value
-        if s.kind == "ramp":
-            col["rate"][r], col["limit"][r] = s.rate, (-1.0 if s.limit is None else s.limit)
-        elif s.kind == "sinusoid":
-            col["amplitude"][r], col["omega"][r], col["phase"][r], col["bias"][r] = \
-                s.amplitude, s.omega, s.phase, s.offset
-        elif s.kind == "intermittent":
-            col["on_time"][r], col["off_time"][r] = s.on_time, s.off_time
-        elif s.kind == "loss_of_effectiveness":
-            col["kappa"][r] = s.kappa
-    return FaultTable(**col)
 
 
 def _message(status, t_tick, t_stage, value, q, u, v, spec) -> str:
@@ -158,7 +126,7 @@ def pack(scenario, built) -> Packed:
                             float(p.baumgarte_alpha), float(p.baumgarte_beta), float(p.rank_tol),
                             float(spec.max_torque), float(spec.max_velocity))
     env = _environment(scenario, built)
-    plant = Plant(chain_arrays(sim.model, frame), env, _fault_table(built.faults),
+    plant = Plant(chain_arrays(sim.model, frame), env, built.faults.table,
                   np.array(p.effort_limit, dtype=float), lock_state(nv))
     rec_ctrl = record(ctrl, built.q0, built.v0)
     adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)

@@ -20,7 +20,8 @@ from .chain import difference, integrate
 from .controllers import controller_step, terms_work
 from .jit import inline_kernel, kernel
 from .linalg import copy_to
-from .plant import Status, fault_torque, plant_data, plant_solve, plant_terms, update_locks
+from ..faults import fault_torque
+from .plant import Status, plant_data, plant_solve, plant_terms, update_locks
 
 
 class LoopSettings(NamedTuple):

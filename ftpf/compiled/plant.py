@@ -3,8 +3,10 @@ constrained forward dynamics (KKT + Baumgarte), the kernels of ``ftpf.simulator`
 kernels of :mod:`ftpf.compiled.chain` (checked against the Python plant run for run by
 ``tests/test_compiled.py``).
 
-Records: :class:`ConstraintModel` (the environment, by kind), :class:`FaultTable` (one row per
-fault, named columns) and :class:`PlantData` (work arrays, allocated once per run).
+Records: :class:`ConstraintModel` (the environment, by kind), :class:`LockState` (the joint
+locks) and :class:`PlantData` (work arrays, allocated once per run); the faults are
+``ftpf.faults``' :class:`~ftpf.faults.FaultTable` and :func:`~ftpf.faults.fault_torque`, the
+one implementation of F_a that the Python plant calls too.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..faults import FaultKind, fault_torque
 from .chain import chain_data, dynamics, forward_kinematics, tool_point
 from .jit import inline_kernel, kernel
 from .linalg import chol_solve_to, cholesky_to, dot, eigh_to, mtv_to
@@ -29,17 +32,6 @@ class ConstraintKind(IntEnum):
     PLANE = 3              # n . p - offset
     RADIAL_DISTANCE = 4    # |P (p - c)| - r
     RADIAL_SQUARED = 5     # (|P (p - c)|^2 - r^2) / 2
-
-
-class FaultKind(IntEnum):
-    """The fault kinds of ``ftpf.faults``."""
-
-    CONSTANT = 0           # bias, step
-    RAMP = 1
-    SINUSOID = 2
-    INTERMITTENT = 3
-    LOSS_OF_EFFECTIVENESS = 4
-    LOCK = 5               # no torque: the joint is held (a constraint row, see update_locks)
 
 
 class Status(IntEnum):
@@ -68,25 +60,6 @@ class ConstraintModel(NamedTuple):
     center: np.ndarray   # (3,) m: sphere centre, a point on the cylinder axis
     radius: float        # m
     P: np.ndarray        # (3, 3): I (sphere) or I - a a^T (cylinder)
-
-
-class FaultTable(NamedTuple):
-    """One row per fault; a column a kind does not use is 0. ``end`` = inf never clears."""
-
-    kind: np.ndarray      # (F,) int: a FaultKind
-    joint: np.ndarray     # (F,) int
-    onset: np.ndarray     # s
-    end: np.ndarray       # s
-    value: np.ndarray     # N·m: bias, step, intermittent
-    rate: np.ndarray      # N·m/s: ramp
-    limit: np.ndarray     # N·m: ramp's saturation (< 0: none)
-    amplitude: np.ndarray
-    omega: np.ndarray     # rad/s
-    phase: np.ndarray     # rad
-    bias: np.ndarray      # N·m: the sinusoid's offset
-    on_time: np.ndarray   # s
-    off_time: np.ndarray  # s
-    kappa: np.ndarray     # loss of effectiveness, 1
 
 
 class LockState(NamedTuple):
@@ -218,39 +191,10 @@ def constraint(env, q, v, model, cd, J, need_fk):
 
 
 @inline_kernel
-def fault_torque(t, u, faults, out):
-    """F_a(t, u) into out (n,)."""
-    out[:] = 0.0
-    f = faults
-    for s in range(f.kind.shape[0]):
-        onset = f.onset[s]
-        if not (onset <= t and t < f.end[s]):
-            continue
-        kind = f.kind[s]
-        if kind == FaultKind.LOCK:
-            continue
-        if kind == FaultKind.CONSTANT:
-            val = f.value[s]
-        elif kind == FaultKind.RAMP:
-            val = f.rate[s] * (t - onset)
-            if f.limit[s] >= 0.0:
-                val = min(max(val, -f.limit[s]), f.limit[s])
-        elif kind == FaultKind.SINUSOID:
-            val = f.amplitude[s] * np.sin(f.omega[s] * t + f.phase[s]) + f.bias[s]
-        elif kind == FaultKind.INTERMITTENT:
-            phase = np.mod(t - onset, f.on_time[s] + f.off_time[s])
-            val = f.value[s] if phase < f.on_time[s] else 0.0
-        else:
-            val = f.kappa[s] * u[f.joint[s]]
-        out[f.joint[s]] += val
-
-
-@inline_kernel
 def _rows(q, v, model, pd, env, locks, need_fk):
     """The active constraint rows at (q, v) into pd.J and pd.gamma's Jdot v part (the
     environment's row first, then the held locks, Phi = q_j - q_lock); returns (k, the
     environment's Phi, its Jdot v)."""
-    n = v.shape[0]
     phi, jdv = constraint(env, q, v, model, pd.chain, pd.J[0], need_fk)
     k = 1 + locks.count[0]
     for r in range(1, k):
