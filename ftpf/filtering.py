@@ -21,9 +21,10 @@ import numpy as np
 import pinocchio as pin
 
 from .arrays import per_channel
+from .compiled.jit import inline_kernel
 from .errors import ScenarioError
 
-__all__ = ["FilterParams", "FilterData", "coefficient"]
+__all__ = ["FilterParams", "FilterData", "coefficient", "low_pass", "low_pass_tangent"]
 
 _WHERE = "scenario [filter]"
 
@@ -35,6 +36,26 @@ def coefficient(cutoff, size: int, rate: float, name: str) -> np.ndarray:
         raise ScenarioError(f"filter.{name} = {cutoff!r}: cutoffs are finite and >= 0 Hz", where=_WHERE,
                             hint="0 leaves the channel unfiltered")
     return np.where(f > 0, -np.expm1(-2.0 * math.pi * f / rate), 1.0)
+
+
+@inline_kernel
+def low_pass(first, a, y, x):
+    """y_k = y_{k-1} + a (x_k - y_{k-1}) per channel, in place on y (nv,) or (k,); y_0 = x_0,
+    and a channel with a = 1 passes x through exactly. Both backends call it for v and f_c, and
+    for q when nq = nv."""
+    for c in range(y.shape[0]):
+        if first or a[c] == 1.0:
+            y[c] = x[c]
+        else:
+            y[c] = y[c] + a[c] * (x[c] - y[c])
+
+
+@inline_kernel
+def low_pass_tangent(a, dq):
+    """The step of q on the configuration manifold, in place: a (x_k (-) y_{k-1}); the caller
+    forms the difference and integrates (``pin`` or the compiled chain's operations)."""
+    for c in range(dq.shape[0]):
+        dq[c] = a[c] * dq[c]
 
 
 @dataclass(frozen=True)
@@ -61,16 +82,17 @@ class FilterParams:
 
     def step(self, data: "FilterData", q, v, f_c):
         """The filtered (q, v, f_c) of this tick's measurements; ``data`` advances."""
-        if data.q is None:
-            data.q, data.v, data.f_c = np.array(q, dtype=float), np.array(v, dtype=float), np.array(f_c, dtype=float)
+        first = data.q is None
+        if first:
+            data.q, data.v, data.f_c = np.array(q, dtype=float), np.zeros(len(v)), np.zeros(len(f_c))
+        elif self.model.nq == self.model.nv:  # an unfiltered joint passes through exactly
+            low_pass(first, self.a_q, data.q, np.asarray(q, dtype=float))
         else:
-            step = self.a_q * pin.difference(self.model, data.q, q)
-            if self.model.nq == self.model.nv:  # an unfiltered joint passes through exactly
-                data.q = np.where(self.a_q == 1.0, q, pin.integrate(self.model, data.q, step))
-            else:
-                data.q = pin.integrate(self.model, data.q, step)
-            data.v = np.where(self.a_v == 1.0, v, data.v + self.a_v * (v - data.v))
-            data.f_c = np.where(self.a_f == 1.0, f_c, data.f_c + self.a_f * (f_c - data.f_c))
+            step = pin.difference(self.model, data.q, q)
+            low_pass_tangent(self.a_q, step)
+            data.q = pin.integrate(self.model, data.q, step)
+        low_pass(first, self.a_v, data.v, np.asarray(v, dtype=float))
+        low_pass(first, self.a_f, data.f_c, np.asarray(f_c, dtype=float))
         return data.q.copy(), data.v.copy(), data.f_c.copy()
 
 

@@ -21,6 +21,7 @@ from .controllers import controller_step, terms_work
 from .jit import inline_kernel, kernel
 from .linalg import copy_to
 from ..faults import fault_torque
+from ..filtering import low_pass, low_pass_tangent
 from .plant import Status, plant_data, plant_solve, plant_terms, update_locks
 
 
@@ -100,33 +101,26 @@ def _absmax(x):
     return m
 
 
-@inline_kernel
-def _filter_channel(first, a, y, x):
-    if first or a == 1.0:
-        return x
-    return y + a * (x - y)
-
-
 @kernel
 def _filter(first, meas, model, q_m, v_m, f_m, dq):
     """The first-order low-pass of ``ftpf.filtering.FilterParams.step`` on the measurements, in
     place (q on the configuration manifold; dq (nv,) is scratch)."""
-    n = v_m.shape[0]
+    n, k = v_m.shape[0], f_m.shape[0]
     fa = meas.a
+    a_q, a_v, a_f = fa[:n], fa[n:2 * n], fa[2 * n:2 * n + k]
     if first:
         copy_to(q_m, meas.y_q)
     elif model.nq == n:  # an unfiltered joint passes through exactly
-        for c in range(n):
-            meas.y_q[c] = _filter_channel(first, fa[c], meas.y_q[c], q_m[c])
+        low_pass(first, a_q, meas.y_q, q_m)
     else:
         difference(model, meas.y_q, q_m, dq)
-        for c in range(n):
-            dq[c] = fa[c] * dq[c]
+        low_pass_tangent(a_q, dq)
         integrate(model, meas.y_q, dq, meas.y_q)
     copy_to(meas.y_q, q_m)
-    for c in range(n):
-        meas.y_v[c] = v_m[c] = _filter_channel(first, fa[n + c], meas.y_v[c], v_m[c])
-    meas.y_f[0] = f_m[0] = _filter_channel(first, fa[2 * n], meas.y_f[0], f_m[0])
+    low_pass(first, a_v, meas.y_v, v_m)
+    copy_to(meas.y_v, v_m)
+    low_pass(first, a_f, meas.y_f, f_m)
+    copy_to(meas.y_f, f_m)
 
 
 @inline_kernel
