@@ -21,22 +21,123 @@ robot exerts along +grad Phi.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Callable
+from enum import IntEnum
+from typing import Callable, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from .arrays import as_vector
+from .compiled.jit import inline_kernel
+from .compiled.linalg import dot, mtv_to
 from .errors import ConstraintError
 
 __all__ = ["ConstraintValue", "Constraint", "JointSpaceConstraint", "paper_constraint_a",
-           "paper_constraint_b", "Plane", "Sphere", "Cylinder", "ConstraintStack", "JointLock"]
+           "paper_constraint_b", "Plane", "Sphere", "Cylinder", "ConstraintStack", "JointLock",
+           "ConstraintKind", "ConstraintModel", "joint_space_row", "surface_row"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: Below this distance from the centre (axis) the gradient of a sphere (cylinder) is undefined.
 MIN_RADIAL_DISTANCE = 1e-9
+
+
+class ConstraintKind(IntEnum):
+    """The scalar environments whose equations :func:`joint_space_row` and :func:`surface_row`
+    hold."""
+
+    PAPER_A = 0            # Phi_A = l1 + l2 cos q_j - offset
+    PAPER_B = 1            # Phi_B = l1 cos q_i + l2 cos(q_i + q_j) - wall
+    PAPER_B_LITERAL = 2    # Phi_B with absolute angles: l1 cos q_i + l2 cos q_j - wall
+    PLANE = 3              # n . p - offset
+    RADIAL_DISTANCE = 4    # |P (p - c)| - r
+    RADIAL_SQUARED = 5     # (|P (p - c)|^2 - r^2) / 2
+
+
+class ConstraintModel(NamedTuple):
+    """A scalar environment as the kernels read it; the fields its kind does not use are zeros
+    (every scalar a float: an int would make numba compile another specialisation)."""
+
+    kind: int            # a ConstraintKind
+    i: int               # paper's constraints: the joints they read
+    j: int
+    l1: float            # m
+    l2: float            # m
+    offset: float        # m: Phi_A's offset, the plane's offset, Phi_B's wall
+    normal: np.ndarray   # (3,) the plane's unit normal
+    center: np.ndarray   # (3,) m: sphere centre, a point on the cylinder axis
+    radius: float        # m
+    P: np.ndarray        # (3, 3): I (sphere) or I - a a^T (cylinder)
+
+
+def constraint_model(kind: ConstraintKind, **fields) -> ConstraintModel:
+    blank = dict(i=0, j=1, l1=0.0, l2=0.0, offset=0.0, normal=np.zeros(3), center=np.zeros(3), radius=0.0,
+                 P=np.eye(3))
+    blank.update(fields)
+    for name in ("l1", "l2", "offset", "radius"):
+        blank[name] = float(blank[name])
+    for name in ("i", "j"):
+        blank[name] = int(blank[name])
+    for name in ("normal", "center", "P"):
+        blank[name] = np.ascontiguousarray(blank[name], dtype=float)
+    return ConstraintModel(kind=kind, **blank)
+
+
+@inline_kernel
+def joint_space_row(env, q, v, J):
+    """(Phi, Jdot v) of the paper's joint-space constraints at (q, v), the Jacobian row into
+    J (nv,)."""
+    J[:] = 0.0
+    if env.kind == ConstraintKind.PAPER_A:
+        j, l2 = env.j, env.l2
+        J[j] = -l2 * np.sin(q[j])
+        return env.l1 + l2 * np.cos(q[j]) - env.offset, -l2 * np.cos(q[j]) * v[j] ** 2
+    i, j, l1, l2 = env.i, env.j, env.l1, env.l2
+    rel = env.kind == ConstraintKind.PAPER_B
+    a = q[i]
+    b = q[i] + q[j] if rel else q[j]
+    J[i] = -l1 * np.sin(a) - (l2 * np.sin(b) if rel else 0.0)
+    J[j] = -l2 * np.sin(b)
+    da = v[i]
+    db = v[i] + v[j] if rel else v[j]
+    return l1 * np.cos(a) + l2 * np.cos(b) - env.offset, -l1 * np.cos(a) * da ** 2 - l2 * np.cos(b) * db ** 2
+
+
+@inline_kernel
+def surface_row(env, pos, vel, acc, Jl, J, s3):
+    """(Phi, Jdot v) of a surface touched by a point of position ``pos``, velocity ``vel``,
+    classical acceleration at zero joint acceleration ``acc`` (3,) and translational Jacobian
+    ``Jl`` (3, nv), all in world axes; the Jacobian row into J (nv,); s3 (5, 3) is scratch.
+    Radial kinds: d = P (p - c), a sphere (P = I) or a cylinder (P = I - a a^T); the distance
+    form's J is NaN on the centre (axis), where the normal is undefined."""
+    n = J.shape[0]
+    if env.kind == ConstraintKind.PLANE:
+        nrm = env.normal
+        for c in range(n):
+            J[c] = nrm[0] * Jl[0, c] + nrm[1] * Jl[1, c] + nrm[2] * Jl[2, c]
+        return (nrm[0] * pos[0] + nrm[1] * pos[1] + nrm[2] * pos[2]) - env.offset, \
+            nrm[0] * acc[0] + nrm[1] * acc[1] + nrm[2] * acc[2]
+    d, dd, Pa, un, uP = s3[0], s3[1], s3[2], s3[3], s3[4]
+    cP, ctr, r = env.P, env.center, env.radius
+    for k in range(3):
+        sd = sv = sa = 0.0
+        for m in range(3):
+            sd += cP[k, m] * (pos[m] - ctr[m])
+            sv += cP[k, m] * vel[m]
+            sa += cP[k, m] * acc[m]
+        d[k], dd[k], Pa[k] = sd, sv, sa
+    if env.kind == ConstraintKind.RADIAL_SQUARED:
+        mtv_to(cP, d, uP)
+        for c in range(n):
+            J[c] = uP[0] * Jl[0, c] + uP[1] * Jl[1, c] + uP[2] * Jl[2, c]
+        return 0.5 * (dot(d, d) - r * r), dot(d, Pa) + dot(dd, dd)
+    dist = np.sqrt(dot(d, d))
+    for k in range(3):
+        un[k] = d[k] / dist
+    mtv_to(cP, un, uP)
+    for c in range(n):
+        J[c] = uP[0] * Jl[0, c] + uP[1] * Jl[1, c] + uP[2] * Jl[2, c]
+    return dist - r, dot(un, Pa) + (dot(dd, dd) - dot(un, dd) ** 2) / dist
 
 
 @dataclass(frozen=True)
@@ -119,28 +220,37 @@ def _paper_joints(robot, joints):
     return i, j
 
 
+class PaperConstraint(Constraint):
+    """The paper's joint-space constraints (Phi_A, Phi_B), from their :class:`ConstraintModel`
+    by :func:`joint_space_row`, the kernel the compiled plant evaluates too."""
+
+    k = 1
+
+    def __init__(self, robot, record: ConstraintModel, name: str):
+        self.nq, self.nv = robot.nq, robot.nv
+        self.record, self.name = record, name
+
+    def calc(self, data, q, v) -> ConstraintValue:
+        J = np.zeros((1, self.nv))
+        phi, jdv = joint_space_row(self.record, np.ascontiguousarray(q, dtype=float),
+                                   np.ascontiguousarray(v, dtype=float), J[0])
+        return ConstraintValue(np.array([phi]), J, np.array([jdv]))
+
+
 def paper_constraint_a(robot, *, l1: float = 1.0, l2: float = 1.0, offset: float = 1.5,
-                       joints=(0, 1)) -> JointSpaceConstraint:
+                       joints=(0, 1)) -> PaperConstraint:
     """Configuration A, the wheel: Phi_A = l1 + l2 cos q2 - offset (paper: offset 1.5).
 
     With relative angles this is (|p|^2 - r^2) / (2 l1 l2) + const for the tip p: a cylinder
     of radius sqrt(l1^2 + l2^2 + 2 l2 (offset - l1)) (sqrt(3) for the paper) about the base.
     """
-    _, j = _paper_joints(robot, joints)
-    nv = robot.nv
-
-    def jac(q):
-        J = np.zeros((1, nv))
-        J[0, j] = -l2 * math.sin(q[j])
-        return J
-
-    return JointSpaceConstraint(
-        nv, lambda q: np.array([l1 + l2 * math.cos(q[j]) - offset]), jac,
-        lambda q, v: np.array([-l2 * math.cos(q[j]) * v[j] ** 2]), name="paper_a")
+    i, j = _paper_joints(robot, joints)
+    return PaperConstraint(robot, constraint_model(ConstraintKind.PAPER_A, i=i, j=j, l1=l1, l2=l2, offset=offset),
+                           "paper_a")
 
 
 def paper_constraint_b(robot, *, l1: float = 1.0, l2: float = 1.0, wall: float = 1.0,
-                       relative: bool = True, joints=(0, 1)) -> JointSpaceConstraint:
+                       relative: bool = True, joints=(0, 1)) -> PaperConstraint:
     """Configuration B, the wall x = ``wall``.
 
     ``relative=True`` (docs/corrections.md#relative-angles, the default): Phi_B = l1 cos q1 + l2 cos(q1 + q2) - wall,
@@ -148,29 +258,9 @@ def paper_constraint_b(robot, *, l1: float = 1.0, l2: float = 1.0, wall: float =
     Phi_B = l1 cos q1 + l2 cos q2 - wall (a wall only if q2 were the absolute link angle).
     """
     i, j = _paper_joints(robot, joints)
-    nv = robot.nv
-
-    def angles(q):
-        return q[i], (q[i] + q[j]) if relative else q[j]
-
-    def phi(q):
-        a, b = angles(q)
-        return np.array([l1 * math.cos(a) + l2 * math.cos(b) - wall])
-
-    def jac(q):
-        a, b = angles(q)
-        J = np.zeros((1, nv))
-        J[0, i] = -l1 * math.sin(a) - (l2 * math.sin(b) if relative else 0.0)
-        J[0, j] = -l2 * math.sin(b)
-        return J
-
-    def jdot_v(q, v):
-        a, b = angles(q)
-        da, db = v[i], (v[i] + v[j]) if relative else v[j]
-        return np.array([-l1 * math.cos(a) * da**2 - l2 * math.cos(b) * db**2])
-
-    return JointSpaceConstraint(nv, phi, jac, jdot_v,
-                                name="paper_b" if relative else "paper_b_literal")
+    kind = ConstraintKind.PAPER_B if relative else ConstraintKind.PAPER_B_LITERAL
+    return PaperConstraint(robot, constraint_model(kind, i=i, j=j, l1=l1, l2=l2, offset=wall),
+                           "paper_b" if relative else "paper_b_literal")
 
 
 class _FrameConstraint(Constraint):
@@ -189,6 +279,7 @@ class _FrameConstraint(Constraint):
         self.nq, self.nv = robot.nq, robot.nv
         self.name = name
         self._a0 = np.zeros(robot.nv)
+        self._s3 = np.zeros((5, 3))
 
     def _kinematics(self, data, q, v):
         """Frame position p (3,), linear Jacobian (3, nv), velocity pdot and classical
@@ -197,10 +288,17 @@ class _FrameConstraint(Constraint):
         pin.updateFramePlacement(self.model, data, self.frame_id)
         p = data.oMf[self.frame_id].translation.copy()
         # reshape: Pinocchio returns a 6-vector, not 6 x 1, for a one-joint robot
-        J = pin.computeFrameJacobian(self.model, data, q, self.frame_id, _LWA).reshape(6, self.nv)[:3]
+        J = np.ascontiguousarray(pin.computeFrameJacobian(self.model, data, q, self.frame_id, _LWA)
+                                 .reshape(6, self.nv)[:3])
         pdot = J @ v
         acc = pin.getFrameClassicalAcceleration(self.model, data, self.frame_id, _LWA).linear
-        return p, J, pdot, acc
+        return p, J, pdot, np.ascontiguousarray(acc)
+
+    def calc(self, data, q, v) -> ConstraintValue:
+        p, Jl, pdot, acc = self._kinematics(data, q, v)
+        J = np.zeros((1, self.nv))
+        phi, jdv = surface_row(self.record, p, pdot, acc, Jl, J[0], self._s3)
+        return ConstraintValue(np.array([phi]), J, np.array([jdv]))
 
 
 def _unit(vec, what: str, where: str) -> np.ndarray:
@@ -237,11 +335,7 @@ class Plane(_FrameConstraint):
         if not np.isfinite(self.offset):
             raise ConstraintError(f"plane offset {offset} is not finite", where="plane constraint",
                                   hint="give d in metres")
-
-    def calc(self, data, q, v) -> ConstraintValue:
-        p, J, _, acc = self._kinematics(data, q, v)
-        n = self.normal
-        return ConstraintValue(np.array([n @ p - self.offset]), (n @ J)[None, :], np.array([n @ acc]))
+        self.record = constraint_model(ConstraintKind.PLANE, normal=self.normal, offset=self.offset)
 
 
 class _RadialConstraint(_FrameConstraint):
@@ -262,24 +356,17 @@ class _RadialConstraint(_FrameConstraint):
                                   hint="'distance' gives Phi = |d| - r, 'squared' (|d|^2 - r^2)/2")
         self.form = form
         self._P = projector
+        kind = ConstraintKind.RADIAL_SQUARED if form == "squared" else ConstraintKind.RADIAL_DISTANCE
+        self.record = constraint_model(kind, center=self.center, radius=self.radius, P=projector)
 
     def calc(self, data, q, v) -> ConstraintValue:
-        p, J, pdot, acc = self._kinematics(data, q, v)
-        P = self._P
-        d = P @ (p - self.center)
-        dd = P @ pdot
-        if self.form == "squared":
-            return ConstraintValue(np.array([0.5 * (d @ d - self.radius**2)]), (d @ P @ J)[None, :],
-                                   np.array([d @ P @ acc + dd @ dd]))
-        dist = float(np.linalg.norm(d))
-        if dist < MIN_RADIAL_DISTANCE:
+        value = super().calc(data, q, v)
+        if self.form == "distance" and not value.phi[0] + self.radius >= MIN_RADIAL_DISTANCE:
             raise ConstraintError(f"frame '{self.frame}' is on the {self.name}'s "
                                   f"{'centre' if self.name == 'sphere' else 'axis'}, where the "
                                   "normal is undefined", where=f"{self.name} constraint",
                                   hint="start the robot on the surface")
-        u = d / dist
-        jdv = u @ P @ acc + (dd @ dd - (u @ dd) ** 2) / dist
-        return ConstraintValue(np.array([dist - self.radius]), (u @ P @ J)[None, :], np.array([jdv]))
+        return value
 
 
 class Sphere(_RadialConstraint):

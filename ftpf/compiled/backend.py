@@ -23,33 +23,7 @@ from ..simulator import Simulator, redundant_lock_note
 from .chain import chain_arrays, unsupported_joint
 from .controllers import ControllerRecord, record
 from .loop import Logs, LoopSettings, Measurement, Plant, Reference, run, time_controller
-from .plant import ConstraintKind, ConstraintModel, Status, lock_state
-
-def _environment(scenario, built) -> ConstraintModel | None:
-    """The scalar environment as the kernel's record (None: not a kind it knows). Every scalar
-    is cast to float: a field that arrived as an int (``l1 = 1`` in a file) would make numba
-    compile another specialisation of the whole loop, some ten seconds inside the run."""
-    from ..constraints import Cylinder, Plane, Sphere
-
-    env, c = scenario.environment, built.constraint
-    blank = dict(i=0, j=1, l1=0.0, l2=0.0, offset=0.0, normal=np.zeros(3), center=np.zeros(3), radius=0.0,
-                 P=np.eye(3))
-    if env.kind == "paper_a":
-        return ConstraintModel(kind=ConstraintKind.PAPER_A, **{**blank, "l1": float(env.l1), "l2": float(env.l2),
-                                                               "offset": float(env.offset)})
-    if env.kind in ("paper_b", "paper_b_literal"):
-        kind = ConstraintKind.PAPER_B if env.kind == "paper_b" else ConstraintKind.PAPER_B_LITERAL
-        return ConstraintModel(kind=kind, **{**blank, "l1": float(env.l1), "l2": float(env.l2),
-                                             "offset": float(env.wall)})
-    if isinstance(c, Plane):
-        return ConstraintModel(kind=ConstraintKind.PLANE, **{**blank, "normal": np.array(c.normal, dtype=float),
-                                                             "offset": float(c.offset)})
-    if isinstance(c, (Sphere, Cylinder)):
-        kind = ConstraintKind.RADIAL_SQUARED if c.form == "squared" else ConstraintKind.RADIAL_DISTANCE
-        return ConstraintModel(kind=kind, **{**blank, "center": np.array(c.center, dtype=float),
-                                             "radius": float(c.radius), "P": np.array(c._P, dtype=float)})
-    return None
-
+from .plant import Status, lock_state
 
 def unsupported(scenario, built) -> str:
     """Why the compiled loop cannot run this scenario ('' when it can)."""
@@ -67,7 +41,7 @@ def unsupported(scenario, built) -> str:
         jm = model.joints[model.getJointId(built.robot.joint_of_dof(s.joint))]
         if s.kind == "lock" and jm.nq != jm.nv:
             return f"a lock of joint {s.joint}, whose nq = {jm.nq} != nv = {jm.nv} (only joints with one angle lock)"
-    if built.constraint.k != 1 or _environment(scenario, built) is None:
+    if getattr(built.constraint, "record", None) is None:
         return f"the environment '{scenario.environment.kind}' is not a scalar kind the kernel knows"
     return ""
 
@@ -125,7 +99,7 @@ def pack(scenario, built) -> Packed:
     settings = LoopSettings(grid.n_ticks, grid.Tc, int(spec.substeps), p.integrator == "euler",
                             float(p.baumgarte_alpha), float(p.baumgarte_beta), float(p.rank_tol),
                             float(spec.max_torque), float(spec.max_velocity))
-    env = _environment(scenario, built)
+    env = built.constraint.record
     plant = Plant(chain_arrays(sim.model, frame), env, built.faults.table,
                   np.array(p.effort_limit, dtype=float), lock_state(nv))
     rec_ctrl = record(ctrl, built.q0, built.v0)

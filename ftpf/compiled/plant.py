@@ -3,8 +3,7 @@ constrained forward dynamics (KKT + Baumgarte), the kernels of ``ftpf.simulator`
 kernels of :mod:`ftpf.compiled.chain` (checked against the Python plant run for run by
 ``tests/test_compiled.py``).
 
-Records: :class:`ConstraintModel` (the environment, by kind), :class:`LockState` (the joint
-locks) and :class:`PlantData` (work arrays, allocated once per run); the faults are
+Records: :class:`LockState` (the joint locks) and :class:`PlantData` (work arrays, allocated once per run); the faults are
 ``ftpf.faults``' :class:`~ftpf.faults.FaultTable` and :func:`~ftpf.faults.fault_torque`, the
 one implementation of F_a that the Python plant calls too.
 """
@@ -17,21 +16,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..constraints import ConstraintKind, joint_space_row, surface_row
 from ..faults import FaultKind, fault_torque
 from .chain import chain_data, dynamics, forward_kinematics, tool_point
 from .jit import inline_kernel, kernel
-from .linalg import chol_solve_to, cholesky_to, dot, eigh_to, mtv_to
-
-
-class ConstraintKind(IntEnum):
-    """The scalar environments the kernel knows (``ftpf.constraints``)."""
-
-    PAPER_A = 0            # Phi_A = l1 + l2 cos q_j - offset
-    PAPER_B = 1            # Phi_B = l1 cos q_i + l2 cos(q_i + q_j) - wall
-    PAPER_B_LITERAL = 2    # Phi_B with absolute angles: l1 cos q_i + l2 cos q_j - wall
-    PLANE = 3              # n . p - offset
-    RADIAL_DISTANCE = 4    # |P (p - c)| - r
-    RADIAL_SQUARED = 5     # (|P (p - c)|^2 - r^2) / 2
+from .linalg import chol_solve_to, cholesky_to, dot, eigh_to
 
 
 class Status(IntEnum):
@@ -45,21 +34,6 @@ class Status(IntEnum):
     RANK_LOSS = 5
     NONFINITE_ACCEL = 6
     NONFINITE_STATE = 7
-
-
-class ConstraintModel(NamedTuple):
-    """A scalar environment; the fields its kind does not use are zeros."""
-
-    kind: int            # a ConstraintKind
-    i: int               # paper's constraints: the joints they read
-    j: int
-    l1: float            # m
-    l2: float            # m
-    offset: float        # m: Phi_A's offset, the plane's offset, Phi_B's wall
-    normal: np.ndarray   # (3,) the plane's unit normal
-    center: np.ndarray   # (3,) m: sphere centre, a point on the cylinder axis
-    radius: float        # m
-    P: np.ndarray        # (3, 3): I (sphere) or I - a a^T (cylinder)
 
 
 class LockState(NamedTuple):
@@ -134,60 +108,16 @@ def lock_state(n):
 
 @inline_kernel
 def constraint(env, q, v, model, cd, J, need_fk):
-    """(phi, Jdot v) of the scalar environment ``env`` at (q, v), its Jacobian row into J (n,).
-    The point kinds read the tool point of ``model`` from the chain data ``cd``, whose
-    kinematics must be at q unless ``need_fk`` (then they are computed here)."""
-    n = v.shape[0]
-    kind = env.kind
-    if kind == ConstraintKind.PAPER_A:
-        J[:] = 0.0
-        j, l2 = env.j, env.l2
-        J[j] = -l2 * np.sin(q[j])
-        return env.l1 + l2 * np.cos(q[j]) - env.offset, -l2 * np.cos(q[j]) * v[j] ** 2
-    if kind == ConstraintKind.PAPER_B or kind == ConstraintKind.PAPER_B_LITERAL:
-        J[:] = 0.0
-        i, j, l1, l2 = env.i, env.j, env.l1, env.l2
-        rel = kind == ConstraintKind.PAPER_B
-        a = q[i]
-        b = q[i] + q[j] if rel else q[j]
-        J[i] = -l1 * np.sin(a) - (l2 * np.sin(b) if rel else 0.0)
-        J[j] = -l2 * np.sin(b)
-        da = v[i]
-        db = v[i] + v[j] if rel else v[j]
-        return l1 * np.cos(a) + l2 * np.cos(b) - env.offset, -l1 * np.cos(a) * da ** 2 - l2 * np.cos(b) * db ** 2
+    """(phi, Jdot v) of the scalar environment ``env`` at (q, v), its Jacobian row into J (n,):
+    ``ftpf.constraints``' kernels, on the tool point of ``model`` from the chain data ``cd``
+    for a surface (its kinematics must be at q unless ``need_fk``: then they are computed
+    here)."""
+    if env.kind <= ConstraintKind.PAPER_B_LITERAL:
+        return joint_space_row(env, q, v, J)
     if need_fk:
         forward_kinematics(q, model, cd)
     tool_point(v, model, cd)
-    Jl, pos, vel, acc = cd.Jt, cd.pt[0], cd.pt[1], cd.pt[2]
-    if kind == ConstraintKind.PLANE:
-        nrm = env.normal
-        for c in range(n):
-            J[c] = nrm[0] * Jl[0, c] + nrm[1] * Jl[1, c] + nrm[2] * Jl[2, c]
-        return (nrm[0] * pos[0] + nrm[1] * pos[1] + nrm[2] * pos[2]) - env.offset, \
-            nrm[0] * acc[0] + nrm[1] * acc[1] + nrm[2] * acc[2]
-    # radial: d = P (p - c), sphere (P = I) or cylinder (P = I - a a^T)
-    s3 = cd.s3
-    d, dd, Pa, un, uP = s3[0], s3[1], s3[2], s3[3], s3[4]
-    cP, ctr, r = env.P, env.center, env.radius
-    for k in range(3):
-        sd = sv = sa = 0.0
-        for m in range(3):
-            sd += cP[k, m] * (pos[m] - ctr[m])
-            sv += cP[k, m] * vel[m]
-            sa += cP[k, m] * acc[m]
-        d[k], dd[k], Pa[k] = sd, sv, sa
-    if kind == ConstraintKind.RADIAL_SQUARED:
-        mtv_to(cP, d, uP)
-        for c in range(n):
-            J[c] = uP[0] * Jl[0, c] + uP[1] * Jl[1, c] + uP[2] * Jl[2, c]
-        return 0.5 * (dot(d, d) - r * r), dot(d, Pa) + dot(dd, dd)
-    dist = np.sqrt(dot(d, d))
-    for k in range(3):
-        un[k] = d[k] / dist
-    mtv_to(cP, un, uP)
-    for c in range(n):
-        J[c] = uP[0] * Jl[0, c] + uP[1] * Jl[1, c] + uP[2] * Jl[2, c]
-    return dist - r, dot(un, Pa) + (dot(dd, dd) - dot(un, dd) ** 2) / dist
+    return surface_row(env, cd.pt[0], cd.pt[1], cd.pt[2], cd.Jt, J, cd.s3)
 
 
 @inline_kernel
