@@ -80,7 +80,7 @@ def constraint_model(kind: ConstraintKind, **fields) -> ConstraintModel:
         blank[name] = int(blank[name])
     for name in ("normal", "center", "P"):
         blank[name] = np.ascontiguousarray(blank[name], dtype=float)
-    return ConstraintModel(kind=kind, **blank)
+    return ConstraintModel(kind=int(kind), **blank)  # an int: numba types an IntEnum member 30x slower
 
 
 @inline_kernel
