@@ -108,15 +108,21 @@ class CriticConstants(NamedTuple):
 
 
 class CriticData(NamedTuple):
-    """Mutable critic state: the weights W (N,) and the eigenvectors of P(W) (n, n) from the
-    last band test (they warm-start the next one); changed in place."""
+    """Mutable critic state, changed in place: the weights W (N,); the eigenvectors V (n, n)
+    and eigenvalues w (n,) of the last band test (V warm-starts the next one), which are those
+    of P(W_eig) (N,). When W_eig is W the band test reuses them instead of solving again:
+    riding the band's edge, the two eigensolves of a tick were most of a 7-joint controller
+    step. (Comparing W rather than keeping a flag: a W written from outside is never taken for
+    the one solved.)"""
 
     W: np.ndarray
     V: np.ndarray
+    w: np.ndarray
+    W_eig: np.ndarray
 
 
 class CriticWork(NamedTuple):
-    """Scratch of :func:`update`: h, dW, W_new (N,); P_new, V2, dP, a, b (n, n); w, w2 (n,)."""
+    """Scratch of :func:`update`: h, dW, W_new (N,); P_new, V2, dP, a, b (n, n); w2 (n,)."""
 
     h: np.ndarray
     dW: np.ndarray
@@ -126,14 +132,12 @@ class CriticWork(NamedTuple):
     dP: np.ndarray
     a: np.ndarray
     b: np.ndarray
-    w: np.ndarray
     w2: np.ndarray
 
     @classmethod
     def create(cls, n: int) -> "CriticWork":
         N = basis_size(n)
-        return cls(*(np.zeros(N) for _ in range(3)), *(np.zeros((n, n)) for _ in range(5)), np.zeros(n),
-                   np.zeros(n))
+        return cls(*(np.zeros(N) for _ in range(3)), *(np.zeros((n, n)) for _ in range(5)), np.zeros(n))
 
 
 @dataclass(frozen=True)
@@ -176,7 +180,8 @@ class CriticParams:
         object.__setattr__(self, "W0", tuple(float(w) for w in W0))
 
     def create_data(self) -> CriticData:
-        return CriticData(W=np.array(self.W0), V=np.eye(self.n))
+        return CriticData(W=np.array(self.W0), V=np.eye(self.n), w=np.zeros(self.n),
+                          W_eig=np.full(len(self.W0), np.nan))
 
     def constants(self) -> CriticConstants:
         return CriticConstants(float(self.Q), float(self.R), float(self.rho), float(self.alpha_K),
@@ -212,6 +217,14 @@ def _gershgorin(P):
 
 
 @inline_kernel
+def _same(a, b):
+    for r in range(a.shape[0]):
+        if a[r] != b[r]:
+            return False
+    return True
+
+
+@inline_kernel
 def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     """Explicit-Euler step of the weight law (35), dW/dt = -alpha_K e_K h, in place on
     ``data.W``; P is P(W) (n, n).
@@ -223,8 +236,8 @@ def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     step cannot overshoot). Gershgorin discs strictly inside the band decide both tests
     without an eigendecomposition (the usual case)."""
     n = m.shape[0]
-    W, V = data.W, data.V
-    h, dW, W_new, P_new, V2, dP, ea, eb, w, w2 = work
+    W, V, w, W_eig = data.W, data.V, data.w, data.W_eig
+    h, dW, W_new, P_new, V2, dP, ea, eb, w2 = work
     e = hjb_residual(params, W, m, u, F_hat, Mdot_a, h)
     for r in range(W.shape[0]):
         dW[r] = -params.alpha_K * e * h[r]
@@ -239,7 +252,9 @@ def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     if g_lo > p_min and g_hi < p_max and n_lo >= p_min and n_hi <= p_max:
         copy_to(W_new, W)
         return
-    eigh_to(P, V, w, ea, eb)
+    if not _same(W, W_eig):
+        eigh_to(P, V, w, ea, eb)
+        copy_to(W, W_eig)
     p_of_w(dW, dP)
     qlo = qhi = 0.0  # v_lo^T dP v_lo and v_hi^T dP v_hi
     for i in range(n):
@@ -259,3 +274,6 @@ def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     if (w2[0] < p_min and w2[0] < w[0]) or (w2[n - 1] > p_max and w2[n - 1] > w[n - 1]):
         return
     copy_to(W_new, W)
+    copy_matrix_to(V2, V)  # P(W) is P_new: its eigensystem is known
+    copy_to(w2, w)
+    copy_to(W, W_eig)
