@@ -1,11 +1,13 @@
-"""The compiled plant: the scalar constraint environments, the actuator faults and the
-constrained forward dynamics (KKT + Baumgarte), the kernels of ``ftpf.simulator`` on the chain
-kernels of :mod:`ftpf.compiled.chain` (checked against the Python plant run for run by
-``tests/test_compiled.py``).
+"""The compiled plant: the constraint stack (the environment's row and the held locks), the
+actuator faults and the constrained forward dynamics (KKT + Baumgarte) of ``ftpf.simulator``,
+on the chain kernels of :mod:`ftpf.compiled.chain` (checked against the Python plant run for
+run by ``tests/test_compiled.py``).
 
-Records: :class:`LockState` (the joint locks) and :class:`PlantData` (work arrays, allocated once per run); the faults are
-``ftpf.faults``' :class:`~ftpf.faults.FaultTable` and :func:`~ftpf.faults.fault_torque`, the
-one implementation of F_a that the Python plant calls too.
+Records: :class:`LockState` (the joint locks) and :class:`PlantData` (work arrays, allocated
+once per run). The environment's equations are ``ftpf.constraints``' kernels over its
+:class:`~ftpf.constraints.ConstraintModel`, the faults ``ftpf.faults``'
+:func:`~ftpf.faults.fault_torque` over its :class:`~ftpf.faults.FaultTable`: the same kernels
+the Python plant calls.
 """
 
 from __future__ import annotations
@@ -16,8 +18,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..constraints import ConstraintKind, joint_space_row, surface_row
-from ..faults import FaultKind, fault_torque
+# ConstraintModel and FaultTable are also importable from here, where they were defined
+# before: numba's on-disk cache of an earlier install names them by this module, and an entry
+# whose class is gone cannot be read (numba raises instead of compiling again).
+from ..constraints import ConstraintKind, ConstraintModel, joint_space_row, surface_row  # noqa: F401
+from ..faults import FaultKind, FaultTable, fault_torque  # noqa: F401
 from .chain import chain_data, dynamics, forward_kinematics, tool_point
 from .jit import inline_kernel, kernel
 from .linalg import chol_solve_to, cholesky_to, dot, eigh_to
