@@ -22,7 +22,7 @@ import numpy as np
 
 from .arrays import as_vector
 from .compiled.jit import inline_kernel
-from .compiled.linalg import copy_matrix_to, copy_to, dot, eigh_to
+from .compiled.linalg import cholesky_to, copy_matrix_to, copy_to, dot, eigh_to
 from .errors import DimensionError
 
 __all__ = ["basis_size", "basis_pairs", "P_of_W", "W_of_P", "initial_weights", "CriticParams", "CriticData",
@@ -225,6 +225,34 @@ def _same(a, b):
 
 
 @inline_kernel
+def _inside(P, p_min, p_max, lo, hi, S, L):
+    """Whether every eigenvalue of the symmetric P lies strictly inside (p_min, p_max), given
+    its Gershgorin bounds [lo, hi]: an edge the bounds do not clear is decided by a Cholesky
+    factorisation of P - p_min I (or p_max I - P), positive definite or not (S, L (n, n)
+    scratch), a tenth of the cost of an eigensolve."""
+    n = P.shape[0]
+    for sign, shift, clear in ((1.0, -p_min, lo > p_min), (-1.0, p_max, hi < p_max)):
+        if clear:
+            continue
+        for i in range(n):
+            for j in range(n):
+                S[i, j] = sign * P[i, j] + (shift if i == j else 0.0)
+        cholesky_to(S, L)
+        for i in range(n):
+            if not L[i, i] > 0.0:  # NaN: not positive definite
+                return False
+    return True
+
+
+@inline_kernel
+def _eigensystem(P, data, a, b):
+    """(data.V, data.w) = the eigensystem of P = P(data.W), solved unless already known."""
+    if not _same(data.W, data.W_eig):
+        eigh_to(P, data.V, data.w, a, b)
+        copy_to(data.W, data.W_eig)
+
+
+@inline_kernel
 def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     """Explicit-Euler step of the weight law (35), dW/dt = -alpha_K e_K h, in place on
     ``data.W``; P is P(W) (n, n).
@@ -234,7 +262,9 @@ def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     and a step that would take lambda_min(P) below p_min (or lambda_max above p_max) further
     than it already is, is not taken (the discrete form of the projection, which one large
     step cannot overshoot). Gershgorin discs strictly inside the band decide both tests
-    without an eigendecomposition (the usual case)."""
+    without an eigendecomposition (the usual case); where they do not, a Cholesky test of
+    P - p_min I and p_max I - P does (the case of a P that rides the band's edge from inside);
+    only an eigenvalue at or beyond an edge needs the eigensystem."""
     n = m.shape[0]
     W, V, w, W_eig = data.W, data.V, data.w, data.W_eig
     h, dW, W_new, P_new, V2, dP, ea, eb, w2 = work
@@ -252,23 +282,26 @@ def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     if g_lo > p_min and g_hi < p_max and n_lo >= p_min and n_hi <= p_max:
         copy_to(W_new, W)
         return
-    if not _same(W, W_eig):
-        eigh_to(P, V, w, ea, eb)
-        copy_to(W, W_eig)
-    p_of_w(dW, dP)
-    qlo = qhi = 0.0  # v_lo^T dP v_lo and v_hi^T dP v_hi
-    for i in range(n):
-        slo = shi = 0.0
-        for j in range(n):
-            slo += dP[i, j] * V[j, 0]
-            shi += dP[i, j] * V[j, n - 1]
-        qlo += V[i, 0] * slo
-        qhi += V[i, n - 1] * shi
-    if (w[0] <= p_min and qlo < 0.0) or (w[n - 1] >= p_max and qhi > 0.0):
-        return  # dW = 0: W stays
-    if n_lo > p_min and n_hi < p_max:
+    inside = _inside(P, p_min, p_max, g_lo, g_hi, ea, eb)
+    if not inside:  # lambda at or beyond an edge: does the rate push it further out?
+        _eigensystem(P, data, ea, eb)
+        p_of_w(dW, dP)
+        qlo = qhi = 0.0  # v_lo^T dP v_lo and v_hi^T dP v_hi
+        for i in range(n):
+            slo = shi = 0.0
+            for j in range(n):
+                slo += dP[i, j] * V[j, 0]
+                shi += dP[i, j] * V[j, n - 1]
+            qlo += V[i, 0] * slo
+            qhi += V[i, n - 1] * shi
+        if (w[0] <= p_min and qlo < 0.0) or (w[n - 1] >= p_max and qhi > 0.0):
+            return  # dW = 0: W stays
+    if _inside(P_new, p_min, p_max, n_lo, n_hi, ea, eb):
         copy_to(W_new, W)  # the new band is inside: the second test cannot fail
         return
+    if inside:  # P inside, P_new not: the step takes an eigenvalue out of the band, further
+        return  # than P's (the test below, decided without solving)
+    _eigensystem(P, data, ea, eb)
     copy_matrix_to(V, V2)
     eigh_to(P_new, V2, w2, ea, eb)
     if (w2[0] < p_min and w2[0] < w[0]) or (w2[n - 1] > p_max and w2[n - 1] > w[n - 1]):

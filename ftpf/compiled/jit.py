@@ -12,7 +12,43 @@ the same results, with the reference counting's cost.
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
+
+import numba
 from numba import njit
+
+
+def _cache_dir() -> str | None:
+    """Where numba keeps ftpf's compiled kernels: a folder named after a hash of ftpf's
+    sources, under ``$NUMBA_CACHE_DIR`` when set, else ``$XDG_CACHE_HOME/ftpf`` (default
+    ``~/.cache/ftpf``). numba keys its cache by each function's own file only, so a kernel
+    that inlines one from another module (the law inlines the critic's update) would load a
+    stale build after that module changed, silently, and a record class that moved module
+    makes the old index unreadable; a folder per version of the sources avoids both. None
+    (numba's default, ``__pycache__``) when the folder cannot be created. Old folders can be
+    deleted at any time."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha1()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "ftpf")
+    folder = os.path.join(base, f"kernels-{digest.hexdigest()[:16]}")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return None
+    return folder if os.access(folder, os.W_OK) else None
+
+
+#: set before any ftpf kernel is decorated (every kernel module imports this one first);
+#: numba reads it when a function's cache is created
+CACHE_DIR = _cache_dir()
+if CACHE_DIR is not None:
+    numba.config.CACHE_DIR = CACHE_DIR
 
 try:
     from numba.core.cpu import CPUTargetOptions
