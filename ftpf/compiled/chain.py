@@ -175,12 +175,6 @@ def _rot_cs(axis, c, s, R):
 
 
 @njit(cache=True, inline="always")
-def _rot(axis, angle, R):
-    """Rodrigues, into R: the rotation by ``angle`` about the unit ``axis``."""
-    _rot_cs(axis, np.cos(angle), np.sin(angle), R)
-
-
-@njit(cache=True, inline="always")
 def _matmul3(A, B, out):
     for r in range(3):
         for c in range(3):
@@ -250,10 +244,19 @@ def _forward_kinematics(q, model, data, general):
                     R[i, r, s] = R0[r, s]
             continue
         if general and kind[i] == CONTINUOUS:  # q = (cos, sin), used as they are (as Pinocchio does)
-            _rot_cs(axis[i], q[iq], q[iq + 1], Rj)
+            c, s = q[iq], q[iq + 1]
         else:
-            _rot(axis[i], q[iq], Rj)
-        _matmul3(R0, Rj, R[i])
+            c, s = np.cos(q[iq]), np.sin(q[iq])
+        ax = axis[i]
+        if ax[0] == 0.0 and ax[1] == 0.0 and ax[2] == 1.0:  # about z (most URDF joints): R0 Rz by columns
+            for r in range(3):
+                a0, a1 = R0[r, 0], R0[r, 1]
+                R[i, r, 0] = c * a0 + s * a1
+                R[i, r, 1] = c * a1 - s * a0
+                R[i, r, 2] = R0[r, 2]
+        else:
+            _rot_cs(ax, c, s, Rj)
+            _matmul3(R0, Rj, R[i])
         for r in range(3):
             zw[i, r] = z[i, r]
 
