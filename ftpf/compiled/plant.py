@@ -18,11 +18,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-# ConstraintModel and FaultTable are also importable from here, where they were defined
-# before: numba's on-disk cache of an earlier install names them by this module, and an entry
-# whose class is gone cannot be read (numba raises instead of compiling again).
-from ..constraints import ConstraintKind, ConstraintModel, joint_space_row, surface_row  # noqa: F401
-from ..faults import FaultKind, FaultTable, fault_torque  # noqa: F401
+from ..constraints import ConstraintKind, joint_space_row, surface_row
+from ..faults import FaultKind, fault_torque
 from .chain import chain_data, dynamics, forward_kinematics, tool_point
 from .jit import inline_kernel, kernel
 from .linalg import chol_solve_to, cholesky_to, dot, eigh_to
