@@ -25,6 +25,7 @@ from .controllers import ControllerRecord, record
 from .loop import Logs, LoopSettings, Measurement, Plant, Reference, run, time_controller
 from .plant import Status, lock_state
 
+
 def unsupported(scenario, built) -> str:
     """Why the compiled loop cannot run this scenario ('' when it can)."""
     from ..baselines import RobustHybridController

@@ -119,9 +119,8 @@ def _joint(model, j):
 def unsupported_joint(model, continuous: bool = False) -> str:
     """'' when the kernels can take every joint of ``model``, else why not (the first joint
     that they cannot take, and its type). They take 1-DoF revolute, prismatic and continuous
-    joints; continuous ones (nq = 2 != nv = 1) only with ``continuous=True``, since the
-    compiled closed loop (``ftpf.compiled.loop``, guarded by ``ftpf.compiled.backend`` with the
-    default) still takes q and v of the same size."""
+    joints; continuous ones (nq = 2 != nv = 1) only with ``continuous=True``: the closed loop
+    takes them, the compiled IK (``ftpf.compiled.ik``, guarded with the default) does not."""
     for j in range(1, model.njoints):
         name = model.joints[j].shortname()
         entry = _joint(model, j)
@@ -130,7 +129,7 @@ def unsupported_joint(model, continuous: bool = False) -> str:
                     f"the compiled kernels take 1-DoF revolute, prismatic and continuous joints only")
         if entry[0] == CONTINUOUS and not continuous:
             return (f"joint '{model.names[j]}' is a {name}, a continuous joint (nq = 2 != nv = 1), which the "
-                    f"compiled loop does not take")
+                    f"compiled IK does not take")
     return ""
 
 
