@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -9,6 +10,12 @@ import pytest
 import ftpf
 
 REPO = Path(__file__).resolve().parents[1]
+
+# The processes the tests start (the CLI, Dask workers and schedulers) import the same ftpf as
+# this one: numba's on-disk cache is keyed by each source file's path, so a second copy (the
+# installed package beside the checkout) would compile every kernel a second time.
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    [str(Path(ftpf.__file__).resolve().parents[1]), *filter(None, [os.environ.get("PYTHONPATH")])])
 ASSEMBLIES = REPO / "robots" / "assemblies"
 
 JOINTS = ("joint_x", "joint_y", "joint_z")
