@@ -7,6 +7,10 @@ This module owns the actuator faults :math:`F_a(t)` of eq. (1),
 sums the specs of a robot with ``nv`` velocities. A ``lock`` adds no torque: it only reports
 its joint as locked, and the simulator turns it into a velocity constraint.
 
+F_a itself is written once, as the kernel :func:`fault_torque` over the set's
+:class:`FaultTable` (one row per spec, named columns): :meth:`FaultSet.torque` and
+:meth:`FaultSet.profile` call it, and so does the compiled plant.
+
 Specs round-trip through plain dicts (``{"kind": ..., **fields}``, ``None`` fields left out
 so TOML can hold them) with :meth:`FaultSet.to_dict` / :meth:`FaultSet.from_dict`.
 """
