@@ -4,8 +4,9 @@ The paper compares with a robust controller it cites as [19] (a hypersonic-vehic
 [20] is the likely intended one) without stating it. ftpf's baseline
 (docs/corrections.md#baseline):
 
-* computed torque on a **nominal model** whose link masses are off (default x1.2, x0.8, ...
-  alternating, configurable), ``tau_m = M_hat (a_d - Lambda de) + h_hat - K_s s - k_r sat(s / phi)``
+* computed torque on the controller's **nominal model** (under the fair protocol, the same
+  model every controller of the scenario gets: link masses off by x1.2, x0.8, ... alternating,
+  ``controller.model_mass_error``; ``ftpf.dynamics.nominal_model``), ``tau_m = M_hat (a_d - Lambda de) + h_hat - K_s s - k_r sat(s / phi)``
   with the sliding variable ``s = de + Lambda e``;
 * the motion torque projected with the dynamically consistent projector
   ``P_c = I - J^T (J M_hat^-1 J^T)^-1 J M_hat^-1`` (so it produces no normal acceleration);
@@ -26,30 +27,14 @@ import numpy as np
 import pinocchio as pin
 
 from .compiled.jit import kernel
-from .compiled.linalg import chol_solve_to, cholesky_to, mv_to
+from .compiled.linalg import mv_to
+from .constraints import constraint_inertia, project_tangent
 from .controllers import ControllerData
 from .dynamics import symmetric_from_upper
 from .errors import ScenarioError
 
 __all__ = ["BaselineParams", "BaselineData", "BaselineConstants", "BaselineInputs", "BaselineWork",
-           "RobustHybridController", "nominal_model", "law"]
-
-
-def nominal_model(model: pin.Model, mass_error) -> pin.Model:
-    """A copy of ``model`` with each moving body's mass and rotational inertia scaled by
-    ``1 + mass_error[i % len]`` (a scalar e = 0.2 gives the alternating pattern +e, -e, ...)."""
-    errs = np.atleast_1d(np.asarray(mass_error, dtype=float))
-    if errs.size == 1:
-        errs = np.array([errs[0], -errs[0]])
-    if not np.all(np.isfinite(errs)) or np.any(errs <= -1.0):
-        raise ScenarioError(f"mass error {mass_error!r} must be finite and > -1", where="nominal model",
-                            hint="0.2 means +20 % on the first link, -20 % on the next, ...")
-    nominal = pin.Model(model)
-    for j in range(1, nominal.njoints):
-        s = 1.0 + errs[(j - 1) % errs.size]
-        I = nominal.inertias[j]
-        nominal.inertias[j] = pin.Inertia(I.mass * s, I.lever.copy(), I.inertia * s)
-    return nominal
+           "RobustHybridController", "law"]
 
 
 @dataclass(frozen=True)
@@ -68,8 +53,6 @@ class BaselineParams:
         Boundary layer of sat(s / phi), rad/s.
     k_i : float
         Force-integral gain, 1/s.
-    mass_error : float or tuple
-        Relative error of the nominal link masses (see :func:`nominal_model`).
     gain_scaling : str
         ``"none"``: K_s and k_r are joint torques (tuned on the paper's 1 kg
         arm); ``"inertia"``: the feedback is mapped through ``M_hat(q) / m_ref``, so light
@@ -84,9 +67,13 @@ class BaselineParams:
     k_r: float = 8.0
     phi: float = 0.05
     k_i: float = 50.0
-    mass_error: object = 0.2
     gain_scaling: str = "none"
     m_ref: float = 1.0
+
+    def __post_init__(self):
+        if self.gain_scaling not in ("none", "inertia") or not self.m_ref > 0:
+            raise ScenarioError(f"gain_scaling '{self.gain_scaling}' with m_ref = {self.m_ref}",
+                                where="baseline controller", hint="gain_scaling is 'none' or 'inertia', m_ref > 0 kg·m^2")
 
 
 class BaselineConstants(NamedTuple):
@@ -151,23 +138,6 @@ class BaselineWork(NamedTuple):
 
 
 @kernel
-def _spd_inverse(A, L, col, Ainv):
-    """Ainv = A^-1 for the small SPD A (k, k); a 1 x 1 A is inverted by one division. col (k,)
-    is scratch."""
-    k = A.shape[0]
-    if k == 1:
-        Ainv[0, 0] = 1.0 / A[0, 0]
-        return
-    cholesky_to(A, L)
-    for j in range(k):
-        for i in range(k):
-            col[i] = 1.0 if i == j else 0.0
-        chol_solve_to(L, col, col)
-        for i in range(k):
-            Ainv[i, j] = col[i]
-
-
-@kernel
 def law(params, data, inp, work, u, dt):
     """One tick of the baseline: the torque into u (nv,), then the force integral's Euler step.
 
@@ -190,18 +160,8 @@ def law(params, data, inp, work, u, dt):
     mv_to(M, w.t1, w.tau_m)
     for c in range(n):
         w.tau_m[c] = w.tau_m[c] + h[c] - w.feedback[c]
-    cholesky_to(M, w.L)
-    for r in range(k):
-        chol_solve_to(w.L, J[r], w.MinvJt[r])
-    for r in range(k):
-        for s in range(k):
-            a = 0.0
-            for c in range(n):
-                a += J[r, c] * w.MinvJt[s, c]
-            w.A[r, s] = a
-    _spd_inverse(w.A, w.LA, w.y1, w.Lam)
-    mv_to(w.MinvJt, w.tau_m, w.y1)  # J M^-1 tau_m
-    mv_to(w.Lam, w.y1, w.proj)
+    constraint_inertia(M, J, w.L, w.MinvJt, w.A, w.LA, w.y1, w.Lam)
+    project_tangent(J, w.MinvJt, w.Lam, w.tau_m, w.y1, w.proj, w.x)  # x = P_c tau_m
     mv_to(w.MinvJt, h, w.y1)        # J M^-1 h
     for r in range(k):
         w.y1[r] = w.y1[r] - inp.Jdot_v[r]
@@ -210,23 +170,32 @@ def law(params, data, inp, work, u, dt):
         w.f_u[r] = inp.f_d[r] + w.y2[r] + params.k_i * data.I[r]
         data.I[r] += dt * (inp.f_d[r] - inp.f_c[r])
     for c in range(n):
-        sp = sf = 0.0
+        sf = 0.0
         for r in range(k):
-            sp += J[r, c] * w.proj[r]
             sf += J[r, c] * w.f_u[r]
-        u[c] = (w.tau_m[c] - sp) + sf
+        u[c] = w.x[c] + sf
 
 
 class RobustHybridController:
     """Computed-torque + sliding-mode position control in the constraint's tangent space,
-    with force feedforward and integral along J^T; no fault observer."""
+    with force feedforward and integral along J^T; no fault observer.
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's model of the robot (the scenario's nominal model under the fair
+        protocol; the plant's own only with ``controller.model = "exact"``).
+    constraint : Constraint
+        The known environment.
+    params : BaselineParams
+    """
 
     kind = "baseline"
     n_critic = 0
 
     def __init__(self, robot, constraint, params: BaselineParams = BaselineParams()):
         self.robot, self.constraint, self.params = robot, constraint, params
-        self.model = nominal_model(robot.model, params.mass_error)
+        self.model = robot.model
         self.nv, self.k = robot.nv, constraint.k
         p = params
         self.constants = BaselineConstants(float(p.Lambda), float(p.K_s), float(p.k_r), float(p.phi), float(p.k_i),

@@ -30,12 +30,13 @@ import pinocchio as pin
 
 from .arrays import as_vector
 from .compiled.jit import inline_kernel
-from .compiled.linalg import dot, mtv_to
+from .compiled.linalg import chol_solve_to, cholesky_to, dot, mtv_to, mv_to
 from .errors import ConstraintError
 
 __all__ = ["ConstraintValue", "Constraint", "JointSpaceConstraint", "paper_constraint_a",
            "paper_constraint_b", "Plane", "Sphere", "Cylinder", "ConstraintStack", "JointLock",
-           "ConstraintKind", "ConstraintModel", "joint_space_row", "surface_row"]
+           "ConstraintKind", "ConstraintModel", "joint_space_row", "surface_row", "constraint_inertia",
+           "project_tangent"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: Below this distance from the centre (axis) the gradient of a sphere (cylinder) is undefined.
@@ -441,3 +442,46 @@ class ConstraintStack(Constraint):
         vals = [c.calc(data, q, v) for c in self.parts]
         return ConstraintValue(np.concatenate([x.phi for x in vals]), np.vstack([x.J for x in vals]),
                                np.concatenate([x.Jdot_v for x in vals]))
+
+
+# ---------------------------------------------------------------------------- the constraint's inertia
+@inline_kernel
+def constraint_inertia(M, J, L, MinvJt, A, LA, col, Lam):
+    """Lam = (J M^-1 J^T)^-1 (k, k), the inertia the constraint sees, with the Cholesky factor
+    L of M (nv, nv) and the rows M^-1 J_r^T into MinvJt (k, nv); A, LA (k, k) and col (k,) are
+    scratch. A 1 x 1 A is inverted by one division."""
+    n, k = M.shape[0], J.shape[0]
+    cholesky_to(M, L)
+    for r in range(k):
+        chol_solve_to(L, J[r], MinvJt[r])
+    for r in range(k):
+        for s in range(k):
+            a = 0.0
+            for c in range(n):
+                a += J[r, c] * MinvJt[s, c]
+            A[r, s] = a
+    if k == 1:
+        Lam[0, 0] = 1.0 / A[0, 0]
+        return
+    cholesky_to(A, LA)
+    for j in range(k):
+        for i in range(k):
+            col[i] = 1.0 if i == j else 0.0
+        chol_solve_to(LA, col, col)
+        for i in range(k):
+            Lam[i, j] = col[i]
+
+
+@inline_kernel
+def project_tangent(J, MinvJt, Lam, tau, y, proj, out):
+    """out (nv,) = P_c tau = tau - J^T Lam J M^-1 tau: the part of the torque tau that does not
+    change the constraint force (the dynamically consistent projector; MinvJt and Lam from
+    :func:`constraint_inertia`). ``proj`` (k,) is left holding Lam J M^-1 tau, the constraint
+    force tau alone would meet; y (k,) is scratch."""
+    mv_to(MinvJt, tau, y)  # J M^-1 tau
+    mv_to(Lam, y, proj)
+    for c in range(tau.shape[0]):
+        sp = 0.0
+        for r in range(J.shape[0]):
+            sp += J[r, c] * proj[r]
+        out[c] = tau[c] - sp

@@ -37,13 +37,16 @@ from . import critic as critic_mod
 from . import fusion as fusion_mod
 from . import identifier as identifier_mod
 from . import observer as observer_mod
+from . import regressor as regressor_mod
 from .compiled.jit import kernel
 from .compiled.linalg import cholesky_to, mtv_to, mv_to, solve_lower_to
+from .constraints import constraint_inertia, project_tangent
 from .dynamics import symmetric_from_upper
 from .errors import ScenarioError
 from .fusion import FusionParams
 from .identifier import IdentifierParams
 from .observer import ObserverParams, ObserverWork
+from .regressor import RegressorConstants, RegressorData, RegressorParams
 
 __all__ = ["ADPSwitches", "ADPParams", "ControllerData", "ADPController", "MODES", "switches_for_mode",
            "ADPConstants", "ADPState", "ADPInputs", "ADPWork", "law"]
@@ -68,7 +71,31 @@ class ADPSwitches:
     observer_model : str
         docs/corrections.md#observer-model (not a correction of the corrected mode): ``"rigid"`` or ``"nn"``.
     fault_ff : bool
-        Not in the paper: add F_hat to the torque (docs/corrections.md#control-law).
+        Not in the paper: compensate the estimated fault, u += F_hat (docs/corrections.md#control-law);
+        with ``motion_ff = "learned"`` the isolated estimate F_hat - H[Y] delta (the model error
+        is then in the feedforward).
+
+    The switches of the ``ftc`` mode (docs/ftc.md), each off in the paper and corrected modes:
+
+    motion_ff : str
+        ``"none"``, ``"nominal"`` (u += the inverse dynamics of the controller's nominal model at
+        (q, v, a_d)) or ``"learned"`` (the same with each body's parameters scaled by the model-error
+        identifier's 1 + delta_i).
+    contact_ff : bool
+        u += J_Phi^T f_d, the torque that holds the desired contact force.
+    fresh_force : bool
+        Update the force integral with this tick's force sample before the torque (the paper's
+        explicit Euler uses it one tick later).
+    critic_cost : str
+        ``"paper"`` (34) or ``"feedback"``: the cost on the feedback torque alone,
+        e_K = Q |m|^2 + R |u_fb|^2 + W^T grad_sigma(m) k_deq g_hat u_fb, with a normalised
+        gradient, whose residual vanishes at P(W*) = 2 sqrt(Q R) / k_deq I (docs/ftc.md#critic).
+    model_error : str
+        ``"none"`` or ``"regressor"``: the identifier of ``ftpf.regressor`` (the model error fitted
+        before the fault, frozen at detection; the fault estimate isolated from it).
+    feedback_projection : bool
+        Project the motion part of the feedback with P_c = I - J^T Lam J M_hat^-1, so that it
+        does not act on the contact force (measurement noise on q, v then stays out of f_c).
     """
 
     contact_sign: str = "physical"
@@ -78,12 +105,34 @@ class ADPSwitches:
     critic_band: bool = True
     observer_model: str = "rigid"
     fault_ff: bool = False
+    motion_ff: str = "none"
+    contact_ff: bool = False
+    fresh_force: bool = False
+    critic_cost: str = "paper"
+    model_error: str = "none"
+    feedback_projection: bool = False
+
+    def __post_init__(self):
+        for name, allowed in (("motion_ff", MOTION_FF), ("critic_cost", CRITIC_COSTS), ("model_error", MODEL_ERRORS)):
+            if getattr(self, name) not in allowed:
+                raise ScenarioError(f"switch {name} = {getattr(self, name)!r}", where="controller.switches",
+                                    hint=f"use one of {allowed}")
+        if self.motion_ff == "learned" and self.model_error != "regressor":
+            raise ScenarioError("switch motion_ff = 'learned' without model_error = 'regressor'",
+                                where="controller.switches", hint="the learned feedforward is the identifier's model")
+
+
+MOTION_FF = ("none", "nominal", "learned")
+CRITIC_COSTS = ("paper", "feedback")
+MODEL_ERRORS = ("none", "regressor")
 
 
 MODES = {
     "corrected": ADPSwitches(),
     "paper": ADPSwitches(contact_sign="literal", observer_gain="paper", g_hat="adapt",
                          force_integral="joint", critic_band=False),
+    "ftc": ADPSwitches(g_hat="unit", fault_ff=True, motion_ff="learned", contact_ff=True, fresh_force=True,
+                       critic_cost="feedback", model_error="regressor", feedback_projection=True),
 }
 
 
@@ -127,6 +176,12 @@ class ADPParams:
     m_ref : float
         kg·m^2; default 1/3, the distal joint of the paper's arm, the lightest joint the
         paper's gains are shown to handle at 1 kHz.
+    critic_eps : float
+        The regularisation of the ``critic_cost = "feedback"`` gradient, dW/dt = -alpha_K e_K h /
+        (h^T h + critic_eps |m|^4) (``ftpf.critic.CriticParams``).
+    regressor : RegressorParams
+        The model-error identifier (``model_error = "regressor"``; its H takes alpha2 and
+        gamma_F from here).
     switches : ADPSwitches
     """
 
@@ -152,6 +207,8 @@ class ADPParams:
     g_max: float = 10.0
     gain_scaling: str = "none"
     m_ref: float = 1.0 / 3.0
+    critic_eps: float = 1e-3
+    regressor: RegressorParams = field(default_factory=RegressorParams)
     switches: ADPSwitches = field(default_factory=ADPSwitches)
 
 
@@ -165,6 +222,12 @@ class ADPConstants(NamedTuple):
     inertia_scaling: bool   # gain_scaling == "inertia"
     m_ref: float            # kg·m^2
     fault_ff: bool          # add F_hat to the torque
+    regressor: RegressorConstants
+    motion_ff: int          # 0 none, 1 nominal, 2 learned
+    contact_ff: bool
+    fresh_force: bool
+    critic_feedback: bool   # critic_cost == "feedback"
+    projection: bool        # feedback_projection
 
 
 class ADPState(NamedTuple):
@@ -174,6 +237,7 @@ class ADPState(NamedTuple):
     observer: observer_mod.ObserverData
     identifier: identifier_mod.IdentifierData
     critic: critic_mod.CriticData
+    regressor: RegressorData   # also holds the fault estimate the controller reports (F_fault)
 
 
 class ADPInputs(NamedTuple):
@@ -195,12 +259,14 @@ class ADPInputs(NamedTuple):
     M: np.ndarray       # M_hat(q) (read with the inertia gain scaling)
     M_obs: np.ndarray   # M_hat(x1) (read by the rigid observer)
     h_obs: np.ndarray   # h_hat(x1, x2) = C v + G at the observer's state (rigid observer)
+    Y_ff: np.ndarray    # (nv, nv) body torques of the nominal model at (q, v, a_d) (motion_ff)
+    Y_id: np.ndarray    # (nv, nv) and at (q, v, a_measured) (model_error)
 
     @classmethod
     def create(cls, nv: int, k: int) -> "ADPInputs":
         vec = [np.zeros(nv) for _ in range(6)]
         return cls(*vec, np.zeros(k), np.zeros(k), np.zeros((k, nv)), np.zeros((k, nv)), np.zeros((nv, nv)),
-                   np.zeros((nv, nv)), np.zeros(nv))
+                   np.zeros((nv, nv)), np.zeros(nv), np.zeros((nv, nv)), np.zeros((nv, nv)))
 
 
 class ADPWork(NamedTuple):
@@ -228,20 +294,33 @@ class ADPWork(NamedTuple):
     P: np.ndarray        # (nv, nv) P(W_K)
     L: np.ndarray        # (nv, nv) Cholesky factor of M_hat(q) / m_ref
     Ms: np.ndarray       # (nv, nv) M_hat(q) / m_ref
+    u_fb: np.ndarray     # (nv,) the feedback torque (in z)
+    m_zm: np.ndarray     # (nv,) the motion part of m_z
+    u_m: np.ndarray      # (nv,) the motion part of the feedback torque
+    comp: np.ndarray     # (nv,) the compensated fault
+    Pphi: np.ndarray     # (nv,)
+    Lc: np.ndarray       # (nv, nv) Cholesky factor of M_hat(q) (projection)
+    MinvJt: np.ndarray   # (k, nv)
+    A: np.ndarray        # (k, k)
+    LA: np.ndarray       # (k, k)
+    Lam: np.ndarray      # (k, k)
+    y1: np.ndarray       # (k,)
+    proj: np.ndarray     # (k,)
 
     @classmethod
-    def create(cls, nv: int, n_centres: int) -> "ADPWork":
+    def create(cls, nv: int, n_centres: int, k: int = 1) -> "ADPWork":
         return cls(ObserverWork.create(nv), critic_mod.CriticWork.create(nv), np.zeros((nv, n_centres)),
                    np.zeros((nv, n_centres)), *(np.zeros(nv) for _ in range(15)),
-                   *(np.zeros((nv, nv)) for _ in range(3)))
+                   *(np.zeros((nv, nv)) for _ in range(3)), *(np.zeros(nv) for _ in range(5)), np.zeros((nv, nv)),
+                   np.zeros((k, nv)), *(np.zeros((k, k)) for _ in range(3)), np.zeros(k), np.zeros(k))
 
 
 @kernel
 def law(params, data, inp, work, u, dt):
     """One control tick: the torque of law (40) into u (nv,), then an explicit-Euler step of
     every state (the force integral, the critic (34)-(35), the identifier (22)-(23), the
-    observer (11)-(12)); the observer's dx1 is left in ``work.observer.dx1`` for the caller to
-    integrate on the configuration manifold.
+    observer (11)-(12), the model-error identifier); the observer's dx1 is left in
+    ``work.observer.dx1`` for the caller to integrate on the configuration manifold.
 
     (40): ``u = -(k_deq / 2) R^-1 g_hat P(W_K) m_a`` (P(W) m = grad_sigma(m)^T W).
 
@@ -250,28 +329,39 @@ def law(params, data, inp, work, u, dt):
     direction has the inertia m_ref. Vectors (e, de, a_d) map by L^T, covectors (torques,
     J^T I) by L^-1, so m_z = L^T m_motion + L^-1 m_force, and the torque is u = L u_z. The motion
     feedback is then passive (v^T u is a quadratic form in L^T v) and the force loop has the
-    gain of a joint of inertia m_ref, whatever the robot's inertia."""
+    gain of a joint of inertia m_ref, whatever the robot's inertia.
+
+    The ``ftc`` switches (:class:`ADPSwitches`, docs/ftc.md) add to this feedback, in order:
+    the force integral's fresh sample (before the torque), the projection of the motion part
+    of the feedback onto the constraint's tangent space, the critic's feedback cost, the
+    motion feedforward Y_ff (1 + delta), the contact feedforward J^T f_d and the fault
+    compensation; and after the observer, the model-error identifier (``ftpf.regressor``)."""
     fu, ob, idn, cr = params.fusion, params.observer, params.identifier, params.critic
     w = work
     n = u.shape[0]
     F_hat = data.observer.F_hat
     kd = fu.k_deq
+    if params.fresh_force:
+        fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
     identifier_mod.activations(idn, inp.z, w.D)
-    identifier_mod.estimates(data.identifier, w.D, w.f_hat, w.g_hat)
+    identifier_mod.estimates(idn, data.identifier, w.D, w.f_hat, w.g_hat)
     fusion_mod.deviation_parts(fu, data.fusion, inp.e, inp.de, inp.J, w.m_motion, w.m_force)
     fusion_mod.contact_torque(inp.J, inp.f_c, w.tau_ext)
     fusion_mod.torque_error(fu, inp.J, inp.f_c, inp.f_d, w.e_tau)
     fusion_mod.v_term_parts(fu, data.fusion, inp.a_d, inp.de, w.e_tau, inp.Jdot, w.v_motion, w.v_force)
     critic_mod.p_of_w(data.critic.W, w.P)
+    learned = params.motion_ff == 2
+    for c in range(n):  # the fault the law compensates: the isolated one when the model error is in the ff
+        w.comp[c] = data.regressor.F_fault[c] if learned else F_hat[c]
     if params.inertia_scaling:
         for i in range(n):
             for j in range(n):
                 w.Ms[i, j] = inp.M[i, j] / params.m_ref
         cholesky_to(w.Ms, w.L)
-        mtv_to(w.L, w.m_motion, w.m_z)
+        mtv_to(w.L, w.m_motion, w.m_zm)
         solve_lower_to(w.L, w.m_force, w.t1)
         for c in range(n):
-            w.m_z[c] += w.t1[c]
+            w.m_z[c] = w.m_zm[c] + w.t1[c]
         solve_lower_to(w.L, w.tau_ext, w.ext_z)
         solve_lower_to(w.L, F_hat, w.F_z)
         mtv_to(w.L, w.v_motion, w.v_z)
@@ -282,12 +372,22 @@ def law(params, data, inp, work, u, dt):
         for c in range(n):
             w.u_z[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]  # (40) in z
         mv_to(w.L, w.u_z, u)
-        if params.fault_ff:
+        if params.projection:
+            mv_to(w.P, w.m_zm, w.t1)
             for c in range(n):
-                u[c] = u[c] + F_hat[c]
-                w.u_z[c] = w.u_z[c] + w.F_z[c]
+                w.u_fb[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]
+            mv_to(w.L, w.u_fb, w.u_m)
+        for c in range(n):
+            w.u_fb[c] = w.u_z[c]
+        if params.fault_ff:
+            if learned:
+                solve_lower_to(w.L, w.comp, w.t1)
+            for c in range(n):
+                u[c] = u[c] + w.comp[c]
+                w.u_z[c] = w.u_z[c] + (w.t1[c] if learned else w.F_z[c])
     else:
         for c in range(n):
+            w.m_zm[c] = w.m_motion[c]
             w.m_z[c] = w.m_motion[c] + w.m_force[c]
             w.ext_z[c] = w.tau_ext[c]
             w.F_z[c] = F_hat[c]
@@ -295,16 +395,46 @@ def law(params, data, inp, work, u, dt):
         mv_to(w.P, w.m_z, w.t1)
         for c in range(n):
             u[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]  # (40)
+            w.u_fb[c] = u[c]
             if params.fault_ff:
-                u[c] = u[c] + F_hat[c]
+                u[c] = u[c] + w.comp[c]
             w.u_z[c] = u[c]
-    for c in range(n):  # (25): dm_a/dt along the identified model
-        w.Mdot_a[c] = kd[c] * (w.f_hat[c] + w.g_hat[c] * (w.u_z[c] + w.ext_z[c]) - w.g_hat[c] * w.F_z[c]) + w.v_z[c]
-    critic_mod.update(cr, data.critic, w.P, w.m_z, w.u_z, w.F_z, w.Mdot_a, dt, w.critic)
+        if params.projection:
+            mv_to(w.P, w.m_zm, w.t1)
+            for c in range(n):
+                w.u_m[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]
+    if params.projection:  # u -= (I - P_c) u_m: the motion feedback leaves the contact force alone
+        constraint_inertia(inp.M, inp.J, w.Lc, w.MinvJt, w.A, w.LA, w.y1, w.Lam)
+        project_tangent(inp.J, w.MinvJt, w.Lam, w.u_m, w.y1, w.proj, w.t1)
+        for c in range(n):
+            u[c] = u[c] - (w.u_m[c] - w.t1[c])
+    if params.critic_feedback:  # the cost of the feedback alone, along dm/dt = k_deq g_hat u_fb
+        for c in range(n):
+            w.Mdot_a[c] = kd[c] * w.g_hat[c] * w.u_fb[c]
+        critic_mod.update(cr, data.critic, w.P, w.m_z, w.u_fb, w.F_z, w.Mdot_a, dt, w.critic)
+    else:
+        for c in range(n):  # (25): dm_a/dt along the identified model
+            w.Mdot_a[c] = kd[c] * (w.f_hat[c] + w.g_hat[c] * (w.u_z[c] + w.ext_z[c]) - w.g_hat[c] * w.F_z[c]) \
+                + w.v_z[c]
+        critic_mod.update(cr, data.critic, w.P, w.m_z, w.u_z, w.F_z, w.Mdot_a, dt, w.critic)
     identifier_mod.update(idn, data.identifier, w.D, kd, w.m_z, w.u_z, w.ext_z, w.F_z, dt, w.Wg_new)
+    delta = data.regressor.delta
+    for c in range(n):
+        if params.motion_ff > 0:  # the inverse dynamics of the controller's model at (q, v, a_d)
+            s = 0.0
+            for i in range(n):
+                s += inp.Y_ff[c, i] * ((1.0 + delta[i]) if learned else 1.0)
+            u[c] = u[c] + s
+        if params.contact_ff:  # the torque that holds f_d (f_c = -lambda)
+            s = 0.0
+            for r in range(inp.J.shape[0]):
+                s += inp.J[r, c] * inp.f_d[r]
+            u[c] = u[c] + s
     observer_mod.update(ob, data.observer, inp.e_obs, inp.v, u, w.tau_ext, inp.M_obs, inp.h_obs, w.f_hat,
                         w.g_hat, dt, w.observer)
-    fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
+    regressor_mod.update(params.regressor, data.regressor, inp.Y_id, inp.v, F_hat, dt, w.Pphi)
+    if not params.fresh_force:
+        fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
 
 
 @dataclass
@@ -350,31 +480,45 @@ class ADPController:
         self.identifier = IdentifierParams(nv=nv, centres=params.centres, width=params.width,
                                            alpha_f=params.alpha_f, alpha_g=params.alpha_g, g_mode=sw.g_hat,
                                            g_min=params.g_min, g_max=params.g_max)
-        self.critic = critic_mod.CriticParams(n=nv, Q=params.Q, R=params.R, rho=params.rho,
+        feedback_cost = sw.critic_cost == "feedback"
+        self.critic = critic_mod.CriticParams(n=nv, Q=params.Q, R=params.R, rho=0.0 if feedback_cost else params.rho,
                                               alpha_K=params.alpha_K, W0=tuple(params.W0),
                                               projection=sw.critic_band, p_min=params.p_min,
-                                              p_max=params.p_max)
+                                              p_max=params.p_max, normalised=feedback_cost, eps=params.critic_eps)
+        if sw.model_error == "regressor":
+            if sw.observer_gain != "inertia" or sw.observer_model != "rigid":
+                raise ScenarioError("switch model_error = 'regressor' needs observer_gain = 'inertia' and "
+                                    "observer_model = 'rigid'", where="controller.switches",
+                                    hint="the identifier filters the regressor through the rigid observer's H(s)")
+            if robot.model.njoints - 1 != nv:
+                raise ScenarioError(f"model_error = 'regressor' on a robot with {robot.model.njoints - 1} bodies and "
+                                    f"nv = {nv}", where="controller.switches",
+                                    hint="the identifier scales one body per 1-DoF joint")
+        self.regressor = replace(params.regressor, enabled=sw.model_error == "regressor", alpha2=float(params.alpha2),
+                                 gamma_F=float(params.gamma_F))
         self.n_critic = critic_mod.basis_size(nv)
         self.constants = ADPConstants(self.fusion.constants(), self.observer.constants(),
                                       self.identifier.constants(), self.critic.constants(),
-                                      params.gain_scaling == "inertia", float(params.m_ref), bool(sw.fault_ff))
+                                      params.gain_scaling == "inertia", float(params.m_ref), bool(sw.fault_ff),
+                                      self.regressor.constants(), MOTION_FF.index(sw.motion_ff), bool(sw.contact_ff),
+                                      bool(sw.fresh_force), feedback_cost, bool(sw.feedback_projection))
         self._q0 = pin.neutral(robot.model)
 
     def create_state(self, q0, v0) -> ADPState:
         return ADPState(self.fusion.create_data(), self.observer.create_data(q0, v0),
-                        self.identifier.create_data(), self.critic.create_data())
+                        self.identifier.create_data(), self.critic.create_data(), self.regressor.create_data(self.nv))
 
     def create_inputs(self) -> ADPInputs:
         return ADPInputs.create(self.nv, self.k)
 
     def create_work(self) -> ADPWork:
-        return ADPWork.create(self.nv, len(self.identifier.centres))
+        return ADPWork.create(self.nv, len(self.identifier.centres), self.k)
 
     def create_data(self, q0, v0) -> ControllerData:
         return ControllerData(self.create_state(q0, v0), self.create_inputs(), self.create_work(),
                               self.model.createData(), np.zeros(self.nv))
 
-    def _fill_inputs(self, data: ControllerData, q, v, f_c, ref) -> None:
+    def _fill_inputs(self, data: ControllerData, q, v, f_c, ref, dt) -> None:
         """The inputs of :func:`law` at this tick, from Pinocchio."""
         model, pdata, inp, c = self.model, data.pdata, data.inputs, self.constants
         obs = data.state.observer
@@ -389,8 +533,14 @@ class ADPController:
         inp.J[:] = self.constraint.calc(pdata, q, v).J
         if c.fusion.scalar_integral:
             inp.Jdot[:] = self.constraint.jacobian_derivative(pdata, model, q, v)
-        if c.inertia_scaling:
+        if c.inertia_scaling or c.projection:
             inp.M[:] = symmetric_from_upper(pin.crba(model, pdata, q))
+        if c.motion_ff:
+            inp.Y_ff[:] = regressor_mod.body_torques(model, pdata, q, v, ref.a_d)
+        if c.regressor.enabled:
+            a = np.zeros(self.nv)
+            regressor_mod.measured_acceleration(data.state.regressor, np.asarray(v, dtype=float), dt, a)
+            inp.Y_id[:] = regressor_mod.body_torques(model, pdata, q, v, a)
         if c.observer.rigid_model:
             inp.M_obs[:] = symmetric_from_upper(pin.crba(model, pdata, obs.x1))
             inp.h_obs[:] = pin.nonLinearEffects(model, pdata, obs.x1, obs.x2)
@@ -398,14 +548,16 @@ class ADPController:
     def step(self, data: ControllerData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
         """One control tick (docs/corrections.md#digital-loop): the torque u, then an
         explicit-Euler update of every state."""
-        self._fill_inputs(data, q, v, f_c, ref)
+        self._fill_inputs(data, q, v, f_c, ref, float(dt))
         law(self.constants, data.state, data.inputs, data.work, data.u, float(dt))
         obs = data.state.observer
         obs.x1[:] = pin.integrate(self.model, obs.x1, dt * data.work.observer.dx1)
         return data.u.copy()
 
     def fault_estimate(self, data: ControllerData) -> np.ndarray:
-        return data.state.observer.F_hat.copy()
+        """The fault estimate: the observer's F_hat, isolated from the model error
+        (F_hat - H[Y] delta) with the model-error identifier."""
+        return data.state.regressor.F_fault.copy()
 
     def critic_weights(self, data: ControllerData) -> np.ndarray:
         return data.state.critic.W.copy()

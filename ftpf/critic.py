@@ -105,6 +105,8 @@ class CriticConstants(NamedTuple):
     band: bool      # the eigenvalue-band projection
     p_min: float
     p_max: float
+    normalised: bool  # dW/dt = -alpha_K e_K h / (h^T h + eps |m|^4)
+    eps: float
 
 
 class CriticData(NamedTuple):
@@ -161,6 +163,12 @@ class CriticParams:
         them out.
     p_min, p_max : float
         The eigenvalue band.
+    normalised : bool
+        The normalised gradient dW/dt = -alpha_K e_K h / (h^T h + eps |m|^4) instead of (35)'s
+        -alpha_K e_K h. e_K and h are both quadratic in m when dm/dt is linear in it (the
+        feedback cost), so the rate is the same for a tiny m as for a large one: alpha_K in 1/s.
+    eps : float
+        Its regularisation (dimensionless; it bounds the step where h vanishes for m != 0).
     """
 
     n: int
@@ -172,6 +180,8 @@ class CriticParams:
     projection: bool = False
     p_min: float = 11.5
     p_max: float = 200.0
+    normalised: bool = False
+    eps: float = 1e-3
 
     def __post_init__(self):
         if self.n < 1:
@@ -185,7 +195,8 @@ class CriticParams:
 
     def constants(self) -> CriticConstants:
         return CriticConstants(float(self.Q), float(self.R), float(self.rho), float(self.alpha_K),
-                               bool(self.projection), float(self.p_min), float(self.p_max))
+                               bool(self.projection), float(self.p_min), float(self.p_max), bool(self.normalised),
+                               float(self.eps))
 
 
 @inline_kernel
@@ -269,8 +280,13 @@ def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     W, V, w, W_eig = data.W, data.V, data.w, data.W_eig
     h, dW, W_new, P_new, V2, dP, ea, eb, w2 = work
     e = hjb_residual(params, W, m, u, F_hat, Mdot_a, h)
+    gain = params.alpha_K
+    if params.normalised:  # scale-free: e_K and h are both quadratic in m
+        mm = dot(m, m)
+        den = dot(h, h) + params.eps * mm * mm
+        gain = params.alpha_K / den if den > 0.0 else 0.0
     for r in range(W.shape[0]):
-        dW[r] = -params.alpha_K * e * h[r]
+        dW[r] = -gain * e * h[r]
         W_new[r] = W[r] + dt * dW[r]
     if not params.band:
         copy_to(W_new, W)

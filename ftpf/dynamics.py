@@ -13,8 +13,9 @@ import numpy as np
 import pinocchio as pin
 
 from .arrays import as_vector
+from .errors import ScenarioError
 
-__all__ = ["symmetric_from_upper", "mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "drift", "input_matrix",
+__all__ = ["nominal_model", "symmetric_from_upper", "mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "drift", "input_matrix",
            "kinetic_energy"]
 
 
@@ -66,3 +67,20 @@ def kinetic_energy(model: pin.Model, data: pin.Data, q, v) -> float:
     """T = v^T M v / 2, J."""
     v = _v(model, v)
     return 0.5 * float(v @ mass_matrix(model, data, q) @ v)
+
+
+def nominal_model(model: pin.Model, mass_error) -> pin.Model:
+    """A copy of ``model`` with each moving body's mass and rotational inertia scaled by
+    ``1 + mass_error[i % len]`` (a scalar e = 0.2 gives the alternating pattern +e, -e, ...)."""
+    errs = np.atleast_1d(np.asarray(mass_error, dtype=float))
+    if errs.size == 1:
+        errs = np.array([errs[0], -errs[0]])
+    if not np.all(np.isfinite(errs)) or np.any(errs <= -1.0):
+        raise ScenarioError(f"mass error {mass_error!r} must be finite and > -1", where="nominal model",
+                            hint="0.2 means +20 % on the first link, -20 % on the next, ...")
+    nominal = pin.Model(model)
+    for j in range(1, nominal.njoints):
+        s = 1.0 + errs[(j - 1) % errs.size]
+        I = nominal.inertias[j]
+        nominal.inertias[j] = pin.Inertia(I.mass * s, I.lever.copy(), I.inertia * s)
+    return nominal

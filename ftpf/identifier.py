@@ -7,8 +7,9 @@ exp(-(q_i - c_j)^2 / (2 b^2))``, ``f_hat_i = sum_j Wf_ij D_ij`` and a diagonal
 ``dWf_ij/dt = alpha_f k_deq m_i D_ij`` and ``dWg_ij/dt = alpha_g k_deq m_i D_ij (u_i + tau_ext_i - F_hat_i)``.
 
 ``g_mode`` (docs/corrections.md#g-hat): ``"adapt"`` (the paper; drives g_hat through zero),
-``"frozen"`` (no update of Wg) or ``"projected"`` (an update that takes g_hat_i out of
-[g_min, g_max] is dropped for that joint).
+``"frozen"`` (no update of Wg), ``"projected"`` (an update that takes g_hat_i out of
+[g_min, g_max] is dropped for that joint) or ``"unit"`` (g_hat = 1, the ``ftc`` mode's: the
+law's gain is then set by the critic alone, and the inertia by the gain scaling).
 
 On a robot with nq != nv (continuous joints) the input is the tangent vector
 ``pin.difference(neutral, q)`` (the joint angles); the caller provides it.
@@ -28,7 +29,7 @@ from .errors import ScenarioError
 __all__ = ["IdentifierParams", "IdentifierData", "IdentifierConstants", "GMode", "G_MODES", "activations",
            "estimates", "update"]
 
-G_MODES = ("adapt", "frozen", "projected")
+G_MODES = ("adapt", "frozen", "projected", "unit")
 
 
 class GMode(IntEnum):
@@ -37,6 +38,7 @@ class GMode(IntEnum):
     ADAPT = 0
     FROZEN = 1
     PROJECTED = 2
+    UNIT = 3
 
 
 class IdentifierConstants(NamedTuple):
@@ -120,14 +122,14 @@ def activations(params, z, D):
 
 
 @inline_kernel
-def estimates(data, D, f_hat, g_hat):
-    """f_hat (nv,) and the diagonal of g_hat (nv,), eqs. (17)-(18)."""
+def estimates(params, data, D, f_hat, g_hat):
+    """f_hat (nv,) and the diagonal of g_hat (nv,), eqs. (17)-(18) (g_hat = 1 in ``"unit"``)."""
     for i in range(D.shape[0]):
         sf = sg = 0.0
         for j in range(D.shape[1]):
             sf += data.Wf[i, j] * D[i, j]
             sg += data.Wg[i, j] * D[i, j]
-        f_hat[i], g_hat[i] = sf, sg
+        f_hat[i], g_hat[i] = sf, (1.0 if params.g_mode == GMode.UNIT else sg)
 
 
 @inline_kernel
@@ -135,7 +137,7 @@ def update(params, data, D, k_deq, m, u, tau_ext, F_hat, dt, Wg_new):
     """Explicit-Euler step of (22)-(23) on the weights; Wg_new (nv, N_c) is scratch."""
     Wf, Wg = data.Wf, data.Wg
     n, Nc = D.shape
-    if not (params.g_mode == GMode.FROZEN or params.alpha_g == 0.0):
+    if not (params.g_mode == GMode.FROZEN or params.g_mode == GMode.UNIT or params.alpha_g == 0.0):
         for i in range(n):
             x = k_deq[i] * m[i] * (u[i] + tau_ext[i] - F_hat[i])
             so = sn = 0.0

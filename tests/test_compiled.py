@@ -61,12 +61,12 @@ FAULTS = [{"kind": "bias", "joint": 0, "value": 1.0, "onset": 0.1, "end": 0.3},
     ("paper-a", {"controller.switches": {"force_integral": "joint", "contact_sign": "literal", "fault_ff": True}}),
     ("paper-b", {"controller.mode": "paper"}),           # diverges: same tick, same message
     ("planar-3-wall", {}),
-    ("spatial-6-circle", {"controller.adp.model_mass_error": 0.1}),
+    ("spatial-6-circle", {"controller.model_mass_error": 0.1}),
     ("panda-table-line", {}),
     ("paper-a", {"controller.kind": "baseline"}),
     ("paper-b", {"controller.kind": "baseline", "faults": FAULTS}),
     ("planar-3-wall", {"controller.kind": "baseline"}),
-    ("ur5-table-line", {"controller.kind": "baseline", "controller.baseline.mass_error": 0.1}),
+    ("ur5-table-line", {"controller.kind": "baseline", "controller.model_mass_error": 0.1}),
 ])
 def test_compiled_loop_is_the_python_loop(name, over):
     scenario = ftpf.load_scenario(name, overrides={"simulation.duration": 0.4, **over})

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ftpf import fusion, identifier
-from ftpf.baselines import nominal_model
+from ftpf.dynamics import nominal_model
 from ftpf.controllers import MODES, switches_for_mode
 from ftpf.errors import ScenarioError
 from ftpf.fusion import FusionParams
@@ -17,7 +17,7 @@ def _rbf(p, d, q):
     D = np.zeros(d.Wf.shape)
     f_hat, g_hat = np.zeros(p.nv), np.zeros(p.nv)
     identifier.activations(p.constants(), q, D)
-    identifier.estimates(d, D, f_hat, g_hat)
+    identifier.estimates(p.constants(), d, D, f_hat, g_hat)
     return D, f_hat, g_hat
 
 

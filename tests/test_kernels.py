@@ -14,6 +14,7 @@ import pytest
 import ftpf
 from ftpf.baselines import BaselineParams, RobustHybridController
 from ftpf.constraints import ConstraintStack, Plane
+from ftpf.dynamics import nominal_model
 from ftpf.controllers import ADPController, ADPParams, ADPSwitches
 
 from .conftest import random_chain
@@ -138,9 +139,10 @@ def test_baseline_law_is_the_reference(n, scaling):
     q0 = pin.integrate(robot.model, pin.neutral(robot.model), 0.5 * rng.standard_normal(robot.nv))
     for k in ((1, 2) if n > 2 else (1,)):
         env = _environment(robot, q0, k)
-        params = BaselineParams(gain_scaling=scaling, mass_error=0.15)
-        for u_k, u_r, d_k, d_r in _drive(RobustHybridController(robot, env, params),
-                                         ref_baseline.RobustHybridController(robot, env, params), robot, k, rng, q0):
+        params = BaselineParams(gain_scaling=scaling)
+        nominal = SimpleNamespace(model=nominal_model(robot.model, 0.15), nv=robot.nv)  # the fair protocol's model
+        for u_k, u_r, d_k, d_r in _drive(RobustHybridController(nominal, env, params),
+                                         ref_baseline.RobustHybridController(nominal, env, params), robot, k, rng, q0):
             _close(u_k, u_r, f"u n={n} k={k}")
             _close(d_k.state.I, d_r.I, f"I n={n} k={k}")
 

@@ -12,6 +12,8 @@ origin (angular part first), so no frame transforms are needed between bodies:
   data;
 * :func:`dynamics`: M = sum over bodies of m Jvᵀ Jv + Jωᵀ I Jω and, optionally, M a + C(q, v) v
   + G(q) by recursive Newton-Euler, from one forward-kinematics pass;
+* :func:`body_torques`: the same inverse dynamics split into the torque of each body's own
+  motion (a column per body);
 * :func:`tool_point`: the tool point (a point fixed on a body) from the data's kinematics:
   position, translational Jacobian (LOCAL_WORLD_ALIGNED), velocity and classical acceleration
   at zero joint acceleration (J̇ v);
@@ -97,6 +99,7 @@ class ChainData(NamedTuple):
     s33: np.ndarray     # (3, 3, 3): scratch
     path: np.ndarray    # (n,) int: the tool body's path to the root
     zw: np.ndarray      # (n, 3): the angular part of the motion subspace (z; 0 if prismatic)
+    Yb: np.ndarray      # (n, n): column i, the joint torques of body i's own motion (body_torques)
 
 
 def _joint(model, j):
@@ -200,7 +203,7 @@ def chain_data(n):
                      np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
                      np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
                      np.zeros((n, n)), np.zeros(n), np.zeros((3, n)), np.zeros((3, 3)), np.zeros((5, 3)),
-                     np.zeros((3, 3, 3)), np.zeros(n, dtype=np.int64), np.zeros((n, 3)))
+                     np.zeros((3, 3, 3)), np.zeros(n, dtype=np.int64), np.zeros((n, 3)), np.zeros((n, n)))
 
 
 @njit(cache=True, inline="always")
@@ -348,8 +351,9 @@ def tool_point(v, model, data):
 
 
 @njit(cache=True, inline="always")
-def _dynamics(v, a, model, data, bias, general):
-    """:func:`dynamics` from the kinematics in ``data``."""
+def _dynamics(v, a, model, data, bias, general, per_body):
+    """:func:`dynamics` from the kinematics in ``data``; with ``per_body`` (and ``bias``) also
+    :func:`body_torques`' columns into ``data.Yb``."""
     parent, kind, mass, com, inertia, gravity = model.parent, model.kind, model.mass, model.com, model.inertia, \
         model.gravity
     R, p, z, zw, c, Iw, Jv, Iz = data.R, data.p, data.z, data.zw, data.c, data.Iw, data.Jv, data.Iz
@@ -426,6 +430,14 @@ def _dynamics(v, a, model, data, bias, general):
         _cross_to(c[k], Ff[k], t3)
         for r in range(3):
             Fn[k, r] = t2[r] + t1[r] + t3[r]
+        if per_body:  # body k's own spatial force through every joint that carries it
+            for i in range(n):
+                data.Yb[i, k] = 0.0
+            j = k
+            while j >= 0:
+                data.Yb[j, k] = zw[j, 0] * Fn[k, 0] + zw[j, 1] * Fn[k, 1] + zw[j, 2] * Fn[k, 2] \
+                    + pz[j, 0] * Ff[k, 0] + pz[j, 1] * Ff[k, 1] + pz[j, 2] * Ff[k, 2]
+                j = parent[j]
     for i in range(n):
         for j in range(i):
             M[j, i] = M[i, j]
@@ -449,10 +461,26 @@ def dynamics(q, v, a, model, data, bias):
     in ``data`` for :func:`tool_point`). q has ``model.nq`` entries, v and a n."""
     if _revolute_only(model.kind):
         _forward_kinematics(q, model, data, False)
-        _dynamics(v, a, model, data, bias, False)
+        _dynamics(v, a, model, data, bias, False, False)
     else:
         _forward_kinematics(q, model, data, True)
-        _dynamics(v, a, model, data, bias, True)
+        _dynamics(v, a, model, data, bias, True, False)
+
+
+@kernel
+def body_torques(q, v, a, model, data):
+    """:func:`dynamics` with the bias, and the inverse dynamics split by body into ``data.Yb``
+    (n, n): column i is the joint torque that body i's own motion (a, v at q, gravity) needs,
+    so that ``data.h`` is the sum of the columns. A column is the joint-torque regressor's
+    block of body i times the body's inertial parameters: the derivative of the inverse
+    dynamics with respect to a scale of body i's mass and rotational inertia
+    (``ftpf.regressor``)."""
+    if _revolute_only(model.kind):
+        _forward_kinematics(q, model, data, False)
+        _dynamics(v, a, model, data, True, False, True)
+    else:
+        _forward_kinematics(q, model, data, True)
+        _dynamics(v, a, model, data, True, True, True)
 
 
 # ---------------------------------------------------------------------------- configuration space

@@ -213,7 +213,7 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
         fault_torque(t, u_app, faults, logs.fault[i])
         copy_to(u, logs.tau[i])
         if adp is not None:
-            copy_to(adp.data.observer.F_hat, logs.fault_hat[i])
+            copy_to(adp.data.regressor.F_fault, logs.fault_hat[i])  # the controller's fault estimate
             copy_to(adp.data.critic.W, logs.W_K[i])
         if not _finite(u):
             return i + 1, Status.NONFINITE_TORQUE, t, 0.0

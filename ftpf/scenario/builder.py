@@ -163,12 +163,43 @@ def _reference(scenario: Scenario, robot, constraint, data):
     return ref, q0, v0
 
 
+def _controller_model(scenario: Scenario, robot):
+    """The robot model every controller of the scenario gets (the fair protocol of
+    :class:`~ftpf.scenario.ControllerSpec`): the plant's with the link masses off by
+    ``controller.model_mass_error`` (plus the seeded ``noise.mass_error``), or the plant's own
+    with ``controller.model = "exact"``."""
+    from ..dynamics import nominal_model
+    from ..noise import mass_errors
+    from ..robot import Robot
+    from .schema import MODELS
+
+    cs = scenario.controller
+    if cs.model not in MODELS:
+        raise ScenarioError(f"controller.model = '{cs.model}'", where="scenario [controller]",
+                            hint="'nominal' (the fair protocol: link masses off by controller.model_mass_error) "
+                                 "or 'exact' (the plant's own model, an idealisation)")
+    if cs.model == "exact":
+        if scenario.noise.mass_error:
+            raise ScenarioError(f"noise.mass_error = {scenario.noise.mass_error} with controller.model = 'exact'",
+                                where="scenario [noise]",
+                                hint="a random model error needs the nominal model: controller.model = 'nominal'")
+        return robot
+    n_bodies = robot.model.njoints - 1
+    base = cs.model_mass_error
+    if isinstance(base, tuple) and len(base) != n_bodies:
+        raise ScenarioError(f"controller.model_mass_error has {len(base)} values, the robot has {n_bodies} links",
+                            where="scenario [controller]", hint="a scalar (+e, -e, ... alternating) or one per link")
+    error = mass_errors(base, scenario.noise.mass_error, n_bodies, scenario.simulation.seed)
+    return Robot(nominal_model(robot.model, error), robot.visual_model, robot.collision_model, urdf=robot.to_urdf(),
+                 name=robot.name + "-nominal", tool_frame=robot.tool_frame)
+
+
 def build(scenario: Scenario) -> Built:
     """Make the robot, environment, reference, faults, controller and plant settings."""
-    from ..baselines import BaselineParams, RobustHybridController, nominal_model
+    from ..baselines import BaselineParams, RobustHybridController
     from ..controllers import ADPController, ADPParams, switches_for_mode
     from ..faults import FaultSet
-    from ..robot import Robot
+    from ..regressor import RegressorParams
     from ..simulator import SimulatorParams
 
     robot = robot_from_spec(scenario.robot)
@@ -192,10 +223,7 @@ def build(scenario: Scenario) -> Built:
         if not ok:
             raise ScenarioError(f"{name} = {value} must be positive", where="scenario [simulation]",
                                 hint="e.g. duration = 60 s, control_rate = 1000 Hz, substeps = 1")
-    from ..noise import mass_errors
-
-    n_bodies = robot.model.njoints - 1
-    seed, mass_std = sim.seed, scenario.noise.mass_error
+    model_robot = _controller_model(scenario, robot)
     if cs.kind == "adp":
         a = cs.adp
         for name in ("k_deq", "k_eq", "k_tau"):
@@ -204,22 +232,21 @@ def build(scenario: Scenario) -> Built:
                 raise ScenarioError(f"controller.adp.{name} has {len(value)} values, the robot has "
                                     f"nv = {robot.nv} joints", where="scenario [controller.adp]",
                                     hint="give a scalar or one value per joint")
-        gains = {f.name: getattr(a, f.name) for f in dataclasses.fields(a) if f.name != "model_mass_error"}
+        gains = {f.name: getattr(a, f.name) for f in dataclasses.fields(a)}
         gains["W0"] = tuple(a.W0)
         gains["centres"] = tuple(a.centres)
+        if cs.mode == "ftc":
+            f = cs.ftc
+            gains.update(Q=f.Q, R=f.R, k_tau=f.k_tau, alpha_K=f.alpha_K, critic_eps=f.critic_eps, p_max=f.p_max,
+                         alpha2=f.alpha2, gamma_F=f.gamma_F,
+                         regressor=RegressorParams(t_start=f.t_start, t_warmup=f.t_warmup, threshold=f.threshold,
+                                                   p0=f.p0))
         sw = switches_for_mode(cs.mode, **dict(cs.switches))
-        model_robot = robot
-        model_error = mass_errors(a.model_mass_error, mass_std, n_bodies, seed)
-        if np.any(np.asarray(model_error) != 0):
-            model_robot = Robot(nominal_model(robot.model, model_error), robot.visual_model,
-                                robot.collision_model, urdf=robot.to_urdf(), name=robot.name + "-nominal",
-                                tool_frame=robot.tool_frame)
         controller = ADPController(model_robot, constraint, ADPParams(**gains, switches=sw))
     elif cs.kind == "baseline":
         b = cs.baseline
-        gains = {f.name: getattr(b, f.name) for f in dataclasses.fields(b) if f.name != "mass_error"}
-        controller = RobustHybridController(robot, constraint, BaselineParams(
-            **gains, mass_error=mass_errors(b.mass_error, mass_std, n_bodies, seed)))
+        gains = {f.name: getattr(b, f.name) for f in dataclasses.fields(b)}
+        controller = RobustHybridController(model_robot, constraint, BaselineParams(**gains))
     else:
         raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
                             hint="use 'adp' or 'baseline'")
@@ -235,6 +262,6 @@ def build(scenario: Scenario) -> Built:
 
     from ..filtering import FilterParams
 
-    noise = MeasurementNoise.from_spec(scenario.noise, robot.model, constraint.k, seed)
+    noise = MeasurementNoise.from_spec(scenario.noise, robot.model, constraint.k, sim.seed)
     filt = FilterParams.from_spec(scenario.filter, robot.model, constraint.k, sim.control_rate)
     return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise, filt)

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 
-__all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "BaselineSpec", "ControllerSpec",
+__all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "FtcSpec", "BaselineSpec", "ControllerSpec", "MODELS",
            "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "with_overrides", "parse_override", "load_scenario", "resolve_scenario_path", "shipped_scenarios",
            "default_scenarios_dir", "paper_scenario"]
@@ -103,7 +103,26 @@ class AdpSpec:
     gain_scaling: str = "none"  # none | inertia: the law in inertia-normalised coordinates
                                 # (docs/corrections.md#inertia-scaling)
     m_ref: float = 1.0 / 3.0    # kg·m^2, the inertia whose loop gain the paper's gains set
-    model_mass_error: float = 0.0  # relative mass error of the observer's rigid-body model
+
+
+@dataclass(frozen=True)
+class FtcSpec:
+    """The gains the ``ftc`` mode uses in place of [controller.adp]'s (which keep Table 1's
+    values for the paper and corrected modes); every other ADP gain, the fusion's k_deq and
+    k_eq among them, is [controller.adp]'s (docs/ftc.md)."""
+
+    Q: float = 45000.0          # cost weight on |m_a|^2: with R the loop gain k = sqrt(Q / R), N·m per unit m_a
+    R: float = 4.5              # cost weight on |u_fb|^2, 1/(N·m)^2
+    k_tau: float = field(default=7.0, metadata={"vector": True})  # force-integral weight in m_a
+    alpha_K: float = 5.0        # 1/s, the normalised critic gradient's rate
+    critic_eps: float = 1e-3    # its regularisation (dimensionless: h^T h + eps |m|^4)
+    p_max: float = 5000.0       # upper edge of the eigenvalue band of P(W_K)
+    alpha2: float = 60.0        # 1/s, observer gain on v
+    gamma_F: float = 900.0      # 1/s^2, observer adaptation gain (H(s) = gamma_F / (s^2 + alpha2 s + gamma_F))
+    t_start: float = 0.5        # s, the model-error fit starts
+    t_warmup: float = 3.0       # s, fault detection is armed
+    threshold: float = 0.25     # N·m, a residual |F_hat - H[Y] delta| above it is a fault
+    p0: float = 1.0             # prior variance of each body's parameter scale
 
 
 @dataclass(frozen=True)
@@ -115,19 +134,31 @@ class BaselineSpec:
     k_r: float = 8.0            # N·m, sliding gain
     phi: float = 0.05           # rad/s, boundary layer
     k_i: float = 50.0           # 1/s, force-integral gain
-    mass_error: float = 0.2     # nominal link masses x(1 + e), x(1 - e), ...
     gain_scaling: str = "none"  # none | inertia: feedback through M_hat(q) / m_ref
     m_ref: float = 1.0          # kg·m^2, the joint inertia K_s and k_r were tuned for
 
 
+MODELS = ("nominal", "exact")
+
+
 @dataclass(frozen=True)
 class ControllerSpec:
-    """Which controller, its mode and switches, and the gains of each."""
+    """Which controller, its mode and switches, the gains of each, and the model it gets.
+
+    The fair protocol: every model-based part of every controller (the ADP observer and
+    feedforward, the baseline's computed torque) uses the same nominal model, the plant's with
+    each link's mass and rotational inertia scaled by 1 + e (``model_mass_error`` e: a scalar
+    gives +e, -e, ... alternating over the links; ``noise.mass_error`` adds a seeded random
+    part). The plant's exact model is the named idealisation ``model = "exact"``."""
 
     kind: str = "adp"           # adp | baseline
-    mode: str = "corrected"     # paper | corrected (ADP only)
+    mode: str = "corrected"     # paper | corrected | ftc (ADP only)
+    model: str = "nominal"      # nominal | exact: the controller's robot model
+    model_mass_error: float = field(default=0.2, metadata={"vector": True})  # relative link-mass error
+                                # of the nominal model: a scalar (+e, -e, ...) or one value per link
     switches: tuple = ()        # (name, value) overrides of the mode's ADPSwitches
     adp: AdpSpec = field(default_factory=AdpSpec)
+    ftc: FtcSpec = field(default_factory=FtcSpec)
     baseline: BaselineSpec = field(default_factory=BaselineSpec)
 
 
@@ -282,12 +313,15 @@ def with_overrides(scenario: Scenario, overrides: dict) -> Scenario:
     for key, value in overrides.items():
         node = data
         parts = key.split(".")
-        for part in parts[:-1]:
+        for i, part in enumerate(parts[:-1]):
+            if part == "switches" and i == 1 and parts[0] == "controller" and node.get(part) == []:
+                node[part] = {}  # no switch set yet: controller.switches.<name>=<value> starts the table
             if not isinstance(node.get(part), dict):
                 raise ScenarioError(f"override '{key}': '{part}' is not a table", where="scenario",
                                     hint="use dotted keys of the scenario tree, e.g. simulation.duration")
             node = node[part]
-        if parts[-1] not in node and parts[-1] != "switches":
+        in_switches = parts[:2] == ["controller", "switches"] and len(parts) == 3  # names checked by the mode
+        if parts[-1] not in node and parts[-1] != "switches" and not in_switches:
             raise ScenarioError(f"override '{key}': unknown key '{parts[-1]}'", where="scenario",
                                 hint=f"allowed keys there are {sorted(node)}")
         node[parts[-1]] = value

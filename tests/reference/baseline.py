@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 
-from ftpf.baselines import BaselineParams, nominal_model
+from ftpf.baselines import BaselineParams
 from ftpf.dynamics import symmetric_from_upper
 
 
@@ -17,7 +17,7 @@ class RobustHybridController:
 
     def __init__(self, robot, constraint, params: BaselineParams):
         self.constraint, self.params, self.k = constraint, params, constraint.k
-        self.model = nominal_model(robot.model, params.mass_error)
+        self.model = robot.model
 
     def create_data(self, q0, v0):
         return SimpleNamespace(I=np.zeros(self.k), pdata=self.model.createData())
