@@ -96,6 +96,9 @@ class ADPSwitches:
     feedback_projection : bool
         Project the motion part of the feedback with P_c = I - J^T Lam J M_hat^-1, so that it
         does not act on the contact force (measurement noise on q, v then stays out of f_c).
+    observer_velocity : bool
+        The motion feedback reads the observer's velocity x2 (its one-tick prediction from the
+        model and the last measurement: a model-based filter of the measured v) instead of v.
     """
 
     contact_sign: str = "physical"
@@ -111,6 +114,7 @@ class ADPSwitches:
     critic_cost: str = "paper"
     model_error: str = "none"
     feedback_projection: bool = False
+    observer_velocity: bool = False
 
     def __post_init__(self):
         for name, allowed in (("motion_ff", MOTION_FF), ("critic_cost", CRITIC_COSTS), ("model_error", MODEL_ERRORS)):
@@ -132,7 +136,8 @@ MODES = {
     "paper": ADPSwitches(contact_sign="literal", observer_gain="paper", g_hat="adapt",
                          force_integral="joint", critic_band=False),
     "ftc": ADPSwitches(g_hat="unit", fault_ff=True, motion_ff="learned", contact_ff=True, fresh_force=True,
-                       critic_cost="feedback", model_error="regressor", feedback_projection=True),
+                       critic_cost="feedback", model_error="regressor", feedback_projection=True,
+                       observer_velocity=True),
 }
 
 
@@ -228,6 +233,7 @@ class ADPConstants(NamedTuple):
     fresh_force: bool
     critic_feedback: bool   # critic_cost == "feedback"
     projection: bool        # feedback_projection
+    observer_velocity: bool  # de = x2 - v_d in the motion feedback
 
 
 class ADPState(NamedTuple):
@@ -306,13 +312,14 @@ class ADPWork(NamedTuple):
     Lam: np.ndarray      # (k, k)
     y1: np.ndarray       # (k,)
     proj: np.ndarray     # (k,)
+    de: np.ndarray       # (nv,) the velocity error the law reads
 
     @classmethod
     def create(cls, nv: int, n_centres: int, k: int = 1) -> "ADPWork":
         return cls(ObserverWork.create(nv), critic_mod.CriticWork.create(nv), np.zeros((nv, n_centres)),
                    np.zeros((nv, n_centres)), *(np.zeros(nv) for _ in range(15)),
                    *(np.zeros((nv, nv)) for _ in range(3)), *(np.zeros(nv) for _ in range(5)), np.zeros((nv, nv)),
-                   np.zeros((k, nv)), *(np.zeros((k, k)) for _ in range(3)), np.zeros(k), np.zeros(k))
+                   np.zeros((k, nv)), *(np.zeros((k, k)) for _ in range(3)), np.zeros(k), np.zeros(k), np.zeros(nv))
 
 
 @kernel
@@ -345,10 +352,12 @@ def law(params, data, inp, work, u, dt):
         fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
     identifier_mod.activations(idn, inp.z, w.D)
     identifier_mod.estimates(idn, data.identifier, w.D, w.f_hat, w.g_hat)
-    fusion_mod.deviation_parts(fu, data.fusion, inp.e, inp.de, inp.J, w.m_motion, w.m_force)
+    for c in range(n):  # v - v_d, or x2 - v_d
+        w.de[c] = inp.de[c] - inp.v[c] + data.observer.x2[c] if params.observer_velocity else inp.de[c]
+    fusion_mod.deviation_parts(fu, data.fusion, inp.e, w.de, inp.J, w.m_motion, w.m_force)
     fusion_mod.contact_torque(inp.J, inp.f_c, w.tau_ext)
     fusion_mod.torque_error(fu, inp.J, inp.f_c, inp.f_d, w.e_tau)
-    fusion_mod.v_term_parts(fu, data.fusion, inp.a_d, inp.de, w.e_tau, inp.Jdot, w.v_motion, w.v_force)
+    fusion_mod.v_term_parts(fu, data.fusion, inp.a_d, w.de, w.e_tau, inp.Jdot, w.v_motion, w.v_force)
     critic_mod.p_of_w(data.critic.W, w.P)
     learned = params.motion_ff == 2
     for c in range(n):  # the fault the law compensates: the isolated one when the model error is in the ff
@@ -501,7 +510,8 @@ class ADPController:
                                       self.identifier.constants(), self.critic.constants(),
                                       params.gain_scaling == "inertia", float(params.m_ref), bool(sw.fault_ff),
                                       self.regressor.constants(), MOTION_FF.index(sw.motion_ff), bool(sw.contact_ff),
-                                      bool(sw.fresh_force), feedback_cost, bool(sw.feedback_projection))
+                                      bool(sw.fresh_force), feedback_cost, bool(sw.feedback_projection),
+                                      bool(sw.observer_velocity))
         self._q0 = pin.neutral(robot.model)
 
     def create_state(self, q0, v0) -> ADPState:

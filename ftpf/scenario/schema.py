@@ -113,7 +113,7 @@ class FtcSpec:
 
     Q: float = 45000.0          # cost weight on |m_a|^2: with R the loop gain k = sqrt(Q / R), N·m per unit m_a
     R: float = 4.5              # cost weight on |u_fb|^2, 1/(N·m)^2
-    k_tau: float = field(default=7.0, metadata={"vector": True})  # force-integral weight in m_a
+    k_tau: float = field(default=2.0, metadata={"vector": True})  # force-integral weight in m_a (k k_tau dt = 0.2)
     alpha_K: float = 5.0        # 1/s, the normalised critic gradient's rate
     critic_eps: float = 1e-3    # its regularisation (dimensionless: h^T h + eps |m|^4)
     p_max: float = 5000.0       # upper edge of the eigenvalue band of P(W_K)
