@@ -60,7 +60,7 @@ def _cmd_check(args) -> int:
 
 def _run_plan(controller: str, mode: str | None) -> list[tuple[str, str, str]]:
     """(file stem, controller kind, mode) of each run ``ftpf run`` makes."""
-    modes = [mode] if mode else ["paper", "corrected"]
+    modes = [mode] if mode else ["paper", "corrected", "ftc"]
     plan = []
     if controller in ("adp", "all"):
         plan += [(f"adp-{m}", "adp", m) for m in modes]
@@ -123,10 +123,14 @@ def _cmd_run(args) -> int:
         eq = metrics.max_joint_error(r, post)
         ef = metrics.max_force_error(r, post)
         w = metrics.final_critic_weights(r)
-        print(f"{stem:<14} {status:<26} {np.array2string(eq, precision=3):<28} "
-              f"{np.array2string(ef, precision=3):<20} {np.array2string(w, precision=2):<24} {r.wall_time:>6.1f}")
+        print(f"{stem:<14} {status:<26} {_g(eq):<28} {_g(ef):<20} {_g(w, 4):<24} {r.wall_time:>6.1f}")
     print(f"report: {out / 'report.md'}")
     return 0
+
+
+def _g(x, digits: int = 3) -> str:
+    """A vector in significant digits (a fixed precision prints 4e-4 as 0)."""
+    return "[" + " ".join(f"{v:.{digits}g}" for v in np.asarray(x, dtype=float)) + "]"
 
 
 def _cmd_view(args) -> int:
@@ -200,17 +204,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a scenario with the ADP controller and/or the baseline",
                        description="Run a scenario (a TOML file or a shipped name: paper-a, paper-b, planar-3-wall, "
                                    "planar-4-wall, spatial-6-circle, ur5-table-line, panda-table-line) and "
-                                   "write DIR/<run>.npz (adp-paper, adp-corrected, baseline), "
+                                   "write DIR/<run>.npz (adp-paper, adp-corrected, adp-ftc, baseline), "
                                    "DIR/report.md, DIR/report.json and DIR/figures/*.png. Plain "
-                                   "'ftpf run paper-a' runs ADP in paper mode, ADP corrected and the "
-                                   "baseline.")
+                                   "'ftpf run paper-a' runs ADP in paper, corrected and ftc mode and the "
+                                   "baseline, every controller on the same nominal model (the fair protocol: "
+                                   "--set controller.model=exact gives them the plant's).")
     p.add_argument("scenario", help="scenario file or shipped name (examples/scenarios/: paper-a, paper-b, "
                                     "planar-3-wall, planar-4-wall, spatial-6-circle, ur5-table-line, "
                                     "panda-table-line)")
     p.add_argument("--controller", choices=["adp", "baseline", "all"], default="all",
                    help="which controller(s) to run (default all)")
-    p.add_argument("--mode", choices=["paper", "corrected"], default=None,
-                   help="ADP mode (default: both)")
+    p.add_argument("--mode", choices=["paper", "corrected", "ftc"], default=None,
+                   help="ADP mode (default: all three)")
     p.add_argument("--duration", type=float, default=None, help="simulated time, s (overrides the file)")
     p.add_argument("--out", default=None, help="output folder (default runs/<scenario name>/)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

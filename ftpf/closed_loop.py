@@ -119,7 +119,7 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     arrays = {name: arr[:i] for name, arr in log_.items()}
     result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                     wall_time=wall, timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant,
-                                            "ticks": i})
+                                            "ticks": i}, identified=_identified(controller, data.state))
     return _finish(result, scenario, built)
 
 
@@ -147,6 +147,12 @@ def _use_compiled(scenario: Scenario, built) -> bool:
         raise ScenarioError(f"the compiled backend cannot run this scenario: {reason}",
                             where="scenario [simulation]", hint="set simulation.backend = 'auto' or 'python'")
     return not reason
+
+
+def _identified(controller, state) -> dict:
+    """What the controller identified (``ADPController.identified``; {} for the others)."""
+    fn = getattr(controller, "identified", None)
+    return fn(state) if fn is not None else {}
 
 
 def _finish(result: Result, scenario: Scenario, built) -> Result:

@@ -569,5 +569,15 @@ class ADPController:
         (F_hat - H[Y] delta) with the model-error identifier."""
         return data.state.regressor.F_fault.copy()
 
+    def identified(self, state: ADPState) -> dict:
+        """What the model-error identifier found ({} without it): the time the fault was
+        detected (s, None if never) and each body's fitted parameter scale 1 + delta_i of the
+        nominal model (ftpf.regressor)."""
+        if not self.regressor.enabled:
+            return {}
+        t = float(state.regressor.clock[1])
+        return {"fault_detected_at": None if np.isnan(t) else t,
+                "model_scale": [float(1.0 + d) for d in state.regressor.delta]}
+
     def critic_weights(self, data: ControllerData) -> np.ndarray:
         return data.state.critic.W.copy()

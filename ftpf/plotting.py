@@ -6,7 +6,7 @@ of the existing (baseline) controller; the same for the proposed one; force trac
 force error of the baseline; the same for the proposed one; the critic weights; the control
 torque of joint 1; of joint 2. :func:`paper_figures` writes one PNG per figure, numbered as in
 the paper. "Proposed" curves are drawn for every ADP mode that ran (corrected solid, paper
-dashed); a run that diverged is drawn up to its end and its legend says when it stopped. The
+dashed, ftc dash-dotted); a run that diverged is drawn up to its end and its legend says when it stopped. The
 fault onset is marked on every time axis.
 """
 
@@ -78,7 +78,8 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     n0 = first_figure_number(config)
     adp = {k: r for k, r in results.items() if k.startswith("adp") and len(r)}
     base = results.get("baseline")
-    style = {"adp-corrected": "-", "adp-paper": "--"}
+    style = {"adp-corrected": "-", "adp-paper": "--", "adp-ftc": "-."}
+    estimate_style = {"adp-corrected": "k--", "adp-ftc": "g-."}
     written = []
     title = f"{scenario_name}: " if scenario_name else ""
 
@@ -97,7 +98,7 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
             first = next(iter(adp.values()))
             ax.plot(first.t, first.fault[:, j], "r-", lw=2.2, alpha=0.7, label=f"actual F_a{j + 1}")
             for name, r in adp.items():  # the paper: red actual, black dashed estimate
-                ax.plot(r.t, r.fault_hat[:, j], "k--" if name == "adp-corrected" else "m:", lw=1.0,
+                ax.plot(r.t, r.fault_hat[:, j], estimate_style.get(name, "m:"), lw=1.0,
                         label=_label(f"estimate, {name}", r))
             ax.set_ylabel(f"F_a{j + 1} [N·m]")
             _onset(ax, fault_onset)

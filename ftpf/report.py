@@ -1,7 +1,8 @@
 """The paper's claims against measured numbers: ``report.md`` and ``report.json``.
 
 One row per claim of Sec. IV, with the columns the paper's value, ADP in paper mode, ADP
-corrected and the baseline; each cell is a measured number (with "holds"/"fails" against the
+corrected, ADP ftc and the baseline (every controller on the same nominal model unless the
+scenario says ``controller.model = "exact"``); each cell is a measured number (with "holds"/"fails" against the
 paper's value) or "diverged at t = ...". The windows: "after the fault" is t >= onset + 1 s
 (the observer's transient excluded, metrics.POST_FAULT_DELAY); torques are taken after 0.2 s.
 """
@@ -26,7 +27,7 @@ PAPER_CLAIMS = {
     "a": {"W_K": [17.1, 25.7, 29.8]},
     "b": {"W_K": [15.6, 27.47, 28.65]},
 }
-RUN_COLUMNS = ("adp-paper", "adp-corrected", "baseline")
+RUN_COLUMNS = ("adp-paper", "adp-corrected", "adp-ftc", "baseline")
 
 
 def _fmt(x, digits=3) -> str:
@@ -136,6 +137,7 @@ def write_report(out_dir, results: dict, *, scenario_name: str, config: str, ons
              "Windows: *after the fault* is t >= onset + 1 s; torques after 0.2 s; the fault estimate "
              f"'follows' when |F_hat - F_a| <= {FAULT_TOL} N·m. Each cell is measured on this run; "
              "(holds) / (fails) compares it with the paper's value.", "",
+             _model_line(results), "",
              "| claim | paper | " + " | ".join(runs) + " |",
              "|---|---|" + "---|" * len(runs)]
     for row in rows:
@@ -152,6 +154,17 @@ def write_report(out_dir, results: dict, *, scenario_name: str, config: str, ons
                "runs": summary}
     js = atomic_write_text(out / "report.json", json.dumps(_jsonable(payload), indent=1))
     return md, js
+
+
+def _model_line(results: dict) -> str:
+    """What every controller knew: the model of the runs' scenario (the fair protocol)."""
+    first = next(iter(results.values()), None)
+    ctrl = (first.scenario if first is not None else {}).get("controller", {})
+    if ctrl.get("model") == "exact":
+        return "Model: every controller has the plant's exact model (controller.model = exact, an idealisation)."
+    e = ctrl.get("model_mass_error", "?")
+    return (f"Model: every controller has the same nominal model, the plant's with link masses and inertias "
+            f"scaled by 1 + e, e = {e} (+e, -e, ... over the links: the fair protocol); the same measurements.")
 
 
 def _jsonable(x):

@@ -18,6 +18,8 @@ name                  shape        meaning
 
 ``success`` is False when the run stopped early (divergence, a state or torque bound, an
 error in the plant); ``message`` says when and why. The data up to that point is kept.
+``identified`` holds what the controller identified by the end of the run (the ``ftc`` mode:
+``fault_detected_at``, s, or None, and ``model_scale``, each body's fitted 1 + delta_i).
 ``Result.save`` writes an ``.npz`` with the resolved scenario as JSON, atomically.
 """
 
@@ -58,6 +60,7 @@ class Result:
     scenario: dict = field(default_factory=dict)
     wall_time: float = float("nan")  # s, how long the run took
     timing: dict = field(default_factory=dict)  # s spent in the controller and in the plant
+    identified: dict = field(default_factory=dict)  # what the controller identified, at the end of the run
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -74,7 +77,8 @@ class Result:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp.npz")
         meta = {"success": bool(self.success), "message": self.message, "scenario": self.scenario,
-                "wall_time": self.wall_time, "timing": self.timing, "format": "ftpf-result-1"}
+                "wall_time": self.wall_time, "timing": self.timing, "identified": self.identified,
+                "format": "ftpf-result-1"}
         with open(tmp, "wb") as fh:
             np.savez(fh, meta=np.array(json.dumps(meta)),
                      **{name: getattr(self, name) for name in ARRAY_NAMES})
@@ -94,4 +98,4 @@ class Result:
                             hint="give a .npz written by Result.save / ftpf run") from None
         return cls(**arrays, success=meta["success"], message=meta["message"],
                    scenario=meta["scenario"], wall_time=meta.get("wall_time", float("nan")),
-                   timing=meta.get("timing", {}))
+                   timing=meta.get("timing", {}), identified=meta.get("identified", {}))

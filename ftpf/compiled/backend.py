@@ -149,7 +149,8 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     arrays.update(t=np.arange(i) * Tc, q_d=P.ref.q_d[:i], v_d=P.ref.v_d[:i], f_d=P.ref.f_d[:i])
     return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                   wall_time=t_end - t_wall, timing={"backend": "compiled", "loop_s": t_end - t_loop,
-                                                    "setup_s": t_loop - t_wall, "ticks": i})
+                                                    "setup_s": t_loop - t_wall, "ticks": i},
+                  identified=built.controller.identified(P.adp.data) if P.adp is not None else {})
 
 
 def controller_step_seconds(scenario, built, result) -> float:
