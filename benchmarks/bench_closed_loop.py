@@ -3,7 +3,8 @@ bare Pinocchio calls the plant makes.
 
 Run: ``python benchmarks/bench_closed_loop.py [--duration 60] [--rate 1000]
 [--backends compiled,python]``. For each robot
-(the paper's 2-joint arm, UR5 with 6 joints, Panda with its 7 arm joints) and controller it
+(the paper's 2-joint arm, UR5 with 6 joints, Panda with its 7 arm joints) and controller (ADP
+corrected, ADP ftc, the baseline) it
 runs ``--duration`` s on each backend (``compiled``: the numba kernel of ftpf.compiled;
 ``python``), then prints a markdown table: us per controller step (python: timed in the
 loop; compiled: the kernel's law timed alone along the run's states), us per plant period
@@ -35,7 +36,7 @@ ARMS = {
 }
 
 
-def arm_scenario(name: str, controller: str, duration: float, rate: float) -> Scenario:
+def arm_scenario(name: str, controller: str, duration: float, rate: float, mode: str = "corrected") -> Scenario:
     """Hold a pose pressing down on a table plane through the tool frame, fault on joint 1."""
     spec, q0 = ARMS[name]
     robot = robot_from_spec(spec)
@@ -45,7 +46,7 @@ def arm_scenario(name: str, controller: str, duration: float, rate: float) -> Sc
     return Scenario(name=name, robot=spec, environment=EnvironmentSpec(kind="plane", normal=(0, 0, -1.0), offset=-z),
                     reference=ReferenceSpec(kind="hold", q0=q0, f_d=5.0),
                     faults=({"kind": "step", "joint": 1, "value": 2.0, "onset": duration / 2},),
-                    controller=ControllerSpec(kind=controller, mode="corrected",
+                    controller=ControllerSpec(kind=controller, mode=mode,
                                               adp=AdpSpec(gain_scaling="inertia"),
                                               baseline=BaselineSpec(gain_scaling="inertia")),
                     simulation=SimulationSpec(duration=duration, control_rate=rate))
@@ -106,12 +107,15 @@ def main(argv=None) -> int:
         warm = time.perf_counter() - t0
     print("| run | backend | nv | ctrl us | plant us | tick us | 60 s wall s | bare us | ratio | status |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, make in [(f"paper-{c}", lambda ctrl, c=c: paper_scenario(c, controller=ctrl, duration=args.duration))
+    for name, make in [(f"paper-{c}", lambda ctrl, mode, c=c: paper_scenario(c, controller=ctrl, mode=mode,
+                                                                            duration=args.duration))
                        for c in ("a", "b")] + \
-                      [(arm, lambda ctrl, arm=arm: arm_scenario(arm, ctrl, args.duration, args.rate)) for arm in ARMS]:
-        for controller in ("adp", "baseline"):
+                      [(arm, lambda ctrl, mode, arm=arm: arm_scenario(arm, ctrl, args.duration, args.rate, mode))
+                       for arm in ARMS]:
+        for controller, mode, label in (("adp", "corrected", "adp"), ("adp", "ftc", "adp-ftc"),
+                                        ("baseline", "corrected", "baseline")):
             for backend in args.backends.split(","):
-                print(row(f"{name} {controller}", make(controller), backend), flush=True)
+                print(row(f"{name} {label}", make(controller, mode), backend), flush=True)
     if warm is not None:
         print(f"\nfirst compiled call in this process (kernel load, once): {warm:.2f} s")
     return 0

@@ -131,8 +131,8 @@ def body_torques(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
     """(nv, nv): column i is the joint torque of body i's own motion on ``model`` (the
     regressor's block of body i times its inertial parameters), from Pinocchio; the columns
     sum to ``pin.rnea(model, data, q, v, a)``."""
-    Y = pin.computeJointTorqueRegressor(model, data, q, v, a)
     n = model.njoints - 1
+    Y = np.asarray(pin.computeJointTorqueRegressor(model, data, q, v, a)).reshape(model.nv, 10 * n)  # 1-D for nv = 1
     out = np.empty((model.nv, n))
     for i in range(n):
         out[:, i] = Y[:, 10 * i:10 * i + 10] @ model.inertias[i + 1].toDynamicParameters()

@@ -11,8 +11,9 @@ import pytest
 pytest.importorskip("numba")
 
 import ftpf
-from ftpf.compiled.chain import (CONTINUOUS, PRISMATIC, REVOLUTE, ChainData, ChainModel, chain_arrays, chain_data,
-                                 difference, dynamics, integrate, mass_and_bias, mass_matrix, neutral,
+from ftpf import regressor
+from ftpf.compiled.chain import (CONTINUOUS, PRISMATIC, REVOLUTE, ChainData, ChainModel, body_torques,
+                                 chain_arrays, chain_data, difference, dynamics, integrate, mass_and_bias, mass_matrix, neutral,
                                  point_kinematics, rnea, tool_point, unsupported_joint)
 
 from .conftest import random_chain
@@ -143,6 +144,13 @@ def _check_against_pinocchio(model, frame_id, rng):
         np.testing.assert_allclose(cd.h, tau, rtol=0, atol=DYNAMICS_TOL)
         np.testing.assert_allclose(cd.Jt, Jt, rtol=0, atol=KINEMATICS_TOL)
         np.testing.assert_allclose(cd.pt, [pos, vel, Jdv], rtol=0, atol=DYNAMICS_TOL)
+
+        # the inverse dynamics by body: Pinocchio's joint-torque regressor times each body's parameters
+        body_torques(q, v, a, chain, cd)
+        Yb = regressor.body_torques(model, d, q, v, a)
+        np.testing.assert_allclose(cd.Yb, Yb, rtol=0, atol=DYNAMICS_TOL)
+        np.testing.assert_allclose(Yb.sum(axis=1), tau, rtol=0, atol=DYNAMICS_TOL)
+        np.testing.assert_allclose(cd.h, tau, rtol=0, atol=DYNAMICS_TOL)
 
 
 @pytest.mark.parametrize("seed,n", TREES, ids=[f"tree{n}-seed{s}" for s, n in TREES])

@@ -193,8 +193,14 @@ def test_scenario_gain_defaults_are_the_params_defaults():
     from ftpf.controllers import ADPParams
     from ftpf.scenario import AdpSpec, BaselineSpec
 
-    for spec, params in ((AdpSpec(), ADPParams()), (BaselineSpec(), BaselineParams())):
+    from ftpf.regressor import RegressorParams
+    from ftpf.scenario import FtcSpec
+
+    # the baseline has 7 settings since its mass error became the shared controller.model_mass_error
+    for spec, params, least in ((AdpSpec(), ADPParams(), 8), (BaselineSpec(), BaselineParams(), 7),
+                                (FtcSpec(), RegressorParams(), 4)):
         shared = {f.name for f in dataclasses.fields(spec)} & {f.name for f in dataclasses.fields(params)}
-        assert len(shared) >= 8
+        shared -= {"alpha2", "gamma_F"}  # the regressor takes them from the observer
+        assert len(shared) >= least
         for name in sorted(shared):
             assert getattr(spec, name) == getattr(params, name), name

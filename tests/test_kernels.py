@@ -5,6 +5,7 @@ and n = 1..7, with one and two constraint rows, on revolute and continuous-joint
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -15,7 +16,8 @@ import ftpf
 from ftpf.baselines import BaselineParams, RobustHybridController
 from ftpf.constraints import ConstraintStack, Plane
 from ftpf.dynamics import nominal_model
-from ftpf.controllers import ADPController, ADPParams, ADPSwitches
+from ftpf.controllers import MODES, ADPController, ADPParams, ADPSwitches
+from ftpf.regressor import RegressorParams
 
 from .conftest import random_chain
 from .reference import adp as ref_adp
@@ -78,6 +80,18 @@ def _same_random_state(ctrl, d_k, d_r, robot, rng, q0):
         x1 = pin.integrate(robot.model, q0, 0.05 * rng.standard_normal(robot.nv))
         d_k.state.observer.x1[:] = x1
         d_r.observer.x1 = x1.copy()
+        rk, rr, n = d_k.state.regressor, d_r.regressor, robot.nv  # the model-error identifier's state
+        A = rng.standard_normal((n, n))
+        values = {"delta": 0.3 * rng.standard_normal(n), "P": A @ A.T / n + 0.1 * np.eye(n),
+                  "y": 0.01 * rng.standard_normal((n, n)), "HY": rng.standard_normal((n, n)),
+                  "v_prev": 0.2 * rng.standard_normal(n), "F_fault": rng.standard_normal(n)}
+        for name, value in values.items():
+            getattr(rk, name)[...] = value
+            setattr(rr, name, value.copy())
+        t = rng.uniform(0.0, 5.0)  # before and after t_start, t_warmup; detected or not
+        detected = t if rng.uniform() < 0.3 else np.nan
+        rk.clock[:] = (t, detected)
+        rr.t, rr.t_detect = t, detected
     else:
         d_k.state.I[:] = rng.standard_normal(d_k.state.I.shape)
         d_r.I = d_k.state.I.copy()
@@ -129,6 +143,41 @@ def test_adp_law_is_the_reference_for_every_switch(n):
             _close(s.identifier.Wf, d_r.identifier.Wf, "Wf " + what)
             _close(s.identifier.Wg, d_r.identifier.Wg, "Wg " + what)
             _close(s.fusion.I, d_r.fusion.I, "I " + what)
+
+
+#: The ftc mode, and the ftc mode with each of its switches set back alone.
+FTC = MODES["ftc"]
+FTC_SWITCHES = [FTC] + [replace(FTC, **{name: value}) for name, value in (
+    ("motion_ff", "nominal"), ("motion_ff", "none"), ("contact_ff", False), ("fault_ff", False),
+    ("fresh_force", False), ("critic_cost", "paper"), ("feedback_projection", False), ("observer_velocity", False),
+    ("g_hat", "frozen"))] + [replace(FTC, motion_ff="nominal", model_error="none")]
+
+
+@pytest.mark.parametrize("n", range(1, 8))
+def test_ftc_law_is_the_reference_for_each_switch(n):
+    robot = _robot(n)
+    rng = np.random.default_rng(50 + n)
+    q0 = pin.integrate(robot.model, pin.neutral(robot.model), 0.5 * rng.standard_normal(robot.nv))
+    for c, sw in enumerate(FTC_SWITCHES):
+        k = 1 + (c % 2) if n > 2 else 1
+        env = _environment(robot, q0, k)
+        for scaling in ("none", "inertia"):
+            params = ADPParams(switches=sw, gain_scaling=scaling, Q=45000.0, R=4.5, k_tau=2.0, alpha_K=5.0,
+                               p_max=5000.0, alpha2=60.0, gamma_F=900.0,
+                               regressor=RegressorParams(t_start=0.5, t_warmup=2.0, threshold=0.5))
+            for u_k, u_r, d_k, d_r in _drive(ADPController(robot, env, params),
+                                             ref_adp.ADPController(robot, env, params), robot, k, rng, q0):
+                what = f"n={n} k={k} {sw} {scaling}"
+                _close(u_k, u_r, "u " + what)
+                s, r = d_k.state, d_r
+                _close(s.observer.x2, r.observer.x2, "x2 " + what)
+                _close(s.observer.F_hat, r.observer.F_hat, "F_hat " + what)
+                _close(s.critic.W, r.critic.W, "W " + what)
+                _close(s.fusion.I, r.fusion.I, "I " + what)
+                for name in ("delta", "P", "HY", "F_fault"):
+                    _close(getattr(s.regressor, name), getattr(r.regressor, name), f"{name} " + what)
+                assert (np.isnan(s.regressor.clock[1]) and np.isnan(r.regressor.t_detect)) or \
+                    s.regressor.clock[1] == r.regressor.t_detect, what
 
 
 @pytest.mark.parametrize("n", range(1, 8))

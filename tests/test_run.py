@@ -20,7 +20,7 @@ def test_run_writes_every_file(tmp_path, capsys):
     assert main(["run", "paper-a", "--duration", "0.3", "--out", str(out), "-q"]) == 0
     text = capsys.readouterr().out
     assert "adp-corrected" in text and "report.md" in text
-    for stem in ("adp-paper", "adp-corrected", "baseline"):
+    for stem in ("adp-paper", "adp-corrected", "adp-ftc", "baseline"):
         r = Result.load(out / f"{stem}.npz")
         T = len(r)
         shapes = {"t": (T,), "q": (T, 2), "v": (T, 2), "q_d": (T, 2), "v_d": (T, 2), "tau": (T, 2),
@@ -31,10 +31,10 @@ def test_run_writes_every_file(tmp_path, capsys):
             assert getattr(r, name).shape == shape, (stem, name)
         assert r.scenario["controller"]["kind"] == ("baseline" if stem == "baseline" else "adp")
     report = json.loads((out / "report.json").read_text())
-    assert set(report["runs"]) == {"adp-paper", "adp-corrected", "baseline"}
+    assert set(report["runs"]) == {"adp-paper", "adp-corrected", "adp-ftc", "baseline"}
     assert len(report["claims"]) == 5
     md = (out / "report.md").read_text()
-    assert "| claim | paper | adp-paper | adp-corrected | baseline |" in md and "diverged at t = " in md
+    assert "| claim | paper | adp-paper | adp-corrected | adp-ftc | baseline |" in md and "diverged at t = " in md
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert figures == [f"fig{4 + i:02d}_{name}.png" for i, name in enumerate(FIGURE_NAMES)]
 

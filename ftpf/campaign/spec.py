@@ -14,6 +14,9 @@ Special axis keys besides the scenario's dotted keys:
 * ``faults``: a list of fault tables or of lists of fault tables (several faults at once);
 * ``faults.FIELD``: sets ``FIELD`` (``joint``, ``onset``, ``value``, ...) on every fault of
   the run;
+* ``controller``: tables of ``[controller]`` keys set together, e.g.
+  ``[{kind = "adp", mode = "ftc"}, {kind = "baseline"}]`` (one axis over controllers, without
+  the baseline repeated for every ADP mode);
 * the seeds (top-level ``seeds``) set ``simulation.seed``, which draws the measurement noise,
   the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.noise`).
 
@@ -298,6 +301,12 @@ def scenario_of(run: Run, source: str = ""):
             raise CampaignError(f"faults = {value!r}: a fault table or a list of fault tables",
                                 where="campaign axis 'faults'", hint='e.g. {kind = "step", value = 2.0}')
         plain["faults"] = faults
+    if "controller" in plain:
+        value = plain.pop("controller")
+        if not isinstance(value, dict):
+            raise CampaignError(f"controller = {value!r}: a table of [controller] keys", where="campaign axis 'controller'",
+                                hint='e.g. {kind = "adp", mode = "ftc"}')
+        plain.update({f"controller.{k}": v for k, v in value.items()})
     scenario = with_overrides(scenario, plain) if plain else scenario
     if fault_fields:
         data = scenario_to_dict(scenario)

@@ -35,10 +35,15 @@ def P_of_W(W: np.ndarray, n: int) -> np.ndarray:
 
 
 def weight_rate(p, W, m, u, F_hat, Mdot_a) -> np.ndarray:
-    """(35): dW/dt = -alpha_K e_K h, zeroed when it would push eig P(W) out of the band."""
+    """(35): dW/dt = -alpha_K e_K h (normalised by h^T h + eps |m|^4 with ``p.normalised``),
+    zeroed when it would push eig P(W) out of the band."""
     h = grad_sigma(m) @ Mdot_a
     e = p.rho * (F_hat @ F_hat) + p.Q * (m @ m) + p.R * (u @ u) + W @ h
-    dW = -p.alpha_K * e * h
+    gain = p.alpha_K
+    if p.normalised:  # the scale-free gradient of the feedback cost
+        den = h @ h + p.eps * (m @ m) ** 2
+        gain = p.alpha_K / den if den > 0 else 0.0
+    dW = -gain * e * h
     if p.projection:
         eig, vec = np.linalg.eigh(P_of_W(W, p.n))
         dP = P_of_W(dW, p.n)

@@ -1,0 +1,35 @@
+"""The model-error identifier of the ftc mode (ftpf.regressor) in numpy: the filter H of the
+body-torque columns, the recursive least squares on F_hat = H[Y] delta, the detection and
+the isolated fault estimate, over the settings of ftpf.regressor.RegressorParams."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def measured_acceleration(s, v, dt):
+    """(v - v_prev) / dt, 0 before the first sample."""
+    return np.where(np.isnan(s.v_prev), 0.0, (v - s.v_prev) / dt)
+
+
+def update(p, s, Y, v, F_hat, *, dt) -> None:
+    """One tick on the state s (delta, P, y, HY, v_prev, t, t_detect, F_fault)."""
+    s.v_prev = np.array(v, dtype=float)
+    if not p.enabled:
+        s.F_fault = F_hat.copy()
+        return
+    y0 = s.y.copy()
+    s.y = y0 + dt * (s.HY - Y - p.alpha2 * y0)
+    s.HY = s.HY - dt * p.gamma_F * y0
+    if s.t >= p.t_start and np.isnan(s.t_detect):
+        for r in range(Y.shape[0]):
+            phi = s.HY[r]
+            e = F_hat[r] - phi @ s.delta
+            Pphi = s.P @ phi
+            den = 1.0 + phi @ Pphi
+            s.delta = s.delta + Pphi * e / den
+            s.P = s.P - np.outer(Pphi, Pphi) / den
+    s.F_fault = F_hat - s.HY @ s.delta
+    if s.t >= p.t_warmup and np.isnan(s.t_detect) and np.max(np.abs(s.F_fault)) > p.threshold:
+        s.t_detect = s.t
+    s.t = s.t + dt
