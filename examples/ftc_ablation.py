@@ -41,7 +41,7 @@ def variants(config: str, duration: float) -> list[tuple[str, dict]]:
         ("− fault compensation", {sw + "fault_ff": False}),
         ("− fresh force sample", {sw + "fresh_force": False}),
         ("− feedback projection", {sw + "feedback_projection": False}),
-        ("− observer velocity (measured v)", {sw + "observer_velocity": False}),
+        ("+ observer velocity (x̂₂ in the motion feedback)", {sw + "observer_velocity": True}),
         ("critic frozen at W*", {"controller.adp.W0": [w_star, 0.0, w_star], "controller.ftc.alpha_K": 0.0}),
         ("critic frozen at the paper's W0", {"controller.ftc.alpha_K": 0.0}),
         ("paper's critic cost (34)", {sw + "critic_cost": "paper", "controller.ftc.alpha_K": 0.027}),

@@ -73,7 +73,9 @@ class ADPSwitches:
     fault_ff : bool
         Not in the paper: compensate the estimated fault, u += F_hat (docs/corrections.md#control-law);
         with ``motion_ff = "learned"`` the isolated estimate F_hat - H[Y] delta (the model error
-        is then in the feedforward).
+        is then in the feedforward). The compensation of each joint is clipped at the model's
+        effort limit: no actuator fault takes more torque than the actuator gives, and a seized
+        joint, whose whole torque the observer reads as a fault, would otherwise wind it up.
 
     The switches of the ``ftc`` mode (docs/ftc.md), each off in the paper and corrected modes:
 
@@ -98,7 +100,9 @@ class ADPSwitches:
         does not act on the contact force (measurement noise on q, v then stays out of f_c).
     observer_velocity : bool
         The motion feedback reads the observer's velocity x2 (its one-tick prediction from the
-        model and the last measurement: a model-based filter of the measured v) instead of v.
+        model and the last measurement: a model-based filter of the measured v) instead of v:
+        less velocity noise into the contact force, but x2 lags a fault step (off in ftc;
+        docs/ftc.md#the-force-loop-and-measurement-noise).
     """
 
     contact_sign: str = "physical"
@@ -136,8 +140,7 @@ MODES = {
     "paper": ADPSwitches(contact_sign="literal", observer_gain="paper", g_hat="adapt",
                          force_integral="joint", critic_band=False),
     "ftc": ADPSwitches(g_hat="unit", fault_ff=True, motion_ff="learned", contact_ff=True, fresh_force=True,
-                       critic_cost="feedback", model_error="regressor", feedback_projection=True,
-                       observer_velocity=True),
+                       critic_cost="feedback", model_error="regressor", feedback_projection=True),
 }
 
 
@@ -234,6 +237,7 @@ class ADPConstants(NamedTuple):
     critic_feedback: bool   # critic_cost == "feedback"
     projection: bool        # feedback_projection
     observer_velocity: bool  # de = x2 - v_d in the motion feedback
+    comp_limit: np.ndarray   # (nv,) N·m, the bound of the fault compensation (the model's effort limits)
 
 
 class ADPState(NamedTuple):
@@ -361,7 +365,8 @@ def law(params, data, inp, work, u, dt):
     critic_mod.p_of_w(data.critic.W, w.P)
     learned = params.motion_ff == 2
     for c in range(n):  # the fault the law compensates: the isolated one when the model error is in the ff
-        w.comp[c] = data.regressor.F_fault[c] if learned else F_hat[c]
+        lim = params.comp_limit[c]
+        w.comp[c] = min(max(data.regressor.F_fault[c] if learned else F_hat[c], -lim), lim)
     if params.inertia_scaling:
         for i in range(n):
             for j in range(n):
@@ -389,11 +394,10 @@ def law(params, data, inp, work, u, dt):
         for c in range(n):
             w.u_fb[c] = w.u_z[c]
         if params.fault_ff:
-            if learned:
-                solve_lower_to(w.L, w.comp, w.t1)
+            solve_lower_to(w.L, w.comp, w.t1)
             for c in range(n):
                 u[c] = u[c] + w.comp[c]
-                w.u_z[c] = w.u_z[c] + (w.t1[c] if learned else w.F_z[c])
+                w.u_z[c] = w.u_z[c] + w.t1[c]
     else:
         for c in range(n):
             w.m_zm[c] = w.m_motion[c]
@@ -444,6 +448,14 @@ def law(params, data, inp, work, u, dt):
     regressor_mod.update(params.regressor, data.regressor, inp.Y_id, inp.v, F_hat, dt, w.Pphi)
     if not params.fresh_force:
         fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
+
+
+def compensation_limit(model: pin.Model) -> np.ndarray:
+    """(nv,) N·m: the model's effort limits, inf where a joint has none (0 or not finite)."""
+    lim = np.array(model.effortLimit, dtype=float).reshape(-1)
+    if lim.size != model.nv:
+        return np.full(model.nv, np.inf)
+    return np.where(np.isfinite(lim) & (lim > 0), lim, np.inf)
 
 
 @dataclass
@@ -511,7 +523,7 @@ class ADPController:
                                       params.gain_scaling == "inertia", float(params.m_ref), bool(sw.fault_ff),
                                       self.regressor.constants(), MOTION_FF.index(sw.motion_ff), bool(sw.contact_ff),
                                       bool(sw.fresh_force), feedback_cost, bool(sw.feedback_projection),
-                                      bool(sw.observer_velocity))
+                                      bool(sw.observer_velocity), compensation_limit(robot.model))
         self._q0 = pin.neutral(robot.model)
 
     def create_state(self, q0, v0) -> ADPState:

@@ -88,7 +88,7 @@ FTC = MODES["ftc"]
 #: which the learned one needs)
 SWITCHES = [{"motion_ff": "nominal"}, {"motion_ff": "none"}, {"contact_ff": False}, {"fault_ff": False},
             {"fresh_force": False}, {"critic_cost": "paper"}, {"feedback_projection": False},
-            {"observer_velocity": False}, {"g_hat": "frozen"}, {"motion_ff": "nominal", "model_error": "none"}]
+            {"observer_velocity": True}, {"g_hat": "frozen"}, {"motion_ff": "nominal", "model_error": "none"}]
 
 
 def test_each_switch_changes_the_run():

@@ -149,7 +149,7 @@ def test_adp_law_is_the_reference_for_every_switch(n):
 FTC = MODES["ftc"]
 FTC_SWITCHES = [FTC] + [replace(FTC, **{name: value}) for name, value in (
     ("motion_ff", "nominal"), ("motion_ff", "none"), ("contact_ff", False), ("fault_ff", False),
-    ("fresh_force", False), ("critic_cost", "paper"), ("feedback_projection", False), ("observer_velocity", False),
+    ("fresh_force", False), ("critic_cost", "paper"), ("feedback_projection", False), ("observer_velocity", True),
     ("g_hat", "frozen"))] + [replace(FTC, motion_ff="nominal", model_error="none")]
 
 

@@ -23,6 +23,8 @@ class ADPController:
         c = controllers.ADPController(robot, constraint, params)
         self.fusion, self.observer, self.identifier, self.critic = c.fusion, c.observer, c.identifier, c.critic
         self.regressor = c.regressor
+        lim = np.asarray(robot.model.effortLimit, dtype=float)
+        self._limit = np.where(np.isfinite(lim) & (lim > 0), lim, np.inf)  # the model's effort limits
         self.model, self.constraint, self.params, self.nv = robot.model, constraint, params, robot.nv
         self._q0 = pin.neutral(robot.model)
         self._gain = -self.fusion.k_deq / (2.0 * params.R)
@@ -58,7 +60,7 @@ class ADPController:
         v_motion, v_force = fusion.v_term_parts(fu, data.fusion.I, ref.a_d, de, e_tau, Jdot)
         P = critic.P_of_W(W, self.nv)
         learned = sw.motion_ff == "learned"
-        comp = data.regressor.F_fault if learned else F_hat  # the fault the law compensates
+        comp = np.clip(data.regressor.F_fault if learned else F_hat, -self._limit, self._limit)  # compensated
         M = symmetric_from_upper(pin.crba(model, data.pdata, q))
         if self.params.gain_scaling == "inertia":  # z coordinates: dq = L^-T dz, L L^T = M / m_ref
             L = np.linalg.cholesky(M / self.params.m_ref)
