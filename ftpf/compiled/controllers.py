@@ -81,7 +81,7 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d, dt):
     need_M = p.inertia_scaling or p.projection
     at_q = False  # the kinematics at q are in cd (for the constraint)
     if p.motion_ff > 0:  # the body torques at (q, v, a_d), and M(q) with them
-        body_torques(q, v, a_d, cmodel, cd)
+        body_torques(q, v, a_d, cmodel, cd, False)
         copy_matrix_to(cd.Yb, inp.Y_ff)
         if need_M:
             copy_matrix_to(cd.M, inp.M)
@@ -92,7 +92,7 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d, dt):
         at_q = True
     if p.regressor.enabled:  # and at the measured motion
         measured_acceleration(ctrl.data.regressor, v, dt, tw.a)
-        body_torques(q, v, tw.a, cmodel, cd)
+        body_torques(q, v, tw.a, cmodel, cd, at_q)
         copy_matrix_to(cd.Yb, inp.Y_id)
         at_q = True
     constraint(env, q, v, cmodel, cd, inp.J[0], not at_q)
