@@ -34,7 +34,7 @@ def test_critic_reaches_its_fixed_point_from_the_paper_weights():
     assert r.success, r.message
     f, k_deq = s.controller.ftc, s.controller.adp.k_deq
     w_star = np.sqrt(f.Q * f.R) / k_deq  # W_ii = P_ii / 2, W_ij = 0
-    assert np.max(np.abs(r.W_K[0] - [20.0, 25.0, 30.0])) < 10.0  # the first logged tick is one step from W0
+    assert s.controller.adp.W0 == (20.0, 25.0, 30.0)  # the run starts from the paper's weights
     np.testing.assert_allclose(r.W_K[-1], [w_star, 0.0, w_star], rtol=0, atol=1e-2 * w_star)
     # and from far away: it is a fixed point, not where the run happens to stop
     assert np.max(np.abs(r.W_K[100] - [w_star, 0.0, w_star])) > 0.5 * w_star
@@ -147,3 +147,16 @@ def test_ftc_meets_the_paper_claims_and_beats_the_baseline(config):
     assert ef < metrics.max_force_error(base, post).max()
     for j in metrics.faulty_joints(ftc):
         assert metrics.fault_lock_time(ftc, j, tol=0.5) <= 1.0
+
+
+def test_switch_overrides_by_dotted_key():
+    """The documented --set controller.switches.<name>=<value> form (it failed with
+    "'switches' is not a table" while no switch was set)."""
+    from ftpf.scenario import parse_override, with_overrides
+
+    s = load_scenario("paper-b")
+    s = with_overrides(s, dict([parse_override("controller.switches.contact_sign=literal")]))
+    s = with_overrides(s, dict([parse_override("controller.switches.fault_ff=true")]))
+    assert dict(s.controller.switches) == {"contact_sign": "literal", "fault_ff": True}
+    with pytest.raises(ScenarioError, match="switches are"):
+        build(with_overrides(s, {"controller.switches.no_such_switch": 1}))
