@@ -269,14 +269,13 @@ class ADPInputs(NamedTuple):
     M: np.ndarray       # M_hat(q) (read with the inertia gain scaling)
     M_obs: np.ndarray   # M_hat(x1) (read by the rigid observer)
     h_obs: np.ndarray   # h_hat(x1, x2) = C v + G at the observer's state (rigid observer)
-    Y_ff: np.ndarray    # (nv, nv) body torques of the nominal model at (q, v, a_d) (motion_ff)
-    Y_id: np.ndarray    # (nv, nv) and at (q, v, a_measured) (model_error)
+    Y_ff: np.ndarray    # (nv, nv) body torques of the nominal model at (q, v, a_d) (motion_ff, model_error)
 
     @classmethod
     def create(cls, nv: int, k: int) -> "ADPInputs":
         vec = [np.zeros(nv) for _ in range(6)]
         return cls(*vec, np.zeros(k), np.zeros(k), np.zeros((k, nv)), np.zeros((k, nv)), np.zeros((nv, nv)),
-                   np.zeros((nv, nv)), np.zeros(nv), np.zeros((nv, nv)), np.zeros((nv, nv)))
+                   np.zeros((nv, nv)), np.zeros(nv), np.zeros((nv, nv)))
 
 
 class ADPWork(NamedTuple):
@@ -445,7 +444,7 @@ def law(params, data, inp, work, u, dt):
             u[c] = u[c] + s
     observer_mod.update(ob, data.observer, inp.e_obs, inp.v, u, w.tau_ext, inp.M_obs, inp.h_obs, w.f_hat,
                         w.g_hat, dt, w.observer)
-    regressor_mod.update(params.regressor, data.regressor, inp.Y_id, inp.v, F_hat, dt, w.Pphi)
+    regressor_mod.update(params.regressor, data.regressor, inp.Y_ff, F_hat, dt, w.Pphi)
     if not params.fresh_force:
         fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
 
@@ -540,7 +539,7 @@ class ADPController:
         return ControllerData(self.create_state(q0, v0), self.create_inputs(), self.create_work(),
                               self.model.createData(), np.zeros(self.nv))
 
-    def _fill_inputs(self, data: ControllerData, q, v, f_c, ref, dt) -> None:
+    def _fill_inputs(self, data: ControllerData, q, v, f_c, ref) -> None:
         """The inputs of :func:`law` at this tick, from Pinocchio."""
         model, pdata, inp, c = self.model, data.pdata, data.inputs, self.constants
         obs = data.state.observer
@@ -557,12 +556,8 @@ class ADPController:
             inp.Jdot[:] = self.constraint.jacobian_derivative(pdata, model, q, v)
         if c.inertia_scaling or c.projection:
             inp.M[:] = symmetric_from_upper(pin.crba(model, pdata, q))
-        if c.motion_ff:
+        if c.motion_ff or c.regressor.enabled:
             inp.Y_ff[:] = regressor_mod.body_torques(model, pdata, q, v, ref.a_d)
-        if c.regressor.enabled:
-            a = np.zeros(self.nv)
-            regressor_mod.measured_acceleration(data.state.regressor, np.asarray(v, dtype=float), dt, a)
-            inp.Y_id[:] = regressor_mod.body_torques(model, pdata, q, v, a)
         if c.observer.rigid_model:
             inp.M_obs[:] = symmetric_from_upper(pin.crba(model, pdata, obs.x1))
             inp.h_obs[:] = pin.nonLinearEffects(model, pdata, obs.x1, obs.x2)
@@ -570,7 +565,7 @@ class ADPController:
     def step(self, data: ControllerData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
         """One control tick (docs/corrections.md#digital-loop): the torque u, then an
         explicit-Euler update of every state."""
-        self._fill_inputs(data, q, v, f_c, ref, float(dt))
+        self._fill_inputs(data, q, v, f_c, ref)
         law(self.constants, data.state, data.inputs, data.work, data.u, float(dt))
         obs = data.state.observer
         obs.x1[:] = pin.integrate(self.model, obs.x1, dt * data.work.observer.dx1)

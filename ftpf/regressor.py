@@ -15,9 +15,13 @@ observer on the nominal model (``ftpf.observer``, inertia gain) estimates the lu
 disturbance ``d = F_a + Y delta`` through ``H(s) = gamma_F / (s^2 + alpha2 s + gamma_F)``
 in every direction: F_hat ~ H[F_a] + H[Y] delta. The identifier
 
-1. filters the columns Y_i(q, v, a) (a from the difference of consecutive measured
-   velocities, never used unfiltered) through the same H, in the observer's own discrete
-   form (explicit Euler of ``dy/dt = HY - Y - alpha2 y``, ``dHY/dt = -gamma_F y``);
+1. filters the columns Y_i(q, v, a_d) through the same H, in the observer's own discrete
+   form (explicit Euler of ``dy/dt = HY - Y - alpha2 y``, ``dHY/dt = -gamma_F y``). The
+   columns are those of the motion feedforward, at the reference acceleration a_d rather
+   than the measured one: the same body torques serve both, and a_d carries no measurement
+   noise (an acceleration from differenced velocities does, 1.4 rad/s^2 for a 1e-3 rad/s
+   velocity noise at 1 kHz). The error this makes, M_i (a - a_d) delta_i, is that of the
+   tracking, which the feedforward keeps small;
 2. fits delta by recursive least squares (one scalar update per joint row, prior delta = 0
    with variance ``p0``, so that an unexcited direction keeps the nominal value) on
    ``F_hat = H[Y] delta`` from ``t_start``;
@@ -52,7 +56,7 @@ import pinocchio as pin
 from .compiled.jit import inline_kernel
 from .errors import ScenarioError
 
-__all__ = ["RegressorParams", "RegressorConstants", "RegressorData", "body_torques", "measured_acceleration", "update"]
+__all__ = ["RegressorParams", "RegressorConstants", "RegressorData", "body_torques", "update"]
 
 
 class RegressorConstants(NamedTuple):
@@ -69,15 +73,13 @@ class RegressorConstants(NamedTuple):
 
 class RegressorData(NamedTuple):
     """The identifier's state, changed in place: delta (nv,), P (nv, nv) the fit's covariance,
-    y and HY (nv, nv) the filter of the regressor columns, v_prev (nv,) the last measured
-    velocity, clock (2,) = (t since the start, t of detection or NaN), F_fault (nv,) the
-    isolated fault estimate."""
+    y and HY (nv, nv) the filter of the regressor columns, clock (2,) = (t since the start, t
+    of detection or NaN), F_fault (nv,) the isolated fault estimate."""
 
     delta: np.ndarray
     P: np.ndarray
     y: np.ndarray
     HY: np.ndarray
-    v_prev: np.ndarray
     clock: np.ndarray
     F_fault: np.ndarray
 
@@ -120,7 +122,7 @@ class RegressorParams:
 
     def create_data(self, nv: int) -> RegressorData:
         return RegressorData(np.zeros(nv), self.p0 * np.eye(nv), np.zeros((nv, nv)), np.zeros((nv, nv)),
-                             np.full(nv, np.nan), np.array([0.0, np.nan]), np.zeros(nv))
+                             np.array([0.0, np.nan]), np.zeros(nv))
 
     def constants(self) -> RegressorConstants:
         return RegressorConstants(bool(self.enabled), float(self.t_start), float(self.t_warmup), float(self.threshold),
@@ -140,22 +142,13 @@ def body_torques(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
 
 
 @inline_kernel
-def measured_acceleration(data, v, dt, a):
-    """a (nv,) = (v - v_prev) / dt, 0 at the first tick (no earlier sample)."""
-    for c in range(v.shape[0]):
-        a[c] = 0.0 if np.isnan(data.v_prev[c]) else (v[c] - data.v_prev[c]) / dt
-
-
-@inline_kernel
-def update(params, data, Y, v, F_hat, dt, Pphi):
-    """One tick: filter the regressor columns Y (nv, nv) at the measured motion through H, fit
-    delta while no fault is detected (from t_start), test the residual (from t_warmup), and
-    write F_fault = F_hat - H[Y] delta. F_hat is the observer's estimate after this tick's
-    update; Pphi (nv,) is scratch."""
-    n = v.shape[0]
+def update(params, data, Y, F_hat, dt, Pphi):
+    """One tick: filter the regressor columns Y (nv, nv) at (q, v, a_d) through H, fit delta
+    while no fault is detected (from t_start), test the residual (from t_warmup), and write
+    F_fault = F_hat - H[Y] delta. F_hat is the observer's estimate after this tick's update;
+    Pphi (nv,) is scratch."""
+    n = F_hat.shape[0]
     d, P, y, HY, clock, F = data.delta, data.P, data.y, data.HY, data.clock, data.F_fault
-    for c in range(n):
-        data.v_prev[c] = v[c]
     if not params.enabled:
         for c in range(n):
             F[c] = F_hat[c]

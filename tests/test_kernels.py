@@ -84,7 +84,7 @@ def _same_random_state(ctrl, d_k, d_r, robot, rng, q0):
         A = rng.standard_normal((n, n))
         values = {"delta": 0.3 * rng.standard_normal(n), "P": A @ A.T / n + 0.1 * np.eye(n),
                   "y": 0.01 * rng.standard_normal((n, n)), "HY": rng.standard_normal((n, n)),
-                  "v_prev": 0.2 * rng.standard_normal(n), "F_fault": rng.standard_normal(n)}
+                  "F_fault": rng.standard_normal(n)}
         for name, value in values.items():
             getattr(rk, name)[...] = value
             setattr(rr, name, value.copy())

@@ -468,21 +468,18 @@ def dynamics(q, v, a, model, data, bias):
 
 
 @kernel
-def body_torques(q, v, a, model, data, at_q=False):
+def body_torques(q, v, a, model, data):
     """:func:`dynamics` with the bias, and the inverse dynamics split by body into ``data.Yb``
     (n, n): column i is the joint torque that body i's own motion (a, v at q, gravity) needs,
     so that ``data.h`` is the sum of the columns. A column is the joint-torque regressor's
     block of body i times the body's inertial parameters: the derivative of the inverse
     dynamics with respect to a scale of body i's mass and rotational inertia
-    (``ftpf.regressor``). ``at_q``: the kinematics in ``data`` are already those of q (a
-    second call at the same q skips the forward kinematics)."""
+    (``ftpf.regressor``)."""
     if _revolute_only(model.kind):
-        if not at_q:
-            _forward_kinematics(q, model, data, False)
+        _forward_kinematics(q, model, data, False)
         _dynamics(v, a, model, data, True, False, True)
     else:
-        if not at_q:
-            _forward_kinematics(q, model, data, True)
+        _forward_kinematics(q, model, data, True)
         _dynamics(v, a, model, data, True, True, True)
 
 

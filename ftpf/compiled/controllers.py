@@ -16,7 +16,6 @@ import numpy as np
 from numba import njit
 
 from .. import baselines, controllers
-from ..regressor import measured_acceleration
 from .chain import body_torques, chain_data, difference, dynamics, integrate, neutral
 from .jit import inline_kernel, kernel
 from .linalg import copy_matrix_to
@@ -51,19 +50,18 @@ class TermsWork(NamedTuple):
     Jp: np.ndarray
     Jm: np.ndarray
     zero: np.ndarray
-    a: np.ndarray   # (nv,) the measured acceleration (the model-error identifier)
 
 
 @njit(cache=True)
 def terms_work(n, cmodel):
     tw = TermsWork(chain_data(n), np.zeros(cmodel.nq), np.zeros(cmodel.nq), np.zeros(n), np.zeros(n), np.zeros(n),
-                   np.zeros(n), np.zeros(n))
+                   np.zeros(n))
     neutral(cmodel, tw.q0)
     return tw
 
 
 @inline_kernel
-def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d, dt):
+def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     """The inputs of ``ftpf.controllers.law`` at a tick (the tangent vectors by
     ``ftpf.compiled.chain.difference``, as ``pin.difference`` in the Python controller)."""
     p, inp, obs = ctrl.params, ctrl.inputs, ctrl.data.observer
@@ -80,8 +78,8 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d, dt):
     inp.f_d[0] = f_d[0]
     need_M = p.inertia_scaling or p.projection
     at_q = False  # the kinematics at q are in cd (for the constraint)
-    if p.motion_ff > 0:  # the body torques at (q, v, a_d), and M(q) with them
-        body_torques(q, v, a_d, cmodel, cd, False)
+    if p.motion_ff > 0 or p.regressor.enabled:  # the body torques at (q, v, a_d), and M(q) with them
+        body_torques(q, v, a_d, cmodel, cd)
         copy_matrix_to(cd.Yb, inp.Y_ff)
         if need_M:
             copy_matrix_to(cd.M, inp.M)
@@ -89,11 +87,6 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d, dt):
     elif need_M:
         dynamics(q, tw.zero, tw.zero, cmodel, cd, False)
         copy_matrix_to(cd.M, inp.M)
-        at_q = True
-    if p.regressor.enabled:  # and at the measured motion
-        measured_acceleration(ctrl.data.regressor, v, dt, tw.a)
-        body_torques(q, v, tw.a, cmodel, cd, at_q)
-        copy_matrix_to(cd.Yb, inp.Y_id)
         at_q = True
     constraint(env, q, v, cmodel, cd, inp.J[0], not at_q)
     if p.fusion.scalar_integral:  # dJ/dt along v by a central difference
@@ -133,7 +126,7 @@ def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
 def controller_step(adp, baseline, cmodel, env, tw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt):
     """One tick of the controller that is not None: its inputs, its law, the torque into u."""
     if adp is not None:
-        adp_inputs(adp, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d, dt)
+        adp_inputs(adp, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d)
         controllers.law(adp.params, adp.data, adp.inputs, adp.work, u, dt)
         x1, dx1 = adp.data.observer.x1, adp.work.observer.dx1
         for c in range(dx1.shape[0]):

@@ -37,7 +37,7 @@ class ADPController:
                             critic=SimpleNamespace(W=np.array(self.critic.W0)), pdata=self.model.createData(),
                             regressor=SimpleNamespace(delta=np.zeros(self.nv), P=self.regressor.p0 * np.eye(self.nv),
                                                       y=np.zeros((self.nv, self.nv)), HY=np.zeros((self.nv, self.nv)),
-                                                      v_prev=np.full(self.nv, np.nan), t=0.0, t_detect=np.nan,
+                                                      t=0.0, t_detect=np.nan,
                                                       F_fault=np.zeros(self.nv)))
         return d
 
@@ -92,17 +92,14 @@ class ADPController:
             critic.update(self.critic, data.critic, m_z, u_z, F_z, Mdot_a, dt=dt)
         identifier.update(self.identifier, data.identifier, D, m_z, fu.k_deq, u_z, ext_z, F_z, dt=dt)
         delta = data.regressor.delta
+        Y = body_torques(model, data.pdata, q, v, ref.a_d)
         if sw.motion_ff != "none":
-            u = u + body_torques(model, data.pdata, q, v, ref.a_d) @ ((1.0 + delta) if learned else np.ones(self.nv))
+            u = u + Y @ ((1.0 + delta) if learned else np.ones(self.nv))
         if sw.contact_ff:
             u = u + J.T @ ref.f_d
         observer.update(self.observer, data.observer, model, data.pdata, q, v, u, tau_ext, dt=dt, f_hat=f_hat,
                         g_hat=g_hat)
-        if self.regressor.enabled:
-            Y = body_torques(model, data.pdata, q, v, regressor.measured_acceleration(data.regressor, v, dt))
-        else:
-            Y = np.zeros((self.nv, self.nv))
-        regressor.update(self.regressor, data.regressor, Y, v, data.observer.F_hat, dt=dt)
+        regressor.update(self.regressor, data.regressor, Y, data.observer.F_hat, dt=dt)
         if not sw.fresh_force:
             data.fusion.I = data.fusion.I + dt * fusion.integral_rate(fu, J, f_c, ref.f_d)
         return u

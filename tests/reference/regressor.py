@@ -7,14 +7,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def measured_acceleration(s, v, dt):
-    """(v - v_prev) / dt, 0 before the first sample."""
-    return np.where(np.isnan(s.v_prev), 0.0, (v - s.v_prev) / dt)
-
-
-def update(p, s, Y, v, F_hat, *, dt) -> None:
-    """One tick on the state s (delta, P, y, HY, v_prev, t, t_detect, F_fault)."""
-    s.v_prev = np.array(v, dtype=float)
+def update(p, s, Y, F_hat, *, dt) -> None:
+    """One tick on the state s (delta, P, y, HY, t, t_detect, F_fault); Y the body torques at
+    (q, v, a_d)."""
     if not p.enabled:
         s.F_fault = F_hat.copy()
         return
