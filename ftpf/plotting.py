@@ -5,9 +5,14 @@ and estimated fault; joint tracking of the proposed controller; tracking and vel
 of the existing (baseline) controller; the same for the proposed one; force tracking and
 force error of the baseline; the same for the proposed one; the critic weights; the control
 torque of joint 1; of joint 2. :func:`paper_figures` writes one PNG per figure, numbered as in
-the paper. "Proposed" curves are drawn for every ADP mode that ran (corrected solid, paper
-dashed, ftc dash-dotted); a run that diverged is drawn up to its end and its legend says when it stopped. The
-fault onset is marked on every time axis.
+the paper on the paper's two configurations (``figNN_<name>.png``) and by name elsewhere
+(``<name>.png``, a torque figure for every joint, or for the faulty and the worst tracked
+ones of a large robot), and :func:`overview_figure` the set on one page (``overview.png``).
+"Proposed" curves are drawn for every ADP mode that ran (corrected solid, paper dashed, ftc
+dash-dotted). The actual fault, q_d and f_d are the scenario's, drawn from the longest run; a
+run that diverged is drawn up to its end, its legend says when it stopped, and it never sets
+an axis: axes are scaled from the completed runs after :data:`SETTLE` (the start-up transient
+is off-scale). The fault onset is marked on every time axis.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import numpy as np
 
 from .errors import FtpfError
 
-__all__ = ["paper_figures", "FIGURE_NAMES", "first_figure_number"]
+__all__ = ["paper_figures", "overview_figure", "FIGURE_NAMES", "first_figure_number", "SETTLE"]
 
 #: Figure stems in the paper's order (the number is added per configuration).
 FIGURE_NAMES = ("fault", "tracking", "errors_baseline", "errors_adp", "force_baseline", "force_adp",
@@ -68,38 +73,90 @@ def _finish(fig, ax_list, path: Path, title: str):
     return path
 
 
+#: Axes are scaled from this time on (s): the start-up transient (the ADP start pulls on the
+#: surface, -104 N on paper B in the first 10 ms) is drawn but off-scale.
+SETTLE = 0.5
+#: Joints given their own torque figure beyond the paper's two, for a large robot: the faulty
+#: ones, then the worst tracked, up to this many.
+MAX_JOINT_FIGURES = 4
+
+
+def _reference_run(results: dict):
+    """The run whose fault, references and f_d the figures draw: they are the scenario's, the
+    same in every run of the set, so the longest (a completed one first) shows them whole; a
+    run that diverged at once would show none of them."""
+    runs = [r for r in results.values() if r is not None and len(r)]
+    return max(runs, key=lambda r: (r.success, len(r))) if runs else None
+
+
+def _limits(ax, arrays, pad: float = 0.08):
+    """Set ax's y-limits from ``arrays`` ((t, y) pairs of the runs that completed) after
+    SETTLE: a diverged run is drawn but never sets an axis, nor does the start-up transient."""
+    vals = [y[(t >= SETTLE) & np.isfinite(y)] for t, y in arrays]
+    vals = [v for v in vals if v.size]
+    if not vals:
+        return
+    lo, hi = min(float(v.min()) for v in vals), max(float(v.max()) for v in vals)
+    span = hi - lo
+    margin = pad * span if span > 0 else max(abs(hi), 1e-9) * pad + 1e-12
+    ax.set_ylim(lo - margin, hi + margin)
+
+
+def _scaled(results: dict) -> dict:
+    """The runs that set axes: those that completed (all, when none did)."""
+    done = {k: r for k, r in results.items() if r.success}
+    return done or results
+
+
+def _plot_joints(ref, nv: int) -> list[int]:
+    """The joints that get their own figure: all for nv <= MAX_JOINT_FIGURES, else the faulty
+    ones and the worst tracked of the others."""
+    if nv <= MAX_JOINT_FIGURES:
+        return list(range(nv))
+    faulty = [j for j in range(nv) if np.any(ref.fault[:, j] != 0)]
+    err = np.nanmax(np.abs(ref.q - ref.q_d), axis=0) if ref.q.shape == ref.q_d.shape else np.zeros(nv)
+    others = [int(j) for j in np.argsort(-err) if j not in faulty]
+    return sorted((faulty + others)[:max(MAX_JOINT_FIGURES, len(faulty))])
+
+
 def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: str = "",
                   fault_onset: float | None = None) -> list[Path]:
     """Write the figure set; ``results`` maps run names (``"adp-corrected"``, ``"adp-paper"``,
-    ``"baseline"``) to Results. Figures whose runs are missing are skipped."""
+    ``"adp-ftc"``, ``"baseline"``) to Results of one scenario. Figures whose runs are missing
+    are skipped. The actual fault, q_d and f_d are drawn from the longest run (they are the
+    scenario's); axes are scaled from the completed runs after SETTLE; files carry the paper's
+    figure numbers on the paper's configurations (``config`` "a" or "b") only; ``overview.png``
+    is the set on one page."""
     plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    paper = config in ("a", "b")
     n0 = first_figure_number(config)
-    adp = {k: r for k, r in results.items() if k.startswith("adp") and len(r)}
+    results = {k: r for k, r in results.items() if r is not None and len(r)}
+    adp = {k: r for k, r in results.items() if k.startswith("adp")}
     base = results.get("baseline")
     style = {"adp-corrected": "-", "adp-paper": "--", "adp-ftc": "-."}
     estimate_style = {"adp-corrected": "k--", "adp-ftc": "g-."}
     written = []
     title = f"{scenario_name}: " if scenario_name else ""
-
-    def path(i):
-        return out / f"fig{n0 + i:02d}_{FIGURE_NAMES[i]}.png"
-
-    any_run = next(iter(adp.values()), base)
-    if any_run is None or not len(any_run):
+    ref = _reference_run(results)
+    if ref is None:
         return written
-    nv = any_run.v.shape[1]
+    nv = ref.v.shape[1]
+
+    def path(i, stem=None):
+        stem = stem or FIGURE_NAMES[i]
+        return out / (f"fig{n0 + i:02d}_{stem}.png" if paper else f"{stem}.png")
 
     # 1. fault and its estimate
     if adp:
         fig, axes = plt.subplots(nv, 1, figsize=(7, 1.8 + 1.6 * nv), sharex=True, squeeze=False)
         for j, ax in enumerate(axes[:, 0]):
-            first = next(iter(adp.values()))
-            ax.plot(first.t, first.fault[:, j], "r-", lw=2.2, alpha=0.7, label=f"actual F_a{j + 1}")
+            ax.plot(ref.t, ref.fault[:, j], "r-", lw=2.2, alpha=0.7, label=f"actual F_a{j + 1}")
             for name, r in adp.items():  # the paper: red actual, black dashed estimate
                 ax.plot(r.t, r.fault_hat[:, j], estimate_style.get(name, "m:"), lw=1.0,
                         label=_label(f"estimate, {name}", r))
+            _limits(ax, [(ref.t, ref.fault[:, j])] + [(r.t, r.fault_hat[:, j]) for r in _scaled(adp).values()])
             ax.set_ylabel(f"F_a{j + 1} [N·m]")
             _onset(ax, fault_onset)
         written.append(_finish(fig, list(axes[:, 0]), path(0), title + "actual and estimated actuator fault"))
@@ -108,16 +165,16 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     if adp:
         fig, axes = plt.subplots(nv, 1, figsize=(7, 1.8 + 1.6 * nv), sharex=True, squeeze=False)
         for j, ax in enumerate(axes[:, 0]):
-            first = next(iter(adp.values()))
-            ax.plot(first.t, first.q_d[:, j], "r--", lw=1.2, label=f"q{j + 1}d")
+            ax.plot(ref.t, ref.q_d[:, j], "r--", lw=1.2, label=f"q{j + 1}d")
             for name, r in adp.items():
                 ax.plot(r.t, r.q[:, j], "b" + style.get(name, "-"), lw=0.9, label=_label(f"q{j + 1}, {name}", r))
+            _limits(ax, [(ref.t, ref.q_d[:, j])] + [(r.t, r.q[:, j]) for r in _scaled(adp).values()])
             ax.set_ylabel(f"q{j + 1} [rad]")
             _onset(ax, fault_onset)
         written.append(_finish(fig, list(axes[:, 0]), path(1), title + "joint tracking, proposed controller"))
 
     # 3-4. tracking and velocity errors
-    for i, runs in ((2, {"baseline": base} if base is not None and len(base) else {}), (3, adp)):
+    for i, runs in ((2, {"baseline": base} if base is not None else {}), (3, adp)):
         if not runs:
             continue
         fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
@@ -126,6 +183,9 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
                 ls = style.get(name, "-")
                 axes[0].plot(r.t, r.q[:, j] - r.q_d[:, j], ls, lw=0.8, label=_label(f"e_q{j + 1}, {name}", r))
                 axes[1].plot(r.t, r.v[:, j] - r.v_d[:, j], ls, lw=0.8, label=_label(f"e_dq{j + 1}, {name}", r))
+        scaled = _scaled(runs).values()
+        _limits(axes[0], [(r.t, r.q[:, j] - r.q_d[:, j]) for r in scaled for j in range(nv)])
+        _limits(axes[1], [(r.t, r.v[:, j] - r.v_d[:, j]) for r in scaled for j in range(nv)])
         axes[0].set_ylabel("e_q [rad]")
         axes[1].set_ylabel("e_dq [rad/s]")
         for ax in axes:
@@ -134,46 +194,94 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
         written.append(_finish(fig, list(axes), path(i), title + f"tracking and velocity errors, {who} controller"))
 
     # 5-6. force tracking and force error
-    for i, runs in ((4, {"baseline": base} if base is not None and len(base) else {}), (5, adp)):
+    for i, runs in ((4, {"baseline": base} if base is not None else {}), (5, adp)):
         if not runs:
             continue
         fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-        first = next(iter(runs.values()))
-        axes[0].plot(first.t, first.f_d[:, 0], "r--", lw=1.2, label="f_d")
+        axes[0].plot(ref.t, ref.f_d[:, 0], "r--", lw=1.2, label="f_d")
         for name, r in runs.items():
             ls = style.get(name, "-")
             axes[0].plot(r.t, r.f_c[:, 0], "b" + ls, lw=0.8, label=_label(f"f_c, {name}", r))
             axes[1].plot(r.t, r.f_c[:, 0] - r.f_d[:, 0], ls, lw=0.8, label=_label(f"f_c - f_d, {name}", r))
+        scaled = _scaled(runs).values()
+        _limits(axes[0], [(ref.t, ref.f_d[:, 0])] + [(r.t, r.f_c[:, 0]) for r in scaled])
+        _limits(axes[1], [(r.t, r.f_c[:, 0] - r.f_d[:, 0]) for r in scaled])
         axes[0].set_ylabel("f [N]")
         axes[1].set_ylabel("force error [N]")
         for ax in axes:
             _onset(ax, fault_onset)
         who = "existing (baseline)" if i == 4 else "proposed"
-        written.append(_finish(fig, list(axes), path(i), title + f"force tracking and error, {who} controller"))
+        written.append(_finish(fig, list(axes), path(i), title + f"force tracking and error, {who} controller "
+                               f"(scaled from t = {SETTLE:g} s)"))
 
     # 7. critic weights
-    if adp:
+    if adp and any(r.W_K.shape[1] for r in adp.values()):
         fig, ax = plt.subplots(1, 1, figsize=(7, 3.5))
         for name, r in adp.items():
             for w in range(r.W_K.shape[1]):
                 ax.plot(r.t, r.W_K[:, w], style.get(name, "-"), lw=0.9, label=_label(f"W_K{w + 1}, {name}", r))
+        _limits(ax, [(r.t, r.W_K[:, w]) for r in _scaled(adp).values() for w in range(r.W_K.shape[1])])
         ax.set_ylabel("critic weight [-]")
         _onset(ax, fault_onset)
         written.append(_finish(fig, [ax], path(6), title + "critic NN weights"))
 
-    # 8-9. control torque per joint (first two joints, as the paper)
-    for j in range(min(nv, 2)):
-        if not adp:
-            break
+    # 8-. control torque per joint (the paper's two; every joint, or the faulty and worst ones)
+    everyone = {**adp, **({"baseline": base} if base is not None else {})}
+    for j in (range(min(nv, 2)) if paper else _plot_joints(ref, nv)):
         fig, ax = plt.subplots(1, 1, figsize=(7, 3.5))
-        for name, r in adp.items():
-            ax.plot(r.t, r.tau[:, j], style.get(name, "-"), lw=0.8, label=_label(f"u{j + 1}, {name}", r))
+        for name, r in everyone.items():
+            ax.plot(r.t, r.tau[:, j], style.get(name, ":"), lw=0.8, label=_label(f"u{j + 1}, {name}", r))
+        _limits(ax, [(r.t, r.tau[:, j]) for r in _scaled(everyone).values()])
         ax.set_ylabel(f"u{j + 1} [N·m]")
-        finite = np.concatenate([r.tau[r.t >= 0.2, j] for r in adp.values()] or [np.zeros(1)])
-        finite = finite[np.isfinite(finite)]
-        if finite.size:
-            span = np.max(np.abs(finite))
-            ax.set_ylim(-1.1 * span - 1e-9, 1.1 * span + 1e-9)  # the start-up peak (t < 0.2 s) off-scale
         _onset(ax, fault_onset)
-        written.append(_finish(fig, [ax], path(7 + j), title + f"control torque, joint {j + 1}"))
+        stem = f"torque_joint{j + 1}"
+        written.append(_finish(fig, [ax], path(7 + j, stem) if paper else path(0, stem),
+                               title + f"control torque, joint {j + 1}"))
+    written.append(overview_figure(results, out / "overview.png", scenario_name=scenario_name,
+                                   fault_onset=fault_onset))
     return written
+
+
+def overview_figure(results: dict, path, *, scenario_name: str = "", fault_onset: float | None = None) -> Path:
+    """One page per run set: the worst joint error, the force error, the fault and its estimate
+    and the torque of the (first) faulty joint, every run on each panel; axes scaled from the
+    completed runs after SETTLE."""
+    plt = _pyplot()
+    results = {k: r for k, r in results.items() if r is not None and len(r)}
+    ref = _reference_run(results)
+    style = {"adp-corrected": "-", "adp-paper": "--", "adp-ftc": "-.", "baseline": ":"}
+    faulty = [j for j in range(ref.v.shape[1]) if np.any(ref.fault[:, j] != 0)]
+    jf = faulty[0] if faulty else 0
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    (a_eq, a_f), (a_F, a_u) = axes
+    scaled = _scaled(results)
+    for name, r in results.items():
+        ls = style.get(name, "-")
+        a_eq.plot(r.t, np.max(np.abs(r.q - r.q_d), axis=1), ls, lw=0.9, label=_label(name, r))
+        a_f.plot(r.t, r.f_c[:, 0] - r.f_d[:, 0], ls, lw=0.9, label=_label(name, r))
+        if not np.all(np.isnan(r.fault_hat[:, jf])):
+            a_F.plot(r.t, r.fault_hat[:, jf], ls, lw=0.9, label=_label(f"estimate, {name}", r))
+        a_u.plot(r.t, r.tau[:, jf], ls, lw=0.9, label=_label(name, r))
+    a_F.plot(ref.t, ref.fault[:, jf], "r-", lw=2.0, alpha=0.6, label=f"actual F_a{jf + 1}")
+    _limits(a_eq, [(r.t, np.max(np.abs(r.q - r.q_d), axis=1)) for r in scaled.values()])
+    _limits(a_f, [(r.t, r.f_c[:, 0] - r.f_d[:, 0]) for r in scaled.values()])
+    _limits(a_F, [(ref.t, ref.fault[:, jf])] + [(r.t, r.fault_hat[:, jf]) for r in scaled.values()
+                                                 if not np.all(np.isnan(r.fault_hat[:, jf]))])
+    _limits(a_u, [(r.t, r.tau[:, jf]) for r in scaled.values()])
+    a_eq.set_ylabel("max_j |e_q| [rad]")
+    a_f.set_ylabel("f_c - f_d [N]")
+    a_F.set_ylabel(f"F_a{jf + 1} [N·m]")
+    a_u.set_ylabel(f"u{jf + 1} [N·m]")
+    for ax in axes.ravel():
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=7, loc="best")
+        _onset(ax, fault_onset)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle((f"{scenario_name}: " if scenario_name else "") + "overview (axes from the completed runs, "
+                 f"after t = {SETTLE:g} s)", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

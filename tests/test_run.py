@@ -36,7 +36,7 @@ def test_run_writes_every_file(tmp_path, capsys):
     md = (out / "report.md").read_text()
     assert "| claim | paper | adp-paper | adp-corrected | adp-ftc | baseline |" in md and "diverged at t = " in md
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert figures == [f"fig{4 + i:02d}_{name}.png" for i, name in enumerate(FIGURE_NAMES)]
+    assert figures == [f"fig{4 + i:02d}_{name}.png" for i, name in enumerate(FIGURE_NAMES)] + ["overview.png"]
 
 
 def test_run_b_numbers_its_figures_13_to_21_and_respects_options(tmp_path):
