@@ -45,8 +45,9 @@ def test_run_b_numbers_its_figures_13_to_21_and_respects_options(tmp_path):
                  "--mode", "corrected", "--set", "controller.adp.k_eq=5.0"]) == 0
     assert sorted(p.name for p in out.glob("*.npz")) == ["adp-corrected.npz"]
     assert Result.load(out / "adp-corrected.npz").scenario["controller"]["adp"]["k_eq"] == 5.0
-    names = sorted(p.name for p in (out / "figures").glob("*.png"))
+    names = sorted(p.name for p in (out / "figures").glob("fig*.png"))
     assert names[0].startswith("fig13_") and names[-1].startswith("fig21_")
+    assert (out / "figures" / "overview.png").is_file()
     out2 = tmp_path / "nop"
     assert main(["run", "paper-b", "--duration", "0.1", "--out", str(out2), "-q", "--controller", "baseline",
                  "--no-plots"]) == 0
