@@ -152,3 +152,14 @@ def test_scenario_with_a_line_on_a_table_runs_the_baseline_at_1khz():
     assert metrics.max_force_error(result, 0.5)[0] < 0.5
     with pytest.raises(ScenarioError, match="through_tool needs reference.q0"):
         ftpf.simulate(ftpf.with_overrides(s, {"reference.kind": "paper_a", "reference.q0": []}))
+
+
+def test_a_reference_off_the_surface_is_an_error_before_the_run():
+    """A line path across a tilted plane leaves it: the build names the time and the value
+    (issue 15; it ran with status ok, q_d centimetres off the surface)."""
+    import ftpf
+    from ftpf.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"leaves the environment .* at t = [0-9.]+ s: \|(Phi\(q_d\)|J_Phi v_d)\| = "):
+        ftpf.scenario.build(ftpf.load_scenario("ur5-table-line", overrides={"environment.normal": [0.0, 0.3, -1.0]}))
+    ftpf.scenario.build(ftpf.load_scenario("ur5-table-line"))  # the shipped one lies on its table

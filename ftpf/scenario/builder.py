@@ -163,6 +163,37 @@ def _reference(scenario: Scenario, robot, constraint, data):
     return ref, q0, v0
 
 
+#: Tolerances of the reference check: |Phi(q_d)| (the units of Phi: m for a normalised surface)
+#: and |J v_d| (per s). The shipped references hold both to round-off (1e-15).
+REFERENCE_PHI_TOL = 1e-6
+REFERENCE_JV_TOL = 1e-5
+#: Control ticks of the reference the check takes over the run (about; the first and the last among them).
+REFERENCE_SAMPLES = 201
+
+
+def _check_reference(reference, constraint, robot, sim) -> None:
+    """The desired motion lies on the environment: Phi(q_d) = 0 and J v_d = 0 at about
+    REFERENCE_SAMPLES control ticks over the run, else a ScenarioError naming the first time and
+    the value (a path that leaves the surface makes the position and force loops fight)."""
+    n = max(0, int(round(float(sim.duration) * float(sim.control_rate))))
+    ticks = np.unique(np.append(np.arange(0, n + 1, max(1, n // (REFERENCE_SAMPLES - 1))), n))
+    times = ticks / float(sim.control_rate)
+    q_d, v_d, _, _ = reference.grid(times)
+    data = robot.create_data()
+    for t, q, v in zip(times, q_d, v_d):
+        c = constraint.calc(data, q, v)
+        phi, jv = float(np.max(np.abs(c.phi))), float(np.max(np.abs(c.J @ v)))
+        if phi > REFERENCE_PHI_TOL or jv > REFERENCE_JV_TOL:
+            what = (f"|Phi(q_d)| = {phi:.3g} (tolerance {REFERENCE_PHI_TOL:g})" if phi > REFERENCE_PHI_TOL
+                    else f"|J_Phi v_d| = {jv:.3g} /s (tolerance {REFERENCE_JV_TOL:g})")
+            raise ScenarioError(f"the reference leaves the environment '{constraint.name}' at t = {t:.4g} s: {what}",
+                                where="scenario [reference]",
+                                hint="the desired path must lie on the surface (Phi(q_d) = 0, J v_d = 0): put the "
+                                     "path in the surface (path_dir, path_dir2 tangent to it) or the surface through "
+                                     "the path; f_c > 0 is the tool pushing towards Phi > 0 (a plane: along its "
+                                     "normal; a sphere or cylinder: away from the centre or axis)")
+
+
 def _controller_model(scenario: Scenario, robot):
     """The robot model every controller of the scenario gets (the fair protocol of
     :class:`~ftpf.scenario.ControllerSpec`): the plant's with the link masses off by
@@ -214,6 +245,7 @@ def build(scenario: Scenario) -> Built:
                             where="scenario [environment]", hint="set reference.q0")
     constraint = _constraint(env, robot, frame, tool_at_q0)
     reference, q0, v0 = _reference(scenario, robot, constraint, robot.create_data())
+    _check_reference(reference, constraint, robot, scenario.simulation)
     faults = FaultSet.from_dict(list(scenario.faults), robot.nv)
     cs = scenario.controller
     sim = scenario.simulation
