@@ -156,7 +156,7 @@ def test_scenario_with_a_line_on_a_table_runs_the_baseline_at_1khz():
 
 def test_a_reference_off_the_surface_is_an_error_before_the_run():
     """A line path across a tilted plane leaves it: the build names the time and the value
-    (issue 15; it ran with status ok, q_d centimetres off the surface)."""
+    (such a run used to end "ok" with q_d centimetres off the surface)."""
     import ftpf
     from ftpf.errors import ScenarioError
 
