@@ -1,28 +1,43 @@
 """ftpf: fault-tolerant position-force control of constrained reconfigurable manipulators.
 
 The public API is curated here; each topic lives in its own module (see docs/architecture.md).
+The names are imported when first used (``ftpf.Robot`` imports Pinocchio, ``ftpf.simulate``
+the compiled kernels), so ``import ftpf`` and the command line's ``--help`` stay fast.
 """
 
-from . import errors
-from .assembly import assemble, load_assembly
-from .constraints import (ConstraintStack, Cylinder, JointSpaceConstraint, Plane, Sphere,
-                          paper_constraint_a, paper_constraint_b)
-from .closed_loop import simulate
-from .faults import FaultSet, make_fault, paper_fault_a, paper_fault_b
-from .results import Result
-from .scenario import Scenario, load_scenario, paper_scenario, with_overrides
-from .modules import load_kit
-from .robot import Robot
-from .simulator import Simulator, SimulatorParams, StepRecord
-from .validation import validate_urdf
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "errors", "assemble", "load_assembly", "load_kit", "Robot", "validate_urdf",
-    "Plane", "Sphere", "Cylinder", "ConstraintStack", "JointSpaceConstraint",
-    "paper_constraint_a", "paper_constraint_b",
-    "FaultSet", "make_fault", "paper_fault_a", "paper_fault_b",
-    "Simulator", "SimulatorParams", "StepRecord",
-    "Scenario", "load_scenario", "paper_scenario", "with_overrides", "simulate", "Result", "__version__",
-]
+#: public name -> the module that defines it
+_SOURCES = {
+    "errors": None,
+    "assemble": "assembly", "load_assembly": "assembly", "load_kit": "modules",
+    "Robot": "robot", "validate_urdf": "validation",
+    "Plane": "constraints", "Sphere": "constraints", "Cylinder": "constraints",
+    "ConstraintStack": "constraints", "JointSpaceConstraint": "constraints",
+    "paper_constraint_a": "constraints", "paper_constraint_b": "constraints",
+    "FaultSet": "faults", "make_fault": "faults", "paper_fault_a": "faults", "paper_fault_b": "faults",
+    "Simulator": "simulator", "SimulatorParams": "simulator", "StepRecord": "simulator",
+    "Scenario": "scenario", "load_scenario": "scenario", "paper_scenario": "scenario",
+    "with_overrides": "scenario", "simulate": "closed_loop", "Result": "results",
+}
+
+__all__ = [*_SOURCES, "__version__"]
+
+
+def __getattr__(name: str):
+    if name not in _SOURCES:
+        raise AttributeError(f"module 'ftpf' has no attribute '{name}'")
+    module = _SOURCES[name]
+    value = importlib.import_module(f".{name}" if module is None else f".{module}", __name__)
+    if module is not None:
+        value = getattr(value, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_SOURCES))

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yourdfpy
 
 from .errors import AssemblyError, ModelError
 from .modules import ModuleKit, load_kit
@@ -114,6 +113,8 @@ def assembly_urdf(chain, *, name: str = "assembly", kit: ModuleKit | None = None
     if not any(s.kind == "joint" for s in specs):
         raise AssemblyError("no joint at all: the robot could not move", where=where,
                             hint="add joint modules, e.g. 'joint_z'")
+
+    import yourdfpy  # here, not at the top: it costs about a second to import (trimesh, scipy)
 
     links, joints, materials = [], [], {}
     n_moving = 0

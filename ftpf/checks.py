@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from .dynamics import mass_matrix
+from .errors import DimensionError
 from .robot import Robot
 
 __all__ = ["CheckResult", "check_dynamics", "mass_matrix", "mass_matrix_derivative_fd",
@@ -57,7 +58,10 @@ def _rel(err: float, scale: float) -> float:
 
 
 def check_dynamics(robot: Robot, *, samples: int = 5, seed: int = 0) -> list[CheckResult]:
-    """Run the property checks at ``samples`` random states drawn from ``seed``."""
+    """Run the property checks at ``samples`` (>= 1) random states drawn from ``seed``."""
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise DimensionError(f"samples = {samples!r}: the checks need at least one state", where="check_dynamics",
+                             hint="samples = 5 (ftpf check --samples 5)")
     model = robot.model
     data = model.createData()
     rng = np.random.default_rng(seed)

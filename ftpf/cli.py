@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import shlex
 import sys
 from pathlib import Path
-
-import numpy as np
 
 from .errors import FtpfError
 
@@ -58,14 +57,24 @@ def _cmd_check(args) -> int:
     return 0 if ok else 1
 
 
-def _run_plan(controller: str, mode: str | None) -> list[tuple[str, str, str]]:
-    """(file stem, controller kind, mode) of each run ``ftpf run`` makes."""
+def _stem(kind: str, mode: str) -> str:
+    return "baseline" if kind == "baseline" else f"adp-{mode}"
+
+
+def _run_plan(scenario, controller: str | None, mode: str | None) -> list[tuple[str, str, str]]:
+    """(file stem, controller kind, mode) of each run ``ftpf run`` makes: the file's controller,
+    unless ``--controller`` / ``--mode`` / ``--compare`` ask for others."""
+    kind, file_mode = scenario.controller.kind, scenario.controller.mode
+    if controller is None:
+        if mode is None:
+            return [(_stem(kind, file_mode), kind, file_mode)]
+        controller = "adp"
     modes = [mode] if mode else ["paper", "corrected", "ftc"]
     plan = []
     if controller in ("adp", "all"):
-        plan += [(f"adp-{m}", "adp", m) for m in modes]
+        plan += [(_stem("adp", m), "adp", m) for m in modes]
     if controller in ("baseline", "all"):
-        plan.append(("baseline", "baseline", "corrected"))
+        plan.append(("baseline", "baseline", file_mode))
     return plan
 
 
@@ -75,31 +84,62 @@ def _paper_config(scenario) -> str:
 
 
 def _cmd_run(args) -> int:
-    from tqdm import tqdm
-
-    from . import metrics
-    from .closed_loop import simulate
-    from .report import write_report
-    from .scenario import load_scenario, parse_override, with_overrides
+    from .report import console_table, write_report
+    from .scenario import load_scenario, parse_override
 
     overrides = dict(parse_override(text) for text in args.set)
     if args.duration is not None:
         overrides["simulation.duration"] = args.duration
     base = load_scenario(args.scenario, overrides)
+    plan = _run_plan(base, "all" if args.compare else args.controller, args.mode)
+    file_stem = _stem(base.controller.kind, base.controller.mode)
+    if [stem for stem, _, _ in plan] != [file_stem]:
+        print(f"note: the file's controller is {file_stem}; running {', '.join(s for s, _, _ in plan)}")
     out = Path(args.out) if args.out else Path("runs") / base.name
     out.mkdir(parents=True, exist_ok=True)
     onset = min((float(f.get("onset", 0.0)) for f in base.faults), default=None)
-    results = {}
-    live = None
-    if args.view:
-        from .visualization import LiveView, start_viewer
+    results, vis = {}, None
+    try:
+        if args.view:
+            from . import visualization as viewer
 
-        vis = start_viewer()
-        print(f"meshcat at {vis.url()} (open it in a browser)")
-    for stem, kind, mode in _run_plan(args.controller, args.mode):
+            vis = viewer.start_viewer()
+            print(f"meshcat at {vis.url()} (this machine only); waiting for a browser to open it", flush=True)
+            viewer.wait_for_browser(vis)
+        _simulate_plan(args, base, plan, out, results, vis)
+        config = _paper_config(base)
+        write_report(out, results, scenario_name=base.name, config=config, onset=onset, command=args.command_line)
+        if not args.no_plots:
+            from .plotting import paper_figures
+
+            paper_figures(results, out / "figures", config=config, scenario_name=base.name, fault_onset=onset)
+        print(f"{base.name}: {base.simulation.duration:g} s, results in {out}/")
+        print(console_table(results, onset=onset))
+        print(f"report: {out / 'report.md'}")
+        if vis is not None:
+            print("still serving the live view, Ctrl-C to stop", flush=True)
+            viewer.serve_forever(vis)
+    finally:
+        if vis is not None:
+            viewer.stop_viewer(vis)
+    return 0
+
+
+def _simulate_plan(args, base, plan, out, results: dict, vis) -> None:
+    """Run each (stem, kind, mode) of the plan, saving each run as it ends, live in ``vis``
+    when given."""
+    from tqdm import tqdm
+
+    from .closed_loop import simulate
+    from .scenario import with_overrides
+
+    live = None
+    for stem, kind, mode in plan:
         scenario = with_overrides(base, {"controller.kind": kind, "controller.mode": mode})
         ticks = int(round(scenario.simulation.duration * scenario.simulation.control_rate))
-        if args.view:
+        if vis is not None:
+            from .visualization import LiveView
+
             live = LiveView(vis, scenario)
         with tqdm(total=ticks, desc=f"{base.name} {stem}", unit="tick", leave=False,
                   disable=True if args.quiet else None) as bar:  # None: off when not a terminal
@@ -107,49 +147,37 @@ def _cmd_run(args) -> int:
                               monitor=live)
         result.save(out / f"{stem}.npz")
         results[stem] = result
-    config = _paper_config(base)
-    command = "ftpf run " + " ".join(args.argv)
-    write_report(out, results, scenario_name=base.name, config=config, onset=onset, command=command)
-    if not args.no_plots:
-        from .plotting import paper_figures
-
-        paper_figures(results, out / "figures", config=config, scenario_name=base.name, fault_onset=onset)
-    post = (onset or 0.0) + metrics.POST_FAULT_DELAY
-    print(f"{base.name}: {base.simulation.duration:g} s, results in {out}/")
-    print(f"{'run':<14} {'status':<26} {'max e_q after fault [rad]':<28} {'max |f_c-f_d| after':<20} "
-          f"{'final W_K':<24} {'wall s':>6}")
-    for stem, r in results.items():
-        status = "ok" if r.success else r.message.split(":")[0]
-        eq = metrics.max_joint_error(r, post)
-        ef = metrics.max_force_error(r, post)
-        w = metrics.final_critic_weights(r)
-        print(f"{stem:<14} {status:<26} {_g(eq):<28} {_g(ef):<20} {_g(w, 4):<24} {r.wall_time:>6.1f}")
-    print(f"report: {out / 'report.md'}")
-    return 0
-
-
-def _g(x, digits: int = 3) -> str:
-    """A vector in significant digits (a fixed precision prints 4e-4 as 0)."""
-    return "[" + " ".join(f"{v:.{digits}g}" for v in np.asarray(x, dtype=float)) + "]"
 
 
 def _cmd_view(args) -> int:
     from .results import Result
-    from .visualization import build_scene, export_html, replay, start_viewer
+    from . import visualization as viewer
 
     result = Result.load(args.result)
     window = tuple(args.window) if args.window else None
     if args.html:
-        path = export_html(result, args.html, speed=args.speed, window=window, fps=args.fps)
+        path = viewer.export_html(result, args.html, speed=args.speed, window=window, fps=args.fps, at=args.at)
         print(f"wrote {path}: {result.scenario.get('name', '')}, {len(result)} samples"
               + ("" if result.success else f" ({result.message})"))
         return 0
-    vis = start_viewer(open_browser=args.open)
-    print(f"meshcat at {vis.url()} (open it in a browser)")
-    scene = build_scene(result, vis)
-    shown = replay(result, scene, speed=args.speed, window=window, fps=args.fps)
-    print(f"replayed {shown} frames" + ("" if result.success else f"; {result.message}"))
-    return 0
+    if args.at is not None:
+        window = (args.at, args.at)
+    vis = viewer.start_viewer(open_browser=args.open)
+    try:
+        print(f"meshcat at {vis.url()} (this machine only)", flush=True)
+        scene = viewer.build_scene(result, vis)
+        print("waiting for a browser to open it (Ctrl-C to stop)", flush=True)
+        viewer.wait_for_browser(vis)
+        shown = viewer.replay(result, scene, speed=args.speed, window=window, fps=args.fps)
+        print(f"replayed {shown} frames" + ("" if result.success else f"; {result.message}")
+              + "; still serving, Ctrl-C to stop", flush=True)
+        viewer.serve_forever(vis)
+    except KeyboardInterrupt:
+        print("stopped the meshcat server", file=sys.stderr)
+        return 130
+    finally:
+        viewer.stop_viewer(vis)
+    return 0  # pragma: no cover - serve_forever returns only by an exception
 
 
 def _cmd_campaign(args) -> int:
@@ -162,8 +190,9 @@ def _cmd_campaign(args) -> int:
         outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
                                resume=args.resume, progress=False if args.quiet else None)
         where = args.scheduler or f"a LocalCluster of {args.workers} worker(s)"
-        print(f"{campaign.name}: {outcome.ran} run(s) on {where} in {outcome.wall_s:.1f} s; "
-              f"{outcome.done_before + outcome.ran} of {outcome.total} in {out / 'table.csv'}")
+        print(f"{campaign.name}: {outcome.ran} run(s) on {where} in {outcome.wall_s:.1f} s "
+              f"({outcome.diverged} diverged, {outcome.errors} error); "
+              f"{outcome.done_before + outcome.ran} of {outcome.total} in {out / 'table.csv'} and table.npz")
         if outcome.lost:
             print(f"{len(outcome.lost)} run(s) lost with their workers: --resume runs them again",
                   file=sys.stderr)
@@ -182,6 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ftpf",
         description="Fault-tolerant position-force control of constrained reconfigurable manipulators.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress at INFO level")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("assemble", help="join kit modules listed in an assembly file into one URDF",
@@ -197,25 +227,30 @@ def build_parser() -> argparse.ArgumentParser:
                                    "Mdot - 2C skew-symmetric and ABA = RNEA^-1 at random states. "
                                    "Exit 0 when all hold, 1 otherwise.")
     p.add_argument("path", help="a .urdf file, an assembly .toml (or shipped name), or example:NAME")
-    p.add_argument("--samples", type=int, default=5, help="random states to check (default 5)")
+    p.add_argument("--samples", type=_positive_int, default=5, help="random states to check (default 5)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
     p.set_defaults(func=_cmd_check)
 
-    p = sub.add_parser("run", help="run a scenario with the ADP controller and/or the baseline",
+    p = sub.add_parser("run", help="run a scenario with its controller, or compare the controllers",
                        description="Run a scenario (a TOML file or a shipped name: paper-a, paper-b, planar-3-wall, "
-                                   "planar-4-wall, spatial-6-circle, ur5-table-line, panda-table-line) and "
-                                   "write DIR/<run>.npz (adp-paper, adp-corrected, adp-ftc, baseline), "
-                                   "DIR/report.md, DIR/report.json and DIR/figures/*.png. Plain "
-                                   "'ftpf run paper-a' runs ADP in paper, corrected and ftc mode and the "
-                                   "baseline, every controller on the same nominal model (the fair protocol: "
-                                   "--set controller.model=exact gives them the plant's).")
+                                   "planar-4-wall, spatial-6-circle, ur5-table-line, panda-table-line) with "
+                                   "the controller its file names and write DIR/<run>.npz (adp-<mode> or "
+                                   "baseline), DIR/report.md, DIR/report.json and DIR/figures/*.png. "
+                                   "--compare runs the set instead: ADP in paper, corrected and ftc mode and "
+                                   "the baseline, every controller on the same nominal model (the fair "
+                                   "protocol: --set controller.model=exact gives them the plant's). On the "
+                                   "paper's two configurations the report scores each run against the "
+                                   "paper's claims; on any other scenario it lists the measured metrics.")
     p.add_argument("scenario", help="scenario file or shipped name (examples/scenarios/: paper-a, paper-b, "
                                     "planar-3-wall, planar-4-wall, spatial-6-circle, ur5-table-line, "
                                     "panda-table-line)")
-    p.add_argument("--controller", choices=["adp", "baseline", "all"], default="all",
-                   help="which controller(s) to run (default all)")
+    p.add_argument("--compare", action="store_true",
+                   help="run the set: ADP paper, corrected and ftc and the baseline (= --controller all)")
+    p.add_argument("--controller", choices=["adp", "baseline", "all"], default=None,
+                   help="which controller(s) to run (default: the file's; adp runs the three modes "
+                        "unless --mode is given)")
     p.add_argument("--mode", choices=["paper", "corrected", "ftc"], default=None,
-                   help="ADP mode (default: all three)")
+                   help="ADP mode (default: the file's, or all three with --controller adp/all)")
     p.add_argument("--duration", type=float, default=None, help="simulated time, s (overrides the file)")
     p.add_argument("--out", default=None, help="output folder (default runs/<scenario name>/)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -224,28 +259,40 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.add_argument("--view", action="store_true",
-                   help="show each run live in meshcat while it is simulated (needs a meshcat server)")
+                   help="show each run live in meshcat while it is simulated: starts a meshcat server on "
+                        "127.0.0.1, waits for a browser to open its URL, keeps serving after the runs "
+                        "until Ctrl-C")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("view", help="replay a saved run in meshcat, or export it as one HTML file",
                        description="Replay RESULT.npz (written by ftpf run) in meshcat: the robot, the "
-                                   "constraint surface, the contact-force arrow, the desired tool path "
-                                   "and the faulty joint marked while its fault is active. With --html, "
-                                   "write a self-contained animation instead (no server, no network).")
+                                   "constraint surface the run used, the tool, the contact-force arrow, the "
+                                   "desired tool path, the faulty joint marked while its fault is active and a "
+                                   "readout of t, f_c and the fault. The server listens on 127.0.0.1 only; "
+                                   "the replay starts once a browser has the page open and the server keeps "
+                                   "serving until Ctrl-C (exit 130). With --html, write a self-contained "
+                                   "animation instead (no server, no network; OUT.html#t=SECONDS opens it "
+                                   "paused at that time).")
     p.add_argument("result", help="a .npz written by ftpf run / Result.save")
     p.add_argument("--html", default=None, metavar="OUT.html", help="write a self-contained HTML animation")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time (default 1)")
     p.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"), default=None,
                    help="time window to play, s (default: the whole run)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
-    p.add_argument("--open", action="store_true", help="open the viewer in a browser")
+    p.add_argument("--at", type=float, default=None, metavar="T",
+                   help="show the instant T, s: the HTML opens paused there; live, only that frame is shown")
+    p.add_argument("--open", action="store_true", help="open the viewer in a browser (and wait for it)")
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("campaign", help="run a fault campaign or parameter sweep on Dask",
                        description="Run every run of a campaign file (a base scenario, axes to sweep, "
                                    "seeds; see docs/campaigns.md) as Dask tasks, appending one row of "
                                    "metrics per finished run to OUT/table.csv, then write "
-                                   "OUT/summary.csv, OUT/report.md and OUT/figures/. Exit 0 when "
+                                   "OUT/table.npz (the table as numpy arrays), OUT/summary.csv (per "
+                                   "controller), OUT/report.md and OUT/figures/. It prints the Dask "
+                                   "dashboard's URL (a local cluster's listens on 127.0.0.1) and its "
+                                   "progress on stderr: a bar on a terminal, a line every 5% of the "
+                                   "runs otherwise. Exit 0 when "
                                    "every run has its row (diverged runs included), 1 when some are "
                                    "missing, 130 when interrupted.")
     p.add_argument("file", help="campaign file (.toml), e.g. examples/campaigns/paper_a_faults.toml")
@@ -257,17 +304,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true",
                    help="keep the rows already in OUT/table.csv and run only the missing runs")
     p.add_argument("--report-only", action="store_true",
-                   help="run nothing; redraw the summary, figures and report from the table")
+                   help="run nothing; rewrite table.npz and redraw the summary, figures and report "
+                        "from table.csv")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress bar or lines, no start and dashboard lines")
     p.set_defaults(func=_cmd_campaign)
+    for p in sub.choices.values():
+        # the global flag again on every sub-command, so that it works anywhere on the line
+        # (SUPPRESS: when absent there, the value given before the sub-command stands)
+        p.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                       help="log progress at INFO level")
     return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not >= 1")
+    return value
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
 
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    args.argv = list(sys.argv[2:] if argv is None else argv[1:])
+    words = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(words)
+    args.command_line = "ftpf " + shlex.join(words)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:

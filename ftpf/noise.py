@@ -22,7 +22,6 @@ import numpy as np
 import pinocchio as pin
 
 from .arrays import per_channel
-from .errors import ScenarioError
 
 __all__ = ["streams", "initial_offset", "mass_errors", "MeasurementNoise"]
 
@@ -35,12 +34,9 @@ def streams(seed: int) -> list[np.random.Generator]:
 
 
 def _std(value, size: int, name: str) -> np.ndarray:
-    std = per_channel(value, size, f"noise.{name}", where=_WHERE,
-                      hint="a scalar, or one standard deviation per channel")
-    if np.any(std < 0):
-        raise ScenarioError(f"noise.{name} = {value!r} has a negative standard deviation", where=_WHERE,
-                            hint="standard deviations are >= 0")
-    return std
+    # the sign is the schema's to check (NoiseSpec: >= 0)
+    return per_channel(value, size, f"noise.{name}", where=_WHERE,
+                       hint="a scalar, or one standard deviation per channel")
 
 
 def initial_offset(std: float, seed: int) -> float:

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import metrics
+from ._io import atomic_write
 from .errors import FtpfError
 
 __all__ = ["paper_figures", "overview_figure", "FIGURE_NAMES", "first_figure_number", "SETTLE"]
@@ -65,10 +67,15 @@ def _finish(fig, ax_list, path: Path, title: str):
         ax.legend(fontsize=7, loc="best")
     ax_list[-1].set_xlabel("t [s]")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    return _save(fig, path, dpi=110)
+
+
+def _save(fig, path, dpi: int) -> Path:
+    """Save and close ``fig`` as a PNG, atomically (a kill never leaves a half-written file)."""
     import matplotlib.pyplot as plt
 
+    fig.tight_layout()
+    path = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi))
     plt.close(fig)
     return path
 
@@ -89,14 +96,22 @@ def _reference_run(results: dict):
     return max(runs, key=lambda r: (r.success, len(r))) if runs else None
 
 
-def _limits(ax, arrays, pad: float = 0.08):
+def _limits(ax, arrays, pad: float = 0.08, log: bool = False):
     """Set ax's y-limits from ``arrays`` ((t, y) pairs of the runs that completed) after
-    SETTLE: a diverged run is drawn but never sets an axis, nor does the start-up transient."""
-    vals = [y[(t >= SETTLE) & np.isfinite(y)] for t, y in arrays]
+    SETTLE: a diverged run is drawn but never sets an axis, nor does the start-up transient.
+    ``log``: a logarithmic axis over the positive values (magnitudes that span decades), from
+    the lowest run's 10th percentile (the dips of an error through zero are off-scale)."""
+    vals = [y[(t >= SETTLE) & np.isfinite(y) & ((y > 0) if log else True)] for t, y in arrays]
     vals = [v for v in vals if v.size]
+    if log:
+        ax.set_yscale("log")
     if not vals:
         return
-    lo, hi = min(float(v.min()) for v in vals), max(float(v.max()) for v in vals)
+    hi = max(float(v.max()) for v in vals)
+    if log:
+        ax.set_ylim(min(float(np.percentile(v, 10)) for v in vals) / 2.0, hi * 2.0)
+        return
+    lo = min(float(v.min()) for v in vals)
     span = hi - lo
     margin = pad * span if span > 0 else max(abs(hi), 1e-9) * pad + 1e-12
     ax.set_ylim(lo - margin, hi + margin)
@@ -243,9 +258,10 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
 
 
 def overview_figure(results: dict, path, *, scenario_name: str = "", fault_onset: float | None = None) -> Path:
-    """One page per run set: the worst joint error, the force error, the fault and its estimate
-    and the torque of the (first) faulty joint, every run on each panel; axes scaled from the
-    completed runs after SETTLE."""
+    """One page per run set: the worst joint error and the worst force error (logarithmic
+    axes: the controllers differ by decades), the fault and its estimate and the torque of the
+    (first) faulty joint, every run on each panel; axes scaled from the completed runs after
+    SETTLE."""
     plt = _pyplot()
     results = {k: r for k, r in results.items() if r is not None and len(r)}
     ref = _reference_run(results)
@@ -255,21 +271,23 @@ def overview_figure(results: dict, path, *, scenario_name: str = "", fault_onset
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
     (a_eq, a_f), (a_F, a_u) = axes
     scaled = _scaled(results)
+    e_q = {name: np.max(np.abs(metrics.joint_error(r)), axis=1) for name, r in results.items()}
+    e_f = {name: np.max(np.abs(metrics.force_error(r)), axis=1, initial=0.0) for name, r in results.items()}
     for name, r in results.items():
         ls = style.get(name, "-")
-        a_eq.plot(r.t, np.max(np.abs(r.q - r.q_d), axis=1), ls, lw=0.9, label=_label(name, r))
-        a_f.plot(r.t, r.f_c[:, 0] - r.f_d[:, 0], ls, lw=0.9, label=_label(name, r))
+        a_eq.plot(r.t, e_q[name], ls, lw=0.9, label=_label(name, r))
+        a_f.plot(r.t, e_f[name], ls, lw=0.9, label=_label(name, r))
         if not np.all(np.isnan(r.fault_hat[:, jf])):
             a_F.plot(r.t, r.fault_hat[:, jf], ls, lw=0.9, label=_label(f"estimate, {name}", r))
         a_u.plot(r.t, r.tau[:, jf], ls, lw=0.9, label=_label(name, r))
     a_F.plot(ref.t, ref.fault[:, jf], "r-", lw=2.0, alpha=0.6, label=f"actual F_a{jf + 1}")
-    _limits(a_eq, [(r.t, np.max(np.abs(r.q - r.q_d), axis=1)) for r in scaled.values()])
-    _limits(a_f, [(r.t, r.f_c[:, 0] - r.f_d[:, 0]) for r in scaled.values()])
+    _limits(a_eq, [(r.t, e_q[name]) for name, r in scaled.items()], log=True)
+    _limits(a_f, [(r.t, e_f[name]) for name, r in scaled.items()], log=True)
     _limits(a_F, [(ref.t, ref.fault[:, jf])] + [(r.t, r.fault_hat[:, jf]) for r in scaled.values()
                                                  if not np.all(np.isnan(r.fault_hat[:, jf]))])
     _limits(a_u, [(r.t, r.tau[:, jf]) for r in scaled.values()])
-    a_eq.set_ylabel("max_j |e_q| [rad]")
-    a_f.set_ylabel("f_c - f_d [N]")
+    a_eq.set_ylabel("max over joints |q - q_d| [rad]")
+    a_f.set_ylabel("max over rows |f_c - f_d| [N]")
     a_F.set_ylabel(f"F_a{jf + 1} [N·m]")
     a_u.set_ylabel(f"u{jf + 1} [N·m]")
     for ax in axes.ravel():
@@ -280,8 +298,4 @@ def overview_figure(results: dict, path, *, scenario_name: str = "", fault_onset
         ax.set_xlabel("t [s]")
     fig.suptitle((f"{scenario_name}: " if scenario_name else "") + "overview (axes from the completed runs, "
                  f"after t = {SETTLE:g} s)", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=100)

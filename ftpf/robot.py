@@ -80,7 +80,12 @@ class Robot:
         """Validate a URDF text and build the Pinocchio models from it (``validate=False``
         only for text already validated, e.g. by :meth:`from_urdf` with the file's name)."""
         info = validate_urdf(urdf) if validate else None
-        model = pin.buildModelFromXML(urdf)
+        try:
+            model = pin.buildModelFromXML(urdf)
+        except (ValueError, RuntimeError) as exc:  # what validation does not foresee
+            raise ModelError(f"Pinocchio cannot build the model ({exc})", where=source or "<urdf>",
+                             hint="check the URDF against the specification (joint limits, "
+                                  "inertials, link names)") from None
         dirs = [os.fspath(d) for d in (package_dirs or [])]
         try:
             visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL,
@@ -220,7 +225,7 @@ class Robot:
                 raise ModelError(
                     f"mass matrix is singular at q = {np.array2string(q, precision=3)} "
                     f"(eigenvalues {np.array2string(eig, precision=3)})",
-                    where=f"robot '{self.name}'",
+                    where=(f"{self.source}, " if self.source else "") + f"robot '{self.name}'",
                     hint=f"joints {worst} move no inertia in some direction: coaxial joints with only "
                          "massless modules between them (put a link module between them), or a "
                          "joint that only turns mass lying on its axis")

@@ -7,12 +7,17 @@ Every robot entering ftpf -- a kit module, an assembly, a user URDF -- goes thro
 :func:`validate_urdf` first, which reads the XML itself (with line numbers) and raises a
 :class:`~ftpf.errors.ModelError` naming the file, the element and the value, with a hint.
 
-The numerical check of the assembled mass matrix lives in :mod:`ftpf.robot`
+Inertias are checked as physics has them: positive semi-definite with the triangle inequality
+on the principal moments, so a point mass (zero inertia) and a thin rod (one zero moment) are
+accepted. A problem on a link fixed to the base, which never enters the dynamics, is a note
+(:attr:`UrdfInfo.notes`, also logged) rather than an error. The numerical check of the
+assembled mass matrix, which still rejects a body that makes M singular, lives in :mod:`ftpf.robot`
 (:meth:`Robot.check_mass_matrix`); the dynamics property checks in :mod:`ftpf.checks`.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 from dataclasses import dataclass
@@ -23,6 +28,8 @@ from lxml import etree
 from .errors import ModelError
 
 __all__ = ["validate_urdf", "UrdfInfo", "MOVING_JOINT_TYPES"]
+
+log = logging.getLogger(__name__)
 
 #: URDF joint types that add degrees of freedom.
 MOVING_JOINT_TYPES = frozenset({"revolute", "continuous", "prismatic", "planar", "floating"})
@@ -44,6 +51,7 @@ class UrdfInfo:
     root_link: str
     moving_joints: tuple[str, ...]
     links: tuple[str, ...]
+    notes: tuple[str, ...] = ()   # legal but surprising content (also logged as warnings)
 
 
 def _where(source: str, elem) -> str:
@@ -109,18 +117,20 @@ def _check_origin(label: str, parent_elem) -> None:
         _floats(label, origin, "rpy", 3, default="0 0 0")
 
 
-def _check_inertial(label: str, link) -> float | None:
-    """Check one link's <inertial>; return its mass, or None when there is no <inertial>."""
+def _check_inertial(label: str, link) -> tuple[float | None, ModelError | None]:
+    """Check one link's <inertial>: (its mass or None when there is none, the physical problem
+    of its inertia or None). The problem is returned, not raised: on a link fixed to the base
+    it never enters the dynamics and is only a note (:func:`validate_urdf` decides)."""
     inertial = link.find("inertial")
     if inertial is None:
-        return None
-    where = _where(label, link)
+        return None, None
+    where = _where(label, link) + " <inertial>"
     _check_origin(label, inertial)
     mass_elem = inertial.find("mass")
     if mass_elem is None:
         raise ModelError("<inertial> has no <mass>", where=where, hint="add <mass value='...'/>")
     mass = float(_floats(label, mass_elem, "value", 1)[0])
-    if mass < 0:
+    if mass < 0.0:
         raise ModelError(f"negative mass {mass} kg", where=where + " <mass>",
                          hint="masses are >= 0; use 0 with zero inertia for a virtual link")
     inertia_elem = inertial.find("inertia")
@@ -134,22 +144,25 @@ def _check_inertial(label: str, link) -> float | None:
                         [vals["ixz"], vals["iyz"], vals["izz"]]])
     if mass == 0.0:
         if np.any(inertia != 0.0):
-            raise ModelError("zero mass carrying a non-zero rotational inertia "
-                             f"{_fmt_inertia(vals)}", where=where + " <inertia>",
-                             hint="a massless virtual link must have zero inertia; give it a mass")
-        return mass
+            return mass, ModelError("zero mass carrying a non-zero rotational inertia "
+                                    f"{_fmt_inertia(vals)}", where=where + " <inertia>",
+                                    hint="a massless virtual link must have zero inertia; give it a mass")
+        return mass, None
+    # physics: the rotational inertia of a mass distribution is positive semi-definite and its
+    # principal moments obey the triangle inequality; a point mass (all zero) and a thin rod
+    # (one zero moment) are such distributions
     eig = np.linalg.eigvalsh(inertia)
-    if eig[0] <= 0.0:
-        raise ModelError(f"inertia {_fmt_inertia(vals)} is not positive definite "
-                         f"(principal moments {np.array2string(eig, precision=4)})",
-                         where=where + " <inertia>",
-                         hint="a body with mass needs three positive principal moments")
-    tol = TRIANGLE_RTOL * eig.sum()
+    tol = TRIANGLE_RTOL * max(float(np.abs(eig).sum()), np.finfo(float).tiny)
+    if eig[0] < -tol:
+        return mass, ModelError(f"inertia {_fmt_inertia(vals)} is not positive semi-definite "
+                                f"(principal moments {np.array2string(eig, precision=4)})",
+                                where=where + " <inertia>",
+                                hint="principal moments are >= 0 (zero for a point mass or along a thin rod)")
     if eig[0] + eig[1] < eig[2] - tol:
-        raise ModelError(f"inertia {_fmt_inertia(vals)} breaks the triangle inequality: "
-                         f"{eig[0]:.4g} + {eig[1]:.4g} < {eig[2]:.4g}", where=where + " <inertia>",
-                         hint="no mass distribution has these principal moments")
-    return mass
+        return mass, ModelError(f"inertia {_fmt_inertia(vals)} breaks the triangle inequality: "
+                                f"{eig[0]:.4g} + {eig[1]:.4g} < {eig[2]:.4g}", where=where + " <inertia>",
+                                hint="no mass distribution has these principal moments")
+    return mass, None
 
 
 def _fmt_inertia(vals: dict) -> str:
@@ -181,6 +194,7 @@ def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
 
     links: dict[str, etree._Element] = {}
     masses: dict[str, float | None] = {}
+    problems: dict[str, ModelError | None] = {}
     for link in root.findall("link"):
         lname = link.get("name")
         if not lname:
@@ -189,7 +203,7 @@ def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
             raise ModelError(f"link '{lname}' defined twice", where=_where(label, link),
                              hint="link names must be unique")
         links[lname] = link
-        masses[lname] = _check_inertial(label, link)
+        masses[lname], problems[lname] = _check_inertial(label, link)
     if not links:
         raise ModelError("no <link> element", where=label, hint="a robot needs at least one link")
 
@@ -239,7 +253,18 @@ def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
                                      where=where + " <axis>",
                                      hint="give the direction of the joint axis, e.g. '0 0 1'")
         limit = joint.find("limit")
+        if limit is None and jtype in ("revolute", "prismatic"):
+            raise ModelError(f"{jtype} joint without <limit>", where=where,
+                             hint="URDF asks a revolute or prismatic joint for <limit effort='N·m' "
+                                  "velocity='rad/s' lower='..' upper='..'/>; a joint with no range "
+                                  "is type='continuous'")
         if limit is not None:
+            for attr, unit in (("effort", "N·m or N"), ("velocity", "rad/s or m/s")):
+                value = float(_floats(label, limit, attr, 1, default="0")[0])
+                if value < 0.0:
+                    raise ModelError(f"negative {attr} limit {attr}='{limit.get(attr)}'",
+                                     where=where + " <limit>",
+                                     hint=f"a {attr} limit is a magnitude >= 0, in {unit}")
             lower = float(_floats(label, limit, "lower", 1, default="0")[0])
             upper = float(_floats(label, limit, "upper", 1, default="0")[0])
             if lower > upper:
@@ -267,10 +292,28 @@ def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
         raise ModelError(f"the links form {len(roots)} separate trees (roots {roots[:6]})",
                          where=label, hint="join every link to the root through a joint")
 
+    notes = []
+    for lname, problem in problems.items():
+        if problem is None:
+            continue
+        if not _fixed_to_base(lname, parent_of, joint_types):
+            raise problem
+        notes.append(f"{problem.where}: {problem.what}; accepted, since link '{lname}' is fixed "
+                     "to the base and never enters the dynamics")
+        log.warning(notes[-1])
     if require_mass:
         _check_mass_downstream(label, links, masses, children, parent_of, joint_types, moving)
     return UrdfInfo(name=name, root_link=roots[0], moving_joints=tuple(moving),
-                    links=tuple(links))
+                    links=tuple(links), notes=tuple(notes))
+
+
+def _fixed_to_base(link: str, parent_of: dict, joint_types: dict) -> bool:
+    """True when every joint between ``link`` and the root is fixed."""
+    while link in parent_of:
+        link, joint = parent_of[link]
+        if joint_types[joint] != "fixed":
+            return False
+    return True
 
 
 def _check_mass_downstream(label, links, masses, children, parent_of, joint_types, moving):

@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("dask.distributed")
 
-from ftpf.campaign import (METRIC_COLUMNS, campaign_from_dict, expand, load_campaign, read_table,
+from ftpf.campaign import (METRIC_COLUMNS, campaign_from_dict, expand, load_campaign, load_table, read_table,
                            run_campaign, scenario_of)
 from ftpf.campaign.report import summarize, write_report
 from ftpf.cli import main
@@ -94,7 +96,7 @@ def test_fault_axes_set_every_fault_of_the_run():
     ('base = "paper-a"\nseeds = 0', "seeds = 0"),
     ('base = "nowhere"', "scenario file not found"),
     ('[axes]\n"controller.kind" = ["adp"]', "no base scenario"),
-    ('base = "paper-a"\n[axes]\n"noise.v" = [-1.0]', "negative standard deviation"),
+    ('base = "paper-a"\n[axes]\n"noise.v" = [-1.0]', r"noise\.v = -1\.0 is out of range: it must be >= 0"),
 ])
 def test_bad_campaign_fails_before_running_naming_the_field(tmp_path, text, msg):
     path = _write(tmp_path, text)
@@ -111,11 +113,36 @@ def test_bad_campaign_on_the_command_line(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------ on a LocalCluster
-def test_four_runs_on_two_workers_table_report_figures(tmp_path):
+def test_four_runs_on_two_workers_table_report_figures(tmp_path, capsys, monkeypatch):
+    import dask.distributed
+
+    clusters, real = [], dask.distributed.LocalCluster
+
+    def recording(**kw):
+        clusters.append(real(**kw))
+        return clusters[-1]
+
+    monkeypatch.setattr(dask.distributed, "LocalCluster", recording)
     path = _write(tmp_path, SMALL.replace("seeds = 2", "seeds = 2\nsave_results = true"))
     out = tmp_path / "out"
-    outcome = run_campaign(path, out, workers=2, progress=False)
+    outcome = run_campaign(path, out, workers=2)  # progress on, stderr is not a terminal here
     assert outcome.complete and outcome.ran == 4 and outcome.workers == 2
+    # the dashboard on this machine only, and where it is (or why there is none) said once at the start
+    (cluster,) = clusters
+    assert cluster.scheduler.http_server.address == "127.0.0.1"
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("small: 4 of 4 runs on 2 worker(s)")
+    assert sum(line.startswith("Dask dashboard: ") for line in err) == 1 and err[1].startswith("Dask dashboard: ")
+    assert (err[1] == f"Dask dashboard: {outcome.dashboard}" and outcome.dashboard.startswith("http://127.0.0.1:")
+            or "bokeh is not installed" in err[1] and not outcome.dashboard)
+    # plain progress lines, one per run (4 runs: 5 % is less than a run), the last one complete
+    lines = [line for line in err if re.match(r"small: \d/4 runs \(\d+%\), [\d.]+ s elapsed", line)]
+    assert [line.split("/")[0] for line in lines] == ["small: 1", "small: 2", "small: 3", "small: 4"]
+    assert lines[-1].endswith("0 diverged, 0 error")
+    # the table as numpy arrays, written when the campaign ends
+    table = load_table(out)
+    assert (out / "table.npz").is_file() and len(table["run_id"]) == 4
+    assert table["joint_max_post"].dtype == float and table["controller"].dtype.kind == "U"
     rows = read_table(out / "table.csv")
     assert len(rows) == 4 and {r["status"] for r in rows} == {"ok"}
     assert len({r["worker"] for r in rows}) >= 1
@@ -135,10 +162,18 @@ def test_four_runs_on_two_workers_table_report_figures(tmp_path):
     assert "4 of 4 runs" in text and "## By controller.kind" in text
     assert (out / "figures" / "heatmap.png").stat().st_size > 1000
     assert (out / "figures" / "boxplot_fault_kind.png").stat().st_size > 1000
-    summary = {(s["axis"], s["value"]): s for s in summarize(rows, ["controller.kind"])}
-    assert summary[("controller.kind", "adp")]["success_rate"] == 1.0
-    assert summary[("controller.kind", "baseline")]["lock_time_median"] != summary[
-        ("controller.kind", "adp")]["lock_time_median"]
+    summary = {(s["axis"], s["value"], s["controller"]): s for s in summarize(rows, ["controller.kind", "faults"])}
+    assert summary[("controller.kind", "adp", "adp-corrected")]["success_rate"] == 1.0
+    assert summary[("controller.kind", "baseline", "baseline")]["lock_time_median"] != summary[
+        ("controller.kind", "adp", "adp-corrected")]["lock_time_median"]
+    # per controller on the other axes too: the fault's line is two lines, with their own medians
+    fault = rows[0]["faults"]
+    medians = {c: summary[("faults", fault, c)]["joint_error_median"] for c in ("adp-corrected", "baseline")}
+    for c, median in medians.items():
+        assert median == pytest.approx(float(np.median([float(r["joint_max_post"]) for r in rows
+                                                         if r["controller"] == c])))
+    assert medians["adp-corrected"] != medians["baseline"]
+    assert ("faults", fault, "adp-corrected") in summary and len([k for k in summary if k[0] == "faults"]) == 2
 
 
 def test_interrupted_campaign_resumed_gives_every_row_once(tmp_path):
@@ -172,16 +207,21 @@ def test_diverging_and_raising_runs_are_rows_with_their_message(tmp_path):
     assert all(r["message"].startswith("SimulationError: ") and "diverged at t = " in r["message"]
                for r in by_status["error"]), [r["message"] for r in by_status["error"]]
     assert all(float(r["sim_time"]) < 0.1 for r in by_status["diverged"])
+    assert outcome.diverged == 2 and outcome.errors == 2
     assert "Runs that did not complete" in write_report(out).read_text()
+    # the messages (commas and all) come back whole from the numpy table
+    assert list(load_table(out)["message"]) == [r["message"] for r in rows]
+    assert list(load_table(out / "table.csv")["message"]) == [r["message"] for r in rows]
 
 
 def test_cli_campaign_with_progress_off(tmp_path, capsys):
     path = _write(tmp_path, SMALL.replace("seeds = 2", "seeds = 1"))
     out = tmp_path / "out"
     assert main(["campaign", str(path), "--workers", "2", "--out", str(out), "-q", "--no-plots"]) == 0
-    printed = capsys.readouterr().out
-    assert "2 of 2 in" in printed and (out / "report.md").is_file()
+    captured = capsys.readouterr()
+    assert "2 of 2 in" in captured.out and (out / "report.md").is_file() and (out / "table.npz").is_file()
     assert not (out / "figures").exists()
+    assert "Dask dashboard" not in captured.err and "runs (" not in captured.err  # -q: no progress
 
 
 def _dask_cli(*args, **kw):
@@ -190,7 +230,7 @@ def _dask_cli(*args, **kw):
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **kw)
 
 
-def test_real_cluster_through_scheduler_address(tmp_path):
+def test_real_cluster_through_scheduler_address(tmp_path, capsys):
     sched_file = tmp_path / "scheduler.json"
     scheduler = _dask_cli("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                           "--scheduler-file", str(sched_file))
@@ -204,8 +244,12 @@ def test_real_cluster_through_scheduler_address(tmp_path):
         worker = _dask_cli("worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard")
         path = _write(tmp_path, SMALL.replace("seeds = 2", "seeds = 1").replace('"baseline"]', '"baseline"]\n'))
         out = tmp_path / "out"
-        code = main(["campaign", str(path), "--scheduler", address, "--out", str(out), "-q", "--no-plots"])
+        code = main(["campaign", str(path), "--scheduler", address, "--out", str(out), "--no-plots"])
         assert code == 0
+        err = capsys.readouterr().err
+        assert re.search(rf"runs on \d+ worker\(s\) of the scheduler {re.escape(address)}", err)
+        assert "Dask dashboard: none (the scheduler was started without one)" in err  # --no-dashboard
+        assert "2/2 runs (100%)" in err
         rows = read_table(out / "table.csv")
         assert len(rows) == 2 and {r["status"] for r in rows} == {"ok"}
         assert all(set(METRIC_COLUMNS) <= set(r) for r in rows)
@@ -229,13 +273,16 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name", sorted(p.name for p in (REPO / "examples" / "campaigns").glob("*.toml")))
-def test_shipped_campaigns_validate(name):
+def test_shipped_campaigns_validate(name, caplog):
     from ftpf.campaign import validate
 
     c = load_campaign(REPO / "examples" / "campaigns" / name)
     runs = expand(c)
     assert runs
-    validate(c, runs)
+    with caplog.at_level("WARNING"):
+        validate(c, runs)
+    # the check builds a few ticks of each run: its faults' later onsets are no warning
+    assert not [r.getMessage() for r in caplog.records if "never fire" in r.getMessage()]
 
 
 def test_campaign_killed_by_ctrl_c_keeps_its_rows_and_resumes(tmp_path):

@@ -29,9 +29,75 @@ def test_console_script_help():
     assert res.returncode == 0 and "assemble" in res.stdout and "check" in res.stdout
 
 
+def _python(code: str, **env) -> subprocess.CompletedProcess:
+    import os
+
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**os.environ, **env})
+
+
+def test_import_is_light_and_names_resolve_on_use():
+    """``import ftpf`` (and so ``ftpf --help``) loads none of the heavy dependencies; each
+    public name imports its module when first used (the time is in benchmarks/bench_import.py)."""
+    res = _python("import sys, ftpf; heavy = ('pinocchio', 'numba', 'yourdfpy', 'trimesh', 'matplotlib', "
+                  "'meshcat', 'dask'); print(sorted(m for m in heavy if m in sys.modules)); "
+                  "import ftpf.cli; print(sorted(m for m in heavy if m in sys.modules)); "
+                  "print(ftpf.Robot.__module__, ftpf.simulate.__module__, all(hasattr(ftpf, n) for n in ftpf.__all__))")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split("\n")[:3] == ["[]", "[]", "ftpf.robot ftpf.closed_loop True"]
+    res = subprocess.run([sys.executable, "-m", "ftpf", "--version"], capture_output=True, text=True)
+    assert res.returncode == 0 and res.stdout.startswith("ftpf ")
+
+
+def test_compile_notice_only_when_a_kernel_compiles(tmp_path):
+    """With an empty cache folder the first kernel compile says so on stderr, once; with the
+    kernel cached, nothing is said."""
+    code = ("import numpy as np; from ftpf.compiled import linalg; "
+            "linalg.dot(np.ones(3), np.ones(3)); linalg.mv_to(np.eye(2), np.ones(2), np.zeros(2))")
+    first = _python(code, NUMBA_CACHE_DIR=str(tmp_path))
+    assert first.returncode == 0, first.stderr
+    assert first.stderr.count("ftpf: compiling the kernels once") == 1
+    assert str(tmp_path) in first.stderr
+    again = _python(code, NUMBA_CACHE_DIR=str(tmp_path))
+    assert again.returncode == 0 and "compiling" not in again.stderr
+
+
+def test_the_kernel_cache_is_keyed_by_the_kernels_sources_only():
+    """Every module that defines a kernel is hashed, with what it imports; the command line,
+    figures, viewer, reports and campaigns are not (a change there recompiles nothing)."""
+    import re
+
+    from ftpf.compiled.jit import kernel_sources
+
+    from .conftest import REPO
+
+    sources = {p.relative_to(REPO).as_posix() for p in kernel_sources()}
+    defining = {p.relative_to(REPO).as_posix() for p in (REPO / "ftpf").rglob("*.py")
+                if re.search(r"^@(inline_)?kernel", p.read_text(), re.M)}
+    assert defining and defining <= sources
+    assert {"ftpf/dynamics.py", "ftpf/errors.py", "ftpf/compiled/jit.py"} <= sources
+    for outside in ("ftpf/cli.py", "ftpf/plotting.py", "ftpf/visualization.py", "ftpf/report.py",
+                    "ftpf/campaign/runner.py", "ftpf/__init__.py"):
+        assert outside not in sources
+
+
 def test_bad_assembly_gives_one_line_error(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text('modules = ["base", "joint_z", "link_1m"]\n')
     assert main(["assemble", str(bad)]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "no tool" in err and "Traceback" not in err
+
+
+def test_check_refuses_to_check_nothing(capsys):
+    import pytest
+
+    from ftpf.checks import check_dynamics
+    from ftpf.cli import load_robot
+    from ftpf.errors import DimensionError
+
+    with pytest.raises(SystemExit) as info:
+        main(["check", "planar_3", "--samples", "0"])
+    assert info.value.code == 2 and "--samples: 0 is not >= 1" in capsys.readouterr().err
+    with pytest.raises(DimensionError, match="at least one state"):
+        check_dynamics(load_robot("planar_3"), samples=0)

@@ -79,7 +79,7 @@ def test_zero_noise_draws_nothing(paper_a):
 
 @pytest.mark.parametrize("over,msg", [
     ({"noise.q": [0.1, 0.2, 0.3]}, "noise.q has 3 values"),
-    ({"noise.f_c": -1.0}, "negative standard deviation"),
+    ({"noise.f_c": -1.0}, "noise.f_c = -1.0 is out of range: it must be >= 0"),
 ])
 def test_bad_noise_fails_naming_the_field(over, msg):
     with pytest.raises(ScenarioError, match=msg):

@@ -77,3 +77,35 @@ def test_every_joint_and_the_names_of_an_own_scenario(monkeypatch, tmp_path):
     _, names = _drawn(monkeypatch, runs, tmp_path, config="")
     assert {"torque_joint1.png", "torque_joint2.png", "torque_joint3.png", "overview.png", "fault.png"} <= set(names)
     assert not any(n.startswith("fig") for n in names)
+
+
+def test_every_axis_has_a_unit(monkeypatch, paper_b_runs, tmp_path):
+    seen, _ = _drawn(monkeypatch, paper_b_runs, tmp_path, config="b")
+    labels = [ylabel for axes in seen.values() for ylabel, _, _ in axes]
+    assert labels and all(label.endswith("]") and "[" in label for label in labels), labels
+
+
+def test_overview_shows_every_run_on_log_error_axes(monkeypatch, paper_b_runs, tmp_path):
+    """The overview's error panels are logarithmic (the controllers differ by decades) and
+    scaled from the completed runs; its fault panel draws the scenario's fault."""
+    from ftpf import metrics
+
+    drawn = {}
+    save = plotting._save
+
+    def record(fig, path, dpi):
+        drawn["axes"] = [(ax.get_ylabel(), ax.get_yscale(), ax.get_ylim(),
+                          {ln.get_label(): ln.get_ydata() for ln in ax.get_lines()}) for ax in fig.axes]
+        return save(fig, path, dpi)
+
+    monkeypatch.setattr(plotting, "_save", record)
+    path = plotting.overview_figure(paper_b_runs, tmp_path / "overview.png", fault_onset=0.6)
+    assert path.stat().st_size > 1000 and not list(tmp_path.glob(".*.tmp"))
+    (l_eq, s_eq, (lo, hi), eq), (_, s_f, _, _), (_, _, _, fault), (l_u, _, _, _) = drawn["axes"]
+    assert s_eq == s_f == "log" and l_eq.endswith("[rad]") and l_u.endswith("[N·m]")
+    assert set(eq) >= set(paper_b_runs) - {"adp-paper"} and any("diverged" in k for k in eq)
+    settled = {k: r.t >= plotting.SETTLE for k, r in paper_b_runs.items() if r.success}
+    top = max(np.max(np.abs(metrics.joint_error(paper_b_runs[k]))[m]) for k, m in settled.items())
+    assert hi == pytest.approx(2.0 * top)  # the diverged paper-mode run does not set the axis
+    ref = paper_b_runs["baseline"]
+    np.testing.assert_array_equal(fault["actual F_a1"], ref.fault[:, 0])

@@ -17,7 +17,7 @@ from ftpf.scenario import paper_scenario, scenario_to_dict, shipped_scenarios
 
 def test_run_writes_every_file(tmp_path, capsys):
     out = tmp_path / "a"
-    assert main(["run", "paper-a", "--duration", "0.3", "--out", str(out), "-q"]) == 0
+    assert main(["run", "paper-a", "--duration", "0.3", "--out", str(out), "-q", "--compare"]) == 0
     text = capsys.readouterr().out
     assert "adp-corrected" in text and "report.md" in text
     for stem in ("adp-paper", "adp-corrected", "adp-ftc", "baseline"):
@@ -54,6 +54,65 @@ def test_run_b_numbers_its_figures_13_to_21_and_respects_options(tmp_path):
     assert not (out2 / "figures").exists() and (out2 / "baseline.npz").is_file()
 
 
+def test_run_honours_the_file_and_reports_measured_numbers_off_the_paper(tmp_path, capsys):
+    """Plain ``ftpf run FILE`` runs the file's controller only; a scenario that is not the
+    paper's gets a report of measured metrics, not the paper's claims; the Regenerate line is
+    the command as given."""
+    scenario = ftpf.load_scenario("planar-3-wall")
+    stem = "baseline" if scenario.controller.kind == "baseline" else f"adp-{scenario.controller.mode}"
+    out = tmp_path / "p3"
+    words = ["run", "planar-3-wall", "--duration", "0.3", "--out", str(out), "-q", "--no-plots"]
+    assert main(words) == 0
+    text = capsys.readouterr().out
+    assert "note:" not in text
+    assert sorted(p.name for p in out.glob("*.npz")) == [f"{stem}.npz"]
+    md = (out / "report.md").read_text()
+    assert md.startswith("# planar-3-wall: measured") and "paper's claims" not in md
+    assert f"| metric | {stem} |" in md and "(holds)" not in md and "(fails)" not in md
+    assert f"Regenerate: `ftpf {' '.join(words)}`" in md
+    # every table row has as many cells as the header (no bar in a metric's name splits it)
+    rows = [line for line in md.splitlines() if line.startswith("| ")]
+    assert len({line.replace("\\|", "").count("|") for line in rows}) == 1
+    report = json.loads((out / "report.json").read_text())
+    assert "claims" not in report and {r["metric"] for r in report["measured"]} >= {"status"}
+
+    out2 = tmp_path / "other"
+    assert main(["run", "planar-3-wall", "--duration", "0.1", "--out", str(out2), "-q", "--no-plots",
+                 "--mode", "ftc"]) == 0
+    assert f"note: the file's controller is {stem}; running adp-ftc" in capsys.readouterr().out
+    assert sorted(p.name for p in out2.glob("*.npz")) == ["adp-ftc.npz"]
+
+
+def test_global_flags_work_anywhere():
+    from ftpf.cli import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["-v", "run", "paper-a"]).verbose is True
+    assert parser.parse_args(["run", "paper-a", "-v"]).verbose is True
+    assert parser.parse_args(["check", "planar_3", "--verbose"]).verbose is True
+    assert parser.parse_args(["run", "paper-a"]).verbose is False
+
+
+@pytest.mark.parametrize("name", ["paper-a", "spatial-6-circle"])
+def test_console_table_is_a_table_for_any_size(name):
+    """One line per run and the same columns whatever n; numbers in significant digits."""
+    from ftpf import metrics
+    from ftpf.report import console_table, format_number
+
+    base = ftpf.load_scenario(name, overrides={"simulation.duration": 0.2})
+    results = {stem: ftpf.simulate(ftpf.with_overrides(base, {"controller.kind": kind,
+                                                              "controller.mode": mode}))
+               for stem, kind, mode in [("adp-ftc", "adp", "ftc"), ("baseline", "baseline", "corrected")]}
+    table = console_table(results, onset=0.0).splitlines()
+    assert len(table) == 1 + len(results)
+    assert all(len(line) < 120 for line in table)
+    for line, (stem, r) in zip(table[1:], results.items()):
+        assert line.startswith(stem)
+        worst = metrics.max_joint_error(r, metrics.POST_FAULT_DELAY)
+        assert format_number(float(worst.max())) in line.split()
+    assert format_number(4.49e-4) == "0.000449" and format_number([1e-7, 2.0]) == "[1e-07, 2]"
+
+
 def test_help(capsys):
     with pytest.raises(SystemExit) as info:
         main(["run", "--help"])
@@ -85,7 +144,7 @@ def test_an_override_changes_exactly_one_field():
 
 
 @pytest.mark.parametrize("overrides,message", [
-    ({"simulation.duration": -1.0}, "simulation.duration = -1.0 must be positive"),
+    ({"simulation.duration": -1.0}, "simulation.duration = -1.0 is out of range: it must be > 0"),
     ({"controller.kind": "pid"}, "unknown controller kind 'pid'"),
     ({"controller.adp.k_eq": [1.0, 2.0, 3.0]}, "controller.adp.k_eq has 3 values, the robot has nv = 2"),
     ({"controller.adp.k_eq": "high"}, "controller.adp.k_eq = 'high' must be a number"),

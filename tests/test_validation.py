@@ -47,7 +47,7 @@ BAD = {
     "zero mass with inertia": (urdf(INERTIAL.format(m=0, ixx=0.01, iyy=0.08, izz=0.08, ixy=0)),
                                "zero mass carrying a non-zero rotational inertia"),
     "indefinite inertia": (urdf(INERTIAL.format(m=1, ixx=0.01, iyy=0.08, izz=0.08, ixy=0.5)),
-                           "not positive definite"),
+                           "not positive semi-definite"),
     "triangle inequality": (urdf(INERTIAL.format(m=1, ixx=0.01, iyy=0.01, izz=0.08, ixy=0)),
                             "triangle inequality"),
     "no mass downstream": (urdf(INERTIAL.format(m=0, ixx=0, iyy=0, izz=0, ixy=0)), "carries no mass"),
@@ -63,6 +63,14 @@ BAD = {
                          '<joint name="jb" type="fixed"><parent link="b"/><child link="a"/></joint>'),
               "form a cycle"),
     "lower above upper": (urdf(limit='lower="2" upper="-2"'), "lower limit 2.0 is above upper limit -2.0"),
+    "negative effort": (urdf().replace('effort="10" velocity="1"/></joint>\n  \n', 'effort="-5" velocity="1"/></joint>\n  \n'),
+                        "negative effort limit effort='-5'"),
+    "negative velocity": (urdf().replace('effort="10" velocity="1"/></joint>\n  \n', 'effort="10" velocity="-1"/></joint>\n  \n'),
+                          "negative velocity limit velocity='-1'"),
+    "revolute without limit": (urdf().replace('<limit lower="-3" upper="3" effort="10" velocity="1"/></joint>\n  \n',
+                                              '</joint>\n  \n'), "revolute joint without <limit>"),
+    "point mass on the axis": (urdf(INERTIAL.format(m=1, ixx=0, iyy=0, izz=0, ixy=0).replace('xyz="0.5 0 0"', 'xyz="0 0 0"')),
+                               "mass matrix is singular"),
 }
 
 
@@ -92,6 +100,36 @@ def test_error_names_file_element_and_line(tmp_path):
         ftpf.Robot.from_urdf(path)
     msg = str(info.value)
     assert str(path) in msg and "<link name='link2'>" in msg and "line 5" in msg and "Hint:" in msg
+
+
+def test_every_bad_case_breaks_the_reference_urdf():
+    """The cases above differ from the valid URDF (a replace that matched nothing would test it)."""
+    assert all(text != urdf() for text, _ in BAD.values())
+
+
+@pytest.mark.parametrize("inertial", [
+    INERTIAL.format(m=1, ixx=0, iyy=0, izz=0, ixy=0),        # a point mass off the axis
+    INERTIAL.format(m=1, ixx=0, iyy=0.08, izz=0.08, ixy=0),  # a thin rod along x
+    INERTIAL.format(m=1, ixx=0.04, iyy=0.04, izz=0.08, ixy=0),  # a flat disc: the equality case
+])
+def test_physical_inertias_are_accepted(inertial):
+    robot = ftpf.Robot.from_urdf_string(urdf(inertial))
+    assert robot.nv == 2
+
+
+def test_a_bad_inertia_fixed_to_the_base_is_a_note(caplog):
+    """A link that never moves never enters the dynamics (tiago's antenna, off by 1e-8)."""
+    from ftpf.validation import validate_urdf
+
+    bad = INERTIAL.format(m=1, ixx=0.01, iyy=0.08, izz=0.08, ixy=0.5)
+    extra = (f'<link name="sensor">{bad}</link>'
+             '<joint name="js" type="fixed"><parent link="world_link"/><child link="sensor"/></joint>')
+    info = validate_urdf(urdf(extra=extra))
+    assert len(info.notes) == 1 and "sensor" in info.notes[0] and "never enters the dynamics" in info.notes[0]
+    assert "sensor" in caplog.text
+    moving = extra.replace('<parent link="world_link"/>', '<parent link="link2"/>')
+    with pytest.raises(ModelError, match="not positive semi-definite"):
+        validate_urdf(urdf(extra=moving))
 
 
 def test_massless_virtual_link_with_zero_inertia_is_valid():

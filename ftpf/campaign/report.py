@@ -1,15 +1,26 @@
-"""What a campaign's table says: a summary per axis value, figures and ``report.md``.
+"""What a campaign's table says: a summary per controller and axis value, figures and ``report.md``.
 
 Everything is computed from ``table.csv`` (and ``campaign.json``) alone, so it can be redrawn
-at any time, also for an unfinished campaign (``ftpf campaign FILE --report-only``):
+at any time, also for an unfinished campaign (``ftpf campaign FILE --report-only``). Every
+statistic is per controller (the table's ``controller`` column: the kind and, for ADP, the
+mode, e.g. ``adp-ftc``, ``adp-corrected``, ``baseline``), whether or not the campaign sweeps
+the controller: rows of different controllers are never pooled.
 
-* ``summary.csv``: for every axis and every value of it, over the rows with that value: runs,
-  success rate, median and max of the post-fault max joint error and force error (pre-fault
-  for runs without a fault), median fault-lock time and the share of runs whose estimate
-  locks;
-* ``figures/heatmap.png``: the median of the campaign's metric over two axes;
+* ``summary.csv``: for every axis, every value of it and every controller, over the rows
+  with that value and controller: runs, success rate, median and max of the post-fault max
+  joint error (rad) and force error (N; pre-fault for runs without a fault), median
+  fault-lock time (s) and the share of runs whose estimate locks (6 significant digits, an
+  empty cell for a statistic with no run to take it over);
+* ``figures/heatmap_CONTROLLER.png``: the median of the campaign's metric over two axes, one
+  figure per controller (a single ``figures/heatmap.png`` when the heat map's axes already
+  separate the controllers, e.g. an axis ``controller``);
 * ``figures/boxplot_fault_kind.png``: the metric per fault kind, one box per controller;
+* ``table.npz``: the table as numpy arrays (:func:`~ftpf.campaign.table.load_table`);
 * ``report.md``: counts by status, the summary tables, the figures and the failed runs.
+
+Figures carry full tick labels (long ones wrapped), units on every value axis and colour bar,
+and the metric and controller in their title; they are written atomically (a temporary file
+in the same folder, then a rename), so an interrupted report never leaves a broken PNG.
 """
 
 from __future__ import annotations
@@ -18,19 +29,34 @@ import csv
 import io
 import json
 import math
-import os
+import re
 from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write_text
+from .._io import atomic_write, atomic_write_text
 from ..errors import CampaignError
-from .table import TABLE, read_table
+from .spec import METRIC_UNITS
+from .table import TABLE, _cell, read_table, write_npz
 
-__all__ = ["summarize", "write_report", "numeric"]
+__all__ = ["summarize", "write_report", "numeric", "SUMMARY_COLUMNS", "AXIS_UNITS"]
 
-SUMMARY_COLUMNS = ("axis", "value", "runs", "success_rate", "joint_error_median", "joint_error_max",
+SUMMARY_COLUMNS = ("axis", "value", "controller", "runs", "success_rate", "joint_error_median", "joint_error_max",
                    "force_error_median", "force_error_max", "lock_time_median", "locked_rate")
+
+#: Units of the swept scenario keys that have one, for the figures' axis labels (the other
+#: axes are categories: fault tables, controllers, scenarios).
+AXIS_UNITS = {
+    "faults.onset": "s", "faults.end": "s", "faults.value": "N·m", "faults.bias": "N·m", "faults.rate": "N·m/s",
+    "faults.limit": "N·m", "faults.amplitude": "N·m", "faults.omega": "rad/s", "faults.phase": "rad",
+    "faults.on_time": "s", "faults.off_time": "s", "faults.kappa": "1", "faults.joint": "0-based index",
+    "noise.q": "rad", "noise.v": "rad/s", "noise.f_c": "N", "noise.initial_offset": "rad", "noise.mass_error": "1",
+    "filter.q": "Hz", "filter.v": "Hz", "filter.f_c": "Hz",
+    "simulation.duration": "s", "simulation.control_rate": "Hz", "simulation.max_torque": "N·m",
+    "reference.f_d": "N", "reference.initial_offset": "rad", "reference.path_size": "m",
+    "reference.path_omega": "rad/s", "controller.model_mass_error": "1",
+    "controller.adp.k_deq": "s", "controller.adp.k_eq": "1",
+}
 
 
 def numeric(row: dict, column: str) -> float:
@@ -53,28 +79,34 @@ def _stat(values, fn) -> float:
 
 
 def summarize(rows: list[dict], axes: list[str]) -> list[dict]:
-    """One line per (axis, value): see the module docstring. Diverged and failed runs count in
-    the success rate; their errors count in the max only when they were measured."""
+    """One line per (axis, value, controller), in that order (the controllers of one value
+    next to each other): see the module docstring. The axes are ``axes`` and then
+    ``controller`` and ``fault_kind``. Diverged and failed runs count in the success rate;
+    their errors count in the max only when they were measured."""
     axes = [*axes, *(c for c in ("controller", "fault_kind") if c not in axes)]
+    controllers = list(dict.fromkeys(row.get("controller", "") for row in rows))
     out = []
     for axis in axes:
         values = list(dict.fromkeys(row.get(axis, "") for row in rows))
         for value in values:
-            group = [row for row in rows if row.get(axis, "") == value]
-            ok = [row for row in group if row["status"] == "ok"]
-            # runs with a fault and a fault estimate (the baseline has none)
-            locks = [numeric(row, "fault_lock_time") for row in ok
-                     if row["fault_kind"] != "none" and not math.isnan(numeric(row, "fault_rms_error"))]
-            out.append({
-                "axis": axis, "value": value, "runs": len(group),
-                "success_rate": len(ok) / len(group),
-                "joint_error_median": _stat([_error(r, "joint") for r in ok], np.median),
-                "joint_error_max": _stat([_error(r, "joint") for r in group], np.max),
-                "force_error_median": _stat([_error(r, "force") for r in ok], np.median),
-                "force_error_max": _stat([_error(r, "force") for r in group], np.max),
-                "lock_time_median": _stat(locks, np.median),
-                "locked_rate": (sum(not math.isnan(v) for v in locks) / len(locks)) if locks else math.nan,
-            })
+            for controller in controllers:
+                group = [row for row in rows if row.get(axis, "") == value and row.get("controller", "") == controller]
+                if not group:
+                    continue
+                ok = [row for row in group if row["status"] == "ok"]
+                # runs with a fault and a fault estimate (the baseline has none)
+                locks = [numeric(row, "fault_lock_time") for row in ok
+                         if row["fault_kind"] != "none" and not math.isnan(numeric(row, "fault_rms_error"))]
+                out.append({
+                    "axis": axis, "value": value, "controller": controller, "runs": len(group),
+                    "success_rate": len(ok) / len(group),
+                    "joint_error_median": _stat([_error(r, "joint") for r in ok], np.median),
+                    "joint_error_max": _stat([_error(r, "joint") for r in group], np.max),
+                    "force_error_median": _stat([_error(r, "force") for r in ok], np.median),
+                    "force_error_max": _stat([_error(r, "force") for r in group], np.max),
+                    "lock_time_median": _stat(locks, np.median),
+                    "locked_rate": (sum(not math.isnan(v) for v in locks) / len(locks)) if locks else math.nan,
+                })
     return out
 
 
@@ -84,54 +116,120 @@ def _fmt(value) -> str:
     return str(value)
 
 
+# ---------------------------------------------------------------------------- figures
 def _savefig(fig, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    os.replace(tmp, path)
-    return path
+    """Save atomically: a temporary file in the same folder, synced, then renamed."""
+    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
 
 
-def _heatmap(rows, axes, metric, path: Path):
+def _wrap(text: str, width: int = 20) -> str:
+    """``text`` on lines of about ``width`` characters, broken after '(', ',', '+', '_' or a
+    space (a long label is never cut: joining the lines gives it back)."""
+    lines, line = [], ""
+    for token in re.findall(r"[^(,+_ ]+[(,+_ ]?|[(,+_ ]", text):
+        if line and len(line) + len(token) > width:
+            lines.append(line)
+            line = ""
+        line += token
+    return "\n".join([*lines, line])
+
+
+#: The text of a heat-map cell without a successful run.
+NO_RUN = "no ok run"
+
+
+def _unit(metric: str) -> str:
+    return METRIC_UNITS.get(metric, "")
+
+
+def _with_unit(name: str, unit: str) -> str:
+    return f"{name} [{unit}]" if unit else name
+
+
+def _axis_label(key: str) -> str:
+    return _with_unit(key, AXIS_UNITS.get(key, ""))
+
+
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text) or "none"
+
+
+def _heatmaps(rows, axes, metric, folder: Path) -> list[Path]:
+    """The heat maps of ``metric`` over the two axes: one per controller, or one in all when
+    every cell holds the rows of a single controller."""
     ax_x, ax_y = axes
-    xs = list(dict.fromkeys(r[ax_x] for r in rows))
-    ys = list(dict.fromkeys(r[ax_y] for r in rows))
+    xs = list(dict.fromkeys(r.get(ax_x, "") for r in rows))
+    ys = list(dict.fromkeys(r.get(ax_y, "") for r in rows))
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    per_cell = {}
+    for r in rows:
+        per_cell.setdefault((r.get(ax_x, ""), r.get(ax_y, "")), set()).add(r["controller"])
+    if len(controllers) > 1 and all(len(c) == 1 for c in per_cell.values()):
+        groups = [(", ".join(controllers), rows, folder / "heatmap.png")]
+    else:
+        groups = [(c, [r for r in rows if r["controller"] == c], folder / f"heatmap_{_slug(c)}.png")
+                  for c in controllers]
+    return [_heatmap(group, ax_x, ax_y, xs, ys, metric, controller, path) for controller, group, path in groups]
+
+
+def _heatmap(rows, ax_x, ax_y, xs, ys, metric, controller, path: Path) -> Path:
+    plt = _pyplot()
     grid = np.full((len(ys), len(xs)), np.nan)
     for i, y in enumerate(ys):
         for j, x in enumerate(xs):
-            grid[i, j] = _stat([numeric(r, metric) for r in rows if r[ax_x] == x and r[ax_y] == y
+            grid[i, j] = _stat([numeric(r, metric) for r in rows if r.get(ax_x, "") == x and r.get(ax_y, "") == y
                                 and r["status"] == "ok"], np.median)
-    fig, ax = plt.subplots(figsize=(max(5.0, 2.5 + 0.9 * len(xs)), max(3.0, 1.5 + 0.45 * len(ys))))
-    im = ax.imshow(np.ma.masked_invalid(grid), aspect="auto", cmap="viridis")
-    ax.set_xticks(range(len(xs)), [x[:22] for x in xs], rotation=30, ha="right", fontsize=7)
-    ax.set_yticks(range(len(ys)), [y[:22] for y in ys], fontsize=7)
-    ax.set_xlabel(ax_x)
-    ax.set_ylabel(ax_y)
+    x_labels = [_wrap(x, 18) for x in xs]
+    y_labels = [_wrap(y, 28) for y in ys]
+    x_chars = max((len(line) for lab in x_labels for line in lab.split("\n")), default=1)
+    x_lines = max((lab.count("\n") + 1 for lab in x_labels), default=1)
+    y_lines = max((lab.count("\n") + 1 for lab in y_labels), default=1)
+    col_w = max(0.8, 0.06 * x_chars + 0.15)
+    row_h = max(0.4, 0.14 * y_lines + 0.12)
+    fig, ax = plt.subplots(figsize=(max(5.5, 3.0 + col_w * len(xs)), max(3.2, 2.0 + 0.14 * x_lines + row_h * len(ys))))
+    masked = np.ma.masked_invalid(grid)
+    im = ax.imshow(masked, aspect="auto", cmap="viridis")
+    ax.set_xticks(range(len(xs)), x_labels, fontsize=7)
+    ax.set_yticks(range(len(ys)), y_labels, fontsize=7)
+    ax.set_xlabel(_axis_label(ax_x), fontsize=8)
+    ax.set_ylabel(_axis_label(ax_y), fontsize=8)
+    lo, hi = (float(masked.min()), float(masked.max())) if masked.count() else (0.0, 1.0)
     for i in range(len(ys)):
         for j in range(len(xs)):
-            ax.text(j, i, _fmt(float(grid[i, j])), ha="center", va="center", fontsize=6, color="w")
-    fig.colorbar(im, ax=ax).set_label(f"median {metric}", fontsize=8)
-    ax.set_title("median over the other axes, successful runs", fontsize=8)
+            value = float(grid[i, j])
+            if math.isnan(value):  # a blank cell: no successful run there
+                ax.text(j, i, NO_RUN, ha="center", va="center", fontsize=6, color="0.35")
+                continue
+            bright = hi > lo and (value - lo) / (hi - lo) > 0.6
+            ax.text(j, i, _fmt(value), ha="center", va="center", fontsize=6, color="k" if bright else "w")
+    unit = _unit(metric)
+    cbar = fig.colorbar(im, ax=ax)
+    cbar.set_label(_with_unit(f"median {metric}", unit), fontsize=8)
+    cbar.ax.tick_params(labelsize=7)
+    ax.set_title(f"{controller}: median {_with_unit(metric, unit)}\nover the other axes and the seeds, "
+                 "successful runs", fontsize=9)
     fig.tight_layout()
     _savefig(fig, path)
     plt.close(fig)
     return path
 
 
-def _boxplot(rows, metric, path: Path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def _boxplot(rows, metric, path: Path) -> Path:
+    plt = _pyplot()
     kinds = list(dict.fromkeys(r["fault_kind"] for r in rows))
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
-    fig, ax = plt.subplots(figsize=(max(4.5, 1.5 + 1.1 * len(kinds)), 3.5))
+    labels = [_wrap(k, 14) for k in kinds]
+    chars = max((len(line) for lab in labels for line in lab.split("\n")), default=1)
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.8 + max(1.1, 0.07 * chars + 0.3) * len(kinds)), 4.0))
     width = 0.8 / len(controllers)
     for c, ctrl in enumerate(controllers):
         data = [[v for v in (numeric(r, metric) for r in rows if r["fault_kind"] == kind
@@ -145,25 +243,33 @@ def _boxplot(rows, metric, path: Path):
             for patch in bp["boxes"]:
                 patch.set_facecolor(f"C{c}")
         ax.plot([], [], "s", color=f"C{c}", label=ctrl)
-    ax.set_xticks(range(len(kinds)), kinds, rotation=20, ha="right", fontsize=8)
-    ax.set_ylabel(metric)
-    ax.set_title("successful runs per fault kind", fontsize=9)
+    ax.set_xticks(range(len(kinds)), labels, fontsize=7)
+    ax.set_xlabel("fault kind", fontsize=8)
+    drawn = [v for r in rows if r["status"] == "ok" for v in [numeric(r, metric)] if not math.isnan(v)]
+    log = bool(drawn) and min(drawn) > 0 and max(drawn) / min(drawn) > 100  # controllers decades apart
+    if log:
+        ax.set_yscale("log")
+    ax.set_ylabel(_with_unit(metric, _unit(metric)) + (", log scale" if log else ""), fontsize=8)
+    ax.set_title(f"{metric} per fault kind and controller ({', '.join(controllers)})\nsuccessful runs",
+                 fontsize=9, wrap=True)
     ax.grid(True, lw=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, title="controller", title_fontsize=7)
     fig.tight_layout()
     _savefig(fig, path)
     plt.close(fig)
     return path
 
 
+# ---------------------------------------------------------------------------- report
 def write_report(out, *, plots: bool = True) -> Path:
-    """Write ``summary.csv``, the figures and ``report.md`` from the table in ``out``."""
+    """Write ``summary.csv``, ``table.npz``, the figures and ``report.md`` from the table in ``out``."""
     out = Path(out)
     meta_path = out / "campaign.json"
     if not meta_path.is_file() or not (out / TABLE).is_file():
         raise CampaignError("no campaign table here", where=str(out),
                             hint="run `ftpf campaign FILE --out DIR` first")
     meta = json.loads(meta_path.read_text())
+    write_npz(out / TABLE)
     ids = set(meta["runs"])
     rows = [r for r in read_table(out / TABLE) if r["run_id"] in ids]
     axes = list(meta["axes"])
@@ -171,16 +277,20 @@ def write_report(out, *, plots: bool = True) -> Path:
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
     writer.writeheader()
-    writer.writerows({k: _fmt(v) if isinstance(v, float) else v for k, v in line.items()} for line in table)
+    writer.writerows({k: _cell(v) for k, v in line.items()} for line in table)  # NaN: an empty cell
     atomic_write_text(out / "summary.csv", buf.getvalue())
 
     figures = []
     if plots and rows:
         metric = meta.get("metric", "joint_max_post")
         heat = meta.get("heatmap") or []
+        folder = out / "figures"
         if len(heat) == 2:
-            figures.append(_heatmap(rows, heat, metric, out / "figures" / "heatmap.png"))
-        figures.append(_boxplot(rows, metric, out / "figures" / "boxplot_fault_kind.png"))
+            figures += _heatmaps(rows, heat, metric, folder)
+        figures.append(_boxplot(rows, metric, folder / "boxplot_fault_kind.png"))
+        for old in folder.glob("heatmap*.png"):  # the heat maps of controllers no longer in the table
+            if old not in figures:
+                old.unlink()
 
     status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")}
     lines = [f"# Campaign {meta['name']}", ""]
@@ -189,18 +299,22 @@ def write_report(out, *, plots: bool = True) -> Path:
     lines += [f"Source: `{meta['source']}`; {len(rows)} of {len(ids)} runs in the table "
               f"({status['ok']} ok, {status['diverged']} diverged, {status['error']} error)"
               + ("." if len(rows) == len(ids) else "; `--resume` runs the rest."), "",
-              "Errors are the max over joints (rad) and contact rows of the post-fault window "
-              f"[onset + {meta['post_delay']:g} s, end] (pre-fault [{meta['settle']:g} s, end] for runs "
-              "without a fault); the lock time "
-              "is the time after onset from which the fault estimate stays within 0.5 N·m "
-              "(locked rate: share of successful faulty runs where it does).", ""]
-    head = ["value", "runs", "success", "e_q median", "e_q max", "e_f median", "e_f max",
-            "lock median [s]", "locked"]
+              "Every line is one controller's runs (never pooled across controllers). Errors are the max "
+              "over joints (e_q, rad) and contact rows (e_f, N: the constraint multiplier's units) of the "
+              f"post-fault window [onset + {meta['post_delay']:g} s, end] (pre-fault [{meta['settle']:g} s, end] "
+              "for runs without a fault); medians over the successful runs, maxima over every run "
+              "measured. The lock time is the time after onset from which the fault estimate stays within "
+              "0.5 N·m (locked rate: share of successful faulty runs where it does).", ""]
+    stats = ["runs", "success", "e_q median [rad]", "e_q max [rad]", "e_f median [N]", "e_f max [N]",
+             "lock median [s]", "locked"]
     for axis in dict.fromkeys(line["axis"] for line in table):
+        head = ["controller", *stats] if axis == "controller" else ["value", "controller", *stats]
         lines += [f"## By {axis}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for line in (x for x in table if x["axis"] == axis):
-            lines.append("| " + " | ".join([line["value"], str(line["runs"]), f"{line['success_rate']:.0%}",
-                                            *(_fmt(line[c]) for c in SUMMARY_COLUMNS[4:9]),
+            first = [line["controller"]] if axis == "controller" else [line["value"].replace("|", "/"),
+                                                                        line["controller"]]
+            lines.append("| " + " | ".join([*first, str(line["runs"]), f"{line['success_rate']:.0%}",
+                                            *(_fmt(line[c]) for c in SUMMARY_COLUMNS[5:10]),
                                             "–" if math.isnan(line["locked_rate"])
                                             else f"{line['locked_rate']:.0%}"]) + " |")
         lines.append("")
@@ -208,9 +322,10 @@ def write_report(out, *, plots: bool = True) -> Path:
         lines += [f"![{fig.stem}](figures/{fig.name})", ""]
     failed = [r for r in rows if r["status"] != "ok"]
     if failed:
-        lines += ["## Runs that did not complete", "", "| run | status | message |", "|---|---|---|"]
-        lines += [f"| {r['run_id']} | {r['status']} | {r['message'].replace('|', '/')} |" for r in failed[:50]]
+        lines += ["## Runs that did not complete", "", "| run | controller | status | message |", "|---|---|---|---|"]
+        lines += [f"| {r['run_id']} | {r['controller']} | {r['status']} | {r['message'].replace('|', '/')} |"
+                  for r in failed[:50]]
         if len(failed) > 50:
-            lines.append(f"| … | | {len(failed) - 50} more in table.csv |")
+            lines.append(f"| … | | | {len(failed) - 50} more in table.csv |")
         lines.append("")
     return atomic_write_text(out / "report.md", "\n".join(lines))

@@ -6,7 +6,16 @@ one row of metrics (:func:`execute`); the client appends it to ``table.csv`` as 
 syncs the file, so an interrupted campaign keeps every finished run and ``resume`` runs only
 the missing ones. A run that diverges or raises is a row with its status and message. A task
 whose worker is lost is retried by Dask (``retries``), and a run that still fails to come back
-gets no row: the next ``resume`` runs it. :class:`CampaignOutcome` says what a call did.
+gets no row: the next ``resume`` runs it. When the call ends (also when interrupted) the
+table is rewritten as ``table.npz`` (:func:`~ftpf.campaign.table.write_npz`).
+:class:`CampaignOutcome` says what a call did.
+
+A local cluster's dashboard listens on 127.0.0.1 only, on a free port. Unless ``progress``
+is off, the call says at its start how many runs it runs on how many workers and where the
+Dask dashboard is (or that there is none: the dashboard needs bokeh), then shows its progress
+(:class:`_Progress`): a tqdm bar on a terminal, else a plain line every 5 % of the runs (every
+run when there are at most 20), each with the runs done, the elapsed time, an estimate of the
+time left and the diverged and failed runs so far, all on stderr.
 """
 
 from __future__ import annotations
@@ -21,7 +30,7 @@ from pathlib import Path
 
 from .._io import atomic_write_text
 from .spec import METRIC_COLUMNS, CampaignSpec, _fail, expand, load_campaign, scenario_of, validate
-from .table import TABLE, _columns, _describe, _row_metrics, _Table, read_table
+from .table import TABLE, _columns, _describe, _row_metrics, _Table, read_table, write_npz
 
 __all__ = ["execute", "run_campaign", "CampaignOutcome"]
 
@@ -68,10 +77,73 @@ class CampaignOutcome:
     wall_s: float = 0.0            # from the first submission to the last row
     workers: int = 0
     interrupted: bool = False
+    dashboard: str = ""            # the Dask dashboard's URL ("" when there is none)
+    diverged: int = 0              # rows of this call with status diverged
+    errors: int = 0                # rows of this call with status error
 
     @property
     def complete(self) -> bool:
         return not self.lost and not self.interrupted and self.done_before + self.ran == self.total
+
+
+#: Where a LocalCluster's dashboard listens: this machine only (not 0.0.0.0), a free port.
+LOCAL_DASHBOARD = "127.0.0.1:0"
+
+
+def _bokeh_requirement() -> str:
+    try:
+        from distributed.versions import BOKEH_REQUIREMENT
+    except ImportError:  # pragma: no cover - older distributed
+        return "bokeh>=3.1"
+    return BOKEH_REQUIREMENT
+
+
+def _has_bokeh() -> bool:
+    try:
+        import distributed.dashboard.scheduler  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _probe_dashboard(link: str) -> str:
+    """What a running scheduler serves at its dashboard link: "ok", "no-bokeh" (its page asking
+    for bokeh), "none" (404: started with --no-dashboard) or why it could not be asked."""
+    import urllib.error
+    import urllib.request
+
+    opener = urllib.request.build_opener(urllib.request.ProxyHandler({}))  # the scheduler itself, no proxy
+    try:
+        with opener.open(link, timeout=3) as response:
+            page = response.read(4000).decode(errors="replace")
+    except urllib.error.HTTPError as exc:
+        return "none" if exc.code == 404 else f"HTTP {exc.code}"
+    except (OSError, ValueError) as exc:
+        return str(getattr(exc, "reason", exc))
+    return "no-bokeh" if "needs bokeh" in page else "ok"
+
+
+def _dashboard(client, cluster) -> tuple[str, str]:
+    """(URL, line): the Dask dashboard's address ("" when there is none) and the one line
+    saying where it is, or why there is none (a LocalCluster's scheduler runs in this process,
+    so bokeh is looked for here; a running scheduler is asked over HTTP)."""
+    try:
+        services = client.scheduler_info().get("services", {})
+        link = (client.dashboard_link or "") if "dashboard" in services else ""
+    except Exception:  # noqa: BLE001 - the line is information only
+        link = ""
+    if not link:
+        return "", "Dask dashboard: none (the scheduler serves no HTTP)"
+    state = ("ok" if _has_bokeh() else "no-bokeh") if cluster is not None else _probe_dashboard(link)
+    if state == "ok":
+        return link, f"Dask dashboard: {link}"
+    if state == "no-bokeh":
+        where = "" if cluster is not None else " where the scheduler runs"
+        return "", (f"Dask dashboard: not available, bokeh is not installed{where} "
+                    f"(pip install '{_bokeh_requirement()}' for one)")
+    if state == "none":
+        return "", "Dask dashboard: none (the scheduler was started without one)"
+    return link, f"Dask dashboard: {link} (not reachable from here: {state})"
 
 
 def _client(workers: int, scheduler: str | None):
@@ -91,9 +163,9 @@ def _client(workers: int, scheduler: str | None):
                   "start it with `dask scheduler` and give its tcp://HOST:PORT address")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         _fail(f"workers = {workers!r} must be an integer >= 1", "ftpf campaign", "e.g. --workers 2")
-    try:  # the scheduler's HTTP server on a free port: two campaigns never collide
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.WARNING)
+    try:  # the scheduler and its dashboard on this machine only, on free ports: two campaigns never collide
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=LOCAL_DASHBOARD, silence_logs=logging.WARNING)
     except RuntimeError as exc:
         _fail(f"the local Dask cluster did not start ({exc})", "ftpf campaign",
               "from a script, call run_campaign under `if __name__ == '__main__':` (Dask starts "
@@ -104,7 +176,8 @@ def _client(workers: int, scheduler: str | None):
 def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
                  scheduler: str | None = None, resume: bool = False, progress: bool | None = None,
                  retries: int = 2, limit: int | None = None) -> CampaignOutcome:
-    """Run a campaign into the folder ``out`` (``table.csv``, ``campaign.json``, ``results/``).
+    """Run a campaign into the folder ``out`` (``table.csv``, ``table.npz``, ``campaign.json``,
+    ``results/``).
 
     Parameters
     ----------
@@ -117,13 +190,16 @@ def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
         Address of a running Dask scheduler (``tcp://host:port``).
     resume : bool
         Keep the rows already in the table and run only the missing runs.
-    progress : bool, optional
-        A tqdm bar (default: when stderr is a terminal).
+    progress : bool or {"bar", "lines"}, optional
+        What the call prints on stderr: None (default) a start line (runs, workers, the Dask
+        dashboard's URL) and a tqdm bar on a terminal, plain progress lines otherwise; True or
+        "bar" the same with the tqdm bar always; "lines" with plain lines always; False nothing.
     retries : int
         Dask retries of a task whose worker died.
     limit : int, optional
         Run at most this many of the missing runs (then stop, as if interrupted).
     """
+    mode = _progress_mode(progress)
     if not isinstance(campaign, CampaignSpec):
         campaign = load_campaign(campaign)
     out = Path(out)
@@ -149,13 +225,101 @@ def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
     table = _Table(table_path, columns)
     try:
         if todo:
-            _submit_all(campaign, todo, out, table, outcome, workers, scheduler, progress, retries)
+            _submit_all(campaign, todo, out, table, outcome, workers, scheduler, mode, retries)
+        elif mode:
+            print(f"{campaign.name}: every one of the {len(runs)} runs is in {table_path}", file=sys.stderr)
     finally:
         table.close()
+    write_npz(table_path)
     return outcome
 
 
-def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, progress, retries):
+def _progress_mode(progress) -> str | None:
+    if progress is None:
+        return "bar" if sys.stderr.isatty() else "lines"
+    if progress is True or progress == "bar":
+        return "bar"
+    if progress == "lines":
+        return "lines"
+    if progress is False:
+        return None
+    _fail(f"progress = {progress!r} is not valid", "run_campaign", 'None, True, False, "bar" or "lines"')
+
+
+def _seconds(s: float) -> str:
+    s = max(0.0, s)
+    if s < 60:
+        return f"{s:.1f} s"
+    if s < 3600:
+        return f"{int(s // 60)} min {int(s % 60):02d} s"
+    return f"{int(s // 3600)} h {int(s % 3600 // 60):02d} min"
+
+
+class _Progress:
+    """The progress of a campaign on stderr: a tqdm bar (``mode`` "bar"), plain lines every
+    5 % of the runs (``"lines"``, at most 20 lines and the last one), or nothing (None)."""
+
+    def __init__(self, mode: str | None, name: str, total: int):
+        self.mode, self.name, self.total = mode, name, total
+        self.done = self.diverged = self.errors = self.lost = 0
+        self.step = max(1, math.ceil(total / 20))
+        self.printed = 0
+        self.t0 = time.perf_counter()
+        self.bar = None
+
+    def say(self, line: str) -> None:
+        if self.mode:
+            print(line, file=sys.stderr, flush=True)
+
+    def start(self) -> None:
+        self.t0 = time.perf_counter()
+        if self.mode == "bar":
+            from tqdm import tqdm
+
+            try:  # a terminal that reports no size (0 x 0, e.g. under `script`) would hide the bar
+                size = os.get_terminal_size(sys.stderr.fileno())
+                known = size.columns >= 20 and size.lines >= 2
+            except (OSError, ValueError, AttributeError):
+                known = False
+            shape = {} if known else {"ncols": 100, "nrows": 50}
+            self.bar = tqdm(total=self.total, desc=self.name, unit="run", file=sys.stderr, disable=False, **shape)
+
+    def _counts(self) -> str:
+        text = f"{self.diverged} diverged, {self.errors} error"
+        return text + (f", {self.lost} lost" if self.lost else "")
+
+    def update(self, status: str | None) -> None:
+        """One run finished with this status (None: its task was lost)."""
+        self.done += 1
+        if status is None:
+            self.lost += 1
+        elif status == "diverged":
+            self.diverged += 1
+        elif status != "ok":
+            self.errors += 1
+        if self.bar is not None:
+            self.bar.set_postfix_str(self._counts(), refresh=False)
+            self.bar.update(1)
+        elif self.mode == "lines" and (self.done % self.step == 0 or self.done == self.total):
+            self._line()
+
+    def _line(self) -> None:
+        elapsed = time.perf_counter() - self.t0
+        left = elapsed / self.done * (self.total - self.done) if self.done else math.nan
+        eta = "" if self.done == self.total or not math.isfinite(left) else f", about {_seconds(left)} left"
+        self.say(f"{self.name}: {self.done}/{self.total} runs ({self.done / self.total:.0%}), "
+                 f"{_seconds(elapsed)} elapsed{eta}, {self._counts()}")
+        self.printed = self.done
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+        elif self.mode == "lines" and self.done and self.printed != self.done:
+            self._line()  # where an interrupted campaign stopped
+
+
+def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, mode, retries):
     from dask.distributed import as_completed
 
     from ..scenario import scenario_to_dict
@@ -170,15 +334,16 @@ def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, progres
                       "save": str((out / "results" / f"{run.run_id}.npz").resolve())
                       if campaign.save_results else None})
     client, cluster = _client(workers, scheduler)
-    bar = None
+    progress = _Progress(mode, campaign.name, len(tasks))
     try:
         outcome.workers = len(client.scheduler_info().get("workers", {}))
-        if progress is None:
-            progress = sys.stderr.isatty()
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(tasks), desc=campaign.name, unit="run")
+        outcome.dashboard, line = _dashboard(client, cluster)
+        where = f"the scheduler {scheduler}" if scheduler else "a local cluster"
+        before = f" ({outcome.done_before} already in the table)" if outcome.done_before else ""
+        progress.say(f"{campaign.name}: {len(tasks)} of {outcome.total} runs{before} on {outcome.workers} "
+                     f"worker(s) of {where}, rows in {table.path}")
+        progress.say(line)
+        progress.start()
         t0 = time.perf_counter()
         futures = [client.submit(execute, task, key=f"ftpf-run-{task['run_id']}-{os.getpid()}-{time.time_ns()}",
                                  pure=False, retries=retries) for task in tasks]
@@ -190,17 +355,18 @@ def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, progres
                     row = future.result()
                 except Exception:  # the task itself never raises: its worker was lost too often
                     outcome.lost.append(run_id)
+                    progress.update(None)
                     continue
                 table.append({**row, **cells[run_id]})
                 outcome.ran += 1
-                if bar is not None:
-                    bar.update(1)
+                outcome.diverged += row.get("status") == "diverged"
+                outcome.errors += row.get("status") == "error"
+                progress.update(row.get("status"))
         except KeyboardInterrupt:
             outcome.interrupted = True
         outcome.wall_s = time.perf_counter() - t0
     finally:
-        if bar is not None:
-            bar.close()
+        progress.close()
         client.close()
         if cluster is not None:
             cluster.close()

@@ -38,7 +38,7 @@ import numpy as np
 from ..errors import CampaignError, FtpfError
 
 __all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict", "expand", "validate",
-           "scenario_of", "label", "METRIC_COLUMNS", "TOP_KEYS", "REPORT_KEYS", "SAMPLING"]
+           "scenario_of", "label", "METRIC_COLUMNS", "METRIC_UNITS", "TOP_KEYS", "REPORT_KEYS", "SAMPLING"]
 
 TOP_KEYS = ("name", "description", "base", "sampling", "samples", "sampling_seed", "seeds",
             "save_results", "settle", "post_delay", "set", "axes", "report")
@@ -52,6 +52,14 @@ SAMPLING = ("factorial", "random")
 METRIC_COLUMNS = ("joint_rms_pre", "joint_max_pre", "joint_rms_post", "joint_max_post",
                   "force_rms_pre", "force_max_pre", "force_rms_post", "force_max_post",
                   "fault_rms_error", "fault_lock_time", "peak_torque", "max_abs_phi", "sim_time")
+
+#: The unit of each metric column (``ftpf.metrics``): joint errors in rad, contact-force errors
+#: in N (the constraint multiplier's units: N for a normalised Phi), the fault estimate and
+#: torques in N·m, times in s, the constraint violation in m (Phi's units for a distance).
+METRIC_UNITS = {"joint_rms_pre": "rad", "joint_max_pre": "rad", "joint_rms_post": "rad", "joint_max_post": "rad",
+                "force_rms_pre": "N", "force_max_pre": "N", "force_rms_post": "N", "force_max_post": "N",
+                "fault_rms_error": "N·m", "fault_lock_time": "s", "peak_torque": "N·m", "max_abs_phi": "m",
+                "sim_time": "s"}
 
 
 def _fail(what: str, where: str, hint: str):

@@ -1,10 +1,17 @@
-"""The results table of a campaign: ``table.csv``, one row per finished run.
+"""The results table of a campaign: ``table.csv``, one row per finished run, and ``table.npz``.
 
 Its columns (:func:`_columns`): the run's description (``ROW_COLUMNS``, :func:`_describe`),
 one per axis, the metrics (``METRIC_COLUMNS``, computed from a run's result by
 :func:`_row_metrics`) and ``TAIL_COLUMNS``. :class:`_Table` appends one synced line per run
-(cells formatted by :func:`_cell`), :func:`read_table` reads the rows back, dropping an
-unfinished last line.
+(cells formatted by :func:`_cell`; standard CSV quoting, so a cell with a comma or a quote is
+quoted, and a line break in a message becomes a space: one line per run), :func:`read_table`
+reads the rows back as dicts of strings, dropping an unfinished last line.
+
+``numpy.genfromtxt`` cannot read the CSV (it splits at every comma, quoted or not, and fault
+labels and messages contain commas); ``numpy.loadtxt(path, delimiter=",", quotechar='"',
+skiprows=1, dtype=str)`` can. The numpy-native table is ``table.npz`` (:func:`write_npz`, one
+array per column: numbers as float with NaN for an empty cell, text as str arrays), and
+:func:`load_table` gives the same dict of arrays from either file.
 """
 
 from __future__ import annotations
@@ -17,14 +24,21 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write
 from .spec import METRIC_COLUMNS, CampaignSpec, Run, _fail, label
 
-__all__ = ["TABLE", "ROW_COLUMNS", "TAIL_COLUMNS", "read_table"]
+__all__ = ["TABLE", "NPZ", "ROW_COLUMNS", "TAIL_COLUMNS", "TEXT_COLUMNS", "NUMBER_COLUMNS", "read_table",
+           "load_table", "write_npz"]
 
 TABLE = "table.csv"
+NPZ = "table.npz"
 ROW_COLUMNS = ("run_id", "index", "status", "message", "scenario", "controller", "fault_kind",
                "seed")
 TAIL_COLUMNS = ("wall_s", "worker")
+#: Columns that are always text (str arrays) and always numbers (float arrays) in
+#: :func:`load_table`; an axis column is numbers when every non-empty cell is one.
+TEXT_COLUMNS = ("run_id", "status", "message", "scenario", "controller", "fault_kind", "worker")
+NUMBER_COLUMNS = ("index", "seed", *METRIC_COLUMNS, "wall_s")
 
 
 # ---------------------------------------------------------------------------- a row's metrics
@@ -79,16 +93,94 @@ def _describe(run: Run, scenario) -> dict:
     return cells
 
 
-def read_table(path) -> list[dict]:
-    """The rows of a campaign table (an unfinished last line, from a campaign killed while
-    writing it, is dropped)."""
-    path = Path(path)
-    if not path.is_file():
-        return []
+def _read(path: Path) -> tuple[list[str], list[dict]]:
+    """The header and the rows of a table file (an unfinished last line dropped)."""
     text = path.read_bytes().decode()
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
-    return list(csv.DictReader(io.StringIO(text, newline="")))
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    rows = list(reader)
+    return list(reader.fieldnames or []), rows
+
+
+def read_table(path) -> list[dict]:
+    """The rows of a campaign table as dicts of strings (an unfinished last line, from a
+    campaign killed while writing it, is dropped)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    return _read(path)[1]
+
+
+def _number(cell: str) -> float:
+    try:
+        return float(cell) if cell else math.nan
+    except ValueError:
+        return math.nan
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def _arrays(header: list[str], rows: list[dict]) -> dict:
+    """One numpy array per column: ``NUMBER_COLUMNS`` and all-number axis columns as float
+    (NaN for an empty cell), the others as str."""
+    arrays = {}
+    for column in header:
+        cells = [row.get(column) or "" for row in rows]
+        filled = [c for c in cells if c]
+        numbers = column in NUMBER_COLUMNS or (column not in TEXT_COLUMNS and filled
+                                               and all(_is_number(c) for c in filled))
+        arrays[column] = (np.array([_number(c) for c in cells], dtype=float) if numbers
+                          else np.array(cells, dtype=str))
+    return arrays
+
+
+def _load_npz(path: Path) -> dict:
+    with np.load(path, allow_pickle=False) as data:
+        return {name: data[name] for name in data.files}
+
+
+def load_table(path) -> dict:
+    """A campaign table as numpy arrays: ``{column: array}`` in the table's column order, one
+    entry per row; number columns (``NUMBER_COLUMNS``, and axis columns whose cells are all
+    numbers) as float arrays with NaN for an empty cell, the others as str arrays.
+
+    ``path`` is a campaign's output folder, its ``table.npz`` or its ``table.csv``. From a
+    folder, ``table.npz`` is read when it is there and not older than ``table.csv`` (a
+    campaign rewrites it when it ends, and ``write_report`` does too), else ``table.csv`` is
+    parsed (a running or interrupted campaign's rows so far).
+
+    Examples
+    --------
+    >>> t = load_table("campaigns/paper-a-faults")                   # doctest: +SKIP
+    >>> ok = t["status"] == "ok"                                     # doctest: +SKIP
+    >>> np.median(t["joint_max_post"][ok & (t["controller"] == "baseline")])  # doctest: +SKIP
+    """
+    path = Path(path)
+    if path.is_dir():
+        table, npz = path / TABLE, path / NPZ
+        if npz.is_file() and (not table.is_file() or npz.stat().st_mtime_ns >= table.stat().st_mtime_ns):
+            return _load_npz(npz)
+        path = table
+    elif path.suffix == ".npz" and path.is_file():
+        return _load_npz(path)
+    if not path.is_file():
+        _fail("no campaign table here", str(path), "give a campaign's output folder, its table.npz or table.csv")
+    return _arrays(*_read(path))
+
+
+def write_npz(table_path) -> Path:
+    """Write ``table.npz`` beside ``table_path`` (a ``table.csv``) from its rows, atomically:
+    a temporary file in the same folder, synced, then renamed over the old one."""
+    table_path = Path(table_path)
+    arrays = _arrays(*_read(table_path))
+    return atomic_write(table_path.with_name(NPZ), lambda fh: np.savez(fh, **arrays))  # a file object: no suffix added
 
 
 class _Table:
@@ -124,4 +216,6 @@ class _Table:
 def _cell(value):
     if isinstance(value, float):
         return "" if math.isnan(value) else f"{value:.6g}"
+    if isinstance(value, str) and ("\n" in value or "\r" in value):  # one line per run
+        return " ".join(value.splitlines())
     return value

@@ -12,26 +12,66 @@ the same results, with the reference counting's cost.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
+import re
+import sys
 from pathlib import Path
 
 import numba
+import numba.core.event
 from numba import njit
 
 
+def kernel_sources(root: Path | None = None) -> list[Path]:
+    """The ftpf source files the compiled kernels are built from: every module that defines
+    a kernel (imports this module) and, transitively, every ftpf module those import (a
+    kernel freezes the globals it reads, constants included, at compile time). The command
+    line, figures, viewer, reports and campaigns are not among them, so a change there does
+    not recompile anything."""
+    root = root or Path(__file__).resolve().parents[2]
+    package = root / "ftpf"
+    modules = {p.relative_to(root).with_suffix("").as_posix().replace("/", "."): p
+               for p in package.rglob("*.py")}
+    todo = [p for p in modules.values()
+            if p.name != "jit.py" and re.search(r"^\s*from \.+(compiled\.)?jit import", p.read_text(), re.M)]
+    todo.append(Path(__file__).resolve())
+    seen: dict[Path, None] = {}
+    while todo:
+        path = todo.pop()
+        if path in seen:
+            continue
+        seen[path] = None
+        name = path.relative_to(root).with_suffix("").as_posix().replace("/", ".")
+        package_name = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        package_name = package_name.removesuffix(".__init__")
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = package_name.split(".")
+                base = base[:len(base) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+                names = [f"{target}.{a.name}" for a in node.names]
+                candidates = names if node.module is None else [target] + names
+                for c in candidates:
+                    for key in (c, f"{c}.__init__"):
+                        if key in modules:
+                            todo.append(modules[key])
+    return sorted(seen)
+
+
 def _cache_dir() -> str | None:
-    """Where numba keeps ftpf's compiled kernels: a folder named after a hash of ftpf's
-    sources, under ``$NUMBA_CACHE_DIR`` when set, else ``$XDG_CACHE_HOME/ftpf`` (default
-    ``~/.cache/ftpf``). numba keys its cache by each function's own file only, so a kernel
-    that inlines one from another module (the law inlines the critic's update) would load a
-    stale build after that module changed, silently, and a record class that moved module
-    makes the old index unreadable; a folder per version of the sources avoids both. None
-    (numba's default, ``__pycache__``) when the folder cannot be created. Old folders can be
-    deleted at any time."""
-    root = Path(__file__).resolve().parents[1]
+    """Where numba keeps ftpf's compiled kernels: a folder named after a hash of the kernels'
+    sources (:func:`kernel_sources`), under ``$NUMBA_CACHE_DIR`` when set, else
+    ``$XDG_CACHE_HOME/ftpf`` (default ``~/.cache/ftpf``). numba keys its cache by each
+    function's own file only, so a kernel that inlines one from another module (the law
+    inlines the critic's update) would load a stale build after that module changed,
+    silently, and a record class that moved module makes the old index unreadable; a folder
+    per version of the sources avoids both. None (numba's default, ``__pycache__``) when the
+    folder cannot be created. Old folders can be deleted at any time."""
+    root = Path(__file__).resolve().parents[2]
     digest = hashlib.sha1()
-    for path in sorted(root.rglob("*.py")):
+    for path in kernel_sources(root):
         digest.update(path.relative_to(root).as_posix().encode())
         digest.update(path.read_bytes())
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
@@ -44,11 +84,35 @@ def _cache_dir() -> str | None:
     return folder if os.access(folder, os.W_OK) else None
 
 
+class _CompileNotice(numba.core.event.Listener):
+    """Says once per process, on standard error, that the kernels are being compiled: numba
+    announces a compile only on a cache miss, so a run that loads them says nothing."""
+
+    def __init__(self):
+        self.said = False
+
+    def on_start(self, event):
+        dispatcher = event.data.get("dispatcher") if isinstance(event.data, dict) else None
+        module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+        if not self.said and module.startswith("ftpf."):
+            self.said = True
+            where = f" into {CACHE_DIR}" if CACHE_DIR else ""
+            print(f"ftpf: compiling the kernels once{where} (about a minute per controller; "
+                  f"later runs load them)", file=sys.stderr, flush=True)
+
+    def on_end(self, event):
+        pass
+
+
 #: set before any ftpf kernel is decorated (every kernel module imports this one first);
 #: numba reads it when a function's cache is created
 CACHE_DIR = _cache_dir()
 if CACHE_DIR is not None:
     numba.config.CACHE_DIR = CACHE_DIR
+
+#: the one listener of the process (kept so that a test can reset it)
+COMPILE_NOTICE = _CompileNotice()
+numba.core.event.register("numba:compile", COMPILE_NOTICE)
 
 try:
     from numba.core.cpu import CPUTargetOptions

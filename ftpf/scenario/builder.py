@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import ScenarioError
 from .schema import EnvironmentSpec, RobotSpec, Scenario
 
-__all__ = ["build", "Built", "robot_from_spec", "ENVIRONMENTS"]
+__all__ = ["build", "build_environment", "Built", "robot_from_spec", "posture_configuration", "ENVIRONMENTS"]
 
 
 # ---------------------------------------------------------------------------- building
@@ -125,15 +125,13 @@ def _reference(scenario: Scenario, robot, constraint, data):
     elif spec.kind in ("line", "circle"):
         from ..trajectories import CirclePath, LinePath, TaskSpaceReference, project_onto_constraint
 
-        if len(spec.q0) != robot.nq:
-            raise ScenarioError(f"reference.q0 has {len(spec.q0)} values, the robot has nq = {robot.nq}",
-                                where="scenario [reference]", hint="the IK posture: one angle per joint, rad")
+        posture = posture_configuration(robot, spec.q0)
         frame = scenario.robot.tool_frame or None
-        centre = _tool_position(robot, spec.q0, frame) + np.asarray(spec.path_offset, dtype=float)
+        centre = _tool_position(robot, posture, frame) + np.asarray(spec.path_offset, dtype=float)
         path = (LinePath(centre, spec.path_dir, spec.path_size, spec.path_omega) if spec.kind == "line" else
                 CirclePath(centre, spec.path_dir, spec.path_dir2, spec.path_size, spec.path_omega))
         ref = TaskSpaceReference(robot, path, duration=scenario.simulation.duration,
-                                 rate=scenario.simulation.control_rate, q_posture=np.array(spec.q0, dtype=float),
+                                 rate=scenario.simulation.control_rate, q_posture=posture,
                                  f_d=spec.f_d, k=constraint.k, frame=frame)
 
         def solve(q):
@@ -141,10 +139,7 @@ def _reference(scenario: Scenario, robot, constraint, data):
     elif spec.kind == "hold":
         from ..trajectories import HoldReference, project_onto_constraint
 
-        if len(spec.q0) != robot.nq:
-            raise ScenarioError(f"reference.q0 has {len(spec.q0)} values, the robot has nq = {robot.nq}",
-                                where="scenario [reference]", hint="give one angle per joint, rad")
-        q_d = project_onto_constraint(constraint, data, robot.model, np.array(spec.q0, dtype=float))
+        q_d = project_onto_constraint(constraint, data, robot.model, posture_configuration(robot, spec.q0))
         ref = HoldReference(q_d, robot.nv, f_d=spec.f_d, k=constraint.k)
 
         def solve(q):
@@ -161,6 +156,33 @@ def _reference(scenario: Scenario, robot, constraint, data):
     q0, v0 = consistent_initial_state(ref, constraint, data, offset=offset,
                                       joint=spec.offset_joint, solve=solve, model=robot.model)
     return ref, q0, v0
+
+
+def posture_configuration(robot, q0) -> np.ndarray:
+    """``reference.q0`` as a configuration of the robot: one angle per joint (nv values; a
+    continuous joint's angle becomes its (cos, sin) pair) or the configuration itself (nq
+    values, whose (cos, sin) pairs and quaternions must be unit length)."""
+    import pinocchio as pin
+
+    model = robot.model
+    q0 = np.asarray(q0, dtype=float).ravel()
+    if q0.size == model.nv:
+        return pin.integrate(model, pin.neutral(model), q0)
+    if q0.size != model.nq:
+        raise ScenarioError(f"reference.q0 has {q0.size} values, the robot has nv = {model.nv} joints"
+                            + (f" (nq = {model.nq})" if model.nq != model.nv else ""),
+                            where="scenario [reference]", hint="one angle per joint, rad (m for a prismatic joint)")
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq > joint.nv:
+            part = q0[joint.idx_q:joint.idx_q + joint.nq]
+            if abs(float(np.linalg.norm(part)) - 1.0) > 1e-9:
+                raise ScenarioError(f"reference.q0[{joint.idx_q}:{joint.idx_q + joint.nq}] = "
+                                    f"{np.array2string(part, precision=4)} of joint '{model.names[j]}' "
+                                    f"has norm {np.linalg.norm(part):.6g}, not 1", where="scenario [reference]",
+                                    hint=f"give one angle per joint ({model.nv} values) instead, or unit "
+                                         "(cos, sin) pairs and quaternions")
+    return q0
 
 
 #: Tolerances of the reference check: |Phi(q_d)| (the units of Phi: m for a normalised surface)
@@ -194,6 +216,72 @@ def _check_reference(reference, constraint, robot, sim) -> None:
                                      "normal; a sphere or cylinder: away from the centre or axis)")
 
 
+#: The log of a run may take at most this share of the machine's memory.
+LOG_MEMORY_SHARE = 0.5
+
+
+def _check_settings(scenario: Scenario) -> None:
+    """The checks that join several settings (each field's own range is the schema's)."""
+    sim, a, filt = scenario.simulation, scenario.controller.adp, scenario.filter
+    ticks = sim.duration * sim.control_rate
+    if ticks < 2:
+        raise ScenarioError(f"simulation.duration = {sim.duration:g} s at simulation.control_rate = "
+                            f"{sim.control_rate:g} Hz is {ticks:.3g} control ticks: a run needs at least 2",
+                            where="scenario [simulation]", hint="a longer duration or a higher control rate")
+    for low, high in (("p_min", "p_max"), ("g_min", "g_max")):
+        if not getattr(a, low) < getattr(a, high):
+            raise ScenarioError(f"controller.adp.{low} = {getattr(a, low):g} is not below controller.adp.{high} = "
+                                f"{getattr(a, high):g}", where="scenario [controller.adp]",
+                                hint="the band [low, high] must not be empty")
+    nyquist = sim.control_rate / 2.0
+    for channel in ("q", "v", "f_c"):
+        cutoff = np.atleast_1d(np.asarray(getattr(filt, channel), dtype=float))
+        if np.any(cutoff >= nyquist):
+            raise ScenarioError(f"filter.{channel} = {getattr(filt, channel)!r} Hz is not below the Nyquist "
+                                f"frequency {nyquist:g} Hz of simulation.control_rate = {sim.control_rate:g} Hz",
+                                where="scenario [filter]",
+                                hint="a cutoff below half the control rate, or 0 for no filter")
+    name = scenario.name
+    if not name or name in (".", "..") or any(c in name for c in "/\\") or name != name.strip():
+        raise ScenarioError(f"name = {name!r} cannot name a folder of results", where="scenario",
+                            hint="a plain name such as 'my-wall-run' (no path separators, not empty): "
+                                 "ftpf run writes runs/<name>/")
+
+
+def _check_log_size(scenario: Scenario, robot) -> None:
+    """A run keeps one row of every logged array per control tick: refuse a duration whose log
+    cannot fit in memory, before allocating it."""
+    import os
+
+    sim = scenario.simulation
+    ticks = int(sim.duration * sim.control_rate) + 1
+    k = 6  # a generous number of constraint rows and critic weights: the bound is rough
+    width = 1 + 2 * robot.nq + 5 * robot.nv + 3 * k + robot.nv * (robot.nv + 1) // 2
+    need = ticks * width * 8.0
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not on every platform
+        return
+    if need > LOG_MEMORY_SHARE * total:
+        raise ScenarioError(f"simulation.duration = {sim.duration:g} s at {sim.control_rate:g} Hz is {ticks:.3g} "
+                            f"ticks: the run's log would need about {need / 2**30:.3g} GiB, more than "
+                            f"{LOG_MEMORY_SHARE:.0%} of this machine's {total / 2**30:.3g} GiB",
+                            where="scenario [simulation]", hint="a shorter duration or a lower control rate")
+
+
+def note_late_faults(scenario: Scenario) -> None:
+    """A fault whose onset is at or after the end never fires: legal, but said (a warning,
+    when the scenario is run: a build for a check alone says nothing)."""
+    import logging
+
+    end = scenario.simulation.duration
+    late = [f"faults[{i}] (onset {f['onset']:g} s)" for i, f in enumerate(scenario.faults)
+            if isinstance(f, dict) and isinstance(f.get("onset"), (int, float)) and f["onset"] >= end]
+    if late:
+        logging.getLogger("ftpf.scenario").warning(
+            f"{scenario.name}: {', '.join(late)} never fire{'s' if len(late) == 1 else ''}: the run ends at {end:g} s")
+
+
 def _controller_model(scenario: Scenario, robot):
     """The robot model every controller of the scenario gets (the fair protocol of
     :class:`~ftpf.scenario.ControllerSpec`): the plant's with the link masses off by
@@ -225,6 +313,23 @@ def _controller_model(scenario: Scenario, robot):
                  name=robot.name + "-nominal", tool_frame=robot.tool_frame)
 
 
+def build_environment(scenario: Scenario):
+    """(robot, constraint) of a scenario: the plant's robot (its gravity set) and the
+    environment as the run uses it (``through_tool`` resolved), without the rest of a build
+    (what a viewer of a saved run needs)."""
+    robot = robot_from_spec(scenario.robot)
+    if scenario.simulation.gravity:  # the plant's and every controller model's gravity
+        robot = robot.with_gravity(scenario.simulation.gravity)
+    frame = scenario.robot.tool_frame or None
+    env = scenario.environment
+    if env.through_tool and not scenario.reference.q0:
+        raise ScenarioError("environment.through_tool needs reference.q0 (one angle per joint)",
+                            where="scenario [environment]", hint="set reference.q0")
+    tool_at_q0 = (_tool_position(robot, posture_configuration(robot, scenario.reference.q0), frame)
+                  if env.through_tool else None)
+    return robot, _constraint(env, robot, frame, tool_at_q0)
+
+
 def build(scenario: Scenario) -> Built:
     """Make the robot, environment, reference, faults, controller and plant settings."""
     from ..baselines import BaselineParams, RobustHybridController
@@ -233,28 +338,14 @@ def build(scenario: Scenario) -> Built:
     from ..regressor import RegressorParams
     from ..simulator import SimulatorParams
 
-    robot = robot_from_spec(scenario.robot)
-    if scenario.simulation.gravity:  # the plant's and every controller model's gravity
-        robot = robot.with_gravity(scenario.simulation.gravity)
-    frame = scenario.robot.tool_frame or None
-    env = scenario.environment
-    tool_at_q0 = (_tool_position(robot, scenario.reference.q0, frame)
-                  if env.through_tool and len(scenario.reference.q0) == robot.nq else None)
-    if env.through_tool and tool_at_q0 is None:
-        raise ScenarioError("environment.through_tool needs reference.q0 (one angle per joint)",
-                            where="scenario [environment]", hint="set reference.q0")
-    constraint = _constraint(env, robot, frame, tool_at_q0)
+    _check_settings(scenario)
+    robot, constraint = build_environment(scenario)
+    _check_log_size(scenario, robot)
     reference, q0, v0 = _reference(scenario, robot, constraint, robot.create_data())
     _check_reference(reference, constraint, robot, scenario.simulation)
     faults = FaultSet.from_dict(list(scenario.faults), robot.nv)
     cs = scenario.controller
     sim = scenario.simulation
-    for name, value, ok in (("simulation.duration", sim.duration, sim.duration > 0),
-                            ("simulation.control_rate", sim.control_rate, sim.control_rate > 0),
-                            ("simulation.substeps", sim.substeps, sim.substeps >= 1)):
-        if not ok:
-            raise ScenarioError(f"{name} = {value} must be positive", where="scenario [simulation]",
-                                hint="e.g. duration = 60 s, control_rate = 1000 Hz, substeps = 1")
     model_robot = _controller_model(scenario, robot)
     if cs.kind == "adp":
         a = cs.adp

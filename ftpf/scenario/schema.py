@@ -25,7 +25,47 @@ from ..errors import ScenarioError
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "FtcSpec", "BaselineSpec", "ControllerSpec", "MODELS",
            "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "with_overrides", "parse_override", "load_scenario", "resolve_scenario_path", "shipped_scenarios",
-           "default_scenarios_dir", "paper_scenario"]
+           "default_scenarios_dir", "paper_scenario", "check_value"]
+
+
+def _field(default, *, gt=None, ge=None, vector: bool = False):
+    """A field with its allowed range: > ``gt`` or >= ``ge`` (each value of a vector field),
+    checked when the scenario is built, from a file or in Python (``_Checked``)."""
+    return field(default=default, metadata={"gt": gt, "ge": ge, "vector": vector})
+
+
+def _positive(default, vector: bool = False):
+    return _field(default, gt=0.0, vector=vector)
+
+
+def _nonnegative(default, vector: bool = False):
+    return _field(default, ge=0.0, vector=vector)
+
+
+def check_value(value, f: dataclasses.Field, key: str) -> None:
+    """Raise :class:`ScenarioError` naming ``key`` unless ``value`` lies in the range of the
+    field ``f`` (its ``gt`` / ``ge`` metadata)."""
+    gt, ge = f.metadata.get("gt"), f.metadata.get("ge")
+    if gt is None and ge is None:
+        return
+    values = value if isinstance(value, tuple) else (value,)
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            continue  # the type is _coerce's to check
+        if (gt is not None and not v > gt) or (ge is not None and not v >= ge):
+            bound = f"> {gt:g}" if gt is not None else f">= {ge:g}"
+            raise ScenarioError(f"{key} = {value!r} is out of range: it must be {bound}", where="scenario",
+                                hint="see the unit and meaning in the field's comment "
+                                     "(ftpf/scenario/schema.py)")
+
+
+class _Checked:
+    """Checks every field's range when a spec is made in Python (a file's values are checked,
+    with their dotted keys, as they are read)."""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            check_value(getattr(self, f.name), f, f"{type(self).__name__}.{f.name}")
 
 
 @dataclass(frozen=True)
@@ -40,26 +80,26 @@ class RobotSpec:
 
 
 @dataclass(frozen=True)
-class EnvironmentSpec:
+class EnvironmentSpec(_Checked):
     """The rigid environment Phi(q) = 0 (see ftpf.constraints)."""
 
     kind: str = "paper_a"       # paper_a | paper_b | paper_b_literal | plane | sphere | cylinder
-    l1: float = 1.0             # m, link lengths of the paper's joint-space constraints
-    l2: float = 1.0             # m
+    l1: float = _positive(1.0)  # m, link lengths of the paper's joint-space constraints
+    l2: float = _positive(1.0)  # m
     offset: float = 1.5         # m, Phi_A = l1 + l2 cos q2 - offset; plane: n.p - offset
     wall: float = 1.0           # m, Phi_B: the wall x = wall
     normal: tuple = (1.0, 0.0, 0.0)   # plane normal (unit after normalisation)
     center: tuple = (0.0, 0.0, 0.0)   # m, sphere centre / a point on the cylinder axis
     axis: tuple = (0.0, 0.0, 1.0)     # cylinder axis direction
-    radius: float = 1.0         # m, sphere / cylinder radius
+    radius: float = _positive(1.0)  # m, sphere / cylinder radius
     form: str = "distance"      # sphere/cylinder: distance (|d| - r) | squared ((|d|^2 - r^2)/2)
     through_tool: bool = False  # plane: set the offset so that it passes through the tool at reference.q0
-    baumgarte_alpha: float = 20.0  # 1/s
-    baumgarte_beta: float = 20.0   # 1/s
+    baumgarte_alpha: float = _nonnegative(20.0)  # 1/s
+    baumgarte_beta: float = _nonnegative(20.0)  # 1/s
 
 
 @dataclass(frozen=True)
-class ReferenceSpec:
+class ReferenceSpec(_Checked):
     """The desired motion and force."""
 
     kind: str = "paper_a"       # paper_a | paper_b | hold (q_d = q0) | line | circle (tool path, IK)
@@ -67,82 +107,82 @@ class ReferenceSpec:
     path_offset: tuple = (0.0, 0.0, 0.0)  # m, path centre relative to the tool at q0 (line, circle)
     path_dir: tuple = (0.0, 1.0, 0.0)     # line direction / the circle's first axis
     path_dir2: tuple = (1.0, 0.0, 0.0)    # the circle's second axis
-    path_size: float = 0.1      # m, line amplitude / circle radius
+    path_size: float = _nonnegative(0.1)  # m, line amplitude / circle radius
     path_omega: float = 1.0     # rad/s
     f_d: float = 5.0            # desired contact force (multiplier units: N for normalised Phi)
     initial_offset: float = 0.05  # rad, q(0) = q_d(0) + offset on joint `offset_joint`, along Phi
-    offset_joint: int = 0       # 0-based joint index of the initial offset
+    offset_joint: int = _nonnegative(0)  # 0-based joint index of the initial offset
 
 
 @dataclass(frozen=True)
-class AdpSpec:
+class AdpSpec(_Checked):
     """Gains of the ADP controller (Table 1; fusion gains of configuration A)."""
 
     # fusion gains: a scalar, or one value per joint
-    k_deq: float = field(default=1.1, metadata={"vector": True})  # s (velocity weight in m_a)
-    k_eq: float = field(default=6.4, metadata={"vector": True})   # 1 (position weight in m_a)
-    k_tau: float = field(default=4.1, metadata={"vector": True})  # force-integral weight in m_a
-    Q: float = 0.19             # cost weight on |m_a|^2
-    R: float = 0.34             # cost weight on |u|^2, 1/(N·m)^2
-    rho: float = 0.02           # cost weight on |F_hat|^2, 1/(N·m)^2
-    alpha_K: float = 0.027      # critic learning rate
+    k_deq: float = _positive(1.1, vector=True)  # s (velocity weight in m_a)
+    k_eq: float = _positive(6.4, vector=True)  # 1 (position weight in m_a)
+    k_tau: float = _nonnegative(4.1, vector=True)  # force-integral weight in m_a
+    Q: float = _positive(0.19)  # cost weight on |m_a|^2
+    R: float = _positive(0.34)  # cost weight on |u|^2, 1/(N·m)^2
+    rho: float = _nonnegative(0.02)  # cost weight on |F_hat|^2, 1/(N·m)^2
+    alpha_K: float = _nonnegative(0.027)  # critic learning rate
     W0: tuple = ()              # initial critic weights, n(n+1)/2 values; () = the rule of
                                 # ftpf.critic.initial_weights ([20, 25, 30] for n = 2)
-    p_min: float = 11.5         # eigenvalue band of P(W_K) (critic_band)
-    p_max: float = 200.0
-    alpha1: float = 18.0        # 1/s, observer gain on q
-    alpha2: float = 15.0        # 1/s, observer gain on v
-    alpha_F: float = 0.05       # paper's fault adaptation gain
-    gamma_F: float = 56.0       # 1/s^2, inertia-scaled fault adaptation gain (docs/corrections.md#observer-gain)
+    p_min: float = _positive(11.5)  # eigenvalue band of P(W_K) (critic_band)
+    p_max: float = _positive(200.0)
+    alpha1: float = _positive(18.0)  # 1/s, observer gain on q
+    alpha2: float = _positive(15.0)  # 1/s, observer gain on v
+    alpha_F: float = _nonnegative(0.05)  # paper's fault adaptation gain
+    gamma_F: float = _positive(56.0)  # 1/s^2, inertia-scaled fault adaptation gain (docs/corrections.md#observer-gain)
     centres: tuple = (-1.0, 0.0, 1.0)  # rad, RBF centres
-    width: float = 1.5          # rad, RBF width b
-    alpha_f: float = 0.48       # RBF f learning rate
-    alpha_g: float = 2.3        # RBF g learning rate
-    g_min: float = 0.5          # band of g_hat for g_hat = "projected"
-    g_max: float = 10.0
+    width: float = _positive(1.5)  # rad, RBF width b
+    alpha_f: float = _nonnegative(0.48)  # RBF f learning rate
+    alpha_g: float = _nonnegative(2.3)  # RBF g learning rate
+    g_min: float = _positive(0.5)  # band of g_hat for g_hat = "projected"
+    g_max: float = _positive(10.0)
     gain_scaling: str = "none"  # none | inertia: the law in inertia-normalised coordinates
                                 # (docs/corrections.md#inertia-scaling)
-    m_ref: float = 1.0 / 3.0    # kg·m^2, the inertia whose loop gain the paper's gains set
+    m_ref: float = _positive(1.0 / 3.0)  # kg·m^2, the inertia whose loop gain the paper's gains set
 
 
 @dataclass(frozen=True)
-class FtcSpec:
+class FtcSpec(_Checked):
     """The gains the ``ftc`` mode uses in place of [controller.adp]'s (which keep Table 1's
     values for the paper and corrected modes); every other ADP gain, the fusion's k_deq and
     k_eq among them, is [controller.adp]'s (docs/ftc.md)."""
 
-    Q: float = 45000.0          # cost weight on |m_a|^2: with R the loop gain k = sqrt(Q / R), N·m per unit m_a
-    R: float = 4.5              # cost weight on |u_fb|^2, 1/(N·m)^2
-    k_tau: float = field(default=2.0, metadata={"vector": True})  # force-integral weight in m_a (k k_tau dt = 0.2)
-    alpha_K: float = 5.0        # 1/s, the normalised critic gradient's rate
-    critic_eps: float = 1e-3    # its regularisation (dimensionless: h^T h + eps |m|^4)
-    p_max: float = 5000.0       # upper edge of the eigenvalue band of P(W_K)
-    alpha2: float = 60.0        # 1/s, observer gain on v
-    gamma_F: float = 900.0      # 1/s^2, observer adaptation gain (H(s) = gamma_F / (s^2 + alpha2 s + gamma_F))
-    t_start: float = 0.5        # s, the model-error fit starts
-    t_warmup: float = 3.0       # s, fault detection is armed
-    threshold: float = 0.25     # N·m, a residual |F_hat - H[Y] delta| above it is a fault
-    p0: float = 1.0             # prior variance of each body's parameter scale
+    Q: float = _positive(45000.0)  # cost weight on |m_a|^2: with R the loop gain k = sqrt(Q / R), N·m per unit m_a
+    R: float = _positive(4.5)  # cost weight on |u_fb|^2, 1/(N·m)^2
+    k_tau: float = _nonnegative(2.0, vector=True)  # force-integral weight in m_a (k k_tau dt = 0.2)
+    alpha_K: float = _nonnegative(5.0)  # 1/s, the normalised critic gradient's rate
+    critic_eps: float = _positive(1e-3)  # its regularisation (dimensionless: h^T h + eps |m|^4)
+    p_max: float = _positive(5000.0)  # upper edge of the eigenvalue band of P(W_K)
+    alpha2: float = _positive(60.0)  # 1/s, observer gain on v
+    gamma_F: float = _positive(900.0)  # 1/s^2, observer adaptation gain (H(s) = gamma_F / (s^2 + alpha2 s + gamma_F))
+    t_start: float = _nonnegative(0.5)  # s, the model-error fit starts
+    t_warmup: float = _nonnegative(3.0)  # s, fault detection is armed
+    threshold: float = _positive(0.25)  # N·m, a residual |F_hat - H[Y] delta| above it is a fault
+    p0: float = _positive(1.0)  # prior variance of each body's parameter scale
 
 
 @dataclass(frozen=True)
-class BaselineSpec:
+class BaselineSpec(_Checked):
     """Gains of the robust hybrid baseline (ftpf.baselines)."""
 
-    Lambda: float = 10.0        # 1/s, sliding-surface slope
-    K_s: float = 20.0           # N·m·s/rad
-    k_r: float = 8.0            # N·m, sliding gain
-    phi: float = 0.05           # rad/s, boundary layer
-    k_i: float = 50.0           # 1/s, force-integral gain
+    Lambda: float = _positive(10.0)  # 1/s, sliding-surface slope
+    K_s: float = _nonnegative(20.0)  # N·m·s/rad
+    k_r: float = _nonnegative(8.0)  # N·m, sliding gain
+    phi: float = _positive(0.05)  # rad/s, boundary layer
+    k_i: float = _nonnegative(50.0)  # 1/s, force-integral gain
     gain_scaling: str = "none"  # none | inertia: feedback through M_hat(q) / m_ref
-    m_ref: float = 1.0          # kg·m^2, the joint inertia K_s and k_r were tuned for
+    m_ref: float = _positive(1.0)  # kg·m^2, the joint inertia K_s and k_r were tuned for
 
 
 MODELS = ("nominal", "exact")
 
 
 @dataclass(frozen=True)
-class ControllerSpec:
+class ControllerSpec(_Checked):
     """Which controller, its mode and switches, the gains of each, and the model it gets.
 
     The fair protocol: every model-based part of every controller (the ADP observer and
@@ -154,7 +194,7 @@ class ControllerSpec:
     kind: str = "adp"           # adp | baseline
     mode: str = "corrected"     # paper | corrected | ftc (ADP only)
     model: str = "nominal"      # nominal | exact: the controller's robot model
-    model_mass_error: float = field(default=0.2, metadata={"vector": True})  # relative link-mass error
+    model_mass_error: float = _field(0.2, gt=-1.0, vector=True)  # relative link-mass error
                                 # of the nominal model: a scalar (+e, -e, ...) or one value per link
     switches: tuple = ()        # (name, value) overrides of the mode's ADPSwitches
     adp: AdpSpec = field(default_factory=AdpSpec)
@@ -163,18 +203,18 @@ class ControllerSpec:
 
 
 @dataclass(frozen=True)
-class SimulationSpec:
+class SimulationSpec(_Checked):
     """Digital loop and plant integration."""
 
-    duration: float = 60.0      # s
-    control_rate: float = 1000.0  # Hz, controller ticks (zero-order hold in between)
-    substeps: int = 1           # plant steps per control tick
+    duration: float = _positive(60.0)  # s
+    control_rate: float = _positive(1000.0)  # Hz, controller ticks (zero-order hold in between)
+    substeps: int = _positive(1)  # plant steps per control tick
     integrator: str = "rk4"     # rk4 | euler
     gravity: tuple = ()         # m/s^2 override of gravity (() = the model's, -9.81 along z)
-    max_torque: float = 1e4     # N·m, a larger |u| stops the run (divergence)
-    max_velocity: float = 1e3   # rad/s, a larger |v| stops the run
+    max_torque: float = _positive(1e4)  # N·m, a larger |u| stops the run (divergence)
+    max_velocity: float = _positive(1e3)  # rad/s, a larger |v| stops the run
     raise_on_failure: bool = False  # raise SimulationError instead of returning success=False
-    seed: int = 0               # seed of every random choice of the run
+    seed: int = _nonnegative(0)  # seed of every random choice of the run
     backend: str = "auto"       # auto | python | compiled: the loop in Python, or the numba kernel
                                 # (ftpf.compiled; auto = compiled where supported and numba is installed)
     joint_limits: str = "note"  # note | stop | ignore: q outside the model's position limits (ftpf.validity)
@@ -184,29 +224,29 @@ class SimulationSpec:
 
 
 @dataclass(frozen=True)
-class NoiseSpec:
+class NoiseSpec(_Checked):
     """Seeded randomness of a run, drawn from ``simulation.seed`` (ftpf.noise): Gaussian
     measurement noise on what the controller sees, and an uncertain set-up. All zero: the run
     is deterministic and the seed has no effect."""
 
     # standard deviations of the measurement noise: a scalar, or one value per channel
-    q: float = field(default=0.0, metadata={"vector": True})    # rad, each joint angle
-    v: float = field(default=0.0, metadata={"vector": True})    # rad/s, each joint velocity
-    f_c: float = field(default=0.0, metadata={"vector": True})  # each contact force (N for a normalised Phi)
-    initial_offset: float = 0.0  # rad, std of a random extra initial offset on reference.offset_joint
-    mass_error: float = 0.0      # std of a random relative error of each link mass of the
+    q: float = _nonnegative(0.0, vector=True)  # rad, each joint angle
+    v: float = _nonnegative(0.0, vector=True)  # rad/s, each joint velocity
+    f_c: float = _nonnegative(0.0, vector=True)  # each contact force (N for a normalised Phi)
+    initial_offset: float = _nonnegative(0.0)  # rad, std of a random extra initial offset on reference.offset_joint
+    mass_error: float = _nonnegative(0.0)  # std of a random relative error of each link mass of the
                                  # controller's nominal model, on top of its fixed mass error
 
 
 @dataclass(frozen=True)
-class FilterSpec:
+class FilterSpec(_Checked):
     """A first-order low-pass filter on what the controller measures (ftpf.filtering), after
     the measurement noise. Cutoffs in Hz, a scalar or one per channel; 0 = not filtered (all
     zero: no filter, the run is the unfiltered one)."""
 
-    q: float = field(default=0.0, metadata={"vector": True})    # Hz, joint angles
-    v: float = field(default=0.0, metadata={"vector": True})    # Hz, joint velocities
-    f_c: float = field(default=0.0, metadata={"vector": True})  # Hz, contact forces
+    q: float = _nonnegative(0.0, vector=True)  # Hz, joint angles
+    v: float = _nonnegative(0.0, vector=True)  # Hz, joint velocities
+    f_c: float = _nonnegative(0.0, vector=True)  # Hz, contact forces
 
 
 @dataclass(frozen=True)
@@ -282,6 +322,7 @@ def _from_dict(cls, data, path: str):
             kwargs[name] = _from_dict(type(default), value, sub)
         else:
             kwargs[name] = _coerce(value, default, sub, fields[name].metadata.get("vector", False))
+            check_value(kwargs[name], fields[name], sub)
     return cls(**kwargs)
 
 
