@@ -11,14 +11,51 @@ import os
 from pathlib import Path
 from typing import BinaryIO, Callable
 
-__all__ = ["atomic_write", "atomic_write_text"]
+from .errors import OutputError
+
+__all__ = ["atomic_write", "atomic_write_text", "output_folder"]
+
+
+def _refused(path: Path, exc: OSError, what: str) -> OutputError:
+    reason = exc.strerror or type(exc).__name__
+    blocked = next((p for p in [path, *path.parents] if p.exists() and not p.is_dir()), None)
+    if isinstance(exc, IsADirectoryError) or (what == "file" and path.is_dir()):
+        hint = "give a file name, not a folder"
+    elif blocked is not None and blocked != path:
+        hint = f"{blocked} is a file, so no folder can be made inside it"
+    elif isinstance(exc, PermissionError):
+        hint = "choose a folder you can write to"
+    else:
+        hint = "check the path and the free space"
+    return OutputError(f"cannot write this {what} ({reason})", where=str(path), hint=hint)
+
+
+def output_folder(path) -> Path:
+    """``path`` as a folder for outputs, made if missing; an :class:`OutputError` naming it
+    when it is a file or cannot be made."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError("is a file, not a folder", where=str(path),
+                          hint="give a folder for the outputs (or remove the file)")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _refused(path, exc, "folder") from None
+    if not os.access(path, os.W_OK):
+        raise OutputError("cannot write into this folder (permission denied)", where=str(path),
+                          hint="choose a folder you can write to")
+    return path
 
 
 def atomic_write(path, write: Callable[[BinaryIO], object]) -> Path:
     """Write ``path`` atomically: ``write(fh)`` fills a temporary binary file beside it, which
-    then replaces ``path`` in one rename."""
+    then replaces ``path`` in one rename; a path that cannot be written is an
+    :class:`~ftpf.errors.OutputError` naming it."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_dir():
+        raise OutputError("is a folder; a file is wanted here", where=str(path),
+                          hint="give a file name, not a folder")
+    output_folder(path.parent)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         with open(tmp, "wb") as fh:
@@ -26,6 +63,9 @@ def atomic_write(path, write: Callable[[BinaryIO], object]) -> Path:
             fh.flush()
             os.fsync(fh.fileno())  # the data on disk before the rename makes it visible
         os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise _refused(path, exc, "file") from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise

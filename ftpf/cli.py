@@ -12,6 +12,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from ._io import output_folder
 from .errors import FtpfError
 
 __all__ = ["main", "build_parser", "load_robot"]
@@ -96,7 +97,7 @@ def _cmd_run(args) -> int:
     if [stem for stem, _, _ in plan] != [file_stem]:
         print(f"note: the file's controller is {file_stem}; running {', '.join(s for s, _, _ in plan)}")
     out = Path(args.out) if args.out else Path("runs") / base.name
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     onset = min((float(f.get("onset", 0.0)) for f in base.faults), default=None)
     results, vis = {}, None
     try:
@@ -275,10 +276,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "paused at that time).")
     p.add_argument("result", help="a .npz written by ftpf run / Result.save")
     p.add_argument("--html", default=None, metavar="OUT.html", help="write a self-contained HTML animation")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time (default 1)")
+    p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed, x real time (default 1)")
     p.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"), default=None,
                    help="time window to play, s (default: the whole run)")
-    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    p.add_argument("--fps", type=_positive_float, default=30.0, help="frames per second (default 30)")
     p.add_argument("--at", type=float, default=None, metavar="T",
                    help="show the instant T, s: the HTML opens paused there; live, only that frame is shown")
     p.add_argument("--open", action="store_true", help="open the viewer in a browser (and wait for it)")
@@ -325,6 +326,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} is not >= 1")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{value:g} is not a positive number")
     return value
 
 

@@ -23,7 +23,7 @@ from .digital import ControlGrid, divergence
 from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
 from .scenario import Scenario, build, scenario_to_dict
-from .scenario.builder import note_late_faults
+from .scenario.builder import note_surprises
 from .simulator import Simulator
 
 __all__ = ["simulate"]
@@ -51,7 +51,7 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     scenario = scenario or Scenario()
     validity.check_policies(scenario.simulation)
     built = build(scenario)
-    note_late_faults(scenario)
+    note_surprises(scenario)
     sim_spec = scenario.simulation
     if _use_compiled(scenario, built):
         from .compiled.backend import simulate_compiled

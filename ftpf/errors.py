@@ -19,6 +19,7 @@ __all__ = [
     "SimulationError",
     "ScenarioError",
     "VisualizationError",
+    "OutputError",
 ]
 
 
@@ -79,3 +80,8 @@ class VisualizationError(FtpfError, RuntimeError):
 
 class CampaignError(FtpfError, ValueError):
     """A campaign file, or a campaign output folder, that cannot be used as asked."""
+
+
+class OutputError(FtpfError, OSError):
+    """An output that cannot be written where it was asked: a folder where a file is wanted (or
+    the reverse), a parent that does not exist or cannot be written, a full disk."""

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
-from ._io import atomic_write
+from ._io import atomic_write, output_folder
 from .errors import FtpfError
 
 __all__ = ["paper_figures", "overview_figure", "FIGURE_NAMES", "first_figure_number", "SETTLE"]
@@ -144,7 +144,7 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     is the set on one page."""
     plt = _pyplot()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     paper = config in ("a", "b")
     n0 = first_figure_number(config)
     results = {k: r for k, r in results.items() if r is not None and len(r)}

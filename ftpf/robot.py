@@ -123,7 +123,8 @@ class Robot:
         except ValueError as exc:
             raise ModelError(f"unknown example robot '{name}'", where="example-robot-data",
                              hint="known robots are " + str(exc).split("Possible values are")[-1].strip()[:600]) from None
-        validate_urdf(wrapper.urdf)
+        floating = wrapper.model.njoints > 1 and wrapper.model.joints[1].shortname() == "JointModelFreeFlyer"
+        validate_urdf(wrapper.urdf, floating_base=floating)
         urdf = Path(wrapper.urdf).read_text()
         return cls(wrapper.model, wrapper.visual_model, wrapper.collision_model, urdf=urdf,
                    name=name, tool_frame=tool_frame or _EXAMPLE_TOOL_FRAMES.get(name),

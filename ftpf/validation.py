@@ -39,6 +39,12 @@ _AXIS_JOINT_TYPES = frozenset({"revolute", "continuous", "prismatic", "planar"})
 #: Relative tolerance on the triangle inequality of principal moments: inertias written with
 #: 6 to 10 significant digits (thin rods, I_yy + I_xx = I_zz exactly) must pass.
 TRIANGLE_RTOL = 1e-6
+#: Absolute tolerance on the same checks, kg·m²: round-off on a zero inertia (1e-35 products
+#: of inertia in some published URDFs) is a point mass (1 g at 1 mm is 1e-9 kg·m²).
+INERTIA_ATOL = 1e-12
+#: Masses a link may have, kg (or exactly 0 for a virtual link): beyond them the mass matrix
+#: of a robot with ordinary links loses all precision in double arithmetic.
+MASS_RANGE = (1e-9, 1e7)
 #: An axis shorter than this is a zero axis (URDF normalises the axis; 0 0 0 cannot be).
 AXIS_MIN_NORM = 1e-9
 
@@ -133,6 +139,10 @@ def _check_inertial(label: str, link) -> tuple[float | None, ModelError | None]:
     if mass < 0.0:
         raise ModelError(f"negative mass {mass} kg", where=where + " <mass>",
                          hint="masses are >= 0; use 0 with zero inertia for a virtual link")
+    if mass != 0.0 and not MASS_RANGE[0] <= mass <= MASS_RANGE[1]:
+        raise ModelError(f"mass {mass:g} kg is outside [{MASS_RANGE[0]:g}, {MASS_RANGE[1]:g}] kg", where=where + " <mass>",
+                         hint="masses are in kg; a massless virtual link has mass 0 and zero inertia "
+                              "(outside this range the mass matrix loses its precision)")
     inertia_elem = inertial.find("inertia")
     if inertia_elem is None:
         raise ModelError("<inertial> has no <inertia>", where=where,
@@ -152,7 +162,7 @@ def _check_inertial(label: str, link) -> tuple[float | None, ModelError | None]:
     # principal moments obey the triangle inequality; a point mass (all zero) and a thin rod
     # (one zero moment) are such distributions
     eig = np.linalg.eigvalsh(inertia)
-    tol = TRIANGLE_RTOL * max(float(np.abs(eig).sum()), np.finfo(float).tiny)
+    tol = max(TRIANGLE_RTOL * float(np.abs(eig).sum()), INERTIA_ATOL)
     if eig[0] < -tol:
         return mass, ModelError(f"inertia {_fmt_inertia(vals)} is not positive semi-definite "
                                 f"(principal moments {np.array2string(eig, precision=4)})",
@@ -169,7 +179,7 @@ def _fmt_inertia(vals: dict) -> str:
     return "(" + ", ".join(f"{k}={v:g}" for k, v in vals.items()) + ")"
 
 
-def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
+def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = False) -> UrdfInfo:
     """Check a URDF for physically impossible or ill-formed content.
 
     Parameters
@@ -179,6 +189,9 @@ def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
     require_mass : bool
         Also require every moving joint to carry mass (so that the mass matrix is regular).
         Kit modules are validated without it: a joint module alone carries nothing yet.
+    floating_base : bool
+        The model gets a free-flyer root joint (a legged robot): then no link is fixed to the
+        base, and a bad inertia on the root link is an error rather than a note.
 
     Returns
     -------
@@ -211,6 +224,7 @@ def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
     children: dict[str, list[tuple[str, str]]] = {n: [] for n in links}
     joint_types: dict[str, str] = {}
     moving: list[str] = []
+    zero_effort: list[str] = []
     for joint in root.findall("joint"):
         jname = joint.get("name")
         where = _where(label, joint)
@@ -265,6 +279,9 @@ def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
                     raise ModelError(f"negative {attr} limit {attr}='{limit.get(attr)}'",
                                      where=where + " <limit>",
                                      hint=f"a {attr} limit is a magnitude >= 0, in {unit}")
+            if jtype in MOVING_JOINT_TYPES and limit.get("effort") is not None \
+                    and float(_floats(label, limit, "effort", 1)[0]) == 0.0:
+                zero_effort.append(jname)
             lower = float(_floats(label, limit, "lower", 1, default="0")[0])
             upper = float(_floats(label, limit, "upper", 1, default="0")[0])
             if lower > upper:
@@ -293,10 +310,14 @@ def validate_urdf(source, *, require_mass: bool = True) -> UrdfInfo:
                          where=label, hint="join every link to the root through a joint")
 
     notes = []
+    if zero_effort:
+        notes.append(f"{label}: joints {zero_effort} declare effort='0': ftpf reads that as no effort "
+                     "limit (the effort checks and the ftc mode's fault compensation ignore it)")
+        log.warning(notes[-1])
     for lname, problem in problems.items():
         if problem is None:
             continue
-        if not _fixed_to_base(lname, parent_of, joint_types):
+        if floating_base or not _fixed_to_base(lname, parent_of, joint_types):
             raise problem
         notes.append(f"{problem.where}: {problem.what}; accepted, since link '{lname}' is fixed "
                      "to the base and never enters the dynamics")

@@ -888,6 +888,12 @@ def _frame_position(scene: Scene, q) -> np.ndarray:
 
 
 def _indices(result, fps: float, speed: float, window) -> np.ndarray:
+    for name, value, flag in (("fps", fps, "--fps"), ("speed", speed, "--speed")):
+        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+            raise VisualizationError(f"{name} = {value!r} must be a positive number", where="replay",
+                                     hint=f"e.g. {flag} {30 if name == 'fps' else 1}")
+    if not len(result):
+        raise VisualizationError("the run has no sample to show", where="replay", hint="run it again")
     t0, t1 = window if window else (result.t[0], result.t[-1])
     if not t1 >= t0:
         raise VisualizationError(f"time window [{t0}, {t1}] is empty", where="replay",

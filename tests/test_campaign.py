@@ -136,7 +136,7 @@ def test_four_runs_on_two_workers_table_report_figures(tmp_path, capsys, monkeyp
     assert (err[1] == f"Dask dashboard: {outcome.dashboard}" and outcome.dashboard.startswith("http://127.0.0.1:")
             or "bokeh is not installed" in err[1] and not outcome.dashboard)
     # plain progress lines, one per run (4 runs: 5 % is less than a run), the last one complete
-    lines = [line for line in err if re.match(r"small: \d/4 runs \(\d+%\), [\d.]+ s elapsed", line)]
+    lines = [line for line in err if re.match(r"small: \d/4 runs \(\d+%\), (\d+ min )?[\d.]+ s elapsed", line)]
     assert [line.split("/")[0] for line in lines] == ["small: 1", "small: 2", "small: 3", "small: 4"]
     assert lines[-1].endswith("0 diverged, 0 error")
     # the table as numpy arrays, written when the campaign ends

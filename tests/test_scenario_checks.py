@@ -106,3 +106,20 @@ def test_q0_is_one_angle_per_joint_or_a_unit_configuration():
         posture_configuration(robot, [0.3, 1.2, 0.0])
     with pytest.raises(ScenarioError, match="reference.q0 has 4 values, the robot has nv = 2 joints \\(nq = 3\\)"):
         posture_configuration(robot, [0.0] * 4)
+
+
+def test_a_negative_desired_force_is_said_when_run(caplog):
+    caplog.set_level(logging.WARNING, logger="ftpf.scenario")
+    ftpf.simulate(ftpf.load_scenario("paper-b", {"simulation.duration": 0.02, "reference.f_d": -2.0}))
+    assert "reference.f_d = -2 < 0 asks the tool to pull on the surface" in caplog.text
+
+
+@pytest.mark.parametrize("key,value,message", [
+    ("simulation.gravity", ["a", "b", "c"], "simulation.gravity[0] = 'a' must be a number"),
+    ("environment.normal", [1.0, None, 0.0], "environment.normal[1] = None must be a number"),
+    ("reference.q0", [0.1, float("nan")], "reference.q0[1] = nan must be a finite number"),
+    ("controller.adp.W0", "big", "controller.adp.W0 = 'big' must be a list"),
+])
+def test_number_lists_are_numbers(key, value, message):
+    with pytest.raises(ScenarioError, match=re.escape(message)):
+        with_overrides(Scenario(), {key: value})

@@ -142,3 +142,34 @@ def test_massless_virtual_link_with_zero_inertia_is_valid():
 def test_missing_file_is_a_model_error(tmp_path):
     with pytest.raises(ModelError, match="file not found"):
         ftpf.Robot.from_urdf(tmp_path / "nope.urdf")
+
+
+@pytest.mark.parametrize("mass", ["1e300", "1e-300", "1e8"])
+def test_an_implausible_mass_is_refused(mass):
+    with pytest.raises(ModelError, match=r"mass .* kg is outside \[1e-09, 1e\+07\] kg"):
+        ftpf.Robot.from_urdf_string(urdf(INERTIAL.format(m=mass, ixx=0.01, iyy=0.08, izz=0.08, ixy=0)))
+
+
+def test_round_off_on_a_zero_inertia_is_a_point_mass():
+    """icub's head: all zero but ixz = 2.4e-35."""
+    inertial = INERTIAL.format(m=1, ixx=0, iyy=0, izz=0, ixy=0).replace('ixz="0"', 'ixz="2.4e-35"')
+    assert ftpf.Robot.from_urdf_string(urdf(inertial)).nv == 2
+
+
+def test_zero_effort_is_read_as_no_limit_and_said(caplog):
+    from ftpf.validation import validate_urdf
+
+    info = validate_urdf(urdf().replace('effort="10" velocity="1"/></joint>\n  \n', 'effort="0" velocity="1"/></joint>\n  \n'))
+    assert len(info.notes) == 1 and "joints ['j2'] declare effort='0'" in info.notes[0]
+    assert "no effort limit" in caplog.text
+
+
+def test_a_floating_base_has_no_link_fixed_to_it():
+    from ftpf.validation import validate_urdf
+
+    bad = INERTIAL.format(m=1, ixx=0.01, iyy=0.08, izz=0.08, ixy=0.5)
+    extra = (f'<link name="sensor">{bad}</link>'
+             '<joint name="js" type="fixed"><parent link="world_link"/><child link="sensor"/></joint>')
+    assert validate_urdf(urdf(extra=extra)).notes
+    with pytest.raises(ModelError, match="not positive semi-definite"):
+        validate_urdf(urdf(extra=extra), floating_base=True)

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write
+from .._io import atomic_write, atomic_write_text
 from .spec import METRIC_COLUMNS, CampaignSpec, Run, _fail, label
 
 __all__ = ["TABLE", "NPZ", "ROW_COLUMNS", "TAIL_COLUMNS", "TEXT_COLUMNS", "NUMBER_COLUMNS", "read_table",
@@ -188,19 +188,19 @@ class _Table:
 
     def __init__(self, path: Path, columns: list[str]):
         self.path, self.columns = path, columns
-        if path.exists():
-            raw = path.read_bytes()
-            header = next(csv.reader([raw.decode().split("\n", 1)[0]])) if raw else []
+        raw = path.read_bytes() if path.is_file() else b""
+        if b"\n" not in raw:  # no table, or one killed before its header was whole: no row is lost
+            head = io.StringIO()
+            csv.writer(head, lineterminator="\n").writerow(columns)
+            atomic_write_text(path, head.getvalue())  # a kill now leaves no table or a whole header
+        else:
+            header = next(csv.reader([raw.decode().split("\n", 1)[0]]))
             if header != columns:
                 _fail(f"the table's columns {header} are not this campaign's", str(path),
                       "the campaign's axes changed: use another --out folder")
             if not raw.endswith(b"\n"):  # drop a half-written last line (bytes, not characters)
                 with open(path, "r+b") as fh:
                     fh.truncate(raw.rfind(b"\n") + 1)
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with open(path, "w", newline="") as fh:
-                csv.writer(fh, lineterminator="\n").writerow(columns)
         self.fh = open(path, "a", newline="")
         self.writer = csv.DictWriter(self.fh, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
 

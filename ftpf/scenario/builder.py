@@ -269,17 +269,24 @@ def _check_log_size(scenario: Scenario, robot) -> None:
                             where="scenario [simulation]", hint="a shorter duration or a lower control rate")
 
 
-def note_late_faults(scenario: Scenario) -> None:
-    """A fault whose onset is at or after the end never fires: legal, but said (a warning,
-    when the scenario is run: a build for a check alone says nothing)."""
+def note_surprises(scenario: Scenario) -> None:
+    """Legal settings a user would want to hear about, said as warnings when the scenario is
+    run (a build for a check alone says nothing): a fault whose onset is at or after the end
+    never fires; a negative f_d asks the tool to pull on the surface, which only the plant's
+    bilateral contact allows."""
     import logging
 
+    log = logging.getLogger("ftpf.scenario")
     end = scenario.simulation.duration
     late = [f"faults[{i}] (onset {f['onset']:g} s)" for i, f in enumerate(scenario.faults)
             if isinstance(f, dict) and isinstance(f.get("onset"), (int, float)) and f["onset"] >= end]
     if late:
-        logging.getLogger("ftpf.scenario").warning(
-            f"{scenario.name}: {', '.join(late)} never fire{'s' if len(late) == 1 else ''}: the run ends at {end:g} s")
+        log.warning(f"{scenario.name}: {', '.join(late)} never fire{'s' if len(late) == 1 else ''}: "
+                    f"the run ends at {end:g} s")
+    if scenario.reference.f_d < 0:
+        log.warning(f"{scenario.name}: reference.f_d = {scenario.reference.f_d:g} < 0 asks the tool to pull on "
+                    "the surface: the plant's contact is bilateral and holds it, a real contact would separate "
+                    "(f_c > 0 is the tool pushing)")
 
 
 def _controller_model(scenario: Scenario, robot):

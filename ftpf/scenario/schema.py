@@ -34,6 +34,11 @@ def _field(default, *, gt=None, ge=None, vector: bool = False):
     return field(default=default, metadata={"gt": gt, "ge": ge, "vector": vector})
 
 
+def _numbers(default: tuple = ()):
+    """A field holding a list of numbers (a direction, a configuration, weights)."""
+    return field(default=default, metadata={"numbers": True})
+
+
 def _positive(default, vector: bool = False):
     return _field(default, gt=0.0, vector=vector)
 
@@ -88,9 +93,9 @@ class EnvironmentSpec(_Checked):
     l2: float = _positive(1.0)  # m
     offset: float = 1.5         # m, Phi_A = l1 + l2 cos q2 - offset; plane: n.p - offset
     wall: float = 1.0           # m, Phi_B: the wall x = wall
-    normal: tuple = (1.0, 0.0, 0.0)   # plane normal (unit after normalisation)
-    center: tuple = (0.0, 0.0, 0.0)   # m, sphere centre / a point on the cylinder axis
-    axis: tuple = (0.0, 0.0, 1.0)     # cylinder axis direction
+    normal: tuple = _numbers((1.0, 0.0, 0.0))   # plane normal (unit after normalisation)
+    center: tuple = _numbers((0.0, 0.0, 0.0))   # m, sphere centre / a point on the cylinder axis
+    axis: tuple = _numbers((0.0, 0.0, 1.0))     # cylinder axis direction
     radius: float = _positive(1.0)  # m, sphere / cylinder radius
     form: str = "distance"      # sphere/cylinder: distance (|d| - r) | squared ((|d|^2 - r^2)/2)
     through_tool: bool = False  # plane: set the offset so that it passes through the tool at reference.q0
@@ -103,10 +108,10 @@ class ReferenceSpec(_Checked):
     """The desired motion and force."""
 
     kind: str = "paper_a"       # paper_a | paper_b | hold (q_d = q0) | line | circle (tool path, IK)
-    q0: tuple = ()              # rad: the held configuration (hold), or the IK posture (line, circle)
-    path_offset: tuple = (0.0, 0.0, 0.0)  # m, path centre relative to the tool at q0 (line, circle)
-    path_dir: tuple = (0.0, 1.0, 0.0)     # line direction / the circle's first axis
-    path_dir2: tuple = (1.0, 0.0, 0.0)    # the circle's second axis
+    q0: tuple = _numbers(())              # rad: the held configuration (hold), or the IK posture (line, circle)
+    path_offset: tuple = _numbers((0.0, 0.0, 0.0))  # m, path centre relative to the tool at q0 (line, circle)
+    path_dir: tuple = _numbers((0.0, 1.0, 0.0))     # line direction / the circle's first axis
+    path_dir2: tuple = _numbers((1.0, 0.0, 0.0))    # the circle's second axis
     path_size: float = _nonnegative(0.1)  # m, line amplitude / circle radius
     path_omega: float = 1.0     # rad/s
     f_d: float = 5.0            # desired contact force (multiplier units: N for normalised Phi)
@@ -126,7 +131,7 @@ class AdpSpec(_Checked):
     R: float = _positive(0.34)  # cost weight on |u|^2, 1/(N·m)^2
     rho: float = _nonnegative(0.02)  # cost weight on |F_hat|^2, 1/(N·m)^2
     alpha_K: float = _nonnegative(0.027)  # critic learning rate
-    W0: tuple = ()              # initial critic weights, n(n+1)/2 values; () = the rule of
+    W0: tuple = _numbers(())              # initial critic weights, n(n+1)/2 values; () = the rule of
                                 # ftpf.critic.initial_weights ([20, 25, 30] for n = 2)
     p_min: float = _positive(11.5)  # eigenvalue band of P(W_K) (critic_band)
     p_max: float = _positive(200.0)
@@ -134,7 +139,7 @@ class AdpSpec(_Checked):
     alpha2: float = _positive(15.0)  # 1/s, observer gain on v
     alpha_F: float = _nonnegative(0.05)  # paper's fault adaptation gain
     gamma_F: float = _positive(56.0)  # 1/s^2, inertia-scaled fault adaptation gain (docs/corrections.md#observer-gain)
-    centres: tuple = (-1.0, 0.0, 1.0)  # rad, RBF centres
+    centres: tuple = _numbers((-1.0, 0.0, 1.0))  # rad, RBF centres
     width: float = _positive(1.5)  # rad, RBF width b
     alpha_f: float = _nonnegative(0.48)  # RBF f learning rate
     alpha_g: float = _nonnegative(2.3)  # RBF g learning rate
@@ -210,7 +215,7 @@ class SimulationSpec(_Checked):
     control_rate: float = _positive(1000.0)  # Hz, controller ticks (zero-order hold in between)
     substeps: int = _positive(1)  # plant steps per control tick
     integrator: str = "rk4"     # rk4 | euler
-    gravity: tuple = ()         # m/s^2 override of gravity (() = the model's, -9.81 along z)
+    gravity: tuple = _numbers(())         # m/s^2 override of gravity (() = the model's, -9.81 along z)
     max_torque: float = _positive(1e4)  # N·m, a larger |u| stops the run (divergence)
     max_velocity: float = _positive(1e3)  # rad/s, a larger |v| stops the run
     raise_on_failure: bool = False  # raise SimulationError instead of returning success=False
@@ -265,9 +270,9 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------- dict <-> tree
-def _coerce(value, default, path: str, vector: bool = False):
+def _coerce(value, default, path: str, vector: bool = False, numbers: bool = False):
     """``value`` converted to the type of the field's default (``vector``: a float field that
-    also takes a list of floats, one per joint)."""
+    also takes a list of floats, one per joint; ``numbers``: a list of numbers)."""
     if vector and isinstance(value, (list, tuple)):
         return tuple(_coerce(v, 0.0, f"{path}[{i}]") for i, v in enumerate(value))
     if isinstance(default, bool):
@@ -294,10 +299,12 @@ def _coerce(value, default, path: str, vector: bool = False):
             raise ScenarioError(f"{path} = {value!r} must be a string", where="scenario", hint='quote it')
         return value
     if isinstance(default, tuple):
-        if isinstance(value, dict):
+        if isinstance(value, dict) and not numbers:
             return tuple(sorted(value.items()))
         if not isinstance(value, (list, tuple)):
             raise ScenarioError(f"{path} = {value!r} must be a list", where="scenario", hint="e.g. [1, 0, 0]")
+        if numbers:
+            return tuple(_coerce(v, 0.0, f"{path}[{i}]") for i, v in enumerate(value))
         return tuple(dict(v) if isinstance(v, dict) else v for v in value)
     return value
 
@@ -321,7 +328,8 @@ def _from_dict(cls, data, path: str):
         if dataclasses.is_dataclass(default):
             kwargs[name] = _from_dict(type(default), value, sub)
         else:
-            kwargs[name] = _coerce(value, default, sub, fields[name].metadata.get("vector", False))
+            meta = fields[name].metadata
+            kwargs[name] = _coerce(value, default, sub, meta.get("vector", False), meta.get("numbers", False))
             check_value(kwargs[name], fields[name], sub)
     return cls(**kwargs)
 
