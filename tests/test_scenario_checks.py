@@ -123,3 +123,21 @@ def test_a_negative_desired_force_is_said_when_run(caplog):
 def test_number_lists_are_numbers(key, value, message):
     with pytest.raises(ScenarioError, match=re.escape(message)):
         with_overrides(Scenario(), {key: value})
+
+
+def test_one_robot_source():
+    """Two sources in one scenario are an error; an override of one source replaces the
+    robot (the file's other source is cleared); no source is the paper's arm."""
+    from ftpf.scenario import scenario_from_dict
+    from ftpf.scenario.builder import robot_from_spec
+
+    both = scenario_from_dict({"robot": {"assembly": "planar_3", "example": "ur5"}})
+    with pytest.raises(ScenarioError, match=re.escape("robot.assembly = 'planar_3' and robot.example = 'ur5' "
+                                                      "are both set")):
+        build(both)
+    moved = with_overrides(ftpf.load_scenario("paper-a"), {"robot.example": "ur5"})
+    assert (moved.robot.assembly, moved.robot.example) == ("", "ur5")
+    kept = with_overrides(ftpf.load_scenario("paper-a"), {"robot.example": "ur5", "robot.assembly": "planar_3"})
+    with pytest.raises(ScenarioError, match="are both set"):
+        build(kept)
+    assert robot_from_spec(Scenario().robot).nv == 2 and Scenario().robot.assembly == ""

@@ -55,22 +55,20 @@ def _cached_robot(spec: RobotSpec, stamps):
     from ..robot import Robot
 
     tool = spec.tool_frame or None
-    sources = [s for s in (spec.urdf, spec.example) if s]
+    sources = [f"robot.{key} = {getattr(spec, key)!r}" for key in ("assembly", "urdf", "example")
+               if getattr(spec, key)]
     if len(sources) > 1:
-        raise ScenarioError("robot.urdf and robot.example are both set", where="scenario [robot]",
-                            hint="give one source")
+        raise ScenarioError(f"{' and '.join(sources)} are both set: one would silently win",
+                            where="scenario [robot]", hint="give one robot source (none: the paper's arm A)")
     if spec.urdf:
         robot = Robot.from_urdf(Path(spec.urdf), tool_frame=tool)
     elif spec.example:
         robot = Robot.from_example(spec.example, tool_frame=tool)
-    elif spec.assembly:
-        robot = load_assembly(spec.assembly)
+    else:
+        robot = load_assembly(spec.assembly or "paper_a")
         if tool:
             robot.frame_id(tool)
             robot.tool_frame = tool
-    else:
-        raise ScenarioError("no robot given", where="scenario [robot]",
-                            hint="set robot.assembly, robot.urdf or robot.example")
     return robot.reduced(list(spec.lock)) if spec.lock else robot
 
 

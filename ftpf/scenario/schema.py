@@ -75,9 +75,13 @@ class _Checked:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """Which robot. Exactly one source: ``assembly`` (file or shipped name), ``urdf`` or ``example``."""
+    """Which robot: at most one source, ``assembly`` (file or shipped name), ``urdf`` or
+    ``example``; none of them is the paper's arm (the shipped assembly ``paper_a``). Two set
+    at once is an error (one would silently win); an override of one source (``--set
+    robot.example=ur5``) replaces the robot, clearing the other two unless they are set in
+    the same overrides."""
 
-    assembly: str = "paper_a"   # assembly .toml or shipped name ("" when urdf/example is used)
+    assembly: str = ""          # assembly .toml or shipped name ("" and no urdf/example: paper_a)
     urdf: str = ""              # path to a URDF file
     example: str = ""           # example-robot-data name, e.g. "ur5"
     tool_frame: str = ""        # frame touching the environment ("" = the robot's tool frame)
@@ -356,9 +360,17 @@ def scenario_to_dict(scenario: Scenario) -> dict:
     return _plain(scenario)
 
 
+#: The dotted keys of the robot's sources: an override of one clears the others.
+ROBOT_SOURCES = ("robot.assembly", "robot.urdf", "robot.example")
+
+
 def with_overrides(scenario: Scenario, overrides: dict) -> Scenario:
     """A copy with dotted keys replaced: ``{"simulation.duration": 5.0}``."""
     data = scenario_to_dict(scenario)
+    sources = [k for k, v in overrides.items() if k in ROBOT_SOURCES and v]
+    for key in ROBOT_SOURCES:  # a new robot source replaces the robot: the others are cleared
+        if sources and key not in overrides:
+            data["robot"][key.split(".")[1]] = ""
     for key, value in overrides.items():
         node = data
         parts = key.split(".")
