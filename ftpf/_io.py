@@ -2,12 +2,14 @@
 
 The temporary file is hidden and ends in ``.tmp`` (``.NAME.<pid>.tmp``), so a kill before the
 rename leaves nothing that a glob for the real files (``*.npz``, ``*.png``) would pick up; it is
-removed when the write fails.
+removed when the write fails, and the next write of the same file removes those a killed
+process left.
 """
 
 from __future__ import annotations
 
 import os
+from glob import escape as glob_escape
 from pathlib import Path
 from typing import BinaryIO, Callable
 
@@ -56,6 +58,7 @@ def atomic_write(path, write: Callable[[BinaryIO], object]) -> Path:
         raise OutputError("is a folder; a file is wanted here", where=str(path),
                           hint="give a file name, not a folder")
     output_folder(path.parent)
+    _remove_stale(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         with open(tmp, "wb") as fh:
@@ -70,6 +73,24 @@ def atomic_write(path, write: Callable[[BinaryIO], object]) -> Path:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def _remove_stale(path: Path) -> None:
+    """Remove the temporary files a killed writer left beside ``path`` (their process is gone)."""
+    for tmp in path.parent.glob(f".{glob_escape(path.name)}.*.tmp"):
+        pid = tmp.name[len(path.name) + 2:-4]
+        if pid.isdigit() and not _alive(int(pid)):
+            tmp.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process, or no such call: leave its file alone
+        return True
+    return True
 
 
 def atomic_write_text(path, text: str) -> Path:

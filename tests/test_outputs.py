@@ -70,3 +70,17 @@ def test_a_table_killed_in_its_header_resumes(tmp_path):
     assert path.read_text().splitlines()[0] == "run_id,status,joint_max_post"
     assert [r["run_id"] for r in read_table(path)] == ["a"]
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_a_killed_writers_temporary_file_is_removed_by_the_next_write(tmp_path):
+    import subprocess
+    import sys
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+    stale = tmp_path / f".report.md.{dead}.tmp"
+    stale.write_text("half")
+    mine = tmp_path / f".report.md.{os.getppid()}.tmp"  # a live writer's file stays
+    mine.write_text("in progress")
+    atomic_write_text(tmp_path / "report.md", "done")
+    assert not stale.exists() and mine.exists() and (tmp_path / "report.md").read_text() == "done"
