@@ -27,7 +27,7 @@ from lxml import etree
 
 from .errors import ModelError
 
-__all__ = ["validate_urdf", "UrdfInfo", "MOVING_JOINT_TYPES"]
+__all__ = ["validate_urdf", "UrdfInfo", "MOVING_JOINT_TYPES", "inertia_problem"]
 
 log = logging.getLogger(__name__)
 
@@ -158,21 +158,26 @@ def _check_inertial(label: str, link) -> tuple[float | None, ModelError | None]:
                                     f"{_fmt_inertia(vals)}", where=where + " <inertia>",
                                     hint="a massless virtual link must have zero inertia; give it a mass")
         return mass, None
-    # physics: the rotational inertia of a mass distribution is positive semi-definite and its
-    # principal moments obey the triangle inequality; a point mass (all zero) and a thin rod
-    # (one zero moment) are such distributions
+    what = inertia_problem(inertia)
+    if what is None:
+        return mass, None
+    hint = ("principal moments are >= 0 (zero for a point mass or along a thin rod)"
+            if "semi-definite" in what else "no mass distribution has these principal moments")
+    return mass, ModelError(f"inertia {_fmt_inertia(vals)} {what}", where=where + " <inertia>", hint=hint)
+
+
+def inertia_problem(inertia: np.ndarray) -> str | None:
+    """What is unphysical about a 3x3 rotational inertia, or None. Physics: the inertia of a
+    mass distribution is positive semi-definite and its principal moments obey the triangle
+    inequality; a point mass (all zero) and a thin rod (one zero moment) are such
+    distributions."""
     eig = np.linalg.eigvalsh(inertia)
     tol = max(TRIANGLE_RTOL * float(np.abs(eig).sum()), INERTIA_ATOL)
     if eig[0] < -tol:
-        return mass, ModelError(f"inertia {_fmt_inertia(vals)} is not positive semi-definite "
-                                f"(principal moments {np.array2string(eig, precision=4)})",
-                                where=where + " <inertia>",
-                                hint="principal moments are >= 0 (zero for a point mass or along a thin rod)")
+        return f"is not positive semi-definite (principal moments {np.array2string(eig, precision=4)})"
     if eig[0] + eig[1] < eig[2] - tol:
-        return mass, ModelError(f"inertia {_fmt_inertia(vals)} breaks the triangle inequality: "
-                                f"{eig[0]:.4g} + {eig[1]:.4g} < {eig[2]:.4g}", where=where + " <inertia>",
-                                hint="no mass distribution has these principal moments")
-    return mass, None
+        return f"breaks the triangle inequality: {eig[0]:.4g} + {eig[1]:.4g} < {eig[2]:.4g}"
+    return None
 
 
 def _fmt_inertia(vals: dict) -> str:
@@ -314,18 +319,57 @@ def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = Fa
         notes.append(f"{label}: joints {zero_effort} declare effort='0': ftpf reads that as no effort "
                      "limit (the effort checks and the ftc mode's fault compensation ignore it)")
         log.warning(notes[-1])
+    bodies = None
     for lname, problem in problems.items():
         if problem is None:
             continue
-        if floating_base or not _fixed_to_base(lname, parent_of, joint_types):
-            raise problem
-        notes.append(f"{problem.where}: {problem.what}; accepted, since link '{lname}' is fixed "
-                     "to the base and never enters the dynamics")
+        if not floating_base and _fixed_to_base(lname, parent_of, joint_types):
+            notes.append(f"{problem.where}: {problem.what}; accepted, since link '{lname}' is fixed "
+                         "to the base and never enters the dynamics")
+        else:
+            if bodies is None:
+                bodies = _BodyInertias(root, floating_base)
+            joint = bodies.joint_of(lname)
+            if joint is None or bodies.problem(joint) is not None:
+                raise problem
+            notes.append(f"{problem.where}: {problem.what}; accepted, since the body it is welded to "
+                         f"(moved by joint '{joint}', its links joined by fixed joints) is physical")
         log.warning(notes[-1])
     if require_mass:
         _check_mass_downstream(label, links, masses, children, parent_of, joint_types, moving)
     return UrdfInfo(name=name, root_link=roots[0], moving_joints=tuple(moving),
                     links=tuple(links), notes=tuple(notes))
+
+
+class _BodyInertias:
+    """The rigid bodies the dynamics sees: Pinocchio merges the links joined by fixed joints
+    into one body per moving joint, and only that body's inertia enters M."""
+
+    def __init__(self, root, floating_base: bool):
+        import pinocchio as pin
+
+        xml = etree.tostring(root, encoding="unicode")
+        try:
+            self.model = (pin.buildModelFromXML(xml, pin.JointModelFreeFlyer()) if floating_base
+                          else pin.buildModelFromXML(xml))
+        except (ValueError, RuntimeError):
+            self.model = None
+
+    def joint_of(self, link: str) -> str | None:
+        import pinocchio as pin
+
+        m = self.model
+        if m is None or not m.existFrame(link, pin.BODY):
+            return None
+        joint = m.frames[m.getFrameId(link, pin.BODY)].parentJoint
+        return m.names[joint] if joint > 0 else None
+
+    def problem(self, joint: str) -> str | None:
+        inertia = self.model.inertias[self.model.getJointId(joint)]
+        rotational = np.asarray(inertia.inertia)
+        if inertia.mass == 0.0 and np.any(np.abs(rotational) > INERTIA_ATOL):
+            return "has no mass but a rotational inertia"
+        return inertia_problem(rotational)
 
 
 def _fixed_to_base(link: str, parent_of: dict, joint_types: dict) -> bool:

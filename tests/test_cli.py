@@ -98,6 +98,6 @@ def test_check_refuses_to_check_nothing(capsys):
 
     with pytest.raises(SystemExit) as info:
         main(["check", "planar_3", "--samples", "0"])
-    assert info.value.code == 2 and "--samples: 0 is not >= 1" in capsys.readouterr().err
+    assert info.value.code == 2 and "--samples: 0 is not a positive integer" in capsys.readouterr().err
     with pytest.raises(DimensionError, match="at least one state"):
         check_dynamics(load_robot("planar_3"), samples=0)

@@ -173,3 +173,20 @@ def test_a_floating_base_has_no_link_fixed_to_it():
     assert validate_urdf(urdf(extra=extra)).notes
     with pytest.raises(ModelError, match="not positive semi-definite"):
         validate_urdf(urdf(extra=extra), floating_base=True)
+
+
+def test_a_bad_link_welded_into_a_physical_body_is_a_note():
+    """What the dynamics sees is the body Pinocchio merges across fixed joints (anymal's dummy
+    base link beside its base_inertia link): judged whole, it is accepted with a note; the
+    same bad link alone on its joint is an error."""
+    from ftpf.validation import validate_urdf
+
+    bad = INERTIAL.format(m=1e-3, ixx=1e-6, iyy=1e-6, izz=1e-6, ixy=1e-6).replace('ixz="0" iyz="0"', 'ixz="1e-6" iyz="1e-6"')
+    heavy = INERTIAL.format(m=2, ixx=0.02, iyy=0.1, izz=0.1, ixy=0)
+    extra = (f'<link name="welded">{heavy}</link>'
+             '<joint name="jw" type="fixed"><parent link="link2"/><child link="welded"/></joint>')
+    info = validate_urdf(urdf(bad, extra=extra))
+    assert len(info.notes) == 1 and "welded to (moved by joint 'j2'" in info.notes[0]
+    assert ftpf.Robot.from_urdf_string(urdf(bad, extra=extra)).nv == 2
+    with pytest.raises(ModelError, match="breaks the triangle inequality"):
+        validate_urdf(urdf(bad))
