@@ -89,6 +89,11 @@ class Result:
         hint = "give a .npz written by Result.save / ftpf run (run it again if the file was cut short)"
         if path.is_dir():
             raise FtpfError("is a folder, not a result file", where=str(path), hint=hint)
+        if path.is_file():
+            with open(path, "rb") as fh:
+                if fh.read(4) != b"PK\x03\x04":  # every .npz is a zip archive
+                    raise FtpfError("not an ftpf result file: not an .npz (zip) archive at all",
+                                    where=str(path), hint=hint)
         try:
             with np.load(path, allow_pickle=False) as npz:
                 missing = [name for name in ("meta", *ARRAY_NAMES) if name not in npz.files]

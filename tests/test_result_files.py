@@ -43,8 +43,8 @@ def _rewrite(path, target, **changes):
 
 @pytest.mark.parametrize("damage,message", [
     ("truncated", "not a readable ftpf result file"),
-    ("empty", "not a readable ftpf result file"),
-    ("text", "not a readable ftpf result file"),
+    ("empty", "not an .npz \\(zip\\) archive at all"),
+    ("text", "not an .npz \\(zip\\) archive at all"),
     ("no_q", "no q in it"),
     ("short_tau", "tau has shape"),
     ("columns", "q_d has 3 columns, q has 2"),
