@@ -41,7 +41,7 @@ from . import regressor as regressor_mod
 from .compiled.jit import kernel
 from .compiled.linalg import cholesky_to, mtv_to, mv_to, solve_lower_to
 from .constraints import constraint_inertia, project_tangent
-from .dynamics import symmetric_from_upper
+from .dynamics import effort_limit, symmetric_from_upper
 from .errors import ScenarioError
 from .fusion import FusionParams
 from .identifier import IdentifierParams
@@ -449,14 +449,6 @@ def law(params, data, inp, work, u, dt):
         fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
 
 
-def compensation_limit(model: pin.Model) -> np.ndarray:
-    """(nv,) N·m: the model's effort limits, inf where a joint has none (0 or not finite)."""
-    lim = np.array(model.effortLimit, dtype=float).reshape(-1)
-    if lim.size != model.nv:
-        return np.full(model.nv, np.inf)
-    return np.where(np.isfinite(lim) & (lim > 0), lim, np.inf)
-
-
 @dataclass
 class ControllerData:
     """Mutable data of a Python controller (the ADP law or the baseline): its law's state,
@@ -522,7 +514,7 @@ class ADPController:
                                       params.gain_scaling == "inertia", float(params.m_ref), bool(sw.fault_ff),
                                       self.regressor.constants(), MOTION_FF.index(sw.motion_ff), bool(sw.contact_ff),
                                       bool(sw.fresh_force), feedback_cost, bool(sw.feedback_projection),
-                                      bool(sw.observer_velocity), compensation_limit(robot.model))
+                                      bool(sw.observer_velocity), effort_limit(robot.model))
         self._q0 = pin.neutral(robot.model)
 
     def create_state(self, q0, v0) -> ADPState:

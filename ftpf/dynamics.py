@@ -15,7 +15,7 @@ import pinocchio as pin
 from .arrays import as_vector
 from .errors import ScenarioError
 
-__all__ = ["nominal_model", "symmetric_from_upper", "mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "drift", "input_matrix",
+__all__ = ["effort_limit", "nominal_model", "symmetric_from_upper", "mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "drift", "input_matrix",
            "kinetic_energy"]
 
 
@@ -84,3 +84,17 @@ def nominal_model(model: pin.Model, mass_error) -> pin.Model:
         I = nominal.inertias[j]
         nominal.inertias[j] = pin.Inertia(I.mass * s, I.lever.copy(), I.inertia * s)
     return nominal
+
+
+#: An effort limit beyond this (N·m or N) is no limit (Pinocchio's default is the largest float).
+NO_EFFORT_LIMIT = 1e10
+
+
+def effort_limit(model: pin.Model) -> np.ndarray:
+    """(nv,) the model's effort limit per joint, N·m; inf where it gives none: 0 (what URDF
+    ``effort="0"`` reads as), negative, not finite or above :data:`NO_EFFORT_LIMIT`. The one
+    reading of the limits: the plant's saturation, the effort checks and the ftc mode's clipped
+    fault compensation all use it."""
+    lim = np.asarray(model.effortLimit, dtype=float).reshape(-1).copy()
+    lim[~((lim > 0) & (lim < NO_EFFORT_LIMIT))] = np.inf
+    return lim

@@ -27,6 +27,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .dynamics import effort_limit  # noqa: F401 - part of this module's API
 from .errors import ScenarioError
 from .results import ARRAY_NAMES
 
@@ -46,14 +47,6 @@ def check_policies(spec) -> None:
         if value not in allowed:
             raise ScenarioError(f"simulation.{name} = {value!r}", where="scenario [simulation]",
                                 hint=f"use one of {allowed}")
-
-
-def effort_limit(model) -> np.ndarray:
-    """The model's effort limit per joint, N·m; inf where it gives none (0, negative, or above
-    :data:`UNBOUNDED`)."""
-    lim = np.asarray(model.effortLimit, dtype=float).copy()
-    lim[~((lim > 0) & (lim < UNBOUNDED))] = np.inf
-    return lim
 
 
 def effort_violation(t: np.ndarray, tau: np.ndarray, limit: np.ndarray, saturated: bool = False):
