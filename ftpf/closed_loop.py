@@ -65,7 +65,7 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     nq, nv, k, N = robot.nq, robot.nv, built.constraint.k, controller.n_critic
     shapes = {"t": (), "q": (nq,), "v": (nv,), "q_d": (nq,), "v_d": (nv,), "tau": (nv,), "f_c": (k,),
               "f_d": (k,), "fault": (nv,), "fault_hat": (nv,), "W_K": (N,), "phi": (k,)}
-    log_ = {name: np.full((n_ticks + 1, *shape), np.nan) for name, shape in shapes.items()}
+    log_ = {name: np.full((grid.log_rows, *shape), np.nan) for name, shape in shapes.items()}
     rec = sim.reset(built.q0, built.v0)
     data = controller.create_data(built.q0, built.v0)
     noise, filt = built.noise, built.filter
@@ -89,12 +89,13 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
         except (FtpfError, np.linalg.LinAlgError, FloatingPointError) as exc:
             success, message = False, f"diverged at t = {t:.4f} s: the controller failed ({exc})"
             break
-        log_["t"][i], log_["q"][i], log_["v"][i] = t, rec.q, rec.v
-        log_["q_d"][i], log_["v_d"][i], log_["f_c"][i], log_["f_d"][i] = r.q_d, r.v_d, rec.f_c, r.f_d
-        log_["fault"][i], log_["phi"][i] = built.faults.torque(t, sim.saturate(u)), rec.phi
-        log_["tau"][i] = u
-        log_["fault_hat"][i] = controller.fault_estimate(data)
-        log_["W_K"][i] = controller.critic_weights(data)
+        row = grid.log_row(i)  # every tick writes its row; the next multiple of log_every overwrites it
+        log_["t"][row], log_["q"][row], log_["v"][row] = t, rec.q, rec.v
+        log_["q_d"][row], log_["v_d"][row], log_["f_c"][row], log_["f_d"][row] = r.q_d, r.v_d, rec.f_c, r.f_d
+        log_["fault"][row], log_["phi"][row] = built.faults.torque(t, sim.saturate(u)), rec.phi
+        log_["tau"][row] = u
+        log_["fault_hat"][row] = controller.fault_estimate(data)
+        log_["W_K"][row] = controller.critic_weights(data)
         reason = divergence(u, rec.v, sim_spec)
         if reason:
             success, message = False, f"diverged at t = {t:.4f} s: {reason}"
@@ -114,11 +115,11 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
         if progress is not None and i % every == 0:
             progress(i, n_ticks)
         if monitor is not None and i % every_monitor == 0:
-            monitor(t, rec.q, rec.f_c, log_["fault"][i])
+            monitor(t, rec.q, rec.f_c, log_["fault"][row])
     wall = time.perf_counter() - t_wall
     if sim.notes:
         message += "; " + "; ".join(sim.notes)
-    arrays = {name: arr[:i] for name, arr in log_.items()}
+    arrays = {name: arr[:grid.log_row(i - 1) + 1 if i else 0] for name, arr in log_.items()}
     result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                     wall_time=wall, timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant,
                                             "ticks": i}, identified=_identified(controller, data.state))

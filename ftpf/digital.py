@@ -1,6 +1,11 @@
 """The digital loop's common parts, shared by the Python loop (``ftpf.closed_loop``) and the
-compiled one (``ftpf.compiled``): the control grid (period, tick count, plant sub-step,
-computed once) and the divergence test on a tick's torque and velocity."""
+compiled one (``ftpf.compiled``): the control grid (period, tick count, plant sub-step and
+the log's decimation, computed once) and the divergence test on a tick's torque and velocity.
+
+Decimated logging (``simulation.log_every = N``): the log keeps ticks 0, N, 2N, ... and the
+last tick run (the end, or the failure), in row ``ceil(i / N)`` for tick i; the controller and
+the plant run every tick. A loop may write every tick into its row: the next multiple of N
+overwrites a row, so each row ends up with its multiple of N, or with the last tick run."""
 
 from __future__ import annotations
 
@@ -8,7 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ControlGrid", "divergence"]
+__all__ = ["CHUNK", "ControlGrid", "divergence"]
+
+#: Ticks per call of the compiled kernel at most: the reference, the noise and the log are
+#: streamed in chunks of this many rows, so that a run's memory is its decimated log.
+CHUNK = 1 << 15
 
 
 @dataclass(frozen=True)
@@ -23,16 +32,20 @@ class ControlGrid:
         Index of the last tick (duration x rate, rounded).
     substeps : int
         Plant steps per period.
+    log_every : int
+        One logged row every ``log_every`` ticks (and the last tick run).
     """
 
     Tc: float
     n_ticks: int
     substeps: int
+    log_every: int = 1
 
     @classmethod
     def of(cls, spec) -> "ControlGrid":
         """The grid of a scenario's ``[simulation]`` section."""
-        return cls(1.0 / spec.control_rate, int(round(spec.duration * spec.control_rate)), int(spec.substeps))
+        return cls(1.0 / spec.control_rate, int(round(spec.duration * spec.control_rate)), int(spec.substeps),
+                   int(spec.log_every))
 
     @property
     def h(self) -> float:
@@ -43,6 +56,23 @@ class ControlGrid:
     def times(self) -> np.ndarray:
         """t_i, shape (n_ticks + 1,)."""
         return np.arange(self.n_ticks + 1) * self.Tc
+
+    def log_row(self, i):
+        """The log row of tick i (an int or an integer array): ceil(i / log_every)."""
+        return -(-i // self.log_every)
+
+    @property
+    def log_rows(self) -> int:
+        """Rows of the log of a whole run."""
+        return self.log_row(self.n_ticks) + 1
+
+    def logged(self, ticks: np.ndarray) -> np.ndarray:
+        """Which of the consecutive ``ticks`` (the run's, in order) keep a log row: the multiples
+        of ``log_every`` and the last one."""
+        keep = ticks % self.log_every == 0
+        if keep.size:
+            keep[-1] = True
+        return keep
 
 
 def divergence(u: np.ndarray, v: np.ndarray, spec) -> str:

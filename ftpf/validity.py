@@ -18,7 +18,9 @@ choose what a violation does:
 ``"note"`` (default) appends a sentence to the run's message and keeps the run, ``"stop"``
 ends the run at the first violating tick (``success`` false, the data up to that tick
 kept), ``"ignore"`` does nothing. The check reads the logged arrays, so both backends of the
-closed loop give the same answer.
+closed loop give the same answer. With decimated logging (``simulation.log_every = N``) it
+reads the logged ticks only: a violation shorter than N ticks can pass unseen, and a stop
+comes at the first logged violating tick; the message says that the log was decimated.
 """
 
 from __future__ import annotations
@@ -127,6 +129,8 @@ def apply(result, spec, model):
             return replace(result, **arrays, success=False,
                            message=f"stopped at t = {float(result.t[i]):.4f} s: {sentence}")
     notes = [found[2] for policy, found in checks if policy == "note"]
+    if spec.log_every > 1:
+        notes.append(f"logged one tick in {spec.log_every} (the validity checks read the logged ticks only)")
     if notes:
         return replace(result, message="; ".join([result.message] + notes))
     return result

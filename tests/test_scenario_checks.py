@@ -68,7 +68,7 @@ def test_python_construction_is_checked_too():
     ({"controller.adp.g_min": 20.0}, "controller.adp.g_min = 20 is not below controller.adp.g_max = 10"),
     ({"name": "../elsewhere"}, "name = '../elsewhere' cannot name a folder"),
     ({"name": ""}, "name = '' cannot name a folder"),
-    ({"simulation.duration": 1e12}, "the run's log would need about"),
+    ({"simulation.duration": 1e12}, "the run would need about"),
 ])
 def test_settings_that_join_fields_are_checked_first(overrides, message):
     scenario = ftpf.load_scenario("paper-a", overrides)

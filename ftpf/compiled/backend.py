@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..digital import ControlGrid, divergence
+from ..digital import CHUNK, ControlGrid, divergence
 from ..results import Result
 from ..scenario import scenario_to_dict
 from ..simulator import Simulator, redundant_lock_note
@@ -66,33 +66,41 @@ def _message(status, t_tick, t_stage, value, q, u, v, spec) -> str:
 
 @dataclass
 class Packed:
-    """A built scenario as the kernel's records (see :func:`ftpf.compiled.loop.run`)."""
+    """A built scenario as the kernel's records (see :func:`ftpf.compiled.loop.run`); the
+    reference and the noise of a chunk of ticks come from :meth:`chunk`."""
 
     settings: LoopSettings
     plant: Plant
     cmodel: tuple                       # the controller's chain model
     adp: ControllerRecord | None        # the controller: one of the two
     baseline: ControllerRecord | None
-    ref: Reference
-    meas: Measurement
+    meas: Measurement                   # its noise is set per chunk
     x: np.ndarray                       # the plant record (q, v, f_c, phi, t)
+    grid: ControlGrid
+    reference: object                   # ftpf.trajectories.Reference
+    noise: object                       # ftpf.noise.MeasurementNoise or None
+
+    def chunk(self, i0: int, i1: int) -> tuple[Reference, Measurement]:
+        """The reference on ticks i0 .. i1 - 1 and the measurement record with their noise
+        (drawn from the run's stream in tick order, as the Python loop draws it)."""
+        refs = Reference(*(np.ascontiguousarray(a, dtype=float)
+                           for a in self.reference.grid(np.arange(i0, i1) * self.grid.Tc)))
+        if self.noise is None:
+            return refs, self.meas
+        nz = self.noise
+        z = nz.rng.standard_normal((i1 - i0, self.meas.noise.shape[1]))
+        return refs, self.meas._replace(noise=z * np.concatenate([nz.std_q, nz.std_v, nz.std_f]))
 
 
 def pack(scenario, built) -> Packed:
-    """The kernel's records for a built scenario (the reference sampled on the control grid,
-    the noise drawn from the run's stream)."""
+    """The kernel's records for a built scenario."""
     spec = scenario.simulation
     robot, ctrl, ref = built.robot, built.controller, built.reference
     sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     rec = sim.reset(built.q0, built.v0)  # the Python checks of the initial state, and its record
     grid = ControlGrid.of(spec)
     nv, k = robot.nv, built.constraint.k
-    refs = Reference(*(np.ascontiguousarray(a, dtype=float) for a in ref.grid(grid.times)))
-    if built.noise is not None:
-        z = built.noise.rng.standard_normal((grid.n_ticks + 1, 2 * nv + k))
-        noise = z * np.concatenate([built.noise.std_q, built.noise.std_v, built.noise.std_f])
-    else:
-        noise = np.zeros((0, 2 * nv + k))
+    noise = np.zeros((0, 2 * nv + k))  # no noise; with noise, each chunk has its rows
     f = built.filter
     fa = np.concatenate([f.a_q, f.a_v, f.a_f]) if f is not None else np.zeros(0)
     frame = getattr(built.constraint, "frame_id", robot.tool_frame_id)
@@ -106,47 +114,62 @@ def pack(scenario, built) -> Packed:
     rec_ctrl = record(ctrl, built.q0, built.v0)
     adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
     return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,
-                  baseline=baseline, ref=refs,
-                  meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k)),
-                  x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]))
+                  baseline=baseline, meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k)),
+                  x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]), grid=grid, reference=ref,
+                  noise=built.noise)
 
 
 def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result:
-    """The closed loop of :func:`ftpf.closed_loop.simulate` in the compiled kernel."""
+    """The closed loop of :func:`ftpf.closed_loop.simulate` in the compiled kernel, run in
+    chunks of at most :data:`CHUNK` ticks (fewer to call ``progress`` every 1 % or ``monitor``
+    at its rate); each chunk's logged rows are kept (``simulation.log_every``)."""
     spec = scenario.simulation
     t_wall = time.perf_counter()
     P = pack(scenario, built)
+    grid = P.grid
     nq, nv, k, N = built.robot.nq, built.robot.nv, built.constraint.k, built.controller.n_critic
     n_ticks, Tc = P.settings.n_ticks, P.settings.Tc
     T = n_ticks + 1
-    logs = Logs(*(np.full((T, size), np.nan) for size in (nq, nv, nv, k, nv, nv, N, k)))
-    chunk = T
+    sizes = dict(q=nq, v=nv, tau=nv, f_c=k, fault=nv, fault_hat=nv, W_K=N, phi=k, q_d=nq, v_d=nv, f_d=k)
+    out = {name: np.full((grid.log_rows, size), np.nan) for name, size in sizes.items()}
+    out["t"] = np.full(grid.log_rows, np.nan)
+    chunk = min(T, CHUNK)
     if progress is not None:
-        chunk = max(1, n_ticks // 100)
+        chunk = min(chunk, max(1, n_ticks // 100))
     if monitor is not None:
         chunk = min(chunk, max(1, int(round(spec.control_rate / getattr(monitor, "rate", 30.0)))))
+    logs = Logs(*(np.full((chunk, sizes[name]), np.nan) for name in Logs._fields))
     i, status, t_fail, value = 0, Status.OK, 0.0, 0.0
     t_loop = time.perf_counter()
     while i < T and status == Status.OK:
-        i1 = min(T, i + chunk)
-        i, status, t_fail, value = run(i, i1, P.x, P.settings, P.plant, P.cmodel, P.adp, P.baseline, P.ref, P.meas,
+        i0, i1 = i, min(T, i + chunk)
+        ref, meas = P.chunk(i0, i1)
+        i, status, t_fail, value = run(i0, i1, P.x, P.settings, P.plant, P.cmodel, P.adp, P.baseline, ref, meas,
                                        logs)
+        ticks = np.arange(i0, i)
+        keep = grid.logged(ticks)
+        rows, kept = grid.log_row(ticks[keep]), keep.nonzero()[0]
+        for name in Logs._fields:
+            out[name][rows] = getattr(logs, name)[kept]
+        out["q_d"][rows], out["v_d"][rows], out["f_d"][rows] = ref.q_d[kept], ref.v_d[kept], ref.f_d[kept]
+        out["t"][rows] = ticks[keep] * Tc
         if status == Status.OK and i < T:
             if progress is not None:
                 progress(i - 1, n_ticks)
             if monitor is not None:
-                monitor((i - 1) * Tc, P.x[:nq].copy(), P.x[nq + nv:nq + nv + k].copy(), logs.fault[i - 1])
+                last = kept[-1]
+                monitor((i - 1) * Tc, P.x[:nq].copy(), P.x[nq + nv:nq + nv + k].copy(), logs.fault[last])
     t_end = time.perf_counter()
     success = status == Status.OK
+    used = grid.log_row(i - 1) + 1 if i else 0
     message = f"completed {spec.duration:g} s" if success else _message(
-        status, (i - 1) * Tc, t_fail, value, logs.q[i - 1], logs.tau[i - 1], logs.v[i - 1], spec)
+        status, (i - 1) * Tc, t_fail, value, out["q"][used - 1], out["tau"][used - 1], out["v"][used - 1], spec)
     locks = P.plant.locks
     events = min(int(locks.count[1]), locks.event_t.shape[0])
     notes = [redundant_lock_note(int(j), float(t)) for j, t in zip(locks.event_joint[:events], locks.event_t[:events])]
     if notes:
         message += "; " + "; ".join(notes)
-    arrays = {name: a[:i] for name, a in logs._asdict().items()}
-    arrays.update(t=np.arange(i) * Tc, q_d=P.ref.q_d[:i], v_d=P.ref.v_d[:i], f_d=P.ref.f_d[:i])
+    arrays = {name: a[:used] for name, a in out.items()}
     return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                   wall_time=t_end - t_wall, timing={"backend": "compiled", "loop_s": t_end - t_loop,
                                                     "setup_s": t_loop - t_wall, "ticks": i},
@@ -157,10 +180,11 @@ def controller_step_seconds(scenario, built, result) -> float:
     """Seconds per compiled controller step, timed along the states of ``result`` (a run
     of ``scenario``): the kernel's law alone, as the benchmark reports it."""
     n = len(result)
+    ref = Reference(*(np.ascontiguousarray(a, dtype=float) for a in built.reference.grid(result.t)))
 
     def timed(count):
         P = pack(scenario, built)  # a fresh controller state each time
-        args = (P.cmodel, P.plant.env, P.adp, P.baseline, result.q, result.v, result.f_c, P.ref, P.settings.Tc)
+        args = (P.cmodel, P.plant.env, P.adp, P.baseline, result.q, result.v, result.f_c, ref, P.settings.Tc)
         t0 = time.perf_counter()
         time_controller(count, *args)
         return time.perf_counter() - t0

@@ -52,7 +52,8 @@ class Plant(NamedTuple):
 
 
 class Reference(NamedTuple):
-    """The reference on the control grid, time first: q_d, v_d, a_d (T, n), f_d (T, k)."""
+    """The reference on a chunk of the control grid (row j: tick i0 + j of :func:`run`), time
+    first: q_d, v_d, a_d (C, n), f_d (C, k)."""
 
     q_d: np.ndarray
     v_d: np.ndarray
@@ -61,8 +62,8 @@ class Reference(NamedTuple):
 
 
 class Measurement(NamedTuple):
-    """What stands between the plant and the controller: additive noise (T, 2 nv + k, the q
-    part a tangent vector; empty: none) and the filter (coefficients a (2 nv + k,): 1 passes,
+    """What stands between the plant and the controller: additive noise (C, 2 nv + k, a
+    chunk's rows as the reference's, the q part a tangent vector; empty: none) and the filter (coefficients a (2 nv + k,): 1 passes,
     empty: no filter; y_q (nq,), y_v (nv,), y_f (k,): its last outputs, kept across chunks)."""
 
     noise: np.ndarray
@@ -73,7 +74,8 @@ class Measurement(NamedTuple):
 
 
 class Logs(NamedTuple):
-    """The logged arrays, time first."""
+    """The logged arrays of a chunk, time first (row j: tick i0 + j of :func:`run`; the caller
+    keeps the rows it logs)."""
 
     q: np.ndarray
     v: np.ndarray
@@ -150,7 +152,8 @@ class LoopWork(NamedTuple):
 @njit(cache=True)
 def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
     """Ticks i0 .. i1 - 1 of the digital loop, from the plant record x = (q, v, f_c, phi,
-    t_plant) (updated in place, so that the loop runs in chunks; the plant's time is
+    t_plant) (updated in place, so that the loop runs in chunks: ``ref``, ``meas.noise`` and
+    ``logs`` hold the chunk's rows, row j for tick i0 + j; the plant's time is
     accumulated step by step as the Python simulator does); fills the logs and returns (next
     tick, status, t of the failure, a value for the message). The run is over when the next
     tick exceeds ``s.n_ticks`` or the status is not OK. The controller is ``adp`` or
@@ -191,30 +194,31 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
     have_terms = True
     for i in range(i0, i1):
         t = i * Tc
+        j = i - i0  # the chunk's row
         if meas.noise.shape[0] > 0:
             for c in range(n):
-                dq[c] = meas.noise[i, c]
-                v_m[c] = v[c] + meas.noise[i, n + c]
+                dq[c] = meas.noise[j, c]
+                v_m[c] = v[c] + meas.noise[j, n + c]
             integrate(plant.model, q, dq, q_m)
-            f_m[0] = f_c[0] + meas.noise[i, 2 * n]
+            f_m[0] = f_c[0] + meas.noise[j, 2 * n]
         else:
             copy_to(q, q_m)
             copy_to(v, v_m)
             f_m[0] = f_c[0]
         if meas.a.shape[0] > 0:
             _filter(i == 0, meas, plant.model, q_m, v_m, f_m, dq)
-        controller_step(adp, baseline, cmodel, plant.env, tw, u, q_m, v_m, f_m, ref.q_d[i], ref.v_d[i],
-                        ref.a_d[i], ref.f_d[i], Tc)
-        copy_to(q, logs.q[i])
-        copy_to(v, logs.v[i])
-        logs.f_c[i, 0], logs.phi[i, 0] = f_c[0], phi
+        controller_step(adp, baseline, cmodel, plant.env, tw, u, q_m, v_m, f_m, ref.q_d[j], ref.v_d[j],
+                        ref.a_d[j], ref.f_d[j], Tc)
+        copy_to(q, logs.q[j])
+        copy_to(v, logs.v[j])
+        logs.f_c[j, 0], logs.phi[j, 0] = f_c[0], phi
         for c in range(n):
             u_app[c] = min(max(u[c], -effort[c]), effort[c]) if effort.shape[0] > 0 else u[c]
-        fault_torque(t, u_app, faults, logs.fault[i])
-        copy_to(u, logs.tau[i])
+        fault_torque(t, u_app, faults, logs.fault[j])
+        copy_to(u, logs.tau[j])
         if adp is not None:
-            copy_to(adp.data.regressor.F_fault, logs.fault_hat[i])  # the controller's fault estimate
-            copy_to(adp.data.critic.W, logs.W_K[i])
+            copy_to(adp.data.regressor.F_fault, logs.fault_hat[j])  # the controller's fault estimate
+            copy_to(adp.data.critic.W, logs.W_K[j])
         if not _finite(u):
             return i + 1, Status.NONFINITE_TORQUE, t, 0.0
         if not _finite(v):

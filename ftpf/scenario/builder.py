@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..digital import CHUNK
 from ..errors import ScenarioError
 from .schema import EnvironmentSpec, RobotSpec, Scenario
 
@@ -246,25 +247,47 @@ def _check_settings(scenario: Scenario) -> None:
                                  "ftpf run writes runs/<name>/")
 
 
+def memory_estimate(scenario: Scenario, robot) -> dict:
+    """Bytes a run of ``scenario`` on ``robot`` keeps, by part: ``log`` (one row of every logged
+    array per logged tick: ``simulation.log_every``), ``reference`` (a tool-path reference
+    solves its whole path on the control grid before the run; the others are evaluated tick by
+    tick), ``chunk`` (the compiled loop's work rows). The bound is rough on the side of caution:
+    it counts 6 constraint rows and nv (nv + 1) / 2 critic weights."""
+    sim = scenario.simulation
+    ticks = int(round(sim.duration * sim.control_rate)) + 1
+    rows = -(-(ticks - 1) // int(sim.log_every)) + 1
+    k = 6
+    width = 1 + 2 * robot.nq + 5 * robot.nv + 3 * k + robot.nv * (robot.nv + 1) // 2
+    path = scenario.reference.kind in ("line", "circle")
+    # a path's samples: q (nq), v, a (nv) and p, dp, ddp (3 each), plus a Python object per sample
+    reference = ticks * (8.0 * (robot.nq + 2 * robot.nv + 9) + 400.0) if path else 0.0
+    return {"log": rows * width * 8.0, "reference": reference, "chunk": min(ticks, CHUNK) * 2 * width * 8.0}
+
+
 def _check_log_size(scenario: Scenario, robot) -> None:
-    """A run keeps one row of every logged array per control tick: refuse a duration whose log
-    cannot fit in memory, before allocating it."""
+    """Refuse, before allocating anything, a run whose memory (:func:`memory_estimate`) would
+    exceed :data:`LOG_MEMORY_SHARE` of the machine's memory."""
     import os
 
     sim = scenario.simulation
-    ticks = int(sim.duration * sim.control_rate) + 1
-    k = 6  # a generous number of constraint rows and critic weights: the bound is rough
-    width = 1 + 2 * robot.nq + 5 * robot.nv + 3 * k + robot.nv * (robot.nv + 1) // 2
-    need = ticks * width * 8.0
+    parts = memory_estimate(scenario, robot)
+    need = sum(parts.values())
     try:
         total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # not on every platform
         return
     if need > LOG_MEMORY_SHARE * total:
-        raise ScenarioError(f"simulation.duration = {sim.duration:g} s at {sim.control_rate:g} Hz is {ticks:.3g} "
-                            f"ticks: the run's log would need about {need / 2**30:.3g} GiB, more than "
-                            f"{LOG_MEMORY_SHARE:.0%} of this machine's {total / 2**30:.3g} GiB",
-                            where="scenario [simulation]", hint="a shorter duration or a lower control rate")
+        what = ", ".join(f"{name} {size / 2**30:.3g} GiB" for name, size in parts.items() if size)
+        hint = "a shorter duration, a lower control rate"
+        if parts["log"] > parts["reference"]:
+            every = int(sim.log_every) * max(2, int(np.ceil(parts["log"] / (0.1 * total))))
+            hint += f", or decimated logging (simulation.log_every = {every} keeps one tick in {every})"
+        else:
+            hint += " (a tool path is solved on the whole control grid before the run), or a joint-space reference"
+        raise ScenarioError(f"simulation.duration = {sim.duration:g} s at {sim.control_rate:g} Hz is "
+                            f"{int(round(sim.duration * sim.control_rate)) + 1:.3g} ticks: the run would need about "
+                            f"{need / 2**30:.3g} GiB ({what}), more than {LOG_MEMORY_SHARE:.0%} of this machine's "
+                            f"{total / 2**30:.3g} GiB", where="scenario [simulation]", hint=hint)
 
 
 def note_surprises(scenario: Scenario) -> None:

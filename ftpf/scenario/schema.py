@@ -272,6 +272,8 @@ class Scenario:
     noise: NoiseSpec = field(default_factory=NoiseSpec)
     filter: FilterSpec = field(default_factory=FilterSpec)
 
+    log_every: int = _positive(1)  # log one sample every N control ticks (and the last tick run);
+                                   # the controller and the plant still run every tick
 
 # ---------------------------------------------------------------------------- dict <-> tree
 def _coerce(value, default, path: str, vector: bool = False, numbers: bool = False):
