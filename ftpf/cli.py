@@ -12,6 +12,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from . import _net
 from ._io import output_folder
 from .errors import FtpfError
 
@@ -79,15 +80,33 @@ def _run_plan(scenario, controller: str | None, mode: str | None) -> list[tuple[
     return plan
 
 
+def _start_live_viewer(viewer, host: str, loopback: bool, **kw):
+    """A meshcat server on ``host`` (see :func:`ftpf._net.listen_host`) and the words of its address line
+    (a warning on stderr when it is reachable from the network)."""
+    vis = viewer.start_viewer(host=host, **kw)
+    if loopback:
+        return vis, f"meshcat at {vis.url()} (this machine only)"
+    port = vis.url().rsplit(":", 1)[1].split("/")[0]
+    _net.warn_reachable("the meshcat server", f"[{host}]:{port}" if ":" in host else f"{host}:{port}")
+    return vis, f"meshcat at {vis.url()}"
+
+
 def _paper_config(scenario) -> str:
     kind = scenario.environment.kind
     return "a" if kind == "paper_a" else "b" if kind.startswith("paper_b") else ""
 
 
 def _cmd_run(args) -> int:
+    from .errors import VisualizationError
     from .report import console_table, write_report
     from .scenario import load_scenario, parse_override
 
+    if args.host is not None and not args.view:
+        raise VisualizationError("--host is the address of the live view's server, and there is none without "
+                                 "--view", where="ftpf run", hint="add --view, or drop --host")
+    if args.view:  # checked before anything runs
+        host, loopback = _net.listen_host(_net.LOOPBACK if args.host is None else args.host, "--host",
+                                          VisualizationError)
     overrides = dict(parse_override(text) for text in args.set)
     if args.duration is not None:
         overrides["simulation.duration"] = args.duration
@@ -104,8 +123,8 @@ def _cmd_run(args) -> int:
         if args.view:
             from . import visualization as viewer
 
-            vis = viewer.start_viewer()
-            print(f"meshcat at {vis.url()} (this machine only); waiting for a browser to open it", flush=True)
+            vis, line = _start_live_viewer(viewer, host, loopback)
+            print(f"{line}; waiting for a browser to open it", flush=True)
             viewer.wait_for_browser(vis)
         _simulate_plan(args, base, plan, out, results, vis)
         config = _paper_config(base)
@@ -151,9 +170,15 @@ def _simulate_plan(args, base, plan, out, results: dict, vis) -> None:
 
 
 def _cmd_view(args) -> int:
+    from .errors import VisualizationError
     from .results import Result
     from . import visualization as viewer
 
+    if args.host is not None and args.html:
+        raise VisualizationError("--html starts no server for --host to apply to", where="ftpf view",
+                                 hint="drop --host (or drop --html for a live view on HOST)")
+    host, loopback = _net.listen_host(_net.LOOPBACK if args.host is None else args.host, "--host",
+                                          VisualizationError)
     result = Result.load(args.result)
     window = tuple(args.window) if args.window else None
     if args.html:
@@ -163,9 +188,9 @@ def _cmd_view(args) -> int:
         return 0
     if args.at is not None:
         window = (args.at, args.at)
-    vis = viewer.start_viewer(open_browser=args.open)
+    vis, line = _start_live_viewer(viewer, host, loopback, open_browser=args.open)
     try:
-        print(f"meshcat at {vis.url()} (this machine only)", flush=True)
+        print(line, flush=True)
         scene = viewer.build_scene(result, vis)
         print("waiting for a browser to open it (Ctrl-C to stop)", flush=True)
         viewer.wait_for_browser(vis)
@@ -185,11 +210,18 @@ def _cmd_campaign(args) -> int:
     from .campaign import load_campaign, run_campaign
     from .campaign.report import write_report
 
+    dashboard, loopback = None, True
+    if args.dashboard_address is not None:
+        dashboard, loopback = _net.dashboard_address(args.dashboard_address)
     campaign = load_campaign(args.file)
     out = Path(args.out or Path("campaigns") / campaign.name)
     if not args.report_only:
+        if not loopback and not args.scheduler:  # with --scheduler, run_campaign refuses it
+            host, port = dashboard.rsplit(":", 1)
+            _net.warn_reachable("the Dask dashboard", dashboard if port != "0" else f"{host} (on a free port)")
         outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
-                               resume=args.resume, progress=False if args.quiet else None)
+                               dashboard_address=dashboard, resume=args.resume,
+                               progress=False if args.quiet else None)
         where = args.scheduler or f"a LocalCluster of {args.workers} worker(s)"
         print(f"{campaign.name}: {outcome.ran} run(s) on {where} in {outcome.wall_s:.1f} s "
               f"({outcome.diverged} diverged, {outcome.errors} error); "
@@ -261,15 +293,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.add_argument("--view", action="store_true",
                    help="show each run live in meshcat while it is simulated: starts a meshcat server on "
-                        "127.0.0.1, waits for a browser to open its URL, keeps serving after the runs "
-                        "until Ctrl-C")
+                        "127.0.0.1 (or --host), waits for a browser to open its URL, keeps serving after "
+                        "the runs until Ctrl-C")
+    p.add_argument("--host", default=None, metavar="HOST",
+                   help="with --view: the address the meshcat server's web page listens on (default "
+                        "127.0.0.1: this machine only; 0.0.0.0: every interface); an address other than "
+                        "a loopback one makes it reachable from the network, and a warning says so")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("view", help="replay a saved run in meshcat, or export it as one HTML file",
                        description="Replay RESULT.npz (written by ftpf run) in meshcat: the robot, the "
                                    "constraint surface the run used, the tool, the contact-force arrow, the "
                                    "desired tool path, the faulty joint marked while its fault is active and a "
-                                   "readout of t, f_c and the fault. The server listens on 127.0.0.1 only; "
+                                   "readout of t, f_c and the fault. The server listens on 127.0.0.1 only "
+                                   "unless --host names another address; "
                                    "the replay starts once a browser has the page open and the server keeps "
                                    "serving until Ctrl-C (exit 130). With --html, write a self-contained "
                                    "animation instead (no server, no network; OUT.html#t=SECONDS opens it "
@@ -283,6 +320,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--at", type=float, default=None, metavar="T",
                    help="show the instant T, s: the HTML opens paused there; live, only that frame is shown")
     p.add_argument("--open", action="store_true", help="open the viewer in a browser (and wait for it)")
+    p.add_argument("--host", default=None, metavar="HOST",
+                   help="the address the meshcat server's web page listens on (default 127.0.0.1: this "
+                        "machine only; 0.0.0.0: every interface); an address other than a loopback one "
+                        "makes it reachable from the network, and a warning says so")
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("campaign", help="run a fault campaign or parameter sweep on Dask",
@@ -291,7 +332,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "metrics per finished run to OUT/table.csv, then write "
                                    "OUT/table.npz (the table as numpy arrays), OUT/summary.csv (per "
                                    "controller), OUT/report.md and OUT/figures/. It prints the Dask "
-                                   "dashboard's URL (a local cluster's listens on 127.0.0.1) and its "
+                                   "dashboard's URL (a local cluster's scheduler and workers listen on "
+                                   "127.0.0.1, and its dashboard too unless --dashboard-address says "
+                                   "otherwise) and its "
                                    "progress on stderr: a bar on a terminal, a line every 5% of the "
                                    "runs otherwise. Exit 0 when "
                                    "every run has its row (diverged runs included), 1 when some are "
@@ -300,7 +343,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2,
                    help="worker processes of the local Dask cluster (default 2; ignored with --scheduler)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786")
+                   help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786, or tls://10.0.0.5:8786 "
+                        "with Dask's TLS settings (distributed.comm.tls.*: docs/campaigns.md)")
+    p.add_argument("--dashboard-address", default=None, metavar="HOST:PORT",
+                   help="where the local cluster's Dask dashboard listens (default 127.0.0.1:0: this machine "
+                        "only, a free port; PORT alone: on 127.0.0.1); an address other than a loopback one "
+                        "makes it reachable from the network, and a warning says so. Not with --scheduler")
     p.add_argument("--out", default=None, help="output folder (default campaigns/<campaign name>/)")
     p.add_argument("--resume", action="store_true",
                    help="keep the rows already in OUT/table.csv and run only the missing runs")

@@ -47,10 +47,12 @@ live viewer by ``visible`` properties, in the HTML export by ``.visible`` tracks
 animation, which therefore needs no server, no script of its own and no network.
 
 * :func:`replay` plays a Result in a running meshcat server (``ftpf view RESULT.npz``). The
-  server (:func:`start_viewer`) listens on 127.0.0.1 only (meshcat 0.3's own server binds its
-  web port on every interface and has no option to change it; ``host=`` selects another
-  address); ``ftpf view`` prints its address once, waits for a browser (:func:`wait_for_browser`),
-  replays, and keeps serving until Ctrl-C (exit 130).
+  server (:func:`start_viewer`) has two sockets: its web port (the page and its websocket)
+  listens on 127.0.0.1 only unless ``host=`` (``--host``) names another address, and its
+  command socket (zmq, which this process drives) on 127.0.0.1 whatever ``host`` is (meshcat
+  0.3's own server binds its web port on every interface whatever its host, and its command
+  socket on that host); ``ftpf view`` prints its address once, waits for a browser
+  (:func:`wait_for_browser`), replays, and keeps serving until Ctrl-C (exit 130).
 * :func:`export_html` writes one HTML file holding the viewer's JavaScript, the scene and the
   animation: it opens in a browser with no server and no network (``--html OUT.html``). The
   scene is recorded by :class:`RecordingWindow`, so no server is started for it. The page plays
@@ -172,10 +174,12 @@ class RecordingWindow:
 
 # ---------------------------------------------------------------------------- the live server
 #: Run by ``python -c`` in the server process: meshcat's own bridge (zmqserver), its web port
-#: bound to one address (meshcat 0.3 binds it on every interface and has no option for it), with
-#: one more request, ``ftpf_browsers`` (how many pages are connected), answered at once: meshcat's
-#: own ``wait`` answers from a timer, after which the server never reads the next command. The
-#: process ends when its parent does.
+#: bound to the one address ``host`` (meshcat 0.3 binds it on every interface and has no option
+#: for it) and its command socket (zmq) to 127.0.0.1 whatever ``host`` is, with one more request,
+#: ``ftpf_browsers`` (how many pages are connected), answered at once: meshcat's own ``wait``
+#: answers from a timer, after which the server never reads the next command. Its ``web_url``
+#: names ``host`` (the loopback address for a wildcard one: 0.0.0.0, ::). The process ends when
+#: its parent does.
 _SERVER = r"""
 import os, sys, threading, time
 import tornado.web
@@ -200,7 +204,10 @@ def orphaned():
     os._exit(0)
 
 threading.Thread(target=orphaned, daemon=True).start()
-bridge = Bridge(host=host)
+bridge = Bridge(host="127.0.0.1")  # the command socket: this machine only
+url_host = {"0.0.0.0": "127.0.0.1", "::": "::1"}.get(host, host)
+url_host = "[" + url_host + "]" if ":" in url_host else url_host
+bridge.web_url = "http://%s:%d/static/" % (url_host, bridge.fileserver_port)
 print("zmq_url=" + bridge.zmq_url, flush=True)
 print("web_url=" + bridge.web_url, flush=True)
 try:
@@ -243,8 +250,10 @@ def _kill(proc) -> None:
 
 def start_viewer(open_browser: bool = False, *, host: str = "127.0.0.1"):
     """A meshcat Visualizer connected to a new server on this machine (its web page at
-    ``vis.url()``, listening on ``host`` only; 127.0.0.1 by default), a VisualizationError if
-    none starts. Nothing is printed: the caller says where the viewer is."""
+    ``vis.url()``, listening on ``host`` only: 127.0.0.1, this machine only, by default; its
+    command socket always on 127.0.0.1), a VisualizationError if none starts. Nothing is
+    printed: the caller says where the viewer is (and warns when ``host`` is not a loopback
+    address: ``ftpf view --host``)."""
     meshcat = _meshcat()
     proc = None
     try:

@@ -227,7 +227,8 @@ def test_live_view_prints_once_waits_replays_then_serves_until_ctrl_c(paper_a_re
     window = V.RecordingWindow()
     window.web_url = "http://127.0.0.1:7000/static/"
     fake = meshcat.Visualizer(window=window)
-    monkeypatch.setattr(V, "start_viewer", lambda open_browser=False: events.append(("start", open_browser)) or fake)
+    monkeypatch.setattr(V, "start_viewer", lambda open_browser=False, host=None: events.append(("start", open_browser,
+                                                                                             host)) or fake)
     monkeypatch.setattr(V, "wait_for_browser", lambda vis: events.append("wait"))
     real_replay = V.replay
     monkeypatch.setattr(V, "replay", lambda *a, **k: events.append("replay") or real_replay(*a, **{**k, "speed": 50.0}))
@@ -241,7 +242,7 @@ def test_live_view_prints_once_waits_replays_then_serves_until_ctrl_c(paper_a_re
     assert main(["view", str(path), "--open"]) == 130
     captured = capsys.readouterr()
     assert captured.out.count(window.web_url) == 1
-    assert events == [("start", True), "wait", "replay", "serve", "stop"]
+    assert events == [("start", True, "127.0.0.1"), "wait", "replay", "serve", "stop"]  # loopback by default
     assert "replayed" in captured.out and "still serving" in captured.out
     assert captured.err == "stopped the meshcat server\n" and "Traceback" not in captured.err
 
@@ -250,7 +251,7 @@ def test_ctrl_c_while_waiting_is_exit_130(paper_a_result, monkeypatch, capsys):
     _, path = paper_a_result
     window = V.RecordingWindow()
     window.web_url = "http://127.0.0.1:7000/static/"
-    monkeypatch.setattr(V, "start_viewer", lambda open_browser=False: meshcat.Visualizer(window=window))
+    monkeypatch.setattr(V, "start_viewer", lambda open_browser=False, host=None: meshcat.Visualizer(window=window))
 
     def interrupted(vis):
         raise KeyboardInterrupt

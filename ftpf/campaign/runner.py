@@ -10,7 +10,12 @@ gets no row: the next ``resume`` runs it. When the call ends (also when interrup
 table is rewritten as ``table.npz`` (:func:`~ftpf.campaign.table.write_npz`).
 :class:`CampaignOutcome` says what a call did.
 
-A local cluster's dashboard listens on 127.0.0.1 only, on a free port. Unless ``progress``
+A local cluster's scheduler, its workers and their nannies listen on 127.0.0.1 only, and so
+does its dashboard (on a free port) unless ``dashboard_address`` names another address. A
+running scheduler (``scheduler``) is reached with Dask's own security settings: a
+``tls://`` address takes them from Dask's configuration (``distributed.comm.tls.ca-file``,
+``.client.cert``, ``.client.key``; environment variables ``DASK_DISTRIBUTED__COMM__TLS__...``
+or ``~/.config/dask/*.yaml``), checked before connecting. Unless ``progress``
 is off, the call says at its start how many runs it runs on how many workers and where the
 Dask dashboard is (or that there is none: the dashboard needs bokeh), then shows its progress
 (:class:`_Progress`): a tqdm bar on a terminal, else a plain line every 5 % of the runs (every
@@ -146,7 +151,30 @@ def _dashboard(client, cluster) -> tuple[str, str]:
     return link, f"Dask dashboard: {link} (not reachable from here: {state})"
 
 
-def _client(workers: int, scheduler: str | None):
+#: Dask's TLS settings a client reads (under ``distributed.comm.tls.``), and their environment variables.
+TLS_SETTINGS = {"ca-file": "DASK_DISTRIBUTED__COMM__TLS__CA_FILE",
+                "client.cert": "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT",
+                "client.key": "DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY"}
+
+
+def _check_tls(scheduler: str) -> None:
+    """Fail with a hint unless Dask's configuration holds the client's TLS settings for a
+    ``tls://`` scheduler (Dask's TLS is mutual: a CA file and a client certificate, its key in
+    ``client.key`` or in the certificate's file), each a file (or PEM text)."""
+    import dask
+
+    hint = ("set " + ", ".join(TLS_SETTINGS.values()) + " (or distributed.comm.tls in ~/.config/dask/*.yaml; "
+            "docs/campaigns.md)")
+    values = {key: dask.config.get(f"distributed.comm.tls.{key}", None) for key in TLS_SETTINGS}
+    if not values["ca-file"] or not values["client.cert"]:
+        _fail("a tls:// scheduler needs Dask's TLS settings: distributed.comm.tls.ca-file and "
+              "distributed.comm.tls.client.cert are not both set", scheduler, hint)
+    for key, value in values.items():
+        if value and "\n" not in value and not Path(value).is_file():
+            _fail(f"distributed.comm.tls.{key} = {value} is not a file", scheduler, hint)
+
+
+def _client(workers: int, scheduler: str | None, dashboard_address: str | None = None):
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
@@ -156,16 +184,25 @@ def _client(workers: int, scheduler: str | None):
     # Dask's own INFO lines only with ftpf -v (the root logger's level)
     logging.getLogger("distributed").setLevel(logging.getLogger().getEffectiveLevel())
     if scheduler:
-        try:
+        import dask
+
+        tls = scheduler.startswith("tls://")
+        if tls and not dask.config.get("distributed.client.security-loader", None):
+            _check_tls(scheduler)
+        try:  # Client() builds its Security from Dask's configuration (distributed.comm.*)
             return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, RuntimeError) as exc:  # RuntimeError: "encryption required by Dask ..."
             _fail(f"cannot reach the Dask scheduler ({exc})", scheduler,
-                  "start it with `dask scheduler` and give its tcp://HOST:PORT address")
+                  "check Dask's TLS settings (distributed.comm.tls.*: docs/campaigns.md)" if tls else
+                  "start it with `dask scheduler` and give its tcp://HOST:PORT address (tls://HOST:PORT with "
+                  "Dask's TLS settings)")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         _fail(f"workers = {workers!r} must be an integer >= 1", "ftpf campaign", "e.g. --workers 2")
-    try:  # the scheduler and its dashboard on this machine only, on free ports: two campaigns never collide
+    try:  # the scheduler, workers, nannies and dashboard on this machine only, on free ports (two campaigns
+        # never collide); the dashboard elsewhere only when asked (ftpf campaign --dashboard-address)
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=LOCAL_DASHBOARD, silence_logs=logging.WARNING)
+                               dashboard_address=dashboard_address or LOCAL_DASHBOARD,
+                               silence_logs=logging.WARNING)
     except RuntimeError as exc:
         _fail(f"the local Dask cluster did not start ({exc})", "ftpf campaign",
               "from a script, call run_campaign under `if __name__ == '__main__':` (Dask starts "
@@ -174,8 +211,8 @@ def _client(workers: int, scheduler: str | None):
 
 
 def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
-                 scheduler: str | None = None, resume: bool = False, progress: bool | None = None,
-                 retries: int = 2, limit: int | None = None) -> CampaignOutcome:
+                 scheduler: str | None = None, dashboard_address: str | None = None, resume: bool = False,
+                 progress: bool | None = None, retries: int = 2, limit: int | None = None) -> CampaignOutcome:
     """Run a campaign into the folder ``out`` (``table.csv``, ``table.npz``, ``campaign.json``,
     ``results/``).
 
@@ -187,7 +224,11 @@ def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
     workers : int
         Worker processes of the LocalCluster (ignored with ``scheduler``).
     scheduler : str, optional
-        Address of a running Dask scheduler (``tcp://host:port``).
+        Address of a running Dask scheduler (``tcp://host:port``, or ``tls://host:port`` with
+        Dask's TLS settings in its configuration: ``dask.config.set`` from Python).
+    dashboard_address : str, optional
+        ``HOST:PORT`` of the LocalCluster's dashboard (default ``127.0.0.1:0``: this machine
+        only, a free port); not with ``scheduler`` (a running cluster's dashboard is its own).
     resume : bool
         Keep the rows already in the table and run only the missing runs.
     progress : bool or {"bar", "lines"}, optional
@@ -200,6 +241,9 @@ def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
         Run at most this many of the missing runs (then stop, as if interrupted).
     """
     mode = _progress_mode(progress)
+    if scheduler and dashboard_address:
+        _fail("the dashboard address is the local cluster's; a running scheduler serves its own dashboard",
+              scheduler, "drop --dashboard-address (start the scheduler with `dask scheduler --dashboard-address`)")
     if not isinstance(campaign, CampaignSpec):
         campaign = load_campaign(campaign)
     out = Path(out)
@@ -225,7 +269,7 @@ def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
     table = _Table(table_path, columns)
     try:
         if todo:
-            _submit_all(campaign, todo, out, table, outcome, workers, scheduler, mode, retries)
+            _submit_all(campaign, todo, out, table, outcome, workers, scheduler, dashboard_address, mode, retries)
         elif mode:
             print(f"{campaign.name}: every one of the {len(runs)} runs is in {table_path}", file=sys.stderr)
     finally:
@@ -319,7 +363,7 @@ class _Progress:
             self._line()  # where an interrupted campaign stopped
 
 
-def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, mode, retries):
+def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, dashboard_address, mode, retries):
     from dask.distributed import as_completed
 
     from ..scenario import scenario_to_dict
@@ -333,7 +377,7 @@ def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, mode, r
                       "settle": campaign.settle, "post_delay": campaign.post_delay,
                       "save": str((out / "results" / f"{run.run_id}.npz").resolve())
                       if campaign.save_results else None})
-    client, cluster = _client(workers, scheduler)
+    client, cluster = _client(workers, scheduler, dashboard_address)
     progress = _Progress(mode, campaign.name, len(tasks))
     try:
         outcome.workers = len(client.scheduler_info().get("workers", {}))
