@@ -9,6 +9,7 @@ positive definite), so the rest of ftpf can rely on a regular mass matrix.
 from __future__ import annotations
 
 import difflib
+import logging
 import os
 from pathlib import Path
 
@@ -21,6 +22,8 @@ from .errors import ModelError
 from .validation import validate_urdf
 
 __all__ = ["Robot", "MASS_MATRIX_RCOND"]
+
+log = logging.getLogger(__name__)
 
 #: Smallest accepted ratio lambda_min / lambda_max of M(q). Physical arms seen here sit at 1e-5
 #: (thin-rod roll axes); coaxial redundant joints give ~1e-17.
@@ -36,6 +39,13 @@ _EXAMPLE_TOOL_FRAMES = {
     "kinova": "j2s6s200_end_effector",
 }
 _TOOL_NAME_HINTS = ("tcp", "tool0", "tool", "end_effector", "ee_link")
+#: Fixed-base arms that example-robot-data (5.0) loads on a free-flyer root joint (its SO100 and
+#: SO101 loaders set ``free_flyer = True``; their URDFs, like every other arm's, have a fixed
+#: base, and the SO-ARM100/101 are clamped to a table): ftpf builds them from the same URDF with
+#: a fixed base, so that nq = nv = 6 are the arm's joints.
+_EXAMPLE_FIXED_BASE = frozenset({"so100", "so101"})
+#: Position limit Pinocchio gives a joint without one (validity.UNBOUNDED reads it as none).
+_NO_LIMIT = float(np.finfo(float).max)
 
 
 class Robot:
@@ -70,6 +80,7 @@ class Robot:
         self.modules = tuple(modules)
         self._urdf = urdf
         self.tool_frame = self._resolve_tool_frame(tool_frame)
+        self._unbound_empty_ranges()
         self.check_mass_matrix()
 
     # ------------------------------------------------------------------ constructors
@@ -124,6 +135,13 @@ class Robot:
             raise ModelError(f"unknown example robot '{name}'", where="example-robot-data",
                              hint="known robots are " + str(exc).split("Possible values are")[-1].strip()[:600]) from None
         floating = wrapper.model.njoints > 1 and wrapper.model.joints[1].shortname() == "JointModelFreeFlyer"
+        if floating and name in _EXAMPLE_FIXED_BASE:
+            path = Path(wrapper.urdf).resolve()
+            validate_urdf(path)
+            # package://example-robot-data/... resolves from the folder that holds example-robot-data
+            return cls.from_urdf_string(path.read_text(), name=name, source=f"example-robot-data:{name}",
+                                        tool_frame=tool_frame or _EXAMPLE_TOOL_FRAMES.get(name),
+                                        package_dirs=list(path.parents)[:6], validate=False)
         validate_urdf(wrapper.urdf, floating_base=floating)
         urdf = Path(wrapper.urdf).read_text()
         return cls(wrapper.model, wrapper.visual_model, wrapper.collision_model, urdf=urdf,
@@ -238,6 +256,29 @@ class Robot:
             if jm.idx_v <= i < jm.idx_v + jm.nv:
                 return self.model.names[j]
         raise IndexError(f"velocity index {i} out of range 0..{self.nv - 1}")
+
+    def _unbound_empty_ranges(self) -> None:
+        """Read a one-coordinate joint whose position limits are equal (URDF ``lower = upper``,
+        often both 0 or left out: an exporter's way of leaving the range blank, e.g. in
+        example-robot-data's double pendulums) as a joint without position limits, and say so:
+        taken literally the joint could not move, ``ftpf check`` would sample it at that one
+        value only and every run would be out of its limits from the first tick."""
+        model = self.model
+        lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+        empty = []
+        for j in range(1, model.njoints):
+            joint = model.joints[j]
+            i = joint.idx_q
+            if joint.nq == 1 and joint.nv == 1 and lower[i] == upper[i]:
+                empty.append((model.names[j], float(lower[i])))
+                lower[i], upper[i] = -_NO_LIMIT, _NO_LIMIT
+        if not empty:
+            return
+        model.lowerPositionLimit, model.upperPositionLimit = lower, upper
+        values = sorted({v for _, v in empty})
+        log.warning(f"{self.source or self.name}: joints {[n for n, _ in empty]} declare no position range "
+                    f"(lower = upper = {', '.join(f'{v:g}' for v in values)}): ftpf reads that as no position "
+                    "limit (ftpf check samples them over [-pi, pi]; the joint-limit checks of a run ignore them)")
 
     def _resolve_tool_frame(self, tool_frame: str | None) -> str:
         if tool_frame is not None:
