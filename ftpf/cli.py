@@ -239,6 +239,13 @@ def _cmd_campaign(args) -> int:
     return 0 if outcome.complete else 1
 
 
+def _cmd_keys(args) -> int:
+    from .scenario.keys import keys_markdown
+
+    print(keys_markdown(args.section), end="")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ftpf",
@@ -253,6 +260,14 @@ def build_parser() -> argparse.ArgumentParser:
                                 "assembly name (paper_a, paper_b, planar_3, planar_4, spatial_6)")
     p.add_argument("-o", "--output", help="write the URDF here (default: print it)")
     p.set_defaults(func=_cmd_assemble)
+
+    p = sub.add_parser("keys", help="list every scenario key with its default, range and unit",
+                       description="Print the reference of every scenario key (Markdown: a table per "
+                                   "section with the default, the allowed range, the unit and meaning), "
+                                   "generated from the schema; docs/scenario-keys.md is its output.")
+    p.add_argument("section", nargs="?", default="",
+                   help="only the sections whose dotted name starts with this, e.g. controller.adp")
+    p.set_defaults(func=_cmd_keys)
 
     p = sub.add_parser("check", help="validate a robot and check its dynamics properties",
                        description="Validate a robot (URDF file, assembly file or example:NAME) and "
