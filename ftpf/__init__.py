@@ -22,7 +22,14 @@ _SOURCES = {
     "FaultSet": "faults", "make_fault": "faults", "paper_fault_a": "faults", "paper_fault_b": "faults",
     "Simulator": "simulator", "SimulatorParams": "simulator", "StepRecord": "simulator",
     "Scenario": "scenario", "load_scenario": "scenario", "paper_scenario": "scenario",
-    "with_overrides": "scenario", "simulate": "closed_loop", "Result": "results",
+    "with_overrides": "scenario", "shipped_scenarios": "scenario", "scenario_from_dict": "scenario",
+    "scenario_to_dict": "scenario",
+    "RobotSpec": "scenario", "EnvironmentSpec": "scenario", "ReferenceSpec": "scenario",
+    "ControllerSpec": "scenario", "AdpSpec": "scenario", "FtcSpec": "scenario", "BaselineSpec": "scenario",
+    "SimulationSpec": "scenario", "NoiseSpec": "scenario", "FilterSpec": "scenario",
+    "ADP": "scenario.compose", "Baseline": "scenario.compose", "compose": "scenario.compose",
+    "simulate": "closed_loop", "Result": "results",
+    "load_campaign": "campaign", "run_campaign": "campaign", "load_table": "campaign",
 }
 
 __all__ = [*_SOURCES, "__version__"]

@@ -32,6 +32,12 @@ def _refused(path: Path, exc: OSError, what: str) -> OutputError:
     return OutputError(f"cannot write this {what} ({reason})", where=str(path), hint=hint)
 
 
+def cache_home() -> Path:
+    """ftpf's cache folder: ``$XDG_CACHE_HOME/ftpf`` (default ``~/.cache/ftpf``): the compiled
+    kernels (unless ``$NUMBA_CACHE_DIR``) and the robots of saved runs."""
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ftpf"
+
+
 def output_folder(path) -> Path:
     """``path`` as a folder for outputs, made if missing; an :class:`OutputError` naming it
     when it is a file or cannot be made."""

@@ -110,7 +110,14 @@ def _cmd_run(args) -> int:
     overrides = dict(parse_override(text) for text in args.set)
     if args.duration is not None:
         overrides["simulation.duration"] = args.duration
-    base = load_scenario(args.scenario, overrides)
+    if str(args.scenario).endswith(".npz"):  # re-run a saved run, from any folder
+        from .results import Result
+        from .scenario import with_overrides
+
+        base = Result.load(args.scenario).run_scenario()
+        base = with_overrides(base, overrides) if overrides else base
+    else:
+        base = load_scenario(args.scenario, overrides)
     plan = _run_plan(base, "all" if args.compare else args.controller, args.mode)
     file_stem = _stem(base.controller.kind, base.controller.mode)
     if [stem for stem, _, _ in plan] != [file_stem]:
@@ -291,7 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "paper's claims; on any other scenario it lists the measured metrics.")
     p.add_argument("scenario", help="scenario file or shipped name (examples/scenarios/: paper-a, paper-b, "
                                     "planar-3-wall, planar-4-wall, spatial-6-circle, ur5-table-line, "
-                                    "panda-table-line)")
+                                    "panda-table-line), or a saved run (.npz) to run again, from any folder")
     p.add_argument("--compare", action="store_true",
                    help="run the set: ADP paper, corrected and ftc and the baseline (= --controller all)")
     p.add_argument("--controller", choices=["adp", "baseline", "all"], default=None,

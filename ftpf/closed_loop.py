@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -23,6 +24,7 @@ from .digital import ControlGrid, divergence
 from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
 from .scenario import Scenario, build, scenario_to_dict
+from .scenario.schema import is_robot_file, absolute_paths
 from .scenario.builder import note_surprises
 from .simulator import Simulator
 
@@ -31,15 +33,27 @@ __all__ = ["simulate"]
 log = logging.getLogger(__name__)
 
 
-def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -> Result:
-    """Run one scenario.
+def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, faults=None, controller=None,
+             noise=None, filter=None, name=None, progress=None, monitor=None, **simulation) -> Result:
+    """Run one scenario, given as a :class:`~ftpf.scenario.Scenario` or as the objects
+    themselves (:func:`ftpf.scenario.compose.compose`).
 
     Parameters
     ----------
-    scenario : Scenario, optional
-        Default: ``Scenario()`` (the paper's configuration A, corrected ADP).
-    progress : callable, optional
-        ``progress(done_ticks, total_ticks)``, called every 1 % of the run.
+    scenario : Scenario or Robot, optional
+        The scenario (default: ``Scenario()``, the paper's configuration A, corrected ADP); or
+        the robot (a :class:`~ftpf.robot.Robot`, a name or a path), the rest given by keyword.
+    robot, environment, reference, faults, controller, noise, filter, name
+        Each replaces its part of the scenario: a Robot or name; a constraint object
+        (``ftpf.Plane(robot, ...)``, ``ftpf.Sphere``, ``ftpf.Cylinder``, the paper's) or an
+        ``EnvironmentSpec``; a ``ReferenceSpec``; a list of ``ftpf.make_fault(...)``;
+        ``ftpf.ADP(...)``, ``ftpf.Baseline(...)`` or a ``ControllerSpec``; ``NoiseSpec``,
+        ``FilterSpec`` (or a dict of a section's keys for any of them).
+    **simulation
+        ``[simulation]`` keys, e.g. ``duration=20.0``, ``control_rate=500.0``.
+    progress : callable or bool, optional
+        ``progress(done_ticks, total_ticks)``, called every 1 % of the run; True: a progress
+        bar on stderr.
     monitor : callable, optional
         ``monitor(t, q, f_c, fault)`` called at ``monitor.rate`` Hz of simulated time (default
         30), e.g. a live viewer (:class:`ftpf.visualization.LiveView`).
@@ -48,7 +62,22 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     -------
     Result
     """
-    scenario = scenario or Scenario()
+    if scenario is not None and not isinstance(scenario, Scenario):  # ftpf.simulate(robot, environment=...)
+        if robot is not None:
+            raise ScenarioError("a robot is given twice (first argument and robot=)", where="ftpf.simulate",
+                                hint="ftpf.simulate(robot, environment=..., ...) or ftpf.simulate(scenario)")
+        scenario, robot = None, scenario
+    parts = dict(robot=robot, environment=environment, reference=reference, faults=faults, controller=controller,
+                 noise=noise, filter=filter, name=name)
+    if simulation or any(v is not None for v in parts.values()):
+        from .scenario.compose import compose
+
+        scenario = compose(scenario, **parts, **simulation)
+    if progress is True:
+        return _with_bar(scenario or Scenario(), monitor)
+    if progress is False:
+        progress = None
+    scenario = absolute_paths(scenario or Scenario(), Path.cwd())  # the saved run names its robot file wherever
     validity.check_policies(scenario.simulation)
     built = build(scenario)
     note_surprises(scenario)
@@ -126,6 +155,15 @@ def simulate(scenario: Scenario | None = None, *, progress=None, monitor=None) -
     return _finish(result, scenario, built)
 
 
+def _with_bar(scenario: Scenario, monitor) -> Result:
+    """The run with a tqdm bar on stderr (shown also where stderr is not a terminal)."""
+    from tqdm import tqdm
+
+    ticks = int(round(scenario.simulation.duration * scenario.simulation.control_rate))
+    with tqdm(total=ticks, desc=scenario.name, unit="tick", leave=False) as bar:
+        return simulate(scenario, progress=lambda done, total: bar.update(done - bar.n), monitor=monitor)
+
+
 BACKENDS = ("auto", "python", "compiled")
 
 
@@ -160,6 +198,9 @@ def _identified(controller, state) -> dict:
 
 def _finish(result: Result, scenario: Scenario, built) -> Result:
     result = validity.apply(result, scenario.simulation, built.robot.model)
+    spec = scenario.robot
+    if spec.urdf or is_robot_file(spec.assembly):  # a user's file: the run keeps its robot (shipped ones go by name)
+        result.robot_urdf = built.robot.to_urdf()
     if not result.success:
         log.warning("%s: %s", scenario.name, result.message)
         if scenario.simulation.raise_on_failure:

@@ -119,7 +119,8 @@ class FaultSpec:
     """
 
     kind: ClassVar[str] = ""
-    joint: int  # 0-based velocity index of the faulty joint
+    joint: int | str  # the faulty joint: its 0-based velocity index, or its name in the model
+                      # (resolved by FaultSet.for_robot)
     onset: float = field(default=0.0, kw_only=True)  # s, first instant the fault is active
     end: float | None = field(default=None, kw_only=True)  # s, exclusive; None = never clears
 
@@ -128,10 +129,13 @@ class FaultSpec:
 
     def __post_init__(self) -> None:
         j = self.joint
-        if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or j < 0:
-            self._fail(f"joint must be an int >= 0, got {j!r}",
-                       "joint is the 0-based velocity index of the faulty joint")
-        object.__setattr__(self, "joint", int(j))
+        if isinstance(j, str) and j:
+            pass  # a joint name, resolved against the robot by FaultSet.for_robot
+        elif isinstance(j, bool) or not isinstance(j, (int, np.integer)) or j < 0:
+            self._fail(f"joint must be an int >= 0 or a joint name, got {j!r}",
+                       "joint is the 0-based velocity index of the faulty joint, or its name in the model")
+        else:
+            object.__setattr__(self, "joint", int(j))
         for f in fields(self):
             val = getattr(self, f.name)
             if f.name == "joint" or (val is None and f.default is None):
@@ -322,6 +326,10 @@ class FaultSet:
             if not isinstance(s, FaultSpec):
                 raise FaultError(f"expected a FaultSpec, got {type(s).__name__}",
                                  where=f"FaultSet, fault {i}", hint="build specs with make_fault")
+            if isinstance(s.joint, str):
+                raise FaultError(f"joint {s.joint!r} is a name: the fault set needs the robot to resolve it",
+                                 where=f"FaultSet, fault {i} ({s.kind})",
+                                 hint="FaultSet.for_robot(specs, robot), or give the 0-based velocity index")
             if s.joint >= self.nv:
                 raise FaultError(f"joint index {s.joint} is out of range for nv = {self.nv}",
                                  where=f"FaultSet, fault {i} ({s.kind})",
@@ -431,6 +439,22 @@ class FaultSet:
             raise FaultError(f"expected a list of fault tables, got {type(d).__name__}",
                              where="faults", hint="write faults as [[faults]] tables")
         return cls(tuple(_from_entry(i, entry) for i, entry in enumerate(d)), nv)
+
+
+    @classmethod
+    def for_robot(cls, specs: Iterable[FaultSpec | Mapping], robot) -> FaultSet:
+        """The faults on ``robot`` from specs or ``{"kind": ..., **fields}`` tables, each joint
+        an index or a joint name of the model (resolved to its velocity index)."""
+        if isinstance(specs, (str, bytes, Mapping)) or not isinstance(specs, Iterable):
+            raise FaultError(f"expected a list of fault tables, got {type(specs).__name__}",
+                             where="faults", hint="write faults as [[faults]] tables")
+        out = []
+        for i, s in enumerate(specs):
+            spec = _from_entry(i, s) if isinstance(s, Mapping) else s
+            if isinstance(spec, FaultSpec):
+                spec = replace(spec, joint=robot.dof_index(spec.joint, key=f"faults[{i}].joint", error=FaultError))
+            out.append(spec)
+        return cls(tuple(out), robot.nv)
 
 
 def _from_entry(i: int, entry: Mapping) -> FaultSpec:

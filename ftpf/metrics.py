@@ -150,25 +150,47 @@ def joint_error(result) -> np.ndarray:
     numpy.ndarray
         (T, nv) error, rad.
 
+    On a robot with nq != nv (a continuous joint's (cos, sin)) the error lives on the
+    configuration manifold: ``pin.difference(model, q_d, q)`` per sample, with the model of
+    the robot the run's scenario names (``result.scenario``).
+
     Raises
     ------
     DimensionError
-        If ``nq != nv`` (the error of such a robot lives on the configuration manifold and
-        needs ``pin.difference``) or the arrays are not time-first with T rows.
+        If the arrays are not time-first with T rows, or nq != nv and the result holds no
+        scenario to rebuild the robot from.
     """
     q = _series(result, "q")
     q_d = _series(result, "q_d")
     v = _series(result, "v")
-    if q.shape[1] != v.shape[1]:
-        raise DimensionError(
-            f"joint errors on robots with nq != nv (here nq = {q.shape[1]}, nv = {v.shape[1]}) "
-            "need pin.difference and are not supported here", where=f"{_WHERE}.joint_error",
-            hint="compute pin.difference(model, q_d, q) per sample with the robot's model")
     if q_d.shape != q.shape:
         raise DimensionError(f"result.q_d has shape {q_d.shape}, expected {q.shape} like "
                              "result.q", where=f"{_WHERE}.joint_error",
                              hint="q and q_d are sampled on the same ticks")
-    return q - q_d
+    if q.shape[1] == v.shape[1]:
+        return q - q_d
+    import pinocchio as pin
+
+    model = _model_of(result, q.shape[1], v.shape[1])
+    return np.array([pin.difference(model, a, b) for a, b in zip(q_d, q)]).reshape(len(q), v.shape[1])
+
+
+def _model_of(result, nq: int, nv: int):
+    """The Pinocchio model of the robot ``result.scenario`` names (nq, nv checked)."""
+    scenario = getattr(result, "scenario", None)
+    if not scenario:
+        raise DimensionError(f"joint errors on robots with nq != nv (here nq = {nq}, nv = {nv}) need the robot's "
+                             "model, and the result holds no scenario", where=f"{_WHERE}.joint_error",
+                             hint="compute pin.difference(model, q_d, q) per sample with the robot's model")
+    from .scenario import scenario_from_dict
+    from .scenario.builder import robot_from_spec
+
+    model = robot_from_spec(scenario_from_dict(scenario).robot).model
+    if (model.nq, model.nv) != (nq, nv):
+        raise DimensionError(f"the scenario's robot has nq = {model.nq}, nv = {model.nv}, the result's arrays "
+                             f"nq = {nq}, nv = {nv}", where=f"{_WHERE}.joint_error",
+                             hint="the result and its scenario do not belong together")
+    return model
 
 
 def rms_joint_error(result, t0: float = -np.inf, t1: float = np.inf) -> np.ndarray:

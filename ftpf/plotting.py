@@ -167,12 +167,12 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     if adp:
         fig, axes = plt.subplots(nv, 1, figsize=(7, 1.8 + 1.6 * nv), sharex=True, squeeze=False)
         for j, ax in enumerate(axes[:, 0]):
-            ax.plot(ref.t, ref.fault[:, j], "r-", lw=2.2, alpha=0.7, label=f"actual F_a{j + 1}")
+            ax.plot(ref.t, ref.fault[:, j], "r-", lw=2.2, alpha=0.7, label=f"actual F_a{j}")
             for name, r in adp.items():  # the paper: red actual, black dashed estimate
                 ax.plot(r.t, r.fault_hat[:, j], estimate_style.get(name, "m:"), lw=1.0,
                         label=_label(f"estimate, {name}", r))
             _limits(ax, [(ref.t, ref.fault[:, j])] + [(r.t, r.fault_hat[:, j]) for r in _scaled(adp).values()])
-            ax.set_ylabel(f"F_a{j + 1} [N·m]")
+            ax.set_ylabel(f"F_a{j} [N·m]")
             _onset(ax, fault_onset)
         written.append(_finish(fig, list(axes[:, 0]), path(0), title + "actual and estimated actuator fault"))
 
@@ -180,11 +180,11 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     if adp:
         fig, axes = plt.subplots(nv, 1, figsize=(7, 1.8 + 1.6 * nv), sharex=True, squeeze=False)
         for j, ax in enumerate(axes[:, 0]):
-            ax.plot(ref.t, ref.q_d[:, j], "r--", lw=1.2, label=f"q{j + 1}d")
+            ax.plot(ref.t, ref.q_d[:, j], "r--", lw=1.2, label=f"q{j}d")
             for name, r in adp.items():
-                ax.plot(r.t, r.q[:, j], "b" + style.get(name, "-"), lw=0.9, label=_label(f"q{j + 1}, {name}", r))
+                ax.plot(r.t, r.q[:, j], "b" + style.get(name, "-"), lw=0.9, label=_label(f"q{j}, {name}", r))
             _limits(ax, [(ref.t, ref.q_d[:, j])] + [(r.t, r.q[:, j]) for r in _scaled(adp).values()])
-            ax.set_ylabel(f"q{j + 1} [rad]")
+            ax.set_ylabel(f"q{j} [rad]")
             _onset(ax, fault_onset)
         written.append(_finish(fig, list(axes[:, 0]), path(1), title + "joint tracking, proposed controller"))
 
@@ -194,12 +194,13 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
             continue
         fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
         for name, r in runs.items():
+            e_q = r.e_q  # on the configuration manifold (right when nq != nv)
             for j in range(nv):
                 ls = style.get(name, "-")
-                axes[0].plot(r.t, r.q[:, j] - r.q_d[:, j], ls, lw=0.8, label=_label(f"e_q{j + 1}, {name}", r))
-                axes[1].plot(r.t, r.v[:, j] - r.v_d[:, j], ls, lw=0.8, label=_label(f"e_dq{j + 1}, {name}", r))
+                axes[0].plot(r.t, e_q[:, j], ls, lw=0.8, label=_label(f"e_q{j}, {name}", r))
+                axes[1].plot(r.t, r.v[:, j] - r.v_d[:, j], ls, lw=0.8, label=_label(f"e_dq{j}, {name}", r))
         scaled = _scaled(runs).values()
-        _limits(axes[0], [(r.t, r.q[:, j] - r.q_d[:, j]) for r in scaled for j in range(nv)])
+        _limits(axes[0], [(r.t, r.e_q[:, j]) for r in scaled for j in range(nv)])
         _limits(axes[1], [(r.t, r.v[:, j] - r.v_d[:, j]) for r in scaled for j in range(nv)])
         axes[0].set_ylabel("e_q [rad]")
         axes[1].set_ylabel("e_dq [rad/s]")
@@ -234,7 +235,7 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
         fig, ax = plt.subplots(1, 1, figsize=(7, 3.5))
         for name, r in adp.items():
             for w in range(r.W_K.shape[1]):
-                ax.plot(r.t, r.W_K[:, w], style.get(name, "-"), lw=0.9, label=_label(f"W_K{w + 1}, {name}", r))
+                ax.plot(r.t, r.W_K[:, w], style.get(name, "-"), lw=0.9, label=_label(f"W_K{w}, {name}", r))
         _limits(ax, [(r.t, r.W_K[:, w]) for r in _scaled(adp).values() for w in range(r.W_K.shape[1])])
         ax.set_ylabel("critic weight [-]")
         _onset(ax, fault_onset)
@@ -245,23 +246,23 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     for j in (range(min(nv, 2)) if paper else _plot_joints(ref, nv)):
         fig, ax = plt.subplots(1, 1, figsize=(7, 3.5))
         for name, r in everyone.items():
-            ax.plot(r.t, r.tau[:, j], style.get(name, ":"), lw=0.8, label=_label(f"u{j + 1}, {name}", r))
+            ax.plot(r.t, r.tau[:, j], style.get(name, ":"), lw=0.8, label=_label(f"u{j}, {name}", r))
         _limits(ax, [(r.t, r.tau[:, j]) for r in _scaled(everyone).values()])
-        ax.set_ylabel(f"u{j + 1} [N·m]")
+        ax.set_ylabel(f"u{j} [N·m]")
         _onset(ax, fault_onset)
-        stem = f"torque_joint{j + 1}"
+        stem = f"torque_joint{j}"
         written.append(_finish(fig, [ax], path(7 + j, stem) if paper else path(0, stem),
-                               title + f"control torque, joint {j + 1}"))
+                               title + f"control torque, joint {j}"))
     written.append(overview_figure(results, out / "overview.png", scenario_name=scenario_name,
                                    fault_onset=fault_onset))
     return written
 
 
-def overview_figure(results: dict, path, *, scenario_name: str = "", fault_onset: float | None = None) -> Path:
+def overview_figure(results: dict, path=None, *, scenario_name: str = "", fault_onset: float | None = None):
     """One page per run set: the worst joint error and the worst force error (logarithmic
     axes: the controllers differ by decades), the fault and its estimate and the torque of the
     (first) faulty joint, every run on each panel; axes scaled from the completed runs after
-    SETTLE."""
+    SETTLE. Saved as a PNG at ``path`` (returned), or, without one, the matplotlib Figure."""
     plt = _pyplot()
     results = {k: r for k, r in results.items() if r is not None and len(r)}
     ref = _reference_run(results)
@@ -280,7 +281,7 @@ def overview_figure(results: dict, path, *, scenario_name: str = "", fault_onset
         if not np.all(np.isnan(r.fault_hat[:, jf])):
             a_F.plot(r.t, r.fault_hat[:, jf], ls, lw=0.9, label=_label(f"estimate, {name}", r))
         a_u.plot(r.t, r.tau[:, jf], ls, lw=0.9, label=_label(name, r))
-    a_F.plot(ref.t, ref.fault[:, jf], "r-", lw=2.0, alpha=0.6, label=f"actual F_a{jf + 1}")
+    a_F.plot(ref.t, ref.fault[:, jf], "r-", lw=2.0, alpha=0.6, label=f"actual F_a{jf}")
     _limits(a_eq, [(r.t, e_q[name]) for name, r in scaled.items()], log=True)
     _limits(a_f, [(r.t, e_f[name]) for name, r in scaled.items()], log=True)
     _limits(a_F, [(ref.t, ref.fault[:, jf])] + [(r.t, r.fault_hat[:, jf]) for r in scaled.values()
@@ -288,8 +289,8 @@ def overview_figure(results: dict, path, *, scenario_name: str = "", fault_onset
     _limits(a_u, [(r.t, r.tau[:, jf]) for r in scaled.values()])
     a_eq.set_ylabel("max over joints |q - q_d| [rad]")
     a_f.set_ylabel("max over rows |f_c - f_d| [N]")
-    a_F.set_ylabel(f"F_a{jf + 1} [N·m]")
-    a_u.set_ylabel(f"u{jf + 1} [N·m]")
+    a_F.set_ylabel(f"F_a{jf} [N·m]")
+    a_u.set_ylabel(f"u{jf} [N·m]")
     for ax in axes.ravel():
         ax.grid(True, lw=0.3)
         ax.legend(fontsize=7, loc="best")
@@ -298,4 +299,7 @@ def overview_figure(results: dict, path, *, scenario_name: str = "", fault_onset
         ax.set_xlabel("t [s]")
     fig.suptitle((f"{scenario_name}: " if scenario_name else "") + "overview (axes from the completed runs, "
                  f"after t = {SETTLE:g} s)", fontsize=10)
+    if path is None:
+        fig.tight_layout()
+        return fig
     return _save(fig, path, dpi=100)

@@ -26,12 +26,13 @@ error in the plant); ``message`` says when and why. The data up to that point is
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write
+from ._io import atomic_write, cache_home
 from .errors import FtpfError
 
 __all__ = ["Result", "ARRAY_NAMES"]
@@ -61,9 +62,36 @@ class Result:
     wall_time: float = float("nan")  # s, how long the run took
     timing: dict = field(default_factory=dict)  # s spent in the controller and in the plant
     identified: dict = field(default_factory=dict)  # what the controller identified, at the end of the run
+    robot_urdf: str = ""  # the URDF of a robot read from a user's file (shipped and example robots go by name)
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
+
+    @property
+    def e_q(self) -> np.ndarray:
+        """The joint error q - q_d, (T, nv) rad: on the configuration manifold
+        (``pin.difference``), so it is right when nq != nv (:func:`ftpf.metrics.joint_error`)."""
+        from .metrics import joint_error
+
+        return joint_error(self)
+
+    @property
+    def e_f(self) -> np.ndarray:
+        """The force error f_c - f_d, (T, k) (:func:`ftpf.metrics.force_error`)."""
+        from .metrics import force_error
+
+        return force_error(self)
+
+    def plot(self, path=None, *, title: str | None = None):
+        """The one-page overview of this run (joint and force errors, the fault and its
+        estimate, the faulty joint's torque): saved as a PNG at ``path`` (returned), or the
+        matplotlib Figure without one."""
+        from .plotting import overview_figure
+
+        name = title or self.scenario.get("name", "")
+        onsets = [f.get("onset") for f in self.scenario.get("faults", []) if isinstance(f, dict)]
+        onset = min((float(t) for t in onsets if isinstance(t, (int, float))), default=None)
+        return overview_figure({name or "run": self}, path, scenario_name=name, fault_onset=onset)
 
     def window(self, t0: float = -np.inf, t1: float = np.inf) -> np.ndarray:
         """Bool mask (T,) of the samples with t0 <= t <= t1."""
@@ -76,7 +104,7 @@ class Result:
             path = path.with_suffix(".npz")
         meta = {"success": bool(self.success), "message": self.message, "scenario": self.scenario,
                 "wall_time": self.wall_time, "timing": self.timing, "identified": self.identified,
-                "format": "ftpf-result-1"}
+                "robot_urdf": self.robot_urdf, "format": "ftpf-result-1"}
         arrays = {name: getattr(self, name) for name in ARRAY_NAMES}
         return atomic_write(path, lambda fh: np.savez(fh, meta=np.array(json.dumps(meta)), **arrays))
 
@@ -87,9 +115,9 @@ class Result:
         :class:`~ftpf.errors.FtpfError` naming the file and what is wrong with it."""
         path = Path(path)
         hint = "give a .npz written by Result.save / ftpf run (run it again if the file was cut short)"
-        if path.is_dir():
+        if os.path.isdir(path):  # os.path never raises (a name too long is no file)
             raise FtpfError("is a folder, not a result file", where=str(path), hint=hint)
-        if path.is_file():
+        if os.path.isfile(path):
             with open(path, "rb") as fh:
                 if fh.read(4) != b"PK\x03\x04":  # every .npz is a zip archive
                     raise FtpfError("not an ftpf result file: not an .npz (zip) archive at all",
@@ -112,10 +140,41 @@ class Result:
         if not isinstance(meta, dict) or not {"success", "message", "scenario"} <= set(meta):
             raise FtpfError("not an ftpf result file: its metadata lacks success, message or scenario",
                             where=str(path), hint=hint)
+        for key, kind, what in (("success", bool, "true or false"), ("message", str, "a string"),
+                                ("scenario", dict, "a table of the scenario")):
+            if not isinstance(meta[key], kind):
+                raise FtpfError(f"not an ftpf result file: its metadata's {key} = {meta[key]!r:.60} is not {what}",
+                                where=str(path), hint=hint)
         _check_arrays(arrays, str(path))
         return cls(**arrays, success=bool(meta["success"]), message=str(meta["message"]),
                    scenario=meta["scenario"], wall_time=meta.get("wall_time", float("nan")),
-                   timing=meta.get("timing", {}), identified=meta.get("identified", {}))
+                   timing=meta.get("timing", {}), identified=meta.get("identified", {}),
+                   robot_urdf=str(meta.get("robot_urdf", "")))
+
+    def run_scenario(self):
+        """The :class:`~ftpf.scenario.Scenario` of this run, to replay or re-run it from any
+        folder: the saved (resolved) scenario, its robot the URDF the run used when the result
+        holds it (:attr:`robot_urdf`, written once into ftpf's cache folder), else the shipped
+        or example-robot-data model it names."""
+        import dataclasses
+        import hashlib
+
+        from .scenario import RobotSpec, scenario_from_dict
+
+        scenario = scenario_from_dict(self.scenario)
+        if not self.robot_urdf:
+            return scenario
+        text = self.robot_urdf
+        path = cache_home() / "robots" / f"{hashlib.sha256(text.encode()).hexdigest()[:20]}.urdf"
+        if not path.is_file():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write(path, lambda fh: fh.write(text.encode()))
+        spec = scenario.robot
+        return dataclasses.replace(scenario, robot=RobotSpec(urdf=str(path), tool_frame=spec.tool_frame,
+                                                             lock=spec.lock))
+
+
+
 
 
 def _check_arrays(arrays: dict, where: str) -> None:
@@ -127,12 +186,17 @@ def _check_arrays(arrays: dict, where: str) -> None:
         raise FtpfError(f"t has shape {t.shape} and dtype {t.dtype}, expected (T,) floats", where=where, hint=hint)
     if not np.all(np.isfinite(t)):
         raise FtpfError("t holds non-finite times", where=where, hint=hint)
+    if t.size > 1 and not np.all(np.diff(t) > 0):
+        k = int(np.argmax(~(np.diff(t) > 0)))
+        raise FtpfError(f"t is not increasing: t[{k}] = {t[k]:g} s, t[{k + 1}] = {t[k + 1]:g} s (one sample per "
+                        "control tick, in time order)", where=where, hint=hint)
     like = {"q_d": "q", "v_d": "v", "tau": "v", "fault": "v", "fault_hat": "v", "f_d": "f_c", "phi": "f_c"}
     for name in ARRAY_NAMES[1:]:
         a = arrays[name]
-        if a.ndim != 2 or a.shape[0] != t.shape[0] or not np.issubdtype(a.dtype, np.number):
-            raise FtpfError(f"{name} has shape {a.shape}, expected ({t.shape[0]}, width): one row per "
-                            "sample of t", where=where, hint=hint)
+        if a.ndim != 2 or a.shape[0] != t.shape[0] or not (np.issubdtype(a.dtype, np.floating)
+                                                           or np.issubdtype(a.dtype, np.integer)):
+            raise FtpfError(f"{name} has shape {a.shape} and dtype {a.dtype}, expected ({t.shape[0]}, width) "
+                            "real numbers: one row per sample of t", where=where, hint=hint)
         if name in like and a.shape[1] != arrays[like[name]].shape[1]:
             raise FtpfError(f"{name} has {a.shape[1]} columns, {like[name]} has "
                             f"{arrays[like[name]].shape[1]}", where=where, hint=hint)

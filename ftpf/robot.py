@@ -78,6 +78,8 @@ class Robot:
         self.name = name
         self.source = source
         self.modules = tuple(modules)
+        #: joints fixed at their neutral position by :meth:`reduced` (None: fixed elsewhere)
+        self.locked: tuple[str, ...] | None = ()
         self._urdf = urdf
         self.tool_frame = self._resolve_tool_frame(tool_frame)
         self._unbound_empty_ranges()
@@ -203,8 +205,10 @@ class Robot:
                              hint="m/s^2, e.g. (0, 0, -9.81)")
         model = pin.Model(self.model)
         model.gravity = pin.Motion(g, np.zeros(3))
-        return Robot(model, self.visual_model, self.collision_model, urdf=self._urdf, name=self.name,
-                     tool_frame=self.tool_frame, source=self.source, modules=self.modules)
+        robot = Robot(model, self.visual_model, self.collision_model, urdf=self._urdf, name=self.name,
+                      tool_frame=self.tool_frame, source=self.source, modules=self.modules)
+        robot.locked = self.locked
+        return robot
 
     def reduced(self, lock: list[str], q_ref=None) -> "Robot":
         """A copy with the joints named in ``lock`` fixed at ``q_ref`` (default: neutral), e.g.
@@ -218,8 +222,11 @@ class Robot:
         ids = [self.model.getJointId(n) for n in lock]
         model, (visual, collision) = pin.buildReducedModel(self.model, [self.visual_model, self.collision_model],
                                                            ids, q_ref)
-        return Robot(model, visual, collision, urdf=self._urdf, name=f"{self.name}-reduced",
-                     tool_frame=self.tool_frame, source=self.source, modules=self.modules)
+        robot = Robot(model, visual, collision, urdf=self._urdf, name=f"{self.name}-reduced",
+                      tool_frame=self.tool_frame, source=self.source, modules=self.modules)
+        at_neutral = self.locked is not None and (q_ref is None or np.array_equal(q_ref, self.neutral()))
+        robot.locked = (*self.locked, *lock) if at_neutral else None
+        return robot
 
     def to_urdf(self, path=None) -> str:
         """The URDF text of this robot; also written (atomically) to ``path`` if given."""
@@ -256,6 +263,40 @@ class Robot:
             if jm.idx_v <= i < jm.idx_v + jm.nv:
                 return self.model.names[j]
         raise IndexError(f"velocity index {i} out of range 0..{self.nv - 1}")
+
+    @property
+    def dof_names(self) -> list[str]:
+        """The joint owning each velocity index, ``nv`` names (a joint of several velocities
+        repeats)."""
+        return [self.joint_of_dof(i) for i in range(self.nv)]
+
+    def dof_index(self, joint, *, key: str = "joint", error=ModelError) -> int:
+        """The 0-based velocity index of ``joint``: an index (returned checked) or the name of a
+        joint of the model with one velocity (``"joint3"``, ``"panda_joint4"``); else ``error``
+        (an :class:`~ftpf.errors.FtpfError` class; a ModelError by default) naming the setting
+        ``key`` and listing the joints."""
+        where = f"robot '{self.name}'"
+        if isinstance(joint, str):
+            if not self.model.existJointName(joint):
+                near = difflib.get_close_matches(joint, self.joint_names, n=3)
+                raise error(f"{key} = {joint!r} is not a joint of the robot", where=where,
+                            hint=(f"did you mean {near}? " if near else "") + f"its joints are {self.joint_names}")
+            jm = self.model.joints[self.model.getJointId(joint)]
+            if jm.nv != 1:
+                raise error(f"{key} = {joint!r} has {jm.nv} velocities: name one by its index", where=where,
+                            hint=f"its velocity indices are {jm.idx_v} .. {jm.idx_v + jm.nv - 1}")
+            return int(jm.idx_v)
+        if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 0 <= joint < self.nv:
+            raise error(f"{key} = {joint!r} is not a joint of a {self.nv}-joint robot (an index 0 .. {self.nv - 1} "
+                        "or a joint name)", where=where, hint=f"0-based velocity indices, or one of {self.joint_names}")
+        return int(joint)
+
+    def frame_placement(self, q, frame: str | None = None) -> pin.SE3:
+        """The placement in the world of ``frame`` (default: the tool frame) at configuration q."""
+        data = self.create_data()
+        fid = self.frame_id(frame or self.tool_frame)
+        pin.framesForwardKinematics(self.model, data, np.asarray(q, dtype=float))
+        return pin.SE3(data.oMf[fid])
 
     def _unbound_empty_ranges(self) -> None:
         """Read a one-coordinate joint whose position limits are equal (URDF ``lower = upper``,

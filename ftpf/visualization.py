@@ -313,13 +313,14 @@ def serve_forever(vis, *, poll: float = 1.0) -> None:
 
 
 # ---------------------------------------------------------------------------- the environment
-def environment_constraint(scenario: dict):
-    """The constraint a run used, rebuilt from its saved scenario dict by the builder's own
-    :func:`ftpf.scenario.builder.build_environment` (so ``through_tool`` resolves as it did)."""
-    from .scenario import scenario_from_dict
+def environment_constraint(scenario):
+    """The constraint a run used, rebuilt from its scenario (a Scenario, or the saved dict) by
+    the builder's own :func:`ftpf.scenario.builder.build_environment` (so ``through_tool``
+    resolves as it did)."""
+    from .scenario import Scenario, scenario_from_dict
     from .scenario.builder import build_environment
 
-    return build_environment(scenario_from_dict(scenario))[1]
+    return build_environment(scenario if isinstance(scenario, Scenario) else scenario_from_dict(scenario))[1]
 
 
 @dataclass
@@ -746,14 +747,14 @@ def build_scene(result, vis=None, *, constraint=None) -> Scene:
     OrderedMesh, _ = _kinds()
     from pinocchio.visualize import MeshcatVisualizer
 
-    from .scenario import robot_from_spec, scenario_from_dict
+    from .scenario import robot_from_spec
 
     if len(result) == 0:
         raise VisualizationError("the run has no samples", where="scene", hint="run it again")
-    scenario = scenario_from_dict(result.scenario)
+    scenario = result.run_scenario()  # its robot as the run had it, from any folder
     robot = robot_from_spec(scenario.robot)
     if constraint is None:
-        constraint = environment_constraint(result.scenario)
+        constraint = environment_constraint(scenario)
     if vis is None:
         vis = meshcat.Visualizer(window=RecordingWindow())
     viz = MeshcatVisualizer(robot.model, robot.collision_model, robot.visual_model)
@@ -796,7 +797,7 @@ def build_scene(result, vis=None, *, constraint=None) -> Scene:
                                                    g.MeshLambertMaterial(color=ARROW_COLOR, **on_top), _ON_TOP - 2))
     faulty = sorted(set(np.flatnonzero(np.any(result.fault != 0.0, axis=0)).tolist()))
     for j in faulty:
-        vis[f"faults/joint{j + 1}"].set_object(OrderedMesh(g.Sphere(0.05 * size),
+        vis[f"faults/joint{j}"].set_object(OrderedMesh(g.Sphere(0.05 * size),
                                                            g.MeshLambertMaterial(color=FAULT_COLOR, **on_top), _ON_TOP))
     fd = np.abs(np.asarray(result.f_d, dtype=float))
     fc = np.abs(np.asarray(result.f_c, dtype=float))
@@ -880,7 +881,7 @@ def set_state(scene: Scene, result, k: int, *, target=None) -> None:
     _place(vis["force/arrow/head"], head, head_scale, animated)
     active = tuple(j for j in scene.faulty if result.fault[k, j] != 0.0)
     for j in scene.faulty:
-        path = f"faults/joint{j + 1}"
+        path = f"faults/joint{j}"
         vis[path].set_transform(_joint_marker(scene, data, j))
         _set_visible(scene, vis, path, j in active, animated)
     if scene.readout is not None:

@@ -45,11 +45,11 @@ def _drawn(monkeypatch, runs, tmp_path, **kw):
 def test_actual_fault_and_references_come_from_the_scenario(monkeypatch, paper_b_runs, tmp_path):
     seen, _ = _drawn(monkeypatch, paper_b_runs, tmp_path, config="b", scenario_name="paper-b")
     (_, _, lines), _ = seen["fig13_fault.png"]
-    t, f = lines["actual F_a1"]
+    t, f = lines["actual F_a0"]
     assert t[-1] == pytest.approx(1.2)  # the whole run, not the 0.028 s of the paper-mode run
     np.testing.assert_array_equal(f, np.where(t >= 0.6, 5.0, 0.0))
     (_, _, lines), = seen["fig14_tracking.png"][:1]
-    np.testing.assert_array_equal(lines["q1d"][1], paper_b_runs["baseline"].q_d[:, 0])
+    np.testing.assert_array_equal(lines["q0d"][1], paper_b_runs["baseline"].q_d[:, 0])
     (_, _, lines), _ = seen["fig18_force_adp.png"]
     np.testing.assert_array_equal(lines["f_d"][1], 10.0)
 
@@ -75,7 +75,7 @@ def test_every_joint_and_the_names_of_an_own_scenario(monkeypatch, tmp_path):
                                                              "simulation.duration": 0.8}))
             for stem, kind, mode in (("adp-ftc", "adp", "ftc"), ("baseline", "baseline", "corrected"))}
     _, names = _drawn(monkeypatch, runs, tmp_path, config="")
-    assert {"torque_joint1.png", "torque_joint2.png", "torque_joint3.png", "overview.png", "fault.png"} <= set(names)
+    assert {"torque_joint0.png", "torque_joint1.png", "torque_joint2.png", "overview.png", "fault.png"} <= set(names)
     assert not any(n.startswith("fig") for n in names)
 
 
@@ -108,4 +108,4 @@ def test_overview_shows_every_run_on_log_error_axes(monkeypatch, paper_b_runs, t
     top = max(np.max(np.abs(metrics.joint_error(paper_b_runs[k]))[m]) for k, m in settled.items())
     assert hi == pytest.approx(2.0 * top)  # the diverged paper-mode run does not set the axis
     ref = paper_b_runs["baseline"]
-    np.testing.assert_array_equal(fault["actual F_a1"], ref.fault[:, 0])
+    np.testing.assert_array_equal(fault["actual F_a0"], ref.fault[:, 0])

@@ -74,7 +74,7 @@ def test_scene_holds_robot_surface_arrow(which, request):
     for p in ("environment/surface", "environment/desired_path", "tool", "force/arrow/shaft", "force/arrow/head"):
         assert f"/meshcat/{p}" in paths
     assert f"{V.READOUT}/panel" in paths
-    assert [f"/meshcat/faults/joint{j + 1}" in paths for j in scene.faulty] == [True] * len(scene.faulty)
+    assert [f"/meshcat/faults/joint{j}" in paths for j in scene.faulty] == [True] * len(scene.faulty)
     assert scene.faulty == [1]
 
 
@@ -127,7 +127,7 @@ def test_colours_are_distinct_and_used(paper_a_result):
     mats = {c["path"]: c["object"]["materials"][0]["color"] for c in scene.vis.window.commands
             if c["type"] == "set_object" and c["object"].get("materials")}
     assert mats["/meshcat/force/arrow/shaft"] == mats["/meshcat/force/arrow/head"] == V.ARROW_COLOR
-    assert mats["/meshcat/faults/joint2"] == V.FAULT_COLOR != V.ARROW_COLOR
+    assert mats["/meshcat/faults/joint1"] == V.FAULT_COLOR != V.ARROW_COLOR
     assert mats["/meshcat/environment/surface"] == V.SURFACE_COLOR
     assert mats["/meshcat/tool"] == V.TOOL_COLOR
 
@@ -177,7 +177,7 @@ def test_the_html_holds_a_readout_of_t_force_and_fault(paper_a_result, tmp_path)
         faulty_now = result.fault[k, 1] != 0.0
         assert _value_at(tracks[f"{V.READOUT}/fault/1"], i) == faulty_now  # fault/1: joint2 active
         assert _value_at(tracks[f"{V.READOUT}/fault/0"], i) == (not faulty_now)  # fault/0: none
-        assert _value_at(tracks["/meshcat/faults/joint2"], i) == faulty_now  # the marker too
+        assert _value_at(tracks["/meshcat/faults/joint1"], i) == faulty_now  # the marker too
 
 
 def test_html_is_self_contained_and_holds_the_frames(paper_a_result, tmp_path):
@@ -436,6 +436,6 @@ def test_live_view_shows_a_run_while_it_is_simulated():
     result = simulate(scenario, monitor=live)
     assert result.success
     shown = [c for c in vis.window.commands[before:] if c["type"] == "set_property" and c["property"] == "visible"]
-    assert any(c["path"] == "/meshcat/faults/joint1" and c["value"] for c in shown)  # the fault came on
+    assert any(c["path"] == "/meshcat/faults/joint0" and c["value"] for c in shown)  # the fault came on
     assert any(c["path"] == f"{V.READOUT}/fault/1" and c["value"] for c in shown)
     assert any(c["path"].startswith(f"{V.READOUT}/t/") and c["value"] for c in shown)

@@ -23,6 +23,8 @@ import numba
 import numba.core.event
 from numba import njit
 
+from .._io import cache_home
+
 
 def kernel_sources(root: Path | None = None) -> list[Path]:
     """The ftpf source files the compiled kernels are built from: every module that defines
@@ -74,8 +76,7 @@ def _cache_dir() -> str | None:
     for path in kernel_sources(root):
         digest.update(path.relative_to(root).as_posix().encode())
         digest.update(path.read_bytes())
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "ftpf")
+    base = os.environ.get("NUMBA_CACHE_DIR") or str(cache_home())
     folder = os.path.join(base, f"kernels-{digest.hexdigest()[:16]}")
     try:
         os.makedirs(folder, exist_ok=True)

@@ -146,14 +146,12 @@ def _reference(scenario: Scenario, robot, constraint, data):
     else:
         raise ScenarioError(f"unknown reference kind '{spec.kind}'", where="scenario [reference]",
                             hint="use paper_a, paper_b, hold, line or circle")
-    if not 0 <= spec.offset_joint < robot.nv:
-        raise ScenarioError(f"reference.offset_joint = {spec.offset_joint} is not a joint of a "
-                            f"{robot.nv}-joint robot", where="scenario [reference]", hint="0-based index")
+    joint = robot.dof_index(spec.offset_joint, key="reference.offset_joint", error=ScenarioError)
     from ..noise import initial_offset
 
     offset = spec.initial_offset + initial_offset(scenario.noise.initial_offset, scenario.simulation.seed)
     q0, v0 = consistent_initial_state(ref, constraint, data, offset=offset,
-                                      joint=spec.offset_joint, solve=solve, model=robot.model)
+                                      joint=joint, solve=solve, model=robot.model)
     return ref, q0, v0
 
 
@@ -371,7 +369,7 @@ def build(scenario: Scenario) -> Built:
     _check_log_size(scenario, robot)
     reference, q0, v0 = _reference(scenario, robot, constraint, robot.create_data())
     _check_reference(reference, constraint, robot, scenario.simulation)
-    faults = FaultSet.from_dict(list(scenario.faults), robot.nv)
+    faults = FaultSet.for_robot(list(scenario.faults), robot)
     cs = scenario.controller
     sim = scenario.simulation
     model_robot = _controller_model(scenario, robot)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from ..errors import ScenarioError
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "FtcSpec", "BaselineSpec", "ControllerSpec", "MODELS",
            "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "with_overrides", "parse_override", "load_scenario", "resolve_scenario_path", "shipped_scenarios",
-           "default_scenarios_dir", "paper_scenario", "check_value"]
+           "default_scenarios_dir", "paper_scenario", "check_value", "absolute_paths", "is_robot_file"]
 
 
 def _field(default, *, gt=None, ge=None, vector: bool = False):
@@ -39,6 +40,22 @@ def _numbers(default: tuple = ()):
     return field(default=default, metadata={"numbers": True})
 
 
+def _vector3(default: tuple, *, direction: bool = False):
+    """A field holding 3 numbers (a point or offset in m; ``direction``: a direction, not zero)."""
+    return field(default=default, metadata={"numbers": True, "length": 3, "direction": direction})
+
+
+def _joint(default: int = 0):
+    """A field naming one joint: its 0-based velocity index (>= 0) or its name in the model
+    (resolved by :meth:`ftpf.robot.Robot.dof_index` when the scenario is built)."""
+    return field(default=default, metadata={"ge": 0, "joint": True})
+
+
+def _names(default: tuple = ()):
+    """A field holding a list of names (strings)."""
+    return field(default=default, metadata={"strings": True})
+
+
 def _positive(default, vector: bool = False):
     return _field(default, gt=0.0, vector=vector)
 
@@ -50,6 +67,7 @@ def _nonnegative(default, vector: bool = False):
 def check_value(value, f: dataclasses.Field, key: str) -> None:
     """Raise :class:`ScenarioError` naming ``key`` unless ``value`` lies in the range of the
     field ``f`` (its ``gt`` / ``ge`` metadata)."""
+    _check_shape(value, f, key)
     gt, ge = f.metadata.get("gt"), f.metadata.get("ge")
     if gt is None and ge is None:
         return
@@ -60,8 +78,44 @@ def check_value(value, f: dataclasses.Field, key: str) -> None:
         if (gt is not None and not v > gt) or (ge is not None and not v >= ge):
             bound = f"> {gt:g}" if gt is not None else f">= {ge:g}"
             raise ScenarioError(f"{key} = {value!r} is out of range: it must be {bound}", where="scenario",
-                                hint="see the unit and meaning in the field's comment "
-                                     "(ftpf/scenario/schema.py)")
+                                hint="every key's unit and range: `ftpf keys` (docs/scenario-keys.md)")
+
+
+def _check_shape(value, f: dataclasses.Field, key: str) -> None:
+    """The checks of a field's form beyond its type (``_coerce``'s): a 3-vector's length and a
+    direction's non-zero length (``length``, ``direction``), a list of names (``strings``), a
+    table of switches (``table``), fault tables, each kind a name (``faults``)."""
+    meta = f.metadata
+    if not isinstance(value, tuple):
+        return
+    n = meta.get("length")
+    if n is not None:
+        if len(value) != n:
+            raise ScenarioError(f"{key} = {list(value)!r} has {len(value)} value(s), expected {n}", where="scenario",
+                                hint="x, y, z in m" if not meta.get("direction") else "a direction x, y, z, e.g. [0, 1, 0]")
+        numbers = [v for v in value if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)]
+        if meta.get("direction") and len(numbers) == n and not any(v != 0 for v in numbers):
+            raise ScenarioError(f"{key} = {list(value)!r} is a zero vector: a direction needs a length",
+                                where="scenario", hint="give a direction such as [0, 1, 0] (it is normalised)")
+    if meta.get("strings"):
+        for i, v in enumerate(value):
+            if not isinstance(v, str):
+                raise ScenarioError(f"{key}[{i}] = {v!r} must be a string", where="scenario",
+                                    hint='a list of names, e.g. ["panda_finger_joint1"]')
+            if v in value[:i]:
+                raise ScenarioError(f"{key} = {list(value)!r} names {v!r} twice", where="scenario",
+                                    hint="name each one once")
+    if meta.get("table") and not all(isinstance(v, tuple) and len(v) == 2 and isinstance(v[0], str) for v in value):
+        raise ScenarioError(f"{key} = {list(value)!r} must be a table of name = value", where="scenario",
+                            hint=f'write [{key}] then e.g. motion_ff = "nominal"')
+    if meta.get("faults"):
+        for i, v in enumerate(value):
+            if not isinstance(v, dict):
+                raise ScenarioError(f"{key}[{i}] = {v!r} must be a table", where="scenario",
+                                    hint='a fault table, e.g. {kind = "step", joint = 0, value = 2.0, onset = 10.0}')
+            if "kind" in v and not isinstance(v["kind"], str):
+                raise ScenarioError(f"{key}[{i}].kind = {v['kind']!r} must be a string", where="scenario",
+                                    hint='the name of a fault kind, e.g. kind = "step" (ftpf.faults.FAULT_KINDS)')
 
 
 class _Checked:
@@ -85,12 +139,19 @@ class RobotSpec:
     urdf: str = ""              # path to a URDF file
     example: str = ""           # example-robot-data name, e.g. "ur5"
     tool_frame: str = ""        # frame touching the environment ("" = the robot's tool frame)
-    lock: tuple = ()            # joint names fixed at their neutral position (e.g. Panda fingers)
+    lock: tuple = _names()      # joint names fixed at their neutral position (e.g. Panda fingers)
 
 
 @dataclass(frozen=True)
 class EnvironmentSpec(_Checked):
-    """The rigid environment Phi(q) = 0 (see ftpf.constraints)."""
+    """The rigid environment Phi(q) = 0 (see ftpf.constraints) and its contact-force sign: the
+    measured f_c = -lambda is the force the tool exerts along +grad Phi, positive when it
+    pushes towards the side where Phi > 0. paper_a: Phi_A = l1 + l2 cos q2 - offset (the
+    wheel), f_c > 0 presses it; paper_b: Phi_B = x - wall, f_c > 0 pushes the wall along +x;
+    plane: Phi = n.p - offset, f_c > 0 pushes along +normal; sphere: Phi = |p - center| - radius
+    (distance form), f_c > 0 pushes away from the centre (a tool pressing on the outside of a
+    ball has f_c < 0; flip the sign of f_d, or press from inside); cylinder: the same about
+    the axis through center along axis. Baumgarte gains stabilise the constraint's drift."""
 
     kind: str = "paper_a"       # paper_a | paper_b | paper_b_literal | plane | sphere | cylinder
     l1: float = _positive(1.0)  # m, link lengths of the paper's joint-space constraints
@@ -113,14 +174,23 @@ class ReferenceSpec(_Checked):
 
     kind: str = "paper_a"       # paper_a | paper_b | hold (q_d = q0) | line | circle (tool path, IK)
     q0: tuple = _numbers(())              # rad: the held configuration (hold), or the IK posture (line, circle)
-    path_offset: tuple = _numbers((0.0, 0.0, 0.0))  # m, path centre relative to the tool at q0 (line, circle)
-    path_dir: tuple = _numbers((0.0, 1.0, 0.0))     # line direction / the circle's first axis
-    path_dir2: tuple = _numbers((1.0, 0.0, 0.0))    # the circle's second axis
+    path_offset: tuple = _vector3((0.0, 0.0, 0.0))  # m, path centre relative to the tool at q0 (line, circle)
+    path_dir: tuple = _vector3((0.0, 1.0, 0.0), direction=True)  # line direction / the circle's first axis
+    path_dir2: tuple = _vector3((1.0, 0.0, 0.0), direction=True)  # the circle's second axis
     path_size: float = _nonnegative(0.1)  # m, line amplitude / circle radius
     path_omega: float = 1.0     # rad/s
     f_d: float = 5.0            # desired contact force (multiplier units: N for normalised Phi)
     initial_offset: float = 0.05  # rad, q(0) = q_d(0) + offset on joint `offset_joint`, along Phi
-    offset_joint: int = _nonnegative(0)  # 0-based joint index of the initial offset
+    offset_joint: int = _joint(0)  # the joint of the initial offset: 0-based index or joint name
+
+    def __post_init__(self):
+        super().__post_init__()
+        a, b = (np.asarray(v, dtype=float) for v in (self.path_dir, self.path_dir2))
+        if self.kind == "circle" and a.shape == b.shape == (3,) and \
+                np.linalg.norm(np.cross(a, b)) <= 1e-9 * np.linalg.norm(a) * np.linalg.norm(b):
+            raise ScenarioError(f"reference.path_dir = {list(self.path_dir)!r} and reference.path_dir2 = "
+                                f"{list(self.path_dir2)!r} are parallel: a circle needs two axes", where="scenario",
+                                hint="give two directions in the circle's plane, e.g. [1, 0, 0] and [0, 1, 0]")
 
 
 @dataclass(frozen=True)
@@ -138,7 +208,7 @@ class AdpSpec(_Checked):
     W0: tuple = _numbers(())              # initial critic weights, n(n+1)/2 values; () = the rule of
                                 # ftpf.critic.initial_weights ([20, 25, 30] for n = 2)
     p_min: float = _positive(11.5)  # eigenvalue band of P(W_K) (critic_band)
-    p_max: float = _positive(200.0)
+    p_max: float = _positive(200.0)  # the band's upper edge
     alpha1: float = _positive(18.0)  # 1/s, observer gain on q
     alpha2: float = _positive(15.0)  # 1/s, observer gain on v
     alpha_F: float = _nonnegative(0.05)  # paper's fault adaptation gain
@@ -148,7 +218,7 @@ class AdpSpec(_Checked):
     alpha_f: float = _nonnegative(0.48)  # RBF f learning rate
     alpha_g: float = _nonnegative(2.3)  # RBF g learning rate
     g_min: float = _positive(0.5)  # band of g_hat for g_hat = "projected"
-    g_max: float = _positive(10.0)
+    g_max: float = _positive(10.0)  # the band's upper edge
     gain_scaling: str = "none"  # none | inertia: the law in inertia-normalised coordinates
                                 # (docs/corrections.md#inertia-scaling)
     m_ref: float = _positive(1.0 / 3.0)  # kg·m^2, the inertia whose loop gain the paper's gains set
@@ -205,7 +275,7 @@ class ControllerSpec(_Checked):
     model: str = "nominal"      # nominal | exact: the controller's robot model
     model_mass_error: float = _field(0.2, gt=-1.0, vector=True)  # relative link-mass error
                                 # of the nominal model: a scalar (+e, -e, ...) or one value per link
-    switches: tuple = ()        # (name, value) overrides of the mode's ADPSwitches
+    switches: tuple = field(default=(), metadata={"table": True})  # (name, value) overrides of the mode's ADPSwitches
     adp: AdpSpec = field(default_factory=AdpSpec)
     ftc: FtcSpec = field(default_factory=FtcSpec)
     baseline: BaselineSpec = field(default_factory=BaselineSpec)
@@ -218,6 +288,8 @@ class SimulationSpec(_Checked):
     duration: float = _positive(60.0)  # s
     control_rate: float = _positive(1000.0)  # Hz, controller ticks (zero-order hold in between)
     substeps: int = _positive(1)  # plant steps per control tick
+    log_every: int = _positive(1)  # log one sample every N control ticks (and the last tick run);
+                                   # the controller and the plant still run every tick
     integrator: str = "rk4"     # rk4 | euler
     gravity: tuple = _numbers(())         # m/s^2 override of gravity (() = the model's, -9.81 along z)
     max_torque: float = _positive(1e4)  # N·m, a larger |u| stops the run (divergence)
@@ -262,25 +334,25 @@ class FilterSpec(_Checked):
 class Scenario:
     """One closed-loop run."""
 
-    name: str = "paper-a"
+    name: str = "paper-a"      # the run's name: its results go to runs/<name>/ (no folders in it)
     robot: RobotSpec = field(default_factory=RobotSpec)
     environment: EnvironmentSpec = field(default_factory=EnvironmentSpec)
     reference: ReferenceSpec = field(default_factory=ReferenceSpec)
-    faults: tuple = ()          # fault tables {"kind": ..., "joint": ..., ...} (ftpf.faults)
+    faults: tuple = field(default=(), metadata={"faults": True})  # fault tables {"kind": ..., "joint": ..., ...} (ftpf.faults)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     noise: NoiseSpec = field(default_factory=NoiseSpec)
     filter: FilterSpec = field(default_factory=FilterSpec)
 
-    log_every: int = _positive(1)  # log one sample every N control ticks (and the last tick run);
-                                   # the controller and the plant still run every tick
 
 # ---------------------------------------------------------------------------- dict <-> tree
-def _coerce(value, default, path: str, vector: bool = False, numbers: bool = False):
+def _coerce(value, default, path: str, vector: bool = False, numbers: bool = False, joint: bool = False):
     """``value`` converted to the type of the field's default (``vector``: a float field that
     also takes a list of floats, one per joint; ``numbers``: a list of numbers)."""
     if vector and isinstance(value, (list, tuple)):
         return tuple(_coerce(v, 0.0, f"{path}[{i}]") for i, v in enumerate(value))
+    if joint and isinstance(value, str) and value:
+        return value  # a joint name, resolved against the robot when built
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value
@@ -335,7 +407,8 @@ def _from_dict(cls, data, path: str):
             kwargs[name] = _from_dict(type(default), value, sub)
         else:
             meta = fields[name].metadata
-            kwargs[name] = _coerce(value, default, sub, meta.get("vector", False), meta.get("numbers", False))
+            kwargs[name] = _coerce(value, default, sub, meta.get("vector", False), meta.get("numbers", False),
+                                   meta.get("joint", False))
             check_value(kwargs[name], fields[name], sub)
     return cls(**kwargs)
 
@@ -407,10 +480,10 @@ def shipped_scenarios() -> list[str]:
 def resolve_scenario_path(name_or_path) -> Path:
     """A scenario file: an existing path, or a shipped name such as ``paper-a``."""
     path = Path(name_or_path)
-    if path.is_file():
+    if os.path.isfile(path):  # never raises (a name too long for the file system is no file)
         return path
     shipped = default_scenarios_dir() / f"{str(name_or_path).replace('-', '_')}.toml"
-    if path.suffix in ("", ".toml") and len(path.parts) == 1 and shipped.is_file():
+    if path.suffix in ("", ".toml") and len(path.parts) == 1 and os.path.isfile(shipped):
         return shipped
     raise ScenarioError("scenario file not found", where=str(name_or_path),
                         hint=f"give a path to a .toml file or one of {shipped_scenarios()}")
@@ -432,20 +505,41 @@ def parse_override(text: str) -> tuple[str, object]:
     return key, value
 
 
+def is_robot_file(text: str) -> bool:
+    """A robot source naming a file (a suffix or a folder in it), not a shipped or example name."""
+    return bool(text) and (Path(text).suffix in (".toml", ".urdf") or len(Path(text).parts) > 1)
+
+
+def absolute_paths(scenario: Scenario, base) -> Scenario:
+    """``scenario`` with relative robot files (``robot.assembly``, ``robot.urdf``) made absolute
+    against the folder ``base``: a scenario file's own folder, or the working directory for a
+    scenario made in Python; shipped and example names are left as they are."""
+    spec, base = scenario.robot, Path(base)
+    paths = {key: str((base / getattr(spec, key)).resolve()) for key in ("assembly", "urdf")
+             if is_robot_file(getattr(spec, key)) and not Path(getattr(spec, key)).is_absolute()}
+    return dataclasses.replace(scenario, robot=dataclasses.replace(spec, **paths)) if paths else scenario
+
+
 def load_scenario(name_or_path="paper-a", overrides: dict | None = None) -> Scenario:
-    """Read a scenario file (TOML) or a shipped name, then apply dotted-key overrides."""
+    """Read a scenario file (TOML) or a shipped name, then apply dotted-key overrides. Robot
+    files named in the file resolve against the file's folder (:func:`absolute_paths`); those
+    given in ``overrides`` against the working directory."""
     import tomllib
 
     path = resolve_scenario_path(name_or_path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"not valid TOML ({exc})", where=str(path), hint="check the syntax") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"not a text file in UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})",
+                            where=str(path), hint="TOML files are UTF-8 text") from None
     try:
         scenario = scenario_from_dict(data)
     except ScenarioError as exc:
         raise ScenarioError(exc.what, where=f"{path}", hint=exc.hint) from None
-    return with_overrides(scenario, overrides) if overrides else scenario
+    scenario = absolute_paths(scenario, path.resolve().parent)
+    return absolute_paths(with_overrides(scenario, overrides), Path.cwd()) if overrides else scenario
 
 
 # ---------------------------------------------------------------------------- presets
