@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from ftpf.closed_loop import simulate
-from ftpf.scenario import (AdpSpec, BaselineSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec,
+from ftpf.scenario import (ADPParams, BaselineParams, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec,
                            Scenario, SimulationSpec, paper_scenario, robot_from_spec)
 
 ARMS = {
@@ -47,8 +47,8 @@ def arm_scenario(name: str, controller: str, duration: float, rate: float, mode:
                     reference=ReferenceSpec(kind="hold", q0=q0, f_d=5.0),
                     faults=({"kind": "step", "joint": 1, "value": 2.0, "onset": duration / 2},),
                     controller=ControllerSpec(kind=controller, mode=mode,
-                                              adp=AdpSpec(gain_scaling="inertia"),
-                                              baseline=BaselineSpec(gain_scaling="inertia")),
+                                              adp=ADPParams(gain_scaling="inertia"),
+                                              baseline=BaselineParams(gain_scaling="inertia")),
                     simulation=SimulationSpec(duration=duration, control_rate=rate))
 
 

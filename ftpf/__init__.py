@@ -25,7 +25,7 @@ _SOURCES = {
     "with_overrides": "scenario", "shipped_scenarios": "scenario", "scenario_from_dict": "scenario",
     "scenario_to_dict": "scenario",
     "RobotSpec": "scenario", "EnvironmentSpec": "scenario", "ReferenceSpec": "scenario",
-    "ControllerSpec": "scenario", "AdpSpec": "scenario", "FtcSpec": "scenario", "BaselineSpec": "scenario",
+    "ControllerSpec": "scenario", "ADPParams": "controllers", "FtcSpec": "scenario", "BaselineParams": "baselines",
     "SimulationSpec": "scenario", "NoiseSpec": "scenario", "FilterSpec": "scenario",
     "ADP": "scenario.compose", "Baseline": "scenario.compose", "compose": "scenario.compose",
     "simulate": "closed_loop", "Result": "results",

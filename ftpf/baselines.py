@@ -29,51 +29,29 @@ import pinocchio as pin
 from .compiled.jit import kernel
 from .compiled.linalg import mv_to
 from .constraints import constraint_inertia, project_tangent
-from .controllers import ControllerData
+from .controllers import GAIN_SCALINGS, ControllerData
 from .dynamics import symmetric_from_upper
-from .errors import ScenarioError
+from .params import Checked, choice, nonnegative, positive
 
 __all__ = ["BaselineParams", "BaselineData", "BaselineConstants", "BaselineInputs", "BaselineWork",
            "RobustHybridController", "law"]
 
 
 @dataclass(frozen=True)
-class BaselineParams:
-    """Gains of the baseline (tuned on the paper's 1 kg arm; docs/corrections.md#baseline).
+class BaselineParams(Checked):
+    """Gains of the robust hybrid baseline: the scenario's ``[controller.baseline]`` (tuned on
+    the paper's 1 kg arm; docs/corrections.md#baseline). ``gain_scaling = "none"``: K_s and k_r
+    are joint torques; ``"inertia"``: the feedback is mapped through ``M_hat(q) / m_ref``, so
+    light distal joints (a wrist of 0.01 kg·m^2) are not driven far beyond what a 1 kHz loop
+    can hold."""
 
-    Attributes
-    ----------
-    Lambda : float
-        Sliding-surface slope, 1/s.
-    K_s : float
-        Linear gain on s, N·m·s/rad.
-    k_r : float
-        Robust (sliding) gain, N·m (Table 1's epsilon_1 = 8).
-    phi : float
-        Boundary layer of sat(s / phi), rad/s.
-    k_i : float
-        Force-integral gain, 1/s.
-    gain_scaling : str
-        ``"none"``: K_s and k_r are joint torques (tuned on the paper's 1 kg
-        arm); ``"inertia"``: the feedback is mapped through ``M_hat(q) / m_ref``, so light
-        distal joints (a wrist of 0.01 kg·m^2) are not driven far beyond what a 1 kHz loop
-        can hold.
-    m_ref : float
-        kg·m^2, the joint inertia the torque gains were tuned for.
-    """
-
-    Lambda: float = 10.0
-    K_s: float = 20.0
-    k_r: float = 8.0
-    phi: float = 0.05
-    k_i: float = 50.0
-    gain_scaling: str = "none"
-    m_ref: float = 1.0
-
-    def __post_init__(self):
-        if self.gain_scaling not in ("none", "inertia") or not self.m_ref > 0:
-            raise ScenarioError(f"gain_scaling '{self.gain_scaling}' with m_ref = {self.m_ref}",
-                                where="baseline controller", hint="gain_scaling is 'none' or 'inertia', m_ref > 0 kg·m^2")
+    Lambda: float = positive(10.0)  # 1/s, sliding-surface slope
+    K_s: float = nonnegative(20.0)  # N·m·s/rad, linear gain on s
+    k_r: float = nonnegative(8.0)  # N·m, robust (sliding) gain (Table 1's epsilon_1 = 8)
+    phi: float = positive(0.05)  # rad/s, boundary layer of sat(s / phi)
+    k_i: float = nonnegative(50.0)  # 1/s, force-integral gain
+    gain_scaling: str = choice("none", GAIN_SCALINGS)  # none | inertia: feedback through M_hat(q) / m_ref
+    m_ref: float = positive(1.0)  # kg·m^2, the joint inertia K_s and k_r were tuned for
 
 
 class BaselineConstants(NamedTuple):

@@ -27,7 +27,7 @@ named switch of :class:`ADPSwitches`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -43,12 +43,13 @@ from .compiled.linalg import cholesky_to, mtv_to, mv_to, solve_lower_to
 from .constraints import constraint_inertia, project_tangent
 from .dynamics import effort_limit, symmetric_from_upper
 from .errors import ScenarioError
+from .params import Checked, choice, internal, nonnegative, numbers, positive
 from .fusion import FusionParams
 from .identifier import IdentifierParams
 from .observer import ObserverParams, ObserverWork
 from .regressor import RegressorConstants, RegressorData, RegressorParams
 
-__all__ = ["ADPSwitches", "ADPParams", "ControllerData", "ADPController", "MODES", "switches_for_mode",
+__all__ = ["ADPSwitches", "ADPParams", "GAIN_SCALINGS", "ControllerData", "ADPController", "MODES", "switches_for_mode",
            "ADPConstants", "ADPState", "ADPInputs", "ADPWork", "law"]
 
 
@@ -156,68 +157,58 @@ def switches_for_mode(mode: str, **overrides) -> ADPSwitches:
                             hint=f"switches are {allowed}") from None
 
 
-@dataclass(frozen=True)
-class ADPParams:
-    """Everything constant in the ADP controller (Table 1 defaults, configuration A gains).
+#: How a controller's gains meet the robot's inertia: as joint torques, or through M_hat(q) / m_ref.
+GAIN_SCALINGS = ("none", "inertia")
 
-    Attributes
-    ----------
-    k_deq, k_eq, k_tau : float or sequence
-        Fusion gains (A: 1.1, 6.4, 4.1; B: 0.95, 3.34, 1.45); sequences give per-joint gains.
-    Q, R, rho, alpha_K : float
-        Critic cost weights and learning rate.
-    W0 : tuple
-        Initial critic weights (empty: the rule of :func:`ftpf.critic.initial_weights`).
-    p_min, p_max : float
-        Eigenvalue band of P(W_K) for ``critic_band``.
-    alpha1, alpha2, alpha_F, gamma_F : float
-        Observer gains.
-    centres, width, alpha_f, alpha_g, g_min, g_max : RBF identifier constants.
-    gain_scaling : str
-        ``"none"`` (the paper) or ``"inertia"`` (docs/corrections.md#inertia-scaling): the law, the
-        critic and the
-        identifier work in coordinates z with ``dq = L^-T dz``, ``L L^T = M_hat(q) / m_ref``, in
-        which every direction has the inertia ``m_ref``; the torque is ``u = L u_z``. Without it
-        the paper's joint-independent gains make light distal links (wrist rolls, 1e-4 kg·m^2)
-        far too stiff for a 1 kHz loop; the naive mapping ``u = M_hat u / m_ref`` is not
-        passive (M_hat P(W) is not symmetric) and diverges on a 3-joint arm.
-    m_ref : float
-        kg·m^2; default 1/3, the distal joint of the paper's arm, the lightest joint the
-        paper's gains are shown to handle at 1 kHz.
-    critic_eps : float
-        The regularisation of the ``critic_cost = "feedback"`` gradient, dW/dt = -alpha_K e_K h /
-        (h^T h + critic_eps |m|^4) (``ftpf.critic.CriticParams``).
-    regressor : RegressorParams
-        The model-error identifier (``model_error = "regressor"``; its H takes alpha2 and
-        gamma_F from here).
-    switches : ADPSwitches
+
+@dataclass(frozen=True)
+class ADPParams(Checked):
+    """Gains of the ADP controller: the scenario's ``[controller.adp]`` (Table 1 values,
+    configuration A's fusion gains). The observer's, the critic's and the identifier's defaults
+    are written once, in their own params (:class:`~ftpf.observer.ObserverParams`,
+    :class:`~ftpf.critic.CriticParams`, :class:`~ftpf.identifier.IdentifierParams`); the ftc
+    mode replaces some with ``[controller.ftc]`` (:class:`~ftpf.scenario.FtcSpec`).
+
+    ``gain_scaling = "inertia"`` (docs/corrections.md#inertia-scaling): the law, the critic and
+    the identifier work in coordinates z with ``dq = L^-T dz``, ``L L^T = M_hat(q) / m_ref``,
+    in which every direction has the inertia ``m_ref``; the torque is ``u = L u_z``. Without
+    it the paper's joint-independent gains make light distal links (wrist rolls, 1e-4 kg·m^2)
+    far too stiff for a 1 kHz loop; the naive mapping ``u = M_hat u / m_ref`` is not passive
+    (M_hat P(W) is not symmetric) and diverges on a 3-joint arm. ``regressor`` (the ftc mode's
+    model-error identifier) and ``switches`` (the mode's) are set by the scenario builder.
     """
 
-    k_deq: object = 1.1
-    k_eq: object = 6.4
-    k_tau: object = 4.1
-    Q: float = 0.19
-    R: float = 0.34
-    rho: float = 0.02
-    alpha_K: float = 0.027
-    W0: tuple = ()
-    p_min: float = 11.5
-    p_max: float = 200.0
-    alpha1: float = 18.0
-    alpha2: float = 15.0
-    alpha_F: float = 0.05
-    gamma_F: float = 56.0
-    centres: tuple = (-1.0, 0.0, 1.0)
-    width: float = 1.5
-    alpha_f: float = 0.48
-    alpha_g: float = 2.3
-    g_min: float = 0.5
-    g_max: float = 10.0
-    gain_scaling: str = "none"
-    m_ref: float = 1.0 / 3.0
-    critic_eps: float = 1e-3
-    regressor: RegressorParams = field(default_factory=RegressorParams)
-    switches: ADPSwitches = field(default_factory=ADPSwitches)
+    # fusion gains: a scalar, or one value per joint (configuration B: 0.95, 3.34, 1.45)
+    k_deq: float = positive(1.1, vector=True)  # s (velocity weight in m_a)
+    k_eq: float = positive(6.4, vector=True)  # 1 (position weight in m_a)
+    k_tau: float = nonnegative(4.1, vector=True)  # force-integral weight in m_a
+    Q: float = positive(critic_mod.CriticParams.Q)  # cost weight on |m_a|^2
+    R: float = positive(critic_mod.CriticParams.R)  # cost weight on |u|^2, 1/(N·m)^2
+    rho: float = nonnegative(critic_mod.CriticParams.rho)  # cost weight on |F_hat|^2, 1/(N·m)^2
+    alpha_K: float = nonnegative(critic_mod.CriticParams.alpha_K)  # critic learning rate
+    W0: tuple = numbers(())  # initial critic weights, n(n+1)/2 values; () = the rule of
+                             # ftpf.critic.initial_weights ([20, 25, 30] for n = 2)
+    p_min: float = positive(critic_mod.CriticParams.p_min)  # eigenvalue band of P(W_K) (critic_band)
+    p_max: float = positive(critic_mod.CriticParams.p_max)  # the band's upper edge
+    critic_eps: float = positive(critic_mod.CriticParams.eps)  # regularisation of the feedback-cost
+                             # gradient dW/dt = -alpha_K e_K h / (h^T h + critic_eps |m|^4)
+    alpha1: float = positive(ObserverParams.alpha1)  # 1/s, observer gain on q
+    alpha2: float = positive(ObserverParams.alpha2)  # 1/s, observer gain on v
+    alpha_F: float = nonnegative(ObserverParams.alpha_F)  # paper's fault adaptation gain
+    gamma_F: float = positive(ObserverParams.gamma_F)  # 1/s^2, inertia-scaled fault adaptation gain
+                             # (docs/corrections.md#observer-gain)
+    centres: tuple = numbers(IdentifierParams.centres)  # rad, RBF centres
+    width: float = positive(IdentifierParams.width)  # rad, RBF width b
+    alpha_f: float = nonnegative(IdentifierParams.alpha_f)  # RBF f learning rate
+    alpha_g: float = nonnegative(IdentifierParams.alpha_g)  # RBF g learning rate
+    g_min: float = positive(IdentifierParams.g_min)  # band of g_hat for g_hat = "projected"
+    g_max: float = positive(IdentifierParams.g_max)  # the band's upper edge
+    gain_scaling: str = choice("none", GAIN_SCALINGS)  # none | inertia: the law in inertia-normalised
+                             # coordinates (docs/corrections.md#inertia-scaling)
+    m_ref: float = positive(1.0 / 3.0)  # kg·m^2, the inertia whose loop gain the paper's gains set (the
+                             # distal joint of the paper's arm, the lightest its gains handle at 1 kHz)
+    regressor: RegressorParams = internal(default_factory=RegressorParams)
+    switches: ADPSwitches = internal(default_factory=ADPSwitches)
 
 
 class ADPConstants(NamedTuple):
@@ -482,9 +473,6 @@ class ADPController:
         nv, k = robot.nv, constraint.k
         sw = params.switches
         self.nv, self.k = nv, k
-        if params.gain_scaling not in ("none", "inertia") or not params.m_ref > 0:
-            raise ScenarioError(f"gain_scaling '{params.gain_scaling}' with m_ref = {params.m_ref}",
-                                where="ADP controller", hint="gain_scaling is 'none' or 'inertia', m_ref > 0 kg·m^2")
         self.fusion = FusionParams.make(nv, k, k_deq=params.k_deq, k_eq=params.k_eq, k_tau=params.k_tau,
                                         force_integral=sw.force_integral, contact_sign=sw.contact_sign)
         self.observer = ObserverParams(alpha1=params.alpha1, alpha2=params.alpha2, gain=sw.observer_gain,

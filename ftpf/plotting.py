@@ -29,7 +29,7 @@ __all__ = ["paper_figures", "overview_figure", "FIGURE_NAMES", "first_figure_num
 
 #: Figure stems in the paper's order (the number is added per configuration).
 FIGURE_NAMES = ("fault", "tracking", "errors_baseline", "errors_adp", "force_baseline", "force_adp",
-                "critic", "torque_joint1", "torque_joint2")
+                "critic", "torque_joint0", "torque_joint1")
 
 
 def first_figure_number(config: str) -> int:

@@ -89,7 +89,7 @@ def test_fault_axes_set_every_fault_of_the_run():
 @pytest.mark.parametrize("text,msg", [
     ('base = "paper-a"\nworkers = 3', "unknown key"),
     ('base = "paper-a"\n[axes]\n"controller.adp.k_foo" = [1.0]', "unknown key 'k_foo'"),
-    ('base = "paper-a"\n[axes]\n"controller.kind" = ["adp", "pid"]', "unknown controller kind 'pid'"),
+    ('base = "paper-a"\n[axes]\n"controller.kind" = ["adp", "pid"]', "controller.kind = 'pid' is not one of"),
     ('base = "paper-a"\n[axes]\nfaults = [{kind = "melt", joint = 0}]', "unknown fault kind 'melt'"),
     ('base = "paper-a"\n[axes]\n"faults.joint" = [5]', "has no fault|joint"),
     ('base = "paper-a"\n[axes]\n"controller.adp.k_eq" = {range = [3.0, 1.0], num = 3}', "low < high"),

@@ -16,7 +16,7 @@ from ftpf import metrics
 from ftpf.closed_loop import simulate
 from ftpf.errors import ScenarioError, SimulationError
 from ftpf.results import ARRAY_NAMES, Result
-from ftpf.scenario import (AdpSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario,
+from ftpf.scenario import (ADPParams, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario,
                            SimulationSpec, paper_scenario, scenario_from_dict, scenario_to_dict,
                            with_overrides)
 from ftpf.trajectories import PaperReferenceB
@@ -83,7 +83,7 @@ def _hold_scenario(assembly, q0, normal, *, duration):
         environment=EnvironmentSpec(kind="plane", normal=normal, offset=offset),
         reference=ReferenceSpec(kind="hold", q0=tuple(q0), f_d=5.0),
         faults=({"kind": "step", "joint": 1, "value": 2.0, "onset": duration / 2},),
-        controller=ControllerSpec(kind="adp", mode="corrected", adp=AdpSpec(gain_scaling="inertia")),
+        controller=ControllerSpec(kind="adp", mode="corrected", adp=ADPParams(gain_scaling="inertia")),
         # 1 kHz: with the inertia-normalised law (gain_scaling = "inertia") the paper's gains
         # hold any arm; without it, beyond two joints they needed a 0.1 ms loop (docs/corrections.md#inertia-scaling)
         simulation=SimulationSpec(duration=duration, control_rate=1000.0, gravity=(0.0, 0.0, 0.0)))
@@ -110,7 +110,7 @@ def test_baseline_runs_and_has_no_estimates():
 def test_baseline_with_inertia_scaling_holds_the_panda_at_1khz():
     """The baseline's torque gains, tuned on the paper's 1 kg arm, are far too stiff for the
     Panda's wrist at 1 kHz; mapped through M_hat / m_ref they hold it (docs/corrections.md#inertia-scaling)."""
-    from ftpf.scenario import BaselineSpec, robot_from_spec
+    from ftpf.scenario import BaselineParams, robot_from_spec
 
     spec = RobotSpec(assembly="", example="panda", lock=("panda_finger_joint1", "panda_finger_joint2"))
     q0 = (0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.8)
@@ -120,7 +120,7 @@ def test_baseline_with_inertia_scaling_holds_the_panda_at_1khz():
     z = float(data.oMf[robot.tool_frame_id].translation[2])
     s = Scenario(name="panda-table", robot=spec, environment=EnvironmentSpec(kind="plane", normal=(0, 0, 1.0), offset=z),
                  reference=ReferenceSpec(kind="hold", q0=q0, f_d=5.0),
-                 controller=ControllerSpec(kind="baseline", baseline=BaselineSpec(gain_scaling="inertia")),
+                 controller=ControllerSpec(kind="baseline", baseline=BaselineParams(gain_scaling="inertia")),
                  simulation=SimulationSpec(duration=1.0))
     result = simulate(s)
     assert result.success, result.message
@@ -175,7 +175,7 @@ def test_scenario_errors():
         scenario_from_dict({"simulation": {"duration": "long"}})
     with pytest.raises(ScenarioError, match="unknown key 'gian'"):
         with_overrides(Scenario(), {"controller.adp.gian": 1})
-    with pytest.raises(ScenarioError, match="unknown controller kind 'pid'"):
+    with pytest.raises(ScenarioError, match="controller.kind = 'pid' is not one of"):
         simulate(with_overrides(Scenario(), {"controller.kind": "pid", "simulation.duration": 0.1}))
 
 
@@ -186,21 +186,3 @@ def test_paper_60s_corrected_and_baseline(config):
         assert result.success, result.message
 
 
-def test_scenario_gain_defaults_are_the_params_defaults():
-    """The scenario's [controller.adp] / [controller.baseline] tables repeat the Params fields
-    with comments for the TOML reader; their defaults must not drift apart."""
-    from ftpf.baselines import BaselineParams
-    from ftpf.controllers import ADPParams
-    from ftpf.scenario import AdpSpec, BaselineSpec
-
-    from ftpf.regressor import RegressorParams
-    from ftpf.scenario import FtcSpec
-
-    # the baseline has 7 settings since its mass error became the shared controller.model_mass_error
-    for spec, params, least in ((AdpSpec(), ADPParams(), 8), (BaselineSpec(), BaselineParams(), 7),
-                                (FtcSpec(), RegressorParams(), 4)):
-        shared = {f.name for f in dataclasses.fields(spec)} & {f.name for f in dataclasses.fields(params)}
-        shared -= {"alpha2", "gamma_F"}  # the regressor takes them from the observer
-        assert len(shared) >= least
-        for name in sorted(shared):
-            assert getattr(spec, name) == getattr(params, name), name

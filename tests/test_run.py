@@ -145,10 +145,10 @@ def test_an_override_changes_exactly_one_field():
 
 @pytest.mark.parametrize("overrides,message", [
     ({"simulation.duration": -1.0}, "simulation.duration = -1.0 is out of range: it must be > 0"),
-    ({"controller.kind": "pid"}, "unknown controller kind 'pid'"),
+    ({"controller.kind": "pid"}, "controller.kind = 'pid' is not one of"),
     ({"controller.adp.k_eq": [1.0, 2.0, 3.0]}, "controller.adp.k_eq has 3 values, the robot has nv = 2"),
     ({"controller.adp.k_eq": "high"}, "controller.adp.k_eq = 'high' must be a number"),
-    ({"environment.kind": "wal"}, "unknown environment kind 'wal'"),
+    ({"environment.kind": "wal"}, "environment.kind = 'wal' is not one of"),
 ])
 def test_bad_values_name_the_field(overrides, message):
     with pytest.raises(ScenarioError, match=message.replace("(", r"\(").replace(")", r"\)")):

@@ -53,10 +53,10 @@ def test_a_value_out_of_range_names_its_key(key):
 
 
 def test_python_construction_is_checked_too():
-    from ftpf.scenario import AdpSpec
+    from ftpf.scenario import ADPParams
 
-    with pytest.raises(ScenarioError, match=r"AdpSpec\.R = 0 is out of range"):
-        AdpSpec(R=0)
+    with pytest.raises(ScenarioError, match=r"ADPParams\.R = 0.0 is out of range"):
+        ADPParams(R=0)
 
 
 @pytest.mark.parametrize("overrides,message", [
@@ -141,3 +141,70 @@ def test_one_robot_source():
     with pytest.raises(ScenarioError, match="are both set"):
         build(kept)
     assert robot_from_spec(Scenario().robot).nv == 2 and Scenario().robot.assembly == ""
+
+
+def _leaves(cls=Scenario, prefix=""):
+    """(dotted key, field, default) of every scenario key (internal fields are no keys)."""
+    from ftpf.params import is_internal
+
+    defaults = cls()
+    for f in dataclasses.fields(cls):
+        if is_internal(f):
+            continue
+        value = getattr(defaults, f.name)
+        if dataclasses.is_dataclass(value):
+            yield from _leaves(type(value), f"{prefix}{f.name}.")
+        else:
+            yield f"{prefix}{f.name}", f, value
+
+
+LEAVES = {key: (f, default) for key, f, default in _leaves()}
+
+
+def _wrong_type(f, default):
+    if f.metadata.get("joint"):
+        return 1.5
+    if isinstance(default, bool):
+        return "yes"
+    if isinstance(default, (int, float)):
+        return "x"
+    if isinstance(default, str):
+        return 3
+    return "x"  # a tuple field given a string
+
+
+@pytest.mark.parametrize("key", sorted(LEAVES))
+def test_every_key_refuses_a_value_of_the_wrong_type_naming_it(key):
+    f, default = LEAVES[key]
+    bad = _wrong_type(f, default)
+    with pytest.raises(ScenarioError, match="^scenario: " + re.escape(key) + r"(\[0\])? = "):
+        with_overrides(Scenario(), {key: bad})
+
+
+CHOICES = {key: f.metadata["choices"] for key, (f, _) in LEAVES.items() if f.metadata.get("choices")}
+
+
+def test_the_named_settings_declare_their_choices():
+    assert {"environment.kind", "reference.kind", "controller.kind", "controller.mode", "controller.model",
+            "controller.adp.gain_scaling", "controller.baseline.gain_scaling", "simulation.integrator",
+            "simulation.backend", "simulation.effort_limits"} <= set(CHOICES)
+
+
+@pytest.mark.parametrize("key", sorted(CHOICES))
+def test_a_misspelt_choice_names_its_key_and_the_choices(key):
+    bad = CHOICES[key][-1] + "x"
+    with pytest.raises(ScenarioError, match=re.escape(f"{key} = '{bad}' is not one of {list(CHOICES[key])}")):
+        with_overrides(Scenario(), {key: bad})
+
+
+def test_the_controller_gains_are_their_params():
+    """One definition per setting: [controller.adp] and [controller.baseline] are the
+    controllers' own params (no twin spec classes), checked when made in Python too."""
+    from ftpf.baselines import BaselineParams
+    from ftpf.controllers import ADPParams
+
+    assert type(Scenario().controller.adp) is ADPParams and type(Scenario().controller.baseline) is BaselineParams
+    with pytest.raises(ScenarioError, match=re.escape("BaselineParams.gain_scaling = 'inertai' is not one of")):
+        BaselineParams(gain_scaling="inertai")
+    with pytest.raises(ScenarioError, match="ADPParams.k_eq = 'x' must be a number"):
+        ADPParams(k_eq="x")

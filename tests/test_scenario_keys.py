@@ -16,7 +16,11 @@ PAGE = Path(__file__).resolve().parents[1] / "docs" / "scenario-keys.md"
 
 
 def _leaves(cls, prefix=""):
+    from ftpf.params import is_internal
+
     for f in dataclasses.fields(cls):
+        if is_internal(f):
+            continue
         if f.default_factory is not dataclasses.MISSING and dataclasses.is_dataclass(f.default_factory):
             yield from _leaves(f.default_factory, f"{prefix}{f.name}.")
         else:
@@ -59,7 +63,7 @@ def test_ranges_are_the_checked_ones():
 def test_ftpf_keys_prints_a_section_and_refuses_an_unknown_one(capsys):
     assert main(["keys", "controller.baseline"]) == 0
     out = capsys.readouterr().out
-    assert "`controller.baseline.k_r` | `8.0` | >= 0 | N·m, sliding gain" in out and "controller.adp.Q" not in out
+    assert "`controller.baseline.k_r` | `8.0` | >= 0 | N·m, robust (sliding) gain" in out and "controller.adp.Q" not in out
     assert main(["keys", "nope"]) == 1
     assert "no scenario section 'nope'" in capsys.readouterr().err
     with pytest.raises(ScenarioError, match="one of"):

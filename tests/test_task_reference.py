@@ -135,7 +135,7 @@ def test_singular_path_fails_with_its_time(compiled):
 
 
 def test_scenario_with_a_line_on_a_table_runs_the_baseline_at_1khz():
-    from ftpf.scenario import (BaselineSpec, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec,
+    from ftpf.scenario import (BaselineParams, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec,
                                Scenario, SimulationSpec)
     from ftpf import metrics
 
@@ -143,7 +143,7 @@ def test_scenario_with_a_line_on_a_table_runs_the_baseline_at_1khz():
                  environment=EnvironmentSpec(kind="plane", normal=(0, 0, 1.0), through_tool=True),
                  reference=ReferenceSpec(kind="line", q0=(0.0, -1.2, 1.5, -1.9, -1.57, 0.0), path_dir=(0, 1, 0),
                                          path_size=0.1, path_omega=1.0, f_d=5.0),
-                 controller=ControllerSpec(kind="baseline", baseline=BaselineSpec(gain_scaling="inertia")),
+                 controller=ControllerSpec(kind="baseline", baseline=BaselineParams(gain_scaling="inertia")),
                  simulation=SimulationSpec(duration=1.0))
     result = ftpf.simulate(s)
     assert result.success, result.message

@@ -17,11 +17,11 @@ The package re-exports the public names of its modules:
 """
 
 from .builder import Built, build, robot_from_spec
-from .schema import (AdpSpec, BaselineSpec, ControllerSpec, FtcSpec, EnvironmentSpec, FilterSpec, NoiseSpec, ReferenceSpec,
+from .schema import (ADPParams, BaselineParams, ControllerSpec, FtcSpec, EnvironmentSpec, FilterSpec, NoiseSpec, ReferenceSpec,
                      RobotSpec, Scenario, SimulationSpec, load_scenario, paper_scenario, parse_override,
                      resolve_scenario_path, scenario_from_dict, scenario_to_dict, shipped_scenarios, with_overrides)
 
-__all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "FtcSpec", "BaselineSpec", "ControllerSpec",
+__all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpec", "BaselineParams", "ControllerSpec",
            "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "paper_scenario",
            "build", "Built", "with_overrides", "load_scenario", "resolve_scenario_path",

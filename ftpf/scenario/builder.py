@@ -17,7 +17,7 @@ import numpy as np
 
 from ..digital import CHUNK
 from ..errors import ScenarioError
-from .schema import EnvironmentSpec, RobotSpec, Scenario
+from .schema import ENVIRONMENTS, EnvironmentSpec, RobotSpec, Scenario
 
 __all__ = ["build", "build_environment", "Built", "robot_from_spec", "posture_configuration", "ENVIRONMENTS"]
 
@@ -73,7 +73,6 @@ def _cached_robot(spec: RobotSpec, stamps):
     return robot.reduced(list(spec.lock)) if spec.lock else robot
 
 
-ENVIRONMENTS = ("paper_a", "paper_b", "paper_b_literal", "plane", "sphere", "cylinder")
 
 
 def _tool_position(robot, q, frame) -> np.ndarray:
@@ -358,8 +357,8 @@ def build_environment(scenario: Scenario):
 
 def build(scenario: Scenario) -> Built:
     """Make the robot, environment, reference, faults, controller and plant settings."""
-    from ..baselines import BaselineParams, RobustHybridController
-    from ..controllers import ADPController, ADPParams, switches_for_mode
+    from ..baselines import RobustHybridController
+    from ..controllers import ADPController, switches_for_mode
     from ..faults import FaultSet
     from ..regressor import RegressorParams
     from ..simulator import SimulatorParams
@@ -381,21 +380,16 @@ def build(scenario: Scenario) -> Built:
                 raise ScenarioError(f"controller.adp.{name} has {len(value)} values, the robot has "
                                     f"nv = {robot.nv} joints", where="scenario [controller.adp]",
                                     hint="give a scalar or one value per joint")
-        gains = {f.name: getattr(a, f.name) for f in dataclasses.fields(a)}
-        gains["W0"] = tuple(a.W0)
-        gains["centres"] = tuple(a.centres)
-        if cs.mode == "ftc":
+        if cs.mode == "ftc":  # the ftc mode's own gains in place of [controller.adp]'s
             f = cs.ftc
-            gains.update(Q=f.Q, R=f.R, k_tau=f.k_tau, alpha_K=f.alpha_K, critic_eps=f.critic_eps, p_max=f.p_max,
-                         alpha2=f.alpha2, gamma_F=f.gamma_F,
-                         regressor=RegressorParams(t_start=f.t_start, t_warmup=f.t_warmup, threshold=f.threshold,
-                                                   p0=f.p0))
+            a = dataclasses.replace(a, Q=f.Q, R=f.R, k_tau=f.k_tau, alpha_K=f.alpha_K, critic_eps=f.critic_eps,
+                                    p_max=f.p_max, alpha2=f.alpha2, gamma_F=f.gamma_F,
+                                    regressor=RegressorParams(t_start=f.t_start, t_warmup=f.t_warmup,
+                                                              threshold=f.threshold, p0=f.p0))
         sw = switches_for_mode(cs.mode, **dict(cs.switches))
-        controller = ADPController(model_robot, constraint, ADPParams(**gains, switches=sw))
+        controller = ADPController(model_robot, constraint, dataclasses.replace(a, switches=sw))
     elif cs.kind == "baseline":
-        b = cs.baseline
-        gains = {f.name: getattr(b, f.name) for f in dataclasses.fields(b)}
-        controller = RobustHybridController(model_robot, constraint, BaselineParams(**gains))
+        controller = RobustHybridController(model_robot, constraint, cs.baseline)
     else:
         raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
                             hint="use 'adp' or 'baseline'")

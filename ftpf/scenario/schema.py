@@ -22,109 +22,23 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ScenarioError
+from ..baselines import BaselineParams
+from ..controllers import ADPParams
+from ..params import (Checked, check_value, choice, coerce, is_internal, joint, names, nonnegative, numbers,
+                      positive, setting, vector3)
+from ..regressor import RegressorParams
 
-__all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "AdpSpec", "FtcSpec", "BaselineSpec", "ControllerSpec", "MODELS",
+__all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpec", "BaselineParams", "ControllerSpec",
+           "MODELS", "ENVIRONMENTS", "REFERENCES",
            "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "with_overrides", "parse_override", "load_scenario", "resolve_scenario_path", "shipped_scenarios",
            "default_scenarios_dir", "paper_scenario", "check_value", "absolute_paths", "is_robot_file"]
 
 
-def _field(default, *, gt=None, ge=None, vector: bool = False):
-    """A field with its allowed range: > ``gt`` or >= ``ge`` (each value of a vector field),
-    checked when the scenario is built, from a file or in Python (``_Checked``)."""
-    return field(default=default, metadata={"gt": gt, "ge": ge, "vector": vector})
-
-
-def _numbers(default: tuple = ()):
-    """A field holding a list of numbers (a direction, a configuration, weights)."""
-    return field(default=default, metadata={"numbers": True})
-
-
-def _vector3(default: tuple, *, direction: bool = False):
-    """A field holding 3 numbers (a point or offset in m; ``direction``: a direction, not zero)."""
-    return field(default=default, metadata={"numbers": True, "length": 3, "direction": direction})
-
-
-def _joint(default: int = 0):
-    """A field naming one joint: its 0-based velocity index (>= 0) or its name in the model
-    (resolved by :meth:`ftpf.robot.Robot.dof_index` when the scenario is built)."""
-    return field(default=default, metadata={"ge": 0, "joint": True})
-
-
-def _names(default: tuple = ()):
-    """A field holding a list of names (strings)."""
-    return field(default=default, metadata={"strings": True})
-
-
-def _positive(default, vector: bool = False):
-    return _field(default, gt=0.0, vector=vector)
-
-
-def _nonnegative(default, vector: bool = False):
-    return _field(default, ge=0.0, vector=vector)
-
-
-def check_value(value, f: dataclasses.Field, key: str) -> None:
-    """Raise :class:`ScenarioError` naming ``key`` unless ``value`` lies in the range of the
-    field ``f`` (its ``gt`` / ``ge`` metadata)."""
-    _check_shape(value, f, key)
-    gt, ge = f.metadata.get("gt"), f.metadata.get("ge")
-    if gt is None and ge is None:
-        return
-    values = value if isinstance(value, tuple) else (value,)
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-            continue  # the type is _coerce's to check
-        if (gt is not None and not v > gt) or (ge is not None and not v >= ge):
-            bound = f"> {gt:g}" if gt is not None else f">= {ge:g}"
-            raise ScenarioError(f"{key} = {value!r} is out of range: it must be {bound}", where="scenario",
-                                hint="every key's unit and range: `ftpf keys` (docs/scenario-keys.md)")
-
-
-def _check_shape(value, f: dataclasses.Field, key: str) -> None:
-    """The checks of a field's form beyond its type (``_coerce``'s): a 3-vector's length and a
-    direction's non-zero length (``length``, ``direction``), a list of names (``strings``), a
-    table of switches (``table``), fault tables, each kind a name (``faults``)."""
-    meta = f.metadata
-    if not isinstance(value, tuple):
-        return
-    n = meta.get("length")
-    if n is not None:
-        if len(value) != n:
-            raise ScenarioError(f"{key} = {list(value)!r} has {len(value)} value(s), expected {n}", where="scenario",
-                                hint="x, y, z in m" if not meta.get("direction") else "a direction x, y, z, e.g. [0, 1, 0]")
-        numbers = [v for v in value if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)]
-        if meta.get("direction") and len(numbers) == n and not any(v != 0 for v in numbers):
-            raise ScenarioError(f"{key} = {list(value)!r} is a zero vector: a direction needs a length",
-                                where="scenario", hint="give a direction such as [0, 1, 0] (it is normalised)")
-    if meta.get("strings"):
-        for i, v in enumerate(value):
-            if not isinstance(v, str):
-                raise ScenarioError(f"{key}[{i}] = {v!r} must be a string", where="scenario",
-                                    hint='a list of names, e.g. ["panda_finger_joint1"]')
-            if v in value[:i]:
-                raise ScenarioError(f"{key} = {list(value)!r} names {v!r} twice", where="scenario",
-                                    hint="name each one once")
-    if meta.get("table") and not all(isinstance(v, tuple) and len(v) == 2 and isinstance(v[0], str) for v in value):
-        raise ScenarioError(f"{key} = {list(value)!r} must be a table of name = value", where="scenario",
-                            hint=f'write [{key}] then e.g. motion_ff = "nominal"')
-    if meta.get("faults"):
-        for i, v in enumerate(value):
-            if not isinstance(v, dict):
-                raise ScenarioError(f"{key}[{i}] = {v!r} must be a table", where="scenario",
-                                    hint='a fault table, e.g. {kind = "step", joint = 0, value = 2.0, onset = 10.0}')
-            if "kind" in v and not isinstance(v["kind"], str):
-                raise ScenarioError(f"{key}[{i}].kind = {v['kind']!r} must be a string", where="scenario",
-                                    hint='the name of a fault kind, e.g. kind = "step" (ftpf.faults.FAULT_KINDS)')
-
-
-class _Checked:
-    """Checks every field's range when a spec is made in Python (a file's values are checked,
-    with their dotted keys, as they are read)."""
-
-    def __post_init__(self):
-        for f in dataclasses.fields(self):
-            check_value(getattr(self, f.name), f, f"{type(self).__name__}.{f.name}")
+#: The environments, references and controller models a scenario names.
+ENVIRONMENTS = ("paper_a", "paper_b", "paper_b_literal", "plane", "sphere", "cylinder")
+REFERENCES = ("paper_a", "paper_b", "hold", "line", "circle")
+MODELS = ("nominal", "exact")
 
 
 @dataclass(frozen=True)
@@ -139,11 +53,11 @@ class RobotSpec:
     urdf: str = ""              # path to a URDF file
     example: str = ""           # example-robot-data name, e.g. "ur5"
     tool_frame: str = ""        # frame touching the environment ("" = the robot's tool frame)
-    lock: tuple = _names()      # joint names fixed at their neutral position (e.g. Panda fingers)
+    lock: tuple = names()      # joint names fixed at their neutral position (e.g. Panda fingers)
 
 
 @dataclass(frozen=True)
-class EnvironmentSpec(_Checked):
+class EnvironmentSpec(Checked):
     """The rigid environment Phi(q) = 0 (see ftpf.constraints) and its contact-force sign: the
     measured f_c = -lambda is the force the tool exerts along +grad Phi, positive when it
     pushes towards the side where Phi > 0. paper_a: Phi_A = l1 + l2 cos q2 - offset (the
@@ -153,35 +67,35 @@ class EnvironmentSpec(_Checked):
     ball has f_c < 0; flip the sign of f_d, or press from inside); cylinder: the same about
     the axis through center along axis. Baumgarte gains stabilise the constraint's drift."""
 
-    kind: str = "paper_a"       # paper_a | paper_b | paper_b_literal | plane | sphere | cylinder
-    l1: float = _positive(1.0)  # m, link lengths of the paper's joint-space constraints
-    l2: float = _positive(1.0)  # m
+    kind: str = choice("paper_a", ENVIRONMENTS)  # paper_a | paper_b | paper_b_literal | plane | sphere | cylinder
+    l1: float = positive(1.0)  # m, link lengths of the paper's joint-space constraints
+    l2: float = positive(1.0)  # m
     offset: float = 1.5         # m, Phi_A = l1 + l2 cos q2 - offset; plane: n.p - offset
     wall: float = 1.0           # m, Phi_B: the wall x = wall
-    normal: tuple = _numbers((1.0, 0.0, 0.0))   # plane normal (unit after normalisation)
-    center: tuple = _numbers((0.0, 0.0, 0.0))   # m, sphere centre / a point on the cylinder axis
-    axis: tuple = _numbers((0.0, 0.0, 1.0))     # cylinder axis direction
-    radius: float = _positive(1.0)  # m, sphere / cylinder radius
-    form: str = "distance"      # sphere/cylinder: distance (|d| - r) | squared ((|d|^2 - r^2)/2)
+    normal: tuple = numbers((1.0, 0.0, 0.0))   # plane normal (unit after normalisation)
+    center: tuple = numbers((0.0, 0.0, 0.0))   # m, sphere centre / a point on the cylinder axis
+    axis: tuple = numbers((0.0, 0.0, 1.0))     # cylinder axis direction
+    radius: float = positive(1.0)  # m, sphere / cylinder radius
+    form: str = choice("distance", ("distance", "squared"))  # sphere/cylinder: distance (|d| - r) | squared ((|d|^2 - r^2)/2)
     through_tool: bool = False  # plane: set the offset so that it passes through the tool at reference.q0
-    baumgarte_alpha: float = _nonnegative(20.0)  # 1/s
-    baumgarte_beta: float = _nonnegative(20.0)  # 1/s
+    baumgarte_alpha: float = nonnegative(20.0)  # 1/s
+    baumgarte_beta: float = nonnegative(20.0)  # 1/s
 
 
 @dataclass(frozen=True)
-class ReferenceSpec(_Checked):
+class ReferenceSpec(Checked):
     """The desired motion and force."""
 
-    kind: str = "paper_a"       # paper_a | paper_b | hold (q_d = q0) | line | circle (tool path, IK)
-    q0: tuple = _numbers(())              # rad: the held configuration (hold), or the IK posture (line, circle)
-    path_offset: tuple = _vector3((0.0, 0.0, 0.0))  # m, path centre relative to the tool at q0 (line, circle)
-    path_dir: tuple = _vector3((0.0, 1.0, 0.0), direction=True)  # line direction / the circle's first axis
-    path_dir2: tuple = _vector3((1.0, 0.0, 0.0), direction=True)  # the circle's second axis
-    path_size: float = _nonnegative(0.1)  # m, line amplitude / circle radius
+    kind: str = choice("paper_a", REFERENCES)  # paper_a | paper_b | hold (q_d = q0) | line | circle (tool path, IK)
+    q0: tuple = numbers(())              # rad: the held configuration (hold), or the IK posture (line, circle)
+    path_offset: tuple = vector3((0.0, 0.0, 0.0))  # m, path centre relative to the tool at q0 (line, circle)
+    path_dir: tuple = vector3((0.0, 1.0, 0.0), direction=True)  # line direction / the circle's first axis
+    path_dir2: tuple = vector3((1.0, 0.0, 0.0), direction=True)  # the circle's second axis
+    path_size: float = nonnegative(0.1)  # m, line amplitude / circle radius
     path_omega: float = 1.0     # rad/s
     f_d: float = 5.0            # desired contact force (multiplier units: N for normalised Phi)
     initial_offset: float = 0.05  # rad, q(0) = q_d(0) + offset on joint `offset_joint`, along Phi
-    offset_joint: int = _joint(0)  # the joint of the initial offset: 0-based index or joint name
+    offset_joint: int = joint(0)  # the joint of the initial offset: 0-based index or joint name
 
     def __post_init__(self):
         super().__post_init__()
@@ -194,74 +108,29 @@ class ReferenceSpec(_Checked):
 
 
 @dataclass(frozen=True)
-class AdpSpec(_Checked):
-    """Gains of the ADP controller (Table 1; fusion gains of configuration A)."""
-
-    # fusion gains: a scalar, or one value per joint
-    k_deq: float = _positive(1.1, vector=True)  # s (velocity weight in m_a)
-    k_eq: float = _positive(6.4, vector=True)  # 1 (position weight in m_a)
-    k_tau: float = _nonnegative(4.1, vector=True)  # force-integral weight in m_a
-    Q: float = _positive(0.19)  # cost weight on |m_a|^2
-    R: float = _positive(0.34)  # cost weight on |u|^2, 1/(N·m)^2
-    rho: float = _nonnegative(0.02)  # cost weight on |F_hat|^2, 1/(N·m)^2
-    alpha_K: float = _nonnegative(0.027)  # critic learning rate
-    W0: tuple = _numbers(())              # initial critic weights, n(n+1)/2 values; () = the rule of
-                                # ftpf.critic.initial_weights ([20, 25, 30] for n = 2)
-    p_min: float = _positive(11.5)  # eigenvalue band of P(W_K) (critic_band)
-    p_max: float = _positive(200.0)  # the band's upper edge
-    alpha1: float = _positive(18.0)  # 1/s, observer gain on q
-    alpha2: float = _positive(15.0)  # 1/s, observer gain on v
-    alpha_F: float = _nonnegative(0.05)  # paper's fault adaptation gain
-    gamma_F: float = _positive(56.0)  # 1/s^2, inertia-scaled fault adaptation gain (docs/corrections.md#observer-gain)
-    centres: tuple = _numbers((-1.0, 0.0, 1.0))  # rad, RBF centres
-    width: float = _positive(1.5)  # rad, RBF width b
-    alpha_f: float = _nonnegative(0.48)  # RBF f learning rate
-    alpha_g: float = _nonnegative(2.3)  # RBF g learning rate
-    g_min: float = _positive(0.5)  # band of g_hat for g_hat = "projected"
-    g_max: float = _positive(10.0)  # the band's upper edge
-    gain_scaling: str = "none"  # none | inertia: the law in inertia-normalised coordinates
-                                # (docs/corrections.md#inertia-scaling)
-    m_ref: float = _positive(1.0 / 3.0)  # kg·m^2, the inertia whose loop gain the paper's gains set
-
-
-@dataclass(frozen=True)
-class FtcSpec(_Checked):
+class FtcSpec(Checked):
     """The gains the ``ftc`` mode uses in place of [controller.adp]'s (which keep Table 1's
     values for the paper and corrected modes); every other ADP gain, the fusion's k_deq and
     k_eq among them, is [controller.adp]'s (docs/ftc.md)."""
 
-    Q: float = _positive(45000.0)  # cost weight on |m_a|^2: with R the loop gain k = sqrt(Q / R), N·m per unit m_a
-    R: float = _positive(4.5)  # cost weight on |u_fb|^2, 1/(N·m)^2
-    k_tau: float = _nonnegative(2.0, vector=True)  # force-integral weight in m_a (k k_tau dt = 0.2)
-    alpha_K: float = _nonnegative(5.0)  # 1/s, the normalised critic gradient's rate
-    critic_eps: float = _positive(1e-3)  # its regularisation (dimensionless: h^T h + eps |m|^4)
-    p_max: float = _positive(5000.0)  # upper edge of the eigenvalue band of P(W_K)
-    alpha2: float = _positive(60.0)  # 1/s, observer gain on v
-    gamma_F: float = _positive(900.0)  # 1/s^2, observer adaptation gain (H(s) = gamma_F / (s^2 + alpha2 s + gamma_F))
-    t_start: float = _nonnegative(0.5)  # s, the model-error fit starts
-    t_warmup: float = _nonnegative(3.0)  # s, fault detection is armed
-    threshold: float = _positive(0.25)  # N·m, a residual |F_hat - H[Y] delta| above it is a fault
-    p0: float = _positive(1.0)  # prior variance of each body's parameter scale
+    Q: float = positive(45000.0)  # cost weight on |m_a|^2: with R the loop gain k = sqrt(Q / R), N·m per unit m_a
+    R: float = positive(4.5)  # cost weight on |u_fb|^2, 1/(N·m)^2
+    k_tau: float = nonnegative(2.0, vector=True)  # force-integral weight in m_a (k k_tau dt = 0.2)
+    alpha_K: float = nonnegative(5.0)  # 1/s, the normalised critic gradient's rate
+    critic_eps: float = positive(ADPParams.critic_eps)  # its regularisation (dimensionless: h^T h + eps |m|^4)
+    p_max: float = positive(5000.0)  # upper edge of the eigenvalue band of P(W_K)
+    alpha2: float = positive(RegressorParams.alpha2)  # 1/s, observer gain on v
+    gamma_F: float = positive(RegressorParams.gamma_F)  # 1/s^2, observer adaptation gain
+                             # (H(s) = gamma_F / (s^2 + alpha2 s + gamma_F))
+    # the model-error identifier (ftpf.regressor.RegressorParams, whose defaults these are)
+    t_start: float = nonnegative(RegressorParams.t_start)  # s, the model-error fit starts
+    t_warmup: float = nonnegative(RegressorParams.t_warmup)  # s, fault detection is armed
+    threshold: float = positive(RegressorParams.threshold)  # N·m, a residual |F_hat - H[Y] delta| above it is a fault
+    p0: float = positive(RegressorParams.p0)  # prior variance of each body's parameter scale
 
 
 @dataclass(frozen=True)
-class BaselineSpec(_Checked):
-    """Gains of the robust hybrid baseline (ftpf.baselines)."""
-
-    Lambda: float = _positive(10.0)  # 1/s, sliding-surface slope
-    K_s: float = _nonnegative(20.0)  # N·m·s/rad
-    k_r: float = _nonnegative(8.0)  # N·m, sliding gain
-    phi: float = _positive(0.05)  # rad/s, boundary layer
-    k_i: float = _nonnegative(50.0)  # 1/s, force-integral gain
-    gain_scaling: str = "none"  # none | inertia: feedback through M_hat(q) / m_ref
-    m_ref: float = _positive(1.0)  # kg·m^2, the joint inertia K_s and k_r were tuned for
-
-
-MODELS = ("nominal", "exact")
-
-
-@dataclass(frozen=True)
-class ControllerSpec(_Checked):
+class ControllerSpec(Checked):
     """Which controller, its mode and switches, the gains of each, and the model it gets.
 
     The fair protocol: every model-based part of every controller (the ADP observer and
@@ -270,64 +139,64 @@ class ControllerSpec(_Checked):
     gives +e, -e, ... alternating over the links; ``noise.mass_error`` adds a seeded random
     part). The plant's exact model is the named idealisation ``model = "exact"``."""
 
-    kind: str = "adp"           # adp | baseline
-    mode: str = "corrected"     # paper | corrected | ftc (ADP only)
-    model: str = "nominal"      # nominal | exact: the controller's robot model
-    model_mass_error: float = _field(0.2, gt=-1.0, vector=True)  # relative link-mass error
+    kind: str = choice("adp", ("adp", "baseline"))  # adp | baseline
+    mode: str = choice("corrected", ("paper", "corrected", "ftc"))  # paper | corrected | ftc (ADP only)
+    model: str = choice("nominal", MODELS)  # nominal | exact: the controller's robot model
+    model_mass_error: float = setting(0.2, gt=-1.0, vector=True)  # relative link-mass error
                                 # of the nominal model: a scalar (+e, -e, ...) or one value per link
     switches: tuple = field(default=(), metadata={"table": True})  # (name, value) overrides of the mode's ADPSwitches
-    adp: AdpSpec = field(default_factory=AdpSpec)
+    adp: ADPParams = field(default_factory=ADPParams)
     ftc: FtcSpec = field(default_factory=FtcSpec)
-    baseline: BaselineSpec = field(default_factory=BaselineSpec)
+    baseline: BaselineParams = field(default_factory=BaselineParams)
 
 
 @dataclass(frozen=True)
-class SimulationSpec(_Checked):
+class SimulationSpec(Checked):
     """Digital loop and plant integration."""
 
-    duration: float = _positive(60.0)  # s
-    control_rate: float = _positive(1000.0)  # Hz, controller ticks (zero-order hold in between)
-    substeps: int = _positive(1)  # plant steps per control tick
-    log_every: int = _positive(1)  # log one sample every N control ticks (and the last tick run);
+    duration: float = positive(60.0)  # s
+    control_rate: float = positive(1000.0)  # Hz, controller ticks (zero-order hold in between)
+    substeps: int = positive(1)  # plant steps per control tick
+    log_every: int = positive(1)  # log one sample every N control ticks (and the last tick run);
                                    # the controller and the plant still run every tick
-    integrator: str = "rk4"     # rk4 | euler
-    gravity: tuple = _numbers(())         # m/s^2 override of gravity (() = the model's, -9.81 along z)
-    max_torque: float = _positive(1e4)  # N·m, a larger |u| stops the run (divergence)
-    max_velocity: float = _positive(1e3)  # rad/s, a larger |v| stops the run
+    integrator: str = choice("rk4", ("rk4", "euler"))  # rk4 | euler
+    gravity: tuple = numbers(())         # m/s^2 override of gravity (() = the model's, -9.81 along z)
+    max_torque: float = positive(1e4)  # N·m, a larger |u| stops the run (divergence)
+    max_velocity: float = positive(1e3)  # rad/s, a larger |v| stops the run
     raise_on_failure: bool = False  # raise SimulationError instead of returning success=False
-    seed: int = _nonnegative(0)  # seed of every random choice of the run
-    backend: str = "auto"       # auto | python | compiled: the loop in Python, or the numba kernel
+    seed: int = nonnegative(0)  # seed of every random choice of the run
+    backend: str = choice("auto", ("auto", "python", "compiled"))  # auto | python | compiled: the loop in Python, or the numba kernel
                                 # (ftpf.compiled; auto = compiled where supported and numba is installed)
-    joint_limits: str = "note"  # note | stop | ignore: q outside the model's position limits (ftpf.validity)
-    effort_limits: str = "note"  # note | stop | ignore | saturate: |u| above the model's effort limits
+    joint_limits: str = choice("note", ("note", "stop", "ignore"))  # note | stop | ignore: q outside the model's position limits (ftpf.validity)
+    effort_limits: str = choice("note", ("note", "stop", "ignore", "saturate"))  # note | stop | ignore | saturate: |u| above the model's effort limits
                                  # (saturate: the actuators clip the torque the plant receives)
-    tensile_contact: str = "note"  # note | stop | ignore: f_c < 0, the robot pulling on the surface
+    tensile_contact: str = choice("note", ("note", "stop", "ignore"))  # note | stop | ignore: f_c < 0, the robot pulling on the surface
 
 
 @dataclass(frozen=True)
-class NoiseSpec(_Checked):
+class NoiseSpec(Checked):
     """Seeded randomness of a run, drawn from ``simulation.seed`` (ftpf.noise): Gaussian
     measurement noise on what the controller sees, and an uncertain set-up. All zero: the run
     is deterministic and the seed has no effect."""
 
     # standard deviations of the measurement noise: a scalar, or one value per channel
-    q: float = _nonnegative(0.0, vector=True)  # rad, each joint angle
-    v: float = _nonnegative(0.0, vector=True)  # rad/s, each joint velocity
-    f_c: float = _nonnegative(0.0, vector=True)  # each contact force (N for a normalised Phi)
-    initial_offset: float = _nonnegative(0.0)  # rad, std of a random extra initial offset on reference.offset_joint
-    mass_error: float = _nonnegative(0.0)  # std of a random relative error of each link mass of the
+    q: float = nonnegative(0.0, vector=True)  # rad, each joint angle
+    v: float = nonnegative(0.0, vector=True)  # rad/s, each joint velocity
+    f_c: float = nonnegative(0.0, vector=True)  # each contact force (N for a normalised Phi)
+    initial_offset: float = nonnegative(0.0)  # rad, std of a random extra initial offset on reference.offset_joint
+    mass_error: float = nonnegative(0.0)  # std of a random relative error of each link mass of the
                                  # controller's nominal model, on top of its fixed mass error
 
 
 @dataclass(frozen=True)
-class FilterSpec(_Checked):
+class FilterSpec(Checked):
     """A first-order low-pass filter on what the controller measures (ftpf.filtering), after
     the measurement noise. Cutoffs in Hz, a scalar or one per channel; 0 = not filtered (all
     zero: no filter, the run is the unfiltered one)."""
 
-    q: float = _nonnegative(0.0, vector=True)  # Hz, joint angles
-    v: float = _nonnegative(0.0, vector=True)  # Hz, joint velocities
-    f_c: float = _nonnegative(0.0, vector=True)  # Hz, contact forces
+    q: float = nonnegative(0.0, vector=True)  # Hz, joint angles
+    v: float = nonnegative(0.0, vector=True)  # Hz, joint velocities
+    f_c: float = nonnegative(0.0, vector=True)  # Hz, contact forces
 
 
 @dataclass(frozen=True)
@@ -346,54 +215,13 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------- dict <-> tree
-def _coerce(value, default, path: str, vector: bool = False, numbers: bool = False, joint: bool = False):
-    """``value`` converted to the type of the field's default (``vector``: a float field that
-    also takes a list of floats, one per joint; ``numbers``: a list of numbers)."""
-    if vector and isinstance(value, (list, tuple)):
-        return tuple(_coerce(v, 0.0, f"{path}[{i}]") for i, v in enumerate(value))
-    if joint and isinstance(value, str) and value:
-        return value  # a joint name, resolved against the robot when built
-    if isinstance(default, bool):
-        if isinstance(value, bool):
-            return value
-        raise ScenarioError(f"{path} = {value!r} must be true or false", where="scenario", hint="a boolean")
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) and not (
-                isinstance(value, float) and value.is_integer()):
-            raise ScenarioError(f"{path} = {value!r} must be an integer", where="scenario", hint="e.g. 4")
-        return int(value)
-    if isinstance(default, float):
-        try:
-            out = float(value)
-        except (TypeError, ValueError):
-            raise ScenarioError(f"{path} = {value!r} must be a number", where="scenario",
-                                hint="see the unit in the field's comment") from None
-        if isinstance(value, bool) or not math.isfinite(out):
-            raise ScenarioError(f"{path} = {value!r} must be a finite number", where="scenario",
-                                hint="NaN and Inf are not valid settings")
-        return out
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ScenarioError(f"{path} = {value!r} must be a string", where="scenario", hint='quote it')
-        return value
-    if isinstance(default, tuple):
-        if isinstance(value, dict) and not numbers:
-            return tuple(sorted(value.items()))
-        if not isinstance(value, (list, tuple)):
-            raise ScenarioError(f"{path} = {value!r} must be a list", where="scenario", hint="e.g. [1, 0, 0]")
-        if numbers:
-            return tuple(_coerce(v, 0.0, f"{path}[{i}]") for i, v in enumerate(value))
-        return tuple(dict(v) if isinstance(v, dict) else v for v in value)
-    return value
-
-
 def _from_dict(cls, data, path: str):
     if isinstance(data, cls):
         return data
     if not isinstance(data, dict):
         raise ScenarioError(f"[{path or 'scenario'}] must be a table, got {data!r}", where="scenario",
                             hint="write it as a TOML table")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    fields = {f.name: f for f in dataclasses.fields(cls) if not is_internal(f)}  # internal: set by ftpf
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ScenarioError(f"unknown key(s) {unknown} in [{path or 'scenario'}]", where="scenario",
@@ -407,7 +235,7 @@ def _from_dict(cls, data, path: str):
             kwargs[name] = _from_dict(type(default), value, sub)
         else:
             meta = fields[name].metadata
-            kwargs[name] = _coerce(value, default, sub, meta.get("vector", False), meta.get("numbers", False),
+            kwargs[name] = coerce(value, default, sub, meta.get("vector", False), meta.get("numbers", False),
                                    meta.get("joint", False))
             check_value(kwargs[name], fields[name], sub)
     return cls(**kwargs)
@@ -420,7 +248,7 @@ def scenario_from_dict(data: dict) -> Scenario:
 
 def _plain(value):
     if dataclasses.is_dataclass(value):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value) if not is_internal(f)}
     if isinstance(value, tuple):
         if value and all(isinstance(v, tuple) and len(v) == 2 and isinstance(v[0], str) for v in value):
             return {k: _plain(v) for k, v in value}
@@ -569,6 +397,6 @@ def paper_scenario(config: str = "a", *, controller: str = "adp", mode: str = "c
         robot=RobotSpec(assembly=f"paper_{config}"),
         environment=env, reference=ref, faults=faults,
         controller=ControllerSpec(kind=controller, mode=mode,
-                                  adp=AdpSpec(k_deq=k_deq, k_eq=k_eq, k_tau=k_tau,
+                                  adp=ADPParams(k_deq=k_deq, k_eq=k_eq, k_tau=k_tau,
                                               W0=(20.0, 25.0, 30.0))),
         simulation=SimulationSpec(duration=duration))
