@@ -27,6 +27,7 @@ from ..controllers import ADPParams
 from ..params import (Checked, check_value, choice, coerce, is_internal, joint, names, nonnegative, numbers,
                       positive, setting, vector3)
 from ..regressor import RegressorParams
+from ..simulator import INTEGRATORS, SimulatorParams
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpec", "BaselineParams", "ControllerSpec",
            "MODELS", "ENVIRONMENTS", "REFERENCES",
@@ -78,8 +79,9 @@ class EnvironmentSpec(Checked):
     radius: float = positive(1.0)  # m, sphere / cylinder radius
     form: str = choice("distance", ("distance", "squared"))  # sphere/cylinder: distance (|d| - r) | squared ((|d|^2 - r^2)/2)
     through_tool: bool = False  # plane: set the offset so that it passes through the tool at reference.q0
-    baumgarte_alpha: float = nonnegative(20.0)  # 1/s
-    baumgarte_beta: float = nonnegative(20.0)  # 1/s
+    baumgarte_alpha: float = nonnegative(SimulatorParams.baumgarte_alpha)  # 1/s, the plant's constraint
+                             # stabilisation (ftpf.simulator.SimulatorParams, whose defaults these are)
+    baumgarte_beta: float = nonnegative(SimulatorParams.baumgarte_beta)  # 1/s
 
 
 @dataclass(frozen=True)
@@ -159,7 +161,7 @@ class SimulationSpec(Checked):
     substeps: int = positive(1)  # plant steps per control tick
     log_every: int = positive(1)  # log one sample every N control ticks (and the last tick run);
                                    # the controller and the plant still run every tick
-    integrator: str = choice("rk4", ("rk4", "euler"))  # rk4 | euler
+    integrator: str = choice(SimulatorParams.integrator, INTEGRATORS)  # rk4 | euler
     gravity: tuple = numbers(())         # m/s^2 override of gravity (() = the model's, -9.81 along z)
     max_torque: float = positive(1e4)  # N·m, a larger |u| stops the run (divergence)
     max_velocity: float = positive(1e3)  # rad/s, a larger |v| stops the run
