@@ -187,7 +187,7 @@ def console_table(results: dict, *, onset: float | None) -> str:
         lock = "n/a" if not locks else "never" if any(x is None for x in locks) else format_number(max(locks))
         lines.append([name, "ok" if r.success else r.message.split(":")[0],
                       "n/a" if worst is None else format_number(eq[worst]),
-                      "" if worst is None else str(worst + 1),
+                      "" if worst is None else str(worst),
                       format_number(float(np.nanmax(ef))) if ef.size and np.any(np.isfinite(ef)) else "n/a",
                       lock, f"{r.wall_time:.1f}"])
     widths = [max(len(row[i]) for row in lines) for i in range(len(header))]

@@ -110,6 +110,8 @@ def test_console_table_is_a_table_for_any_size(name):
         assert line.startswith(stem)
         worst = metrics.max_joint_error(r, metrics.POST_FAULT_DELAY)
         assert format_number(float(worst.max())) in line.split()
+        if r.success:  # the status is one word, "ok"; the joint column is 0-based, as everywhere
+            assert line.split()[3] == str(int(worst.argmax()))
     assert format_number(4.49e-4) == "0.000449" and format_number([1e-7, 2.0]) == "[1e-07, 2]"
 
 
