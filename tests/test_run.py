@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 import ftpf
@@ -110,8 +111,10 @@ def test_console_table_is_a_table_for_any_size(name):
         assert line.startswith(stem)
         worst = metrics.max_joint_error(r, metrics.POST_FAULT_DELAY)
         assert format_number(float(worst.max())) in line.split()
-        if r.success:  # the status is one word, "ok"; the joint column is 0-based, as everywhere
-            assert line.split()[3] == str(int(worst.argmax()))
+    table = console_table(results, onset=-0.9).splitlines()  # the window t >= 0.1 s holds samples
+    for line, r in zip(table[1:], results.values()):
+        assert r.success  # the status is one word, "ok"; the joint column is 0-based, as everywhere
+        assert line.split()[3] == str(int(np.nanargmax(metrics.max_joint_error(r, 0.1))))
     assert format_number(4.49e-4) == "0.000449" and format_number([1e-7, 2.0]) == "[1e-07, 2]"
 
 
