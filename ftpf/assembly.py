@@ -9,6 +9,7 @@ module's index in the chain), and the tool frame keeps the tool module's name (`
 from __future__ import annotations
 
 import copy
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,6 +46,9 @@ def _as_use(item, index: int, where: str) -> ModuleUse:
             raise AssemblyError(f"module entry {item!r} has keys {sorted(item)}",
                                 where=f"{where}, module {index}",
                                 hint=f"allowed keys are {sorted(_MODULE_USE_KEYS)}; 'module' is required")
+        if isinstance(item.get("twist"), bool):
+            raise AssemblyError(f"twist {item['twist']!r} is not a number (rad)", where=f"{where}, module {index}",
+                                hint="write e.g. twist = 1.5708")
         try:
             twist = float(item.get("twist", 0.0))
         except (TypeError, ValueError):
@@ -179,10 +183,10 @@ def resolve_assembly_path(path_or_name) -> Path:
     from .modules import default_robots_dir
 
     path = Path(path_or_name)
-    if path.is_file():
+    if os.path.isfile(path):  # never raises (a name too long for the file system is no file)
         return path
     shipped = default_robots_dir() / "assemblies" / f"{path.stem if path.suffix == '.toml' else path}.toml"
-    if path.suffix in ("", ".toml") and shipped.is_file() and len(path.parts) <= 1:
+    if path.suffix in ("", ".toml") and os.path.isfile(shipped) and len(path.parts) <= 1:
         return shipped
     known = sorted(p.stem for p in (default_robots_dir() / "assemblies").glob("*.toml"))
     raise AssemblyError("assembly file not found", where=str(path),
@@ -194,9 +198,12 @@ def load_assembly(path_or_name) -> Robot:
     ``module_dirs`` relative to the file) and assemble it."""
     path = resolve_assembly_path(path_or_name)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise AssemblyError(f"not valid TOML ({exc})", where=str(path), hint="check the syntax") from None
+    except UnicodeDecodeError as exc:
+        raise AssemblyError(f"not a text file in UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})",
+                            where=str(path), hint="TOML files are UTF-8 text") from None
     unknown = set(data) - _ASSEMBLY_KEYS
     if unknown:
         raise AssemblyError(f"unknown keys {sorted(unknown)}", where=str(path),
@@ -204,6 +211,14 @@ def load_assembly(path_or_name) -> Robot:
     if not isinstance(data.get("modules"), list):
         raise AssemblyError("'modules' must be a list of module names", where=str(path),
                             hint='write modules = ["base", "joint_z", "link_1m", "tool"]')
-    dirs = [(path.parent / d) for d in data.get("module_dirs", [])]
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise AssemblyError(f"{key} = {data[key]!r} is not a string", where=str(path),
+                                hint=f'write {key} = "..."')
+    module_dirs = data.get("module_dirs", [])
+    if not isinstance(module_dirs, list) or not all(isinstance(d, str) for d in module_dirs):
+        raise AssemblyError(f"module_dirs = {module_dirs!r} is not a list of folder names", where=str(path),
+                            hint='write module_dirs = ["my_modules"] (folders relative to the assembly file)')
+    dirs = [(path.parent / d) for d in module_dirs]
     return assemble(data["modules"], name=str(data.get("name", path.stem)), module_dirs=dirs,
                     source=str(path))

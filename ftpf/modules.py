@@ -87,13 +87,16 @@ def _connector(catalog: Path, name: str, role: str, raw) -> Connector | None:
 
 def _read_catalog(folder: Path) -> dict:
     catalog = folder / "modules.toml"
-    if not catalog.is_file():
+    if not os.path.isfile(catalog):  # never raises (a name too long is no file)
         raise ModelError("no modules.toml catalogue", where=str(folder),
                          hint="a module folder lists its modules in modules.toml (see robots/README.md)")
     try:
-        entries = tomllib.loads(catalog.read_text())
+        entries = tomllib.loads(catalog.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ModelError(f"not valid TOML ({exc})", where=str(catalog), hint="check the syntax") from None
+    except UnicodeDecodeError as exc:
+        raise ModelError(f"not a text file in UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})",
+                         where=str(catalog), hint="TOML files are UTF-8 text") from None
     out = {}
     for name, entry in entries.items():
         where = f"{catalog}, [{name}]"

@@ -95,6 +95,8 @@ def _parse(source) -> tuple[etree._Element, str]:
     if isinstance(source, os.PathLike) or (isinstance(source, str) and source.strip()
                                              and "<" not in source):
         label = os.fspath(source)
+        if os.path.isdir(label):
+            raise ModelError("is a folder, not a URDF file", where=label, hint="give the path of a .urdf file")
         if not os.path.isfile(label):
             raise ModelError("file not found", where=label, hint="check the path")
         with open(label, "rb") as fh:
@@ -121,6 +123,61 @@ def _check_origin(label: str, parent_elem) -> None:
     if origin is not None:
         _floats(label, origin, "xyz", 3, default="0 0 0")
         _floats(label, origin, "rpy", 3, default="0 0 0")
+
+
+#: Number attributes of a joint's optional elements (URDF): each must be a finite number when
+#: given; those in _MAGNITUDES must also be >= 0.
+_JOINT_NUMBERS = {"dynamics": ("damping", "friction"), "calibration": ("rising", "falling"),
+                  "mimic": ("multiplier", "offset"),
+                  "safety_controller": ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity")}
+_MAGNITUDES = {("dynamics", "damping"), ("dynamics", "friction")}
+
+
+def _check_joint_numbers(label: str, joint) -> None:
+    """The numbers of <dynamics>, <calibration>, <mimic> and <safety_controller> (urdfdom refuses
+    the whole robot, with lines of its own on stderr, for one that does not parse)."""
+    for tag, attrs in _JOINT_NUMBERS.items():
+        elem = joint.find(tag)
+        if elem is None:
+            continue
+        for attr in attrs:
+            if elem.get(attr) is None:
+                continue
+            value = float(_floats(label, elem, attr, 1)[0])
+            if (tag, attr) in _MAGNITUDES and value < 0.0:
+                raise ModelError(f"negative {attr} {attr}='{elem.get(attr)}'",
+                                 where=_where(label, joint) + f" <{tag}>",
+                                 hint=f"joint {attr} is a coefficient >= 0")
+
+
+#: The size attributes of each URDF geometry: (attribute, count); each value finite and >= 0.
+_GEOMETRY_SIZES = {"box": (("size", 3),), "cylinder": (("radius", 1), ("length", 1)), "sphere": (("radius", 1),)}
+
+
+def _check_geometry(label: str, link) -> None:
+    """A link's <visual> and <collision> elements as urdfdom reads them: an origin of numbers,
+    one shape with its sizes (finite, >= 0), a mesh with a file name (urdfdom drops an element
+    that does not parse, saying so on stderr, and the robot loses that shape)."""
+    for elem in [*link.findall("visual"), *link.findall("collision")]:
+        where = _where(label, link) + f" <{elem.tag}>"
+        _check_origin(label, elem)
+        geometry = elem.find("geometry")
+        if geometry is None or len(geometry) == 0:
+            raise ModelError("no shape: <geometry> is missing or empty", where=where,
+                             hint="give one of <box size>, <cylinder radius length>, <sphere radius>, "
+                                  "<mesh filename>, or remove the element")
+        shape = geometry[0]
+        for attr, count in _GEOMETRY_SIZES.get(shape.tag, ()):
+            values = _floats(label, shape, attr, count)
+            if np.any(values < 0.0):
+                raise ModelError(f"negative size {attr}='{shape.get(attr)}'", where=_where(label, shape),
+                                 hint="shape sizes are lengths >= 0, in m")
+        if shape.tag == "mesh":
+            if not shape.get("filename"):
+                raise ModelError("<mesh> without a filename", where=_where(label, shape),
+                                 hint="give filename='package://...' or a path to the mesh file")
+            if shape.get("scale") is not None:
+                _floats(label, shape, "scale", 3)
 
 
 def _check_inertial(label: str, link) -> tuple[float | None, ModelError | None]:
@@ -209,6 +266,9 @@ def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = Fa
     """
     root, label = _parse(source)
     name = root.get("name", "")
+    if not name.strip():
+        raise ModelError("<robot> without a name", where=_where(label, root),
+                         hint='URDF asks for <robot name="...">; Pinocchio refuses a robot without one')
 
     links: dict[str, etree._Element] = {}
     masses: dict[str, float | None] = {}
@@ -222,6 +282,7 @@ def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = Fa
                              hint="link names must be unique")
         links[lname] = link
         masses[lname], problems[lname] = _check_inertial(label, link)
+        _check_geometry(label, link)
     if not links:
         raise ModelError("no <link> element", where=label, hint="a robot needs at least one link")
 
@@ -263,6 +324,7 @@ def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = Fa
         parent_of[child] = (parent, jname)
         children[parent].append((child, jname))
         _check_origin(label, joint)
+        _check_joint_numbers(label, joint)
         if jtype in _AXIS_JOINT_TYPES:
             axis_elem = joint.find("axis")
             if axis_elem is not None:
@@ -279,6 +341,10 @@ def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = Fa
                                   "is type='continuous'")
         if limit is not None:
             for attr, unit in (("effort", "N·m or N"), ("velocity", "rad/s or m/s")):
+                if limit.get(attr) is None:
+                    raise ModelError(f"<limit> without its {attr} attribute", where=where + " <limit>",
+                                     hint=f"URDF asks every <limit> for effort and velocity ({attr} in {unit}; "
+                                          "effort='0' is read as no effort limit)")
                 value = float(_floats(label, limit, attr, 1, default="0")[0])
                 if value < 0.0:
                     raise ModelError(f"negative {attr} limit {attr}='{limit.get(attr)}'",
@@ -336,6 +402,10 @@ def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = Fa
                          f"(moved by joint '{joint}', its links joined by fixed joints) is physical")
         log.warning(notes[-1])
     if require_mass:
+        if not moving and not floating_base:
+            raise ModelError("no moving joint: every joint is fixed, so the robot has no degree of freedom",
+                             where=label, hint="ftpf controls the joints of a robot: give it at least one "
+                                               "revolute, prismatic or continuous joint")
         _check_mass_downstream(label, links, masses, children, parent_of, joint_types, moving)
     return UrdfInfo(name=name, root_link=roots[0], moving_joints=tuple(moving),
                     links=tuple(links), notes=tuple(notes))
