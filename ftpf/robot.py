@@ -218,6 +218,10 @@ class Robot:
         if unknown:
             raise ModelError(f"unknown joint(s) {unknown} to lock", where=f"robot '{self.name}'",
                              hint=f"joints are {self.joint_names}")
+        moving = [n for n in self.joint_names if n not in lock and self.model.joints[self.model.getJointId(n)].nv]
+        if not moving:
+            raise ModelError(f"locking {list(lock)} leaves no moving joint", where=f"robot '{self.name}'",
+                             hint=f"lock some of {self.joint_names}, not all")
         q_ref = self.neutral() if q_ref is None else np.asarray(q_ref, dtype=float)
         ids = [self.model.getJointId(n) for n in lock]
         model, (visual, collision) = pin.buildReducedModel(self.model, [self.visual_model, self.collision_model],

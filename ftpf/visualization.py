@@ -83,7 +83,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._io import atomic_write_text
-from .errors import VisualizationError
+from .errors import FtpfError, VisualizationError
 
 __all__ = ["RecordingWindow", "Scene", "Surface", "build_scene", "replay", "export_html", "scene_html", "LiveView",
            "start_viewer", "stop_viewer", "browsers", "wait_for_browser", "serve_forever", "environment_constraint",
@@ -753,6 +753,11 @@ def build_scene(result, vis=None, *, constraint=None) -> Scene:
         raise VisualizationError("the run has no samples", where="scene", hint="run it again")
     scenario = result.run_scenario()  # its robot as the run had it, from any folder
     robot = robot_from_spec(scenario.robot)
+    for name, width in (("q", robot.nq), ("v", robot.nv)):
+        if getattr(result, name).shape[1] != width:
+            raise FtpfError(f"{name} has {getattr(result, name).shape[1]} columns, the run's robot '{robot.name}' "
+                            f"has {name}-size {width}", where="scene",
+                            hint="the result and its scenario do not belong together: run it again")
     if constraint is None:
         constraint = environment_constraint(scenario)
     if vis is None:
@@ -908,6 +913,10 @@ def _indices(result, fps: float, speed: float, window) -> np.ndarray:
     if not t1 >= t0:
         raise VisualizationError(f"time window [{t0}, {t1}] is empty", where="replay",
                                  hint="give --window T0 T1 with T0 <= T1 inside the run")
+    if t0 > result.t[-1] or t1 < result.t[0]:
+        raise VisualizationError(f"time window [{t0:g}, {t1:g}] s is outside the run "
+                                 f"[{result.t[0]:g}, {result.t[-1]:g}] s", where="replay",
+                                 hint="give --window T0 T1 inside the run")
     times = np.arange(t0, t1 + 1e-12, speed / fps)
     idx = np.searchsorted(result.t, times).clip(0, len(result) - 1)
     return np.unique(idx)
@@ -1007,6 +1016,9 @@ def decode_html(html: str) -> list[dict]:
 def export_html(result, path, *, fps: float = 30.0, speed: float = 1.0, window=None, at: float | None = None) -> Path:
     """Write a self-contained HTML animation of ``result`` (atomically). ``at``: open paused at
     this simulated time, s (``OUT.html#t=SECONDS`` does the same at view time)."""
+    if at is not None and not (isinstance(at, (int, float)) and np.isfinite(at)):
+        raise VisualizationError(f"at = {at!r} (--at) is not a finite time", where="export",
+                                 hint="a time in s inside the run, e.g. --at 12.5")
     meshcat = _meshcat()
     window_rec = RecordingWindow()
     vis = meshcat.Visualizer(window=window_rec)

@@ -241,6 +241,8 @@ def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
         Run at most this many of the missing runs (then stop, as if interrupted).
     """
     mode = _progress_mode(progress)
+    if not scheduler and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        _fail(f"workers = {workers!r} must be an integer >= 1", "ftpf campaign", "e.g. --workers 2")  # before any file
     if scheduler and dashboard_address:
         _fail("the dashboard address is the local cluster's; a running scheduler serves its own dashboard",
               scheduler, "drop --dashboard-address (start the scheduler with `dask scheduler --dashboard-address`)")

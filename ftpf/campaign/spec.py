@@ -30,6 +30,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -165,7 +166,10 @@ def campaign_from_dict(data: dict, source: str = "campaign") -> CampaignSpec:
             _fail(f"{key} = {value!r} is not valid", where, hint)
         return value
 
-    name = typed("name", str, Path(where).stem, bool, "a non-empty string")
+    name = typed("name", str, Path(where).stem,
+                 lambda v: bool(v) and v not in (".", "..") and not any(c in v for c in "/\\") and v == v.strip(),
+                 "a plain name such as 'my-sweep' (no path separators, not empty): the default output folder "
+                 "is campaigns/<name>/")
     sampling = typed("sampling", str, "factorial", lambda v: v in SAMPLING, f"one of {SAMPLING}")
     samples = typed("samples", int, 0, lambda v: v >= 0, "the number of random points, an integer >= 1")
     if sampling == "random" and samples < 1:
@@ -223,13 +227,16 @@ def load_campaign(path) -> CampaignSpec:
     import tomllib
 
     path = Path(path)
-    if not path.is_file():
+    if not os.path.isfile(path):  # never raises (a name too long for the file system is no file)
         _fail("campaign file not found", str(path), "give the path to a campaign .toml "
               "(examples/campaigns/ has the shipped ones)")
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         _fail(f"not valid TOML ({exc})", str(path), "check the syntax")
+    except UnicodeDecodeError as exc:
+        _fail(f"not a text file in UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})", str(path),
+              "TOML files are UTF-8 text")
     return campaign_from_dict(data, source=str(path))
 
 
@@ -290,8 +297,11 @@ def expand(campaign: CampaignSpec) -> list[Run]:
 
 
 def _base_path(name: str, source: str) -> str:
+    if not isinstance(name, str) or not name:
+        _fail(f"scenario = {name!r} is not a scenario name or file", source or "campaign",
+              "a shipped name such as 'paper-a' or a path to a scenario .toml")
     beside = Path(source).parent / name
-    return str(beside) if source and beside.is_file() else name
+    return str(beside) if source and os.path.isfile(beside) else name
 
 
 def scenario_of(run: Run, source: str = ""):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,7 +46,7 @@ def robot_from_spec(spec: RobotSpec):
     Robots are cached per process (by the spec and the modification time of its file), so a
     campaign worker builds each model once; every user of the cached Robot copies its model
     into its own ``pin.Data`` and never changes it."""
-    stamps = tuple(Path(p).stat().st_mtime_ns if Path(p).is_file() else None
+    stamps = tuple(os.stat(p).st_mtime_ns if os.path.isfile(p) else None  # isfile never raises
                    for p in (spec.urdf, spec.assembly) if p)
     return _cached_robot(spec, stamps)
 
@@ -264,8 +265,6 @@ def memory_estimate(scenario: Scenario, robot) -> dict:
 def _check_log_size(scenario: Scenario, robot) -> None:
     """Refuse, before allocating anything, a run whose memory (:func:`memory_estimate`) would
     exceed :data:`LOG_MEMORY_SHARE` of the machine's memory."""
-    import os
-
     sim = scenario.simulation
     parts = memory_estimate(scenario, robot)
     need = sum(parts.values())

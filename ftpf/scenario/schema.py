@@ -69,8 +69,9 @@ class EnvironmentSpec(Checked):
     the axis through center along axis. Baumgarte gains stabilise the constraint's drift."""
 
     kind: str = choice("paper_a", ENVIRONMENTS)  # paper_a | paper_b | paper_b_literal | plane | sphere | cylinder
-    l1: float = positive(1.0)  # m, link lengths of the paper's joint-space constraints
-    l2: float = positive(1.0)  # m
+    l1: float = setting(1.0, ge=1e-6)  # m, link lengths of the paper's joint-space constraints (a micrometre
+                             # at least: a shorter link has no length a constraint can hold)
+    l2: float = setting(1.0, ge=1e-6)  # m
     offset: float = 1.5         # m, Phi_A = l1 + l2 cos q2 - offset; plane: n.p - offset
     wall: float = 1.0           # m, Phi_B: the wall x = wall
     normal: tuple = numbers((1.0, 0.0, 0.0))   # plane normal (unit after normalisation)
