@@ -151,14 +151,15 @@ def joint_error(result) -> np.ndarray:
         (T, nv) error, rad.
 
     On a robot with nq != nv (a continuous joint's (cos, sin)) the error lives on the
-    configuration manifold: ``pin.difference(model, q_d, q)`` per sample, with the model of
-    the robot the run's scenario names (``result.scenario``).
+    configuration manifold and needs the robot's model: a :class:`~ftpf.results.Result` gives
+    it (:attr:`~ftpf.results.Result.e_q`, ``pin.difference`` with the model of the run's
+    scenario); this module itself needs numpy only.
 
     Raises
     ------
     DimensionError
-        If the arrays are not time-first with T rows, or nq != nv and the result holds no
-        scenario to rebuild the robot from.
+        If the arrays are not time-first with T rows, or nq != nv and ``result`` cannot give
+        its error on the manifold.
     """
     q = _series(result, "q")
     q_d = _series(result, "q_d")
@@ -169,28 +170,12 @@ def joint_error(result) -> np.ndarray:
                              hint="q and q_d are sampled on the same ticks")
     if q.shape[1] == v.shape[1]:
         return q - q_d
-    import pinocchio as pin
-
-    model = _model_of(result, q.shape[1], v.shape[1])
-    return np.array([pin.difference(model, a, b) for a, b in zip(q_d, q)]).reshape(len(q), v.shape[1])
-
-
-def _model_of(result, nq: int, nv: int):
-    """The Pinocchio model of the robot ``result.scenario`` names (nq, nv checked)."""
-    scenario = getattr(result, "scenario", None)
-    if not scenario:
-        raise DimensionError(f"joint errors on robots with nq != nv (here nq = {nq}, nv = {nv}) need the robot's "
-                             "model, and the result holds no scenario", where=f"{_WHERE}.joint_error",
-                             hint="compute pin.difference(model, q_d, q) per sample with the robot's model")
-    from .scenario import scenario_from_dict
-    from .scenario.builder import robot_from_spec
-
-    model = robot_from_spec(scenario_from_dict(scenario).robot).model
-    if (model.nq, model.nv) != (nq, nv):
-        raise DimensionError(f"the scenario's robot has nq = {model.nq}, nv = {model.nv}, the result's arrays "
-                             f"nq = {nq}, nv = {nv}", where=f"{_WHERE}.joint_error",
-                             hint="the result and its scenario do not belong together")
-    return model
+    if isinstance(getattr(type(result), "e_q", None), property):  # a Result: it has the robot
+        return result.e_q
+    raise DimensionError(f"joint errors on robots with nq != nv (here nq = {q.shape[1]}, nv = {v.shape[1]}) "
+                         "need pin.difference and the robot's model", where=f"{_WHERE}.joint_error",
+                         hint="pass the Result (its e_q uses the model of its scenario), or compute "
+                              "pin.difference(model, q_d, q) per sample")
 
 
 def rms_joint_error(result, t0: float = -np.inf, t1: float = np.inf) -> np.ndarray:

@@ -69,11 +69,29 @@ class Result:
 
     @property
     def e_q(self) -> np.ndarray:
-        """The joint error q - q_d, (T, nv) rad: on the configuration manifold
-        (``pin.difference``), so it is right when nq != nv (:func:`ftpf.metrics.joint_error`)."""
-        from .metrics import joint_error
+        """The joint error q - q_d, (T, nv) rad, on the configuration manifold: when nq != nv
+        (a continuous joint's (cos, sin)) ``pin.difference(model, q_d, q)`` per sample, with
+        the model of the run's robot (:meth:`run_scenario`)."""
+        if self.q.shape[1] == self.v.shape[1]:
+            from .metrics import joint_error
 
-        return joint_error(self)
+            return joint_error(self)
+        import pinocchio as pin
+
+        from .errors import DimensionError
+        from .scenario import robot_from_spec
+
+        nq, nv = self.q.shape[1], self.v.shape[1]
+        if not self.scenario:
+            raise DimensionError(f"joint errors on robots with nq != nv (here nq = {nq}, nv = {nv}) need "
+                                 "pin.difference and the robot's model, and the result holds no scenario",
+                                 where="Result.e_q", hint="compute pin.difference(model, q_d, q) per sample")
+        model = robot_from_spec(self.run_scenario().robot).model
+        if (model.nq, model.nv) != (nq, nv):
+            raise DimensionError(f"the scenario's robot has nq = {model.nq}, nv = {model.nv}, the arrays nq = {nq}, "
+                                 f"nv = {nv}", where="Result.e_q", hint="the result and its scenario do not belong together")
+        e = np.array([pin.difference(model, a, b) for a, b in zip(self.q_d, self.q)])
+        return e.reshape(len(self), self.v.shape[1])
 
     @property
     def e_f(self) -> np.ndarray:
