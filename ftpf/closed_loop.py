@@ -24,8 +24,8 @@ from .digital import ControlGrid, divergence
 from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
 from .scenario import Scenario, build, scenario_to_dict
-from .scenario.schema import is_robot_file, absolute_paths
 from .scenario.builder import note_surprises
+from .scenario.schema import absolute_paths, is_robot_file
 from .simulator import Simulator
 
 __all__ = ["simulate"]
