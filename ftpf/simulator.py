@@ -4,8 +4,9 @@ fixed-step integrators and a zero-order hold of the commanded torque.
 Plant (eq. (1) with the sign of docs/corrections.md#contact-sign): ``M a + h = tau + J^T lambda``
 and ``J a = -gamma`` with ``gamma = Jdot v + 2 alpha J v + beta^2 Phi``, solved by
 ``pin.forwardDynamics(model, data, q, v, tau, J, gamma)``; the applied torque is
-``tau = u - F_a(t, u)`` and the measured contact force ``f_c = -lambda`` (the force the robot
-exerts along +grad Phi).
+``tau = u - F_a(t, u)`` (less the joints' friction tau_f(v) when ``viscous_friction`` or
+``coulomb_friction`` is set, :mod:`ftpf.friction`) and the measured contact force
+``f_c = -lambda`` (the force the robot exerts along +grad Phi).
 
 The :class:`Simulator` owns its ``pin.Data`` (controllers never see it) and its state; it is
 advanced with :meth:`Simulator.step` (one plant step) or :meth:`Simulator.hold` (one control
@@ -33,6 +34,7 @@ from .arrays import as_vector
 from .constraints import Constraint, ConstraintStack, ConstraintValue, JointLock
 from .dynamics import mass_matrix
 from .errors import ConstraintError, SimulationError
+from .friction import friction_table, friction_torque
 
 __all__ = ["SimulatorParams", "StepRecord", "Simulator", "INTEGRATORS"]
 
@@ -64,6 +66,10 @@ class SimulatorParams:
     effort_limit : tuple
         N·m per joint: the actuators saturate the commanded torque at +-effort_limit before
         the fault acts (empty: no saturation).
+    viscous_friction, coulomb_friction : float or tuple
+        Joint friction b (N·m·s/rad) and F_c (N·m), a scalar or one per joint (0: none), with
+        ``friction_velocity`` v_s (rad/s) the scale of the smooth Coulomb term
+        (:mod:`ftpf.friction`).
     """
 
     dt: float = 1e-3
@@ -73,6 +79,9 @@ class SimulatorParams:
     rank_tol: float = 1e-9
     gravity: tuple | None = None
     effort_limit: tuple = ()
+    viscous_friction: float | tuple = 0.0
+    coulomb_friction: float | tuple = 0.0
+    friction_velocity: float = 0.01
 
     def __post_init__(self):
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -86,6 +95,14 @@ class SimulatorParams:
             if not (np.isfinite(val) and val >= 0):
                 raise SimulationError(f"{name} = {val} must be finite and >= 0", where="SimulatorParams",
                                       hint="Baumgarte gains are rates in 1/s")
+        for name in ("viscous_friction", "coulomb_friction"):
+            val = np.asarray(getattr(self, name), dtype=float)
+            if not (np.all(np.isfinite(val)) and np.all(val >= 0)):
+                raise SimulationError(f"{name} = {getattr(self, name)} must be finite and >= 0", where="SimulatorParams",
+                                      hint="N·m·s/rad (viscous) or N·m (Coulomb), a scalar or one per joint")
+        if not (np.isfinite(self.friction_velocity) and self.friction_velocity > 0):
+            raise SimulationError(f"friction_velocity = {self.friction_velocity} rad/s must be finite and > 0",
+                                  where="SimulatorParams", hint="e.g. 0.01")
         lim = np.asarray(self.effort_limit, dtype=float)
         if lim.size and not np.all(lim > 0):
             raise SimulationError(f"effort_limit = {self.effort_limit} must be > 0 N·m for every joint",
@@ -184,6 +201,14 @@ class Simulator:
         self.nv, self.nq = robot.nv, robot.nq
         self._limit = as_vector(self.params.effort_limit, self.nv, "effort_limit", where="SimulatorParams") \
             if len(self.params.effort_limit) else None
+        p = self.params
+        for name in ("viscous_friction", "coulomb_friction"):
+            value = np.atleast_1d(np.asarray(getattr(p, name), dtype=float))
+            if value.size not in (1, self.nv):
+                raise SimulationError(f"{name} has {value.size} values, the robot has nv = {self.nv}",
+                                      where="SimulatorParams", hint="a scalar or one value per joint")
+        #: the plant's joint friction table (ftpf.friction; (0, nv): none)
+        self.friction = friction_table(p.viscous_friction, p.coulomb_friction, p.friction_velocity, self.nv)
         self._locks: dict[int, JointLock] = {}
         #: joints whose lock is active but adds no row (see the module docstring)
         self.redundant_locks: set[int] = set()
@@ -231,16 +256,17 @@ class Simulator:
         u = self.saturate(u)
         fault = self.faults.torque(t, u) if self.faults is not None else np.zeros(self.nv)
         tau = u - fault
+        drive = tau - friction_torque(v, self.friction, np.empty(self.nv)) if self.friction.shape[0] else tau
         c = self._active
         if c is None:
-            a = pin.aba(self.model, self.data, q, v, tau).copy()
+            a = pin.aba(self.model, self.data, q, v, drive).copy()
             lam, cval = np.zeros(0), None
         else:
             cval = c.calc(self.data, q, v)
             self._check_rank(cval.J, t, q)
             p = self.params
             gamma = cval.Jdot_v + 2.0 * p.baumgarte_alpha * (cval.J @ v) + p.baumgarte_beta**2 * cval.phi
-            a = pin.forwardDynamics(self.model, self.data, q, v, tau, cval.J, gamma).copy()
+            a = pin.forwardDynamics(self.model, self.data, q, v, drive, cval.J, gamma).copy()
             lam = self.data.lambda_c.copy()
         if not np.isfinite(a.sum() + lam.sum()):  # one reduction: NaN and Inf propagate
             raise nonfinite_acceleration_error(t, q)

@@ -110,7 +110,7 @@ def pack(scenario, built) -> Packed:
                             float(spec.max_torque), float(spec.max_velocity))
     env = built.constraint.record
     plant = Plant(chain_arrays(sim.model, frame), env, built.faults.table,
-                  np.array(p.effort_limit, dtype=float), lock_state(nv))
+                  np.array(p.effort_limit, dtype=float), lock_state(nv), sim.friction)
     rec_ctrl = record(ctrl, built.q0, built.v0)
     adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
     return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,

@@ -41,14 +41,16 @@ class LoopSettings(NamedTuple):
 
 class Plant(NamedTuple):
     """The plant: the true robot's chain model, the environment, the faults, the actuators'
-    effort limits (N·m per joint; empty: none) and the state of the joint locks
-    (:class:`~ftpf.compiled.plant.LockState`, changed in place)."""
+    effort limits (N·m per joint; empty: none), the state of the joint locks
+    (:class:`~ftpf.compiled.plant.LockState`, changed in place) and the joints' friction
+    (:func:`ftpf.friction.friction_table`; (0, n): none)."""
 
     model: tuple
     env: tuple
     faults: tuple
     effort: np.ndarray
     locks: tuple
+    friction: np.ndarray
 
 
 class Reference(NamedTuple):
@@ -133,7 +135,8 @@ def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
         v_k[c] = v[c] + ch * a_prev[c]
         dv[c] = ch * v_prev[c]
     integrate(plant.model, q, dv, qs)
-    terms = plant_terms(qs, v_k, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol)
+    terms = plant_terms(qs, v_k, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+                        plant.friction)
     _, status = plant_solve(pd, terms, t, u, plant.faults, a_k)
     return status, terms.smin
 
@@ -190,7 +193,8 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
     Tc, effort, faults = s.Tc, plant.effort, plant.faults
     h = Tc / s.substeps
     update_locks(tp, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol)  # as Simulator.reset
-    terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol)
+    terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+                        plant.friction)
     have_terms = True
     for i in range(i0, i1):
         t = i * Tc
@@ -236,7 +240,8 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
             if update_locks(ts, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol):
                 have_terms = False
             if not have_terms:  # the record's terms at (q, v) serve the first stage too
-                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol)
+                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+                                    plant.friction)
             have_terms = False
             _, s1 = plant_solve(pd, terms, ts, u_app, faults, a1)
             if s1 != Status.OK:
@@ -261,7 +266,8 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
             if not (_finite(q) and _finite(v)):
                 return i + 1, Status.NONFINITE_STATE, ts + h, 0.0
             tp = ts + h
-            terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol)
+            terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+                                plant.friction)
             have_terms = True
             lam, s5 = plant_solve(pd, terms, tp, u_app, faults, a1)
             if s5 != Status.OK:

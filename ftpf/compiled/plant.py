@@ -20,6 +20,7 @@ from numba import njit
 
 from ..constraints import ConstraintKind, joint_space_row, surface_row
 from ..faults import FaultKind, fault_torque
+from ..friction import friction_torque
 from .chain import chain_data, dynamics, forward_kinematics, tool_point
 from .jit import inline_kernel, kernel
 from .linalg import chol_solve_to, cholesky_to, dot, eigh_to
@@ -172,11 +173,17 @@ def _factor(pd, k):
 
 
 @inline_kernel
-def plant_terms(q, v, model, pd, env, locks, alpha, beta, rank_tol):
+def plant_terms(q, v, model, pd, env, locks, alpha, beta, rank_tol, friction):
     """L, h, the active rows J, M^-1 J^T and gamma at (q, v) into ``pd``; returns the
-    :class:`PlantTerms`."""
+    :class:`PlantTerms`. h holds the joints' friction tau_f(v) too (``friction``: the table of
+    :func:`ftpf.friction.friction_table`, (0, n) for none), so that the solve subtracts it with
+    C v + G."""
     cd, L, MinvJ, J = pd.chain, pd.L, pd.MinvJ, pd.J
     dynamics(q, v, pd.zero, model, cd, True)
+    if friction.shape[0] > 0:
+        friction_torque(v, friction, pd.tau)  # pd.tau is scratch until plant_solve
+        for c in range(v.shape[0]):
+            cd.h[c] += pd.tau[c]
     k, phi, jdv = _rows(q, v, model, pd, env, locks, False)
     n = v.shape[0]
     Jv = 0.0

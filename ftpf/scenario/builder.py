@@ -394,12 +394,18 @@ def build(scenario: Scenario) -> Built:
                             hint="use 'adp' or 'baseline'")
     from ..validity import effort_limit
 
+    for name in ("viscous_friction", "coulomb_friction"):
+        value = getattr(sim, name)
+        if isinstance(value, tuple) and len(value) != robot.nv:
+            raise ScenarioError(f"simulation.{name} has {len(value)} values, the robot has nv = {robot.nv} joints",
+                                where="scenario [simulation]", hint="give a scalar or one value per joint")
     sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * sim.substeps), integrator=sim.integrator,
                                  baumgarte_alpha=scenario.environment.baumgarte_alpha,
                                  baumgarte_beta=scenario.environment.baumgarte_beta,
                                  gravity=None,  # already in robot.model
                                  effort_limit=tuple(effort_limit(robot.model)) if sim.effort_limits == "saturate"
-                                 else ())
+                                 else (), viscous_friction=sim.viscous_friction,
+                                 coulomb_friction=sim.coulomb_friction, friction_velocity=sim.friction_velocity)
     from ..noise import MeasurementNoise
 
     from ..filtering import FilterParams

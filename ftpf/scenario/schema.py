@@ -173,6 +173,12 @@ class SimulationSpec(Checked):
     joint_limits: str = choice("note", ("note", "stop", "ignore"))  # note | stop | ignore: q outside the model's position limits (ftpf.validity)
     effort_limits: str = choice("note", ("note", "stop", "ignore", "saturate"))  # note | stop | ignore | saturate: |u| above the model's effort limits
                                  # (saturate: the actuators clip the torque the plant receives)
+    viscous_friction: float = nonnegative(0.0, vector=True)  # N·m·s/rad, the plant's joint friction
+                             # b v (ftpf.friction; 0: none; the controllers do not know it)
+    coulomb_friction: float = nonnegative(0.0, vector=True)  # N·m, the plant's Coulomb level F_c,
+                             # smoothed as F_c tanh(v / friction_velocity)
+    friction_velocity: float = positive(SimulatorParams.friction_velocity)  # rad/s, the velocity
+                             # scale of the smooth Coulomb term
     tensile_contact: str = choice("note", ("note", "stop", "ignore"))  # note | stop | ignore: f_c < 0, the robot pulling on the surface
 
 
