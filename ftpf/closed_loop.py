@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import validity
-from .digital import ControlGrid, divergence
+from .digital import ControlGrid, delayed_tick, divergence
 from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
 from .scenario import Scenario, build, scenario_to_dict
@@ -99,6 +99,7 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
     data = controller.create_data(built.q0, built.v0)
     noise, filt = built.noise, built.filter
     filt_data = filt.create_data() if filt is not None else None
+    delay, taken = int(sim_spec.measurement_delay), []  # the measurements of the last `delay` + 1 ticks
     success, message = True, f"completed {sim_spec.duration:g} s"
     every = max(1, n_ticks // 100)
     every_monitor = max(1, int(round(sim_spec.control_rate / getattr(monitor, "rate", 30.0))))
@@ -111,6 +112,11 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
         try:
             c0 = time.perf_counter()
             q_m, v_m, f_m = (rec.q, rec.v, rec.f_c) if noise is None else noise(rec.q, rec.v, rec.f_c)
+            if delay:  # the measurement taken `delay` ticks ago reaches the controller now
+                taken.append((q_m, v_m, f_m))
+                q_m, v_m, f_m = taken[delayed_tick(i, delay) - max(0, i - delay)]
+                if i >= delay:
+                    taken.pop(0)
             if filt is not None:
                 q_m, v_m, f_m = filt.step(filt_data, q_m, v_m, f_m)
             u = controller.step(data, t, q_m, v_m, f_m, r, dt=Tc)

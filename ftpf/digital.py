@@ -13,7 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CHUNK", "ControlGrid", "divergence"]
+from .compiled.jit import inline_kernel
+
+__all__ = ["CHUNK", "ControlGrid", "divergence", "delayed_tick", "delay_buffers"]
 
 #: Ticks per call of the compiled kernel at most: the reference, the noise and the log are
 #: streamed in chunks of this many rows, so that a run's memory is its decimated log.
@@ -73,6 +75,20 @@ class ControlGrid:
         if keep.size:
             keep[-1] = True
         return keep
+
+
+@inline_kernel
+def delayed_tick(i, delay):
+    """The tick whose measurement the controller receives at tick i under a measurement delay
+    of ``delay`` ticks (``simulation.measurement_delay``): i - delay, and tick 0's before that
+    (the controller starts from the first measurement)."""
+    return i - delay if i >= delay else 0
+
+
+def delay_buffers(delay: int, nq: int, nv: int, k: int) -> tuple:
+    """The ring buffers of the last ``delay + 1`` measurements (q, v, f_c) of the compiled
+    loop (one row: no delay)."""
+    return np.zeros((delay + 1, nq)), np.zeros((delay + 1, nv)), np.zeros((delay + 1, k))
 
 
 def divergence(u: np.ndarray, v: np.ndarray, spec) -> str:

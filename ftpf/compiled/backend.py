@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..digital import CHUNK, ControlGrid, divergence
+from ..digital import CHUNK, ControlGrid, delay_buffers, divergence
 from ..results import Result
 from ..scenario import scenario_to_dict
 from ..simulator import Simulator, redundant_lock_note
@@ -114,7 +114,8 @@ def pack(scenario, built) -> Packed:
     rec_ctrl = record(ctrl, built.q0, built.v0)
     adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
     return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,
-                  baseline=baseline, meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k)),
+                  baseline=baseline, meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k),
+                                                      *delay_buffers(spec.measurement_delay, robot.nq, nv, k)),
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]), grid=grid, reference=ref,
                   noise=built.noise)
 

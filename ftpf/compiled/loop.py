@@ -20,6 +20,7 @@ from .chain import difference, integrate
 from .controllers import controller_step, terms_work
 from .jit import inline_kernel, kernel
 from .linalg import copy_to
+from ..digital import delayed_tick
 from ..faults import fault_torque
 from ..filtering import low_pass, low_pass_tangent
 from .plant import Status, plant_data, plant_solve, plant_terms, update_locks
@@ -65,14 +66,20 @@ class Reference(NamedTuple):
 
 class Measurement(NamedTuple):
     """What stands between the plant and the controller: additive noise (C, 2 nv + k, a
-    chunk's rows as the reference's, the q part a tangent vector; empty: none) and the filter (coefficients a (2 nv + k,): 1 passes,
-    empty: no filter; y_q (nq,), y_v (nv,), y_f (k,): its last outputs, kept across chunks)."""
+    chunk's rows as the reference's, the q part a tangent vector; empty: none), the
+    measurement delay (ring buffers d_q (N + 1, nq), d_v (N + 1, nv), d_f (N + 1, k) of the
+    last N + 1 measurements, kept across chunks; one row: no delay) and the filter
+    (coefficients a (2 nv + k,): 1 passes, empty: no filter; y_q (nq,), y_v (nv,), y_f (k,):
+    its last outputs, kept across chunks)."""
 
     noise: np.ndarray
     a: np.ndarray
     y_q: np.ndarray
     y_v: np.ndarray
     y_f: np.ndarray
+    d_q: np.ndarray
+    d_v: np.ndarray
+    d_f: np.ndarray
 
 
 class Logs(NamedTuple):
@@ -125,6 +132,21 @@ def _filter(first, meas, model, q_m, v_m, f_m, dq):
     copy_to(meas.y_v, v_m)
     low_pass(first, a_f, meas.y_f, f_m)
     copy_to(meas.y_f, f_m)
+
+
+@inline_kernel
+def _delay(i, meas, q_m, v_m, f_m):
+    """The measurement delay of ``ftpf.digital.delayed_tick``, in place: tick i's measurement
+    goes into the ring buffer, the one taken N ticks before (tick 0's until then) comes out."""
+    D = meas.d_q.shape[0]  # N + 1
+    slot = i % D
+    copy_to(q_m, meas.d_q[slot])
+    copy_to(v_m, meas.d_v[slot])
+    copy_to(f_m, meas.d_f[slot])
+    src = delayed_tick(i, D - 1) % D
+    copy_to(meas.d_q[src], q_m)
+    copy_to(meas.d_v[src], v_m)
+    copy_to(meas.d_f[src], f_m)
 
 
 @inline_kernel
@@ -209,6 +231,8 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
             copy_to(q, q_m)
             copy_to(v, v_m)
             f_m[0] = f_c[0]
+        if meas.d_q.shape[0] > 1:
+            _delay(i, meas, q_m, v_m, f_m)
         if meas.a.shape[0] > 0:
             _filter(i == 0, meas, plant.model, q_m, v_m, f_m, dq)
         controller_step(adp, baseline, cmodel, plant.env, tw, u, q_m, v_m, f_m, ref.q_d[j], ref.v_d[j],

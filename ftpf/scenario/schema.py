@@ -160,6 +160,8 @@ class SimulationSpec(Checked):
     duration: float = positive(60.0)  # s
     control_rate: float = positive(1000.0)  # Hz, controller ticks (zero-order hold in between)
     substeps: int = positive(1)  # plant steps per control tick
+    measurement_delay: int = nonnegative(0)  # control ticks: the controller receives at tick i the
+                             # measurement taken at tick i - N (tick 0's before), the filter after it
     log_every: int = positive(1)  # log one sample every N control ticks (and the last tick run);
                                    # the controller and the plant still run every tick
     integrator: str = choice(SimulatorParams.integrator, INTEGRATORS)  # rk4 | euler
