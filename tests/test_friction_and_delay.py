@@ -1,5 +1,6 @@
-"""Joint friction of the plant (ftpf.friction): it dissipates energy at the stated rate, both
-backends run it the same, it is off by default, and bad settings name their key."""
+"""Joint friction of the plant (ftpf.friction) and the measurement delay: friction dissipates
+energy at the stated rate, a delay shifts the measurements by exactly N ticks, both backends
+run each the same, both are off by default, and bad settings name their key."""
 
 from __future__ import annotations
 
@@ -70,3 +71,42 @@ def test_friction_is_off_by_default_and_checked():
         ftpf.scenario.build(ftpf.load_scenario("paper-b", {"simulation.coulomb_friction": [0.1, 0.1, 0.1]}))
     with pytest.raises(ScenarioError, match="simulation.friction_velocity = 0.0 is out of range"):
         ftpf.load_scenario("paper-b", {"simulation.friction_velocity": 0.0})
+
+
+# --------------------------------------------------------------------------- measurement delay
+@pytest.mark.parametrize("delay", [1, 7])
+def test_a_delay_shifts_the_measurements_by_exactly_n_ticks(delay, monkeypatch):
+    """What the controller receives at tick i is the plant's state at tick i - N (tick 0's
+    before): recorded inside the controller's step on the Python backend."""
+    from ftpf.controllers import ADPController
+
+    seen = []
+    step = ADPController.step
+
+    def recording(self, data, t, q, v, f_c, r, dt):
+        seen.append((q.copy(), v.copy(), f_c.copy()))
+        return step(self, data, t, q, v, f_c, r, dt=dt)
+
+    monkeypatch.setattr(ADPController, "step", recording)
+    result = ftpf.simulate(ftpf.load_scenario("paper-b", {"simulation.duration": 0.05, "simulation.backend": "python",
+                                                          "simulation.measurement_delay": delay}))
+    assert len(seen) == len(result)  # (one tick of delay already makes the corrected mode diverge on paper B)
+    for i, (q, v, f_c) in enumerate(seen):
+        j = max(0, i - delay)
+        np.testing.assert_array_equal(q, result.q[j])
+        np.testing.assert_array_equal(v, result.v[j])
+        np.testing.assert_array_equal(f_c, result.f_c[j])
+
+
+@pytest.mark.parametrize("name,over", [
+    ("paper-b", {"simulation.measurement_delay": 3, "controller.kind": "baseline"}),
+    ("paper-b", {"simulation.measurement_delay": 1}),  # the corrected mode diverges at 35 ms: the same tick
+    ("planar-3-wall", {"simulation.measurement_delay": 2, "noise.q": 1e-4, "filter.v": 100.0}),
+])
+def test_both_backends_delay_alike(name, over):
+    scenario = ftpf.load_scenario(name, {"simulation.duration": 0.4, **over})
+    python, compiled = _both(scenario)
+    _assert_same(python, compiled)
+    prompt = ftpf.simulate(with_overrides(scenario, {"simulation.measurement_delay": 0}))
+    T = min(len(prompt), len(compiled))
+    assert not np.allclose(prompt.tau[:T], compiled.tau[:T], rtol=0, atol=1e-9)  # the delay acts
