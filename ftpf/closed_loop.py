@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import validity
+from .contact import contact_summary
 from .digital import ControlGrid, delayed_tick, divergence
 from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
@@ -154,10 +155,13 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
     wall = time.perf_counter() - t_wall
     if sim.notes:
         message += "; " + "; ".join(sim.notes)
+    contact, note = contact_summary(sim.params.contact, sim.contact_events)
+    if note:
+        message += "; " + note
     arrays = {name: arr[:grid.log_row(i - 1) + 1 if i else 0] for name, arr in log_.items()}
     result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                     wall_time=wall, timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant,
-                                            "ticks": i}, identified=_identified(controller, data.state))
+                                            "ticks": i}, contact=contact, identified=_identified(controller, data.state))
     return _finish(result, scenario, built)
 
 

@@ -28,10 +28,10 @@ __all__ = ["setting", "positive", "nonnegative", "numbers", "vector3", "joint", 
 _HINT = "every key's unit and range: `ftpf keys` (docs/scenario-keys.md)"
 
 
-def setting(default, *, gt=None, ge=None, vector: bool = False):
-    """A field with its allowed range: > ``gt`` or >= ``ge`` (each value of a ``vector``
-    field, which takes a scalar or one value per joint)."""
-    return field(default=default, metadata={"gt": gt, "ge": ge, "vector": vector})
+def setting(default, *, gt=None, ge=None, le=None, vector: bool = False):
+    """A field with its allowed range: > ``gt`` or >= ``ge``, and <= ``le`` (each value of a
+    ``vector`` field, which takes a scalar or one value per joint)."""
+    return field(default=default, metadata={"gt": gt, "ge": ge, "le": le, "vector": vector})
 
 
 def positive(default, vector: bool = False):
@@ -127,15 +127,16 @@ def check_value(value, f: dataclasses.Field, key: str) -> None:
     options = f.metadata.get("choices")
     if options is not None and value not in options:
         raise ScenarioError(f"{key} = {value!r} is not one of {list(options)}", where="scenario", hint=_HINT)
-    gt, ge = f.metadata.get("gt"), f.metadata.get("ge")
-    if gt is None and ge is None:
+    gt, ge, le = f.metadata.get("gt"), f.metadata.get("ge"), f.metadata.get("le")
+    if gt is None and ge is None and le is None:
         return
     values = value if isinstance(value, tuple) else (value,)
     for v in values:
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
             continue  # the type is coerce's to check
-        if (gt is not None and not v > gt) or (ge is not None and not v >= ge):
-            bound = f"> {gt:g}" if gt is not None else f">= {ge:g}"
+        if (gt is not None and not v > gt) or (ge is not None and not v >= ge) or (le is not None and not v <= le):
+            bound = ", ".join(b for b in (f"> {gt:g}" if gt is not None else "", f">= {ge:g}" if ge is not None else "",
+                                          f"<= {le:g}" if le is not None else "") if b)
             raise ScenarioError(f"{key} = {value!r} is out of range: it must be {bound}", where="scenario",
                                 hint=_HINT)
 

@@ -20,6 +20,9 @@ name                  shape        meaning
 error in the plant); ``message`` says when and why. The data up to that point is kept.
 ``identified`` holds what the controller identified by the end of the run (the ``ftc`` mode:
 ``fault_detected_at``, s, or None, and ``model_scale``, each body's fitted 1 + delta_i).
+``contact`` says what happened to a unilateral or compliant contact (:func:`ftpf.contact.contact_summary`:
+the model, the numbers of separations and impacts, the total impulse and the first events,
+each ``[t, kind, impulse]``; empty for the bilateral contact).
 ``Result.save`` writes an ``.npz`` with the resolved scenario as JSON, atomically.
 """
 
@@ -62,6 +65,7 @@ class Result:
     wall_time: float = float("nan")  # s, how long the run took
     timing: dict = field(default_factory=dict)  # s spent in the controller and in the plant
     identified: dict = field(default_factory=dict)  # what the controller identified, at the end of the run
+    contact: dict = field(default_factory=dict)  # separations and impacts (ftpf.contact.contact_summary)
     robot_urdf: str = ""  # the URDF of a robot read from a user's file (shipped and example robots go by name)
 
     def __len__(self) -> int:
@@ -122,7 +126,7 @@ class Result:
             path = path.with_suffix(".npz")
         meta = {"success": bool(self.success), "message": self.message, "scenario": self.scenario,
                 "wall_time": self.wall_time, "timing": self.timing, "identified": self.identified,
-                "robot_urdf": self.robot_urdf, "format": "ftpf-result-1"}
+                "contact": self.contact, "robot_urdf": self.robot_urdf, "format": "ftpf-result-1"}
         arrays = {name: getattr(self, name) for name in ARRAY_NAMES}
         return atomic_write(path, lambda fh: np.savez(fh, meta=np.array(json.dumps(meta)), **arrays))
 
@@ -167,6 +171,7 @@ class Result:
         return cls(**arrays, success=bool(meta["success"]), message=str(meta["message"]),
                    scenario=meta["scenario"], wall_time=meta.get("wall_time", float("nan")),
                    timing=meta.get("timing", {}), identified=meta.get("identified", {}),
+                   contact=meta.get("contact", {}) if isinstance(meta.get("contact", {}), dict) else {},
                    robot_urdf=str(meta.get("robot_urdf", "")))
 
     def run_scenario(self):

@@ -6,7 +6,11 @@ and ``J a = -gamma`` with ``gamma = Jdot v + 2 alpha J v + beta^2 Phi``, solved 
 ``pin.forwardDynamics(model, data, q, v, tau, J, gamma)``; the applied torque is
 ``tau = u - F_a(t, u)`` (less the joints' friction tau_f(v) when ``viscous_friction`` or
 ``coulomb_friction`` is set, :mod:`ftpf.friction`) and the measured contact force
-``f_c = -lambda`` (the force the robot exerts along +grad Phi).
+``f_c = -lambda`` (the force the robot exerts along +grad Phi). That is the ``bilateral``
+contact model; ``SimulatorParams.contact`` also takes ``unilateral`` (rigid, complementary:
+separation and impacts) and ``compliant`` (a spring-damper or Hunt-Crossley force from the
+penetration), whose laws are :mod:`ftpf.contact`'s; what happens to the contact is in
+:attr:`Simulator.contact_events`.
 
 The :class:`Simulator` owns its ``pin.Data`` (controllers never see it) and its state; it is
 advanced with :meth:`Simulator.step` (one plant step) or :meth:`Simulator.hold` (one control
@@ -32,6 +36,7 @@ import pinocchio as pin
 
 from .arrays import as_vector
 from .constraints import Constraint, ConstraintStack, ConstraintValue, JointLock
+from .contact import COMPLIANCES, CONTACTS, ContactKind, compliant_force, contact_law, restitution_at
 from .dynamics import mass_matrix
 from .errors import ConstraintError, SimulationError
 from .friction import friction_table, friction_torque
@@ -70,6 +75,12 @@ class SimulatorParams:
         Joint friction b (N·m·s/rad) and F_c (N·m), a scalar or one per joint (0: none), with
         ``friction_velocity`` v_s (rad/s) the scale of the smooth Coulomb term
         (:mod:`ftpf.friction`).
+    contact : str
+        The environment's contact model (:mod:`ftpf.contact`): ``"bilateral"`` (the paper's
+        rigid constraint), ``"unilateral"`` (rigid, complementary, impacts with
+        ``restitution`` in [0, 1]) or ``"compliant"`` (``compliance`` ``"linear"``: k delta +
+        d delta_dot with ``stiffness`` k N/m and ``damping`` d N·s/m; ``"hunt_crossley"``: k
+        delta (1 + c delta_dot) with ``dissipation`` c s/m).
     """
 
     dt: float = 1e-3
@@ -82,6 +93,12 @@ class SimulatorParams:
     viscous_friction: float | tuple = 0.0
     coulomb_friction: float | tuple = 0.0
     friction_velocity: float = 0.01
+    contact: str = "bilateral"
+    compliance: str = "linear"
+    stiffness: float = 1e5
+    damping: float = 100.0
+    dissipation: float = 1.0
+    restitution: float = 0.0
 
     def __post_init__(self):
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -103,6 +120,16 @@ class SimulatorParams:
         if not (np.isfinite(self.friction_velocity) and self.friction_velocity > 0):
             raise SimulationError(f"friction_velocity = {self.friction_velocity} rad/s must be finite and > 0",
                                   where="SimulatorParams", hint="e.g. 0.01")
+        for name, allowed in (("contact", CONTACTS), ("compliance", COMPLIANCES)):
+            if getattr(self, name) not in allowed:
+                raise SimulationError(f"unknown {name} '{getattr(self, name)}'", where="SimulatorParams",
+                                      hint=f"use one of {allowed}")
+        for name, lo, hi, unit in (("stiffness", 0.0, np.inf, "N/m"), ("damping", 0.0, np.inf, "N·s/m"),
+                                   ("dissipation", 0.0, np.inf, "s/m"), ("restitution", 0.0, 1.0, "")):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and lo <= val <= hi and (name != "stiffness" or val > 0)):
+                raise SimulationError(f"{name} = {val} {unit} is out of range", where="SimulatorParams",
+                                      hint="stiffness > 0, damping and dissipation >= 0, restitution in [0, 1]")
         lim = np.asarray(self.effort_limit, dtype=float)
         if lim.size and not np.all(lim > 0):
             raise SimulationError(f"effort_limit = {self.effort_limit} must be > 0 N·m for every joint",
@@ -133,10 +160,12 @@ class StepRecord:
 @dataclass
 class _Eval:
     a: np.ndarray
-    lam: np.ndarray
+    lam: np.ndarray       # the multipliers of the KKT rows
     cval: ConstraintValue | None
     tau: np.ndarray
     fault: np.ndarray
+    f_c: np.ndarray       # the environment's measured force (k,)
+    phi: np.ndarray       # and its Phi (k,)
 
 
 def rank_loss_error(smin: float, t: float, q: np.ndarray) -> SimulationError:
@@ -209,13 +238,22 @@ class Simulator:
                                       where="SimulatorParams", hint="a scalar or one value per joint")
         #: the plant's joint friction table (ftpf.friction; (0, nv): none)
         self.friction = friction_table(p.viscous_friction, p.coulomb_friction, p.friction_velocity, self.nv)
+        #: the environment's contact model (ftpf.contact.ContactLaw)
+        self.contact = contact_law(p.contact, p.compliance, p.stiffness, p.damping, p.dissipation, p.restitution)
+        if self.contact.kind != ContactKind.BILATERAL and (constraint is None or constraint.k != 1):
+            raise ConstraintError(f"the {p.contact} contact model needs a scalar environment (one row of Phi)",
+                                  where="Simulator", hint="contact = 'bilateral' for free motion or several rows")
+        self._in_contact = True
+        #: what happened to the contact, in time order: (t, kind, impulse) with kind "separation",
+        #: "impact" (impulse: what the robot exerted, N·s) or "contact" (a compliant touch-down)
+        self.contact_events: list[tuple[float, str, float]] = []
         self._locks: dict[int, JointLock] = {}
         #: joints whose lock is active but adds no row (see the module docstring)
         self.redundant_locks: set[int] = set()
         #: what happened to the constraint set that a user should read (redundant locks)
         self.notes: list[str] = []
-        self._active: Constraint | None = constraint
         self._k_env = constraint.k if constraint is not None else 0
+        self._set_active()
         self.t = 0.0
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.nv)
@@ -234,7 +272,9 @@ class Simulator:
         self._locks.clear()
         self.redundant_locks = set()
         self.notes = []
-        self._active = self.constraint
+        self._in_contact = True
+        self.contact_events = []
+        self._set_active()
         if self.constraint is not None:
             phi = self.constraint.phi(self.data, self.q)
             if np.max(np.abs(phi)) > INITIAL_PHI_TOL:
@@ -244,7 +284,7 @@ class Simulator:
                                       hint="start on the surface (solve Phi(q0) = 0 first)")
         self._update_locks()
         u = np.zeros(self.nv) if u is None else as_vector(u, self.nv, "u", where="Simulator.reset")
-        return self._record(self._evaluate(self.t, self.q, self.v, u), u)
+        return self._record(self._separate_if_tensile(self._evaluate(self.t, self.q, self.v, u), u), u)
 
     # ------------------------------------------------------------------ dynamics
     def saturate(self, u: np.ndarray) -> np.ndarray:
@@ -257,6 +297,14 @@ class Simulator:
         fault = self.faults.torque(t, u) if self.faults is not None else np.zeros(self.nv)
         tau = u - fault
         drive = tau - friction_torque(v, self.friction, np.empty(self.nv)) if self.friction.shape[0] else tau
+        k, env = self._k_env, None
+        if self.contact.kind != ContactKind.BILATERAL:  # the environment's row is not (or not always) a KKT row
+            env = self.constraint.calc(self.data, q, v)
+            phi_env = np.array(env.phi[:1], dtype=float)
+            f_env = np.zeros(1)
+            if self.contact.kind == ContactKind.COMPLIANT:
+                f_env[0] = compliant_force(self.contact, phi_env[0], float(env.J[0] @ v))
+                drive = drive - env.J[0] * f_env[0]
         c = self._active
         if c is None:
             a = pin.aba(self.model, self.data, q, v, drive).copy()
@@ -270,7 +318,11 @@ class Simulator:
             lam = self.data.lambda_c.copy()
         if not np.isfinite(a.sum() + lam.sum()):  # one reduction: NaN and Inf propagate
             raise nonfinite_acceleration_error(t, q)
-        return _Eval(a, lam, cval, tau, fault)
+        if env is None or self._env_in_kkt():
+            f_c, phi = -lam[:k], (cval.phi[:k].copy() if cval is not None else np.zeros(0))
+        else:
+            f_c, phi = f_env, phi_env
+        return _Eval(a, lam, cval, tau, fault, f_c, phi)
 
     def _full_rank(self, J: np.ndarray) -> tuple[bool, float]:
         """(J has full row rank by ``rank_tol``, its smallest singular value)."""
@@ -319,8 +371,14 @@ class Simulator:
         if added:
             self.v = self._project_velocity(self.q, self.v)
 
+    def _env_in_kkt(self) -> bool:
+        """Whether the environment's row is a KKT row: always for the bilateral model, while
+        in contact for the unilateral one, never for the compliant one."""
+        kind = self.contact.kind
+        return kind == ContactKind.BILATERAL or (kind == ContactKind.UNILATERAL and self._in_contact)
+
     def _set_active(self) -> None:
-        parts = ([self.constraint] if self.constraint is not None else []) + \
+        parts = ([self.constraint] if self.constraint is not None and self._env_in_kkt() else []) + \
             [self._locks[j] for j in sorted(self._locks)]
         self._active = ConstraintStack(parts) if len(parts) > 1 else (parts[0] if parts else None)
 
@@ -330,6 +388,48 @@ class Simulator:
         M = mass_matrix(self.model, self.data, q)
         MinvJt = np.linalg.solve(M, J.T)
         return v - MinvJt @ np.linalg.solve(J @ MinvJt, J @ v)
+
+    # ------------------------------------------------------------------ contact
+    def _separate_if_tensile(self, ev: _Eval, u: np.ndarray) -> _Eval:
+        """At the start of a plant step (and at reset), under the held torque u: a unilateral
+        contact whose multiplier is tensile (the surface would pull) separates; the evaluation
+        at the current state, in flight if it did."""
+        if self.contact.kind != ContactKind.UNILATERAL or not self._in_contact or ev.f_c[0] >= 0.0:
+            return ev
+        self._in_contact = False
+        self._set_active()
+        self.contact_events.append((self.t, "separation", 0.0))
+        return self._evaluate(self.t, self.q, self.v, u)
+
+    def _contact_after_step(self) -> None:
+        """At the end of a plant step: an impact of the unilateral contact in flight (Phi >= 0
+        while approaching: the velocity jump of ftpf.contact), the compliant contact's
+        separations and touch-downs."""
+        kind = self.contact.kind
+        if kind == ContactKind.BILATERAL or (kind == ContactKind.UNILATERAL and self._in_contact):
+            return
+        env = self.constraint.calc(self.data, self.q, self.v)
+        phi, approach = float(env.phi[0]), float(env.J[0] @ self.v)
+        if kind == ContactKind.COMPLIANT:
+            touching = phi > 0.0
+            if touching != self._in_contact:
+                self._in_contact = touching
+                self.contact_events.append((self.t, "contact" if touching else "separation", 0.0))
+            return
+        if phi < 0.0 or approach <= 0.0:
+            return
+        e = restitution_at(self.contact, approach)
+        J = np.vstack([env.J[:1]] + [self._locks[j].calc(self.data, self.q, self.v).J for j in sorted(self._locks)])
+        M = mass_matrix(self.model, self.data, self.q)
+        MinvJt = np.linalg.solve(M, J.T)
+        rhs = J @ self.v
+        rhs[0] *= 1.0 + e  # J v+ = -e J v- on the surface, 0 on the held locks
+        impulse = np.linalg.solve(J @ MinvJt, rhs)
+        self.v = self.v - MinvJt @ impulse
+        self.contact_events.append((self.t, "impact", float(impulse[0])))
+        if e == 0.0:
+            self._in_contact = True
+            self._set_active()
 
     # ------------------------------------------------------------------ stepping
     def step(self, u, dt: float | None = None) -> StepRecord:
@@ -353,12 +453,11 @@ class Simulator:
     def _step(self, u: np.ndarray, h: float) -> StepRecord:
         self._update_locks()
         model, t, q, v = self.model, self.t, self.q, self.v
+        e1 = self._separate_if_tensile(self._evaluate(t, q, v, u), u)
         if self.params.integrator == "euler":
-            e1 = self._evaluate(t, q, v, u)
             v_new = v + h * e1.a
             q_new = pin.integrate(model, q, h * v_new)
         else:
-            e1 = self._evaluate(t, q, v, u)
             v2 = v + 0.5 * h * e1.a
             e2 = self._evaluate(t + 0.5 * h, pin.integrate(model, q, 0.5 * h * v), v2, u)
             v3 = v + 0.5 * h * e2.a
@@ -370,11 +469,10 @@ class Simulator:
         if not np.isfinite(q_new.sum() + v_new.sum()):
             raise nonfinite_state_error(t + h)
         self.t, self.q, self.v = t + h, q_new, v_new
-        return self._record(self._evaluate(self.t, q_new, v_new, u), u)
+        self._contact_after_step()
+        return self._record(self._evaluate(self.t, self.q, self.v, u), u)  # v after an impact
 
     def _record(self, ev: _Eval, u: np.ndarray) -> StepRecord:
-        k = self._k_env
-        lam = ev.lam[:k].copy()
-        phi = ev.cval.phi[:k].copy() if ev.cval is not None else np.zeros(0)
-        return StepRecord(t=self.t, q=self.q.copy(), v=self.v.copy(), a=ev.a, lam=lam, f_c=-lam,
-                          phi=phi, tau=ev.tau, fault=ev.fault, u=u.copy())
+        f_c = ev.f_c.copy()
+        return StepRecord(t=self.t, q=self.q.copy(), v=self.v.copy(), a=ev.a, lam=-f_c, f_c=f_c,
+                          phi=ev.phi, tau=ev.tau, fault=ev.fault, u=u.copy())

@@ -98,13 +98,13 @@ SPECIAL = [0.0, -0.0, 1e-300, -1e-300, 1e300, -1e300, math.nan, math.inf, -math.
 def _number(f: dataclasses.Field, valid: bool):
     """Floats of a field: inside its range (the way a user would set it); unless ``valid``, also
     the specials, each side of the range's bound, or any small number."""
-    gt, ge = f.metadata.get("gt"), f.metadata.get("ge")
+    gt, ge, le = f.metadata.get("gt"), f.metadata.get("ge"), f.metadata.get("le")
     low = gt if gt is not None else ge
-    inside = (st.floats(low, low + 50.0, exclude_min=gt is not None) if low is not None
+    inside = (st.floats(low, low + 50.0 if le is None else le, exclude_min=gt is not None) if low is not None
               else st.floats(-50.0, 50.0))
     if valid:
         return inside
-    edges = [b + d for b in (gt, ge) if b is not None for d in (-1e-9, 0.0, 1e-9, -1.0, 1.0)]
+    edges = [b + d for b in (gt, ge, le) if b is not None for d in (-1e-9, 0.0, 1e-9, -1.0, 1.0)]
     return st.one_of(inside, st.sampled_from(SPECIAL + edges), st.floats(-100, 100), st.integers(-3, 3))
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..contact import EVENT_KINDS, contact_summary
 from ..digital import CHUNK, ControlGrid, delay_buffers, divergence
 from ..results import Result
 from ..scenario import scenario_to_dict
@@ -23,7 +24,7 @@ from ..simulator import Simulator, redundant_lock_note
 from .chain import chain_arrays, unsupported_joint
 from .controllers import ControllerRecord, record
 from .loop import Logs, LoopSettings, Measurement, Plant, Reference, run, time_controller
-from .plant import Status, lock_state
+from .plant import Status, contact_event, contact_state, lock_state
 
 
 def unsupported(scenario, built) -> str:
@@ -109,8 +110,11 @@ def pack(scenario, built) -> Packed:
                             float(p.baumgarte_alpha), float(p.baumgarte_beta), float(p.rank_tol),
                             float(spec.max_torque), float(spec.max_velocity))
     env = built.constraint.record
+    contact = contact_state(int(sim._in_contact))  # after the reset's separation test
+    for t, kind, impulse in sim.contact_events:
+        contact_event(contact, EVENT_KINDS.index(kind), t, impulse)
     plant = Plant(chain_arrays(sim.model, frame), env, built.faults.table,
-                  np.array(p.effort_limit, dtype=float), lock_state(nv), sim.friction)
+                  np.array(p.effort_limit, dtype=float), lock_state(nv), sim.friction, sim.contact, contact)
     rec_ctrl = record(ctrl, built.q0, built.v0)
     adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
     return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,
@@ -168,12 +172,19 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     locks = P.plant.locks
     events = min(int(locks.count[1]), locks.event_t.shape[0])
     notes = [redundant_lock_note(int(j), float(t)) for j, t in zip(locks.event_joint[:events], locks.event_t[:events])]
+    c = P.plant.contact
+    logged = min(int(c.count[2]), c.event_t.shape[0])
+    contact, note = contact_summary(built.sim_params.contact,
+                                    [(c.event_t[e], EVENT_KINDS[c.event_kind[e]], c.event_impulse[e]) for e in range(logged)],
+                                    (c.count[0], c.count[1], c.impulse[0]))
+    if note:
+        notes.append(note)
     if notes:
         message += "; " + "; ".join(notes)
     arrays = {name: a[:used] for name, a in out.items()}
     return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
                   wall_time=t_end - t_wall, timing={"backend": "compiled", "loop_s": t_end - t_loop,
-                                                    "setup_s": t_loop - t_wall, "ticks": i},
+                                                    "setup_s": t_loop - t_wall, "ticks": i}, contact=contact,
                   identified=built.controller.identified(P.adp.data) if P.adp is not None else {})
 
 

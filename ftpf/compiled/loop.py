@@ -23,7 +23,8 @@ from .linalg import copy_to
 from ..digital import delayed_tick
 from ..faults import fault_torque
 from ..filtering import low_pass, low_pass_tangent
-from .plant import Status, plant_data, plant_solve, plant_terms, update_locks
+from .plant import (Status, contact_after_step, plant_data, plant_solve, plant_terms, separate_if_tensile,
+                    update_locks)
 
 
 class LoopSettings(NamedTuple):
@@ -43,8 +44,10 @@ class LoopSettings(NamedTuple):
 class Plant(NamedTuple):
     """The plant: the true robot's chain model, the environment, the faults, the actuators'
     effort limits (N·m per joint; empty: none), the state of the joint locks
-    (:class:`~ftpf.compiled.plant.LockState`, changed in place) and the joints' friction
-    (:func:`ftpf.friction.friction_table`; (0, n): none)."""
+    (:class:`~ftpf.compiled.plant.LockState`, changed in place), the joints' friction
+    (:func:`ftpf.friction.friction_table`; (0, n): none), the contact model
+    (:class:`ftpf.contact.ContactLaw`) and its state (:class:`~ftpf.compiled.plant.ContactState`,
+    changed in place)."""
 
     model: tuple
     env: tuple
@@ -52,6 +55,8 @@ class Plant(NamedTuple):
     effort: np.ndarray
     locks: tuple
     friction: np.ndarray
+    law: tuple
+    contact: tuple
 
 
 class Reference(NamedTuple):
@@ -158,7 +163,7 @@ def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
         dv[c] = ch * v_prev[c]
     integrate(plant.model, q, dv, qs)
     terms = plant_terms(qs, v_k, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
-                        plant.friction)
+                        plant.friction, plant.law, plant.contact)
     _, status = plant_solve(pd, terms, t, u, plant.faults, a_k)
     return status, terms.smin
 
@@ -214,9 +219,10 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
     tp = x[nq + n + 2]
     Tc, effort, faults = s.Tc, plant.effort, plant.faults
     h = Tc / s.substeps
-    update_locks(tp, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol)  # as Simulator.reset
+    update_locks(tp, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol, plant.law,
+                 plant.contact)  # as Simulator.reset
     terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
-                        plant.friction)
+                        plant.friction, plant.law, plant.contact)
     have_terms = True
     for i in range(i0, i1):
         t = i * Tc
@@ -261,13 +267,18 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
             return i + 1, Status.OK, t, 0.0
         for _s in range(s.substeps):
             ts = tp
-            if update_locks(ts, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol):
+            if update_locks(ts, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol, plant.law,
+                            plant.contact):
                 have_terms = False
             if not have_terms:  # the record's terms at (q, v) serve the first stage too
                 terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
-                                    plant.friction)
+                                    plant.friction, plant.law, plant.contact)
             have_terms = False
-            _, s1 = plant_solve(pd, terms, ts, u_app, faults, a1)
+            lam1, s1 = plant_solve(pd, terms, ts, u_app, faults, a1)
+            if s1 == Status.OK and separate_if_tensile(lam1, ts, plant.law, plant.contact):
+                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+                                    plant.friction, plant.law, plant.contact)
+                _, s1 = plant_solve(pd, terms, ts, u_app, faults, a1)
             if s1 != Status.OK:
                 return i + 1, s1, ts, terms.smin
             if s.euler:
@@ -291,7 +302,10 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
                 return i + 1, Status.NONFINITE_STATE, ts + h, 0.0
             tp = ts + h
             terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
-                                plant.friction)
+                                plant.friction, plant.law, plant.contact)
+            if terms.status == Status.OK and contact_after_step(tp, v, pd, terms, plant.law, plant.contact):
+                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+                                    plant.friction, plant.law, plant.contact)
             have_terms = True
             lam, s5 = plant_solve(pd, terms, tp, u_app, faults, a1)
             if s5 != Status.OK:

@@ -3,11 +3,16 @@ actuator faults and the constrained forward dynamics (KKT + Baumgarte) of ``ftpf
 on the chain kernels of :mod:`ftpf.compiled.chain` (checked against the Python plant run for
 run by ``tests/test_compiled.py``).
 
-Records: :class:`LockState` (the joint locks) and :class:`PlantData` (work arrays, allocated
-once per run). The environment's equations are ``ftpf.constraints``' kernels over its
+Records: :class:`LockState` (the joint locks), :class:`ContactState` (the unilateral or
+compliant contact) and :class:`PlantData` (work arrays, allocated once per run). The environment's equations are ``ftpf.constraints``' kernels over its
 :class:`~ftpf.constraints.ConstraintModel`, the faults ``ftpf.faults``'
 :func:`~ftpf.faults.fault_torque` over its :class:`~ftpf.faults.FaultTable`: the same kernels
-the Python plant calls.
+the Python plant calls; the contact models' laws are :mod:`ftpf.contact`'s.
+
+The KKT rows are rows r0 .. k - 1 of the constraint arrays: row 0, the environment's, is
+always computed (its Phi, J and M^-1 J^T serve the logs, the compliant force and impacts) and
+is a KKT row (r0 = 0) for the bilateral contact and a unilateral one in contact; the rows
+after it are the held locks.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from ..constraints import ConstraintKind, joint_space_row, surface_row
+from ..contact import MAX_EVENTS, ContactKind, compliant_force, restitution_at
 from ..faults import FaultKind, fault_torque
 from ..friction import friction_torque
 from .chain import chain_data, dynamics, forward_kinematics, tool_point
@@ -54,6 +60,19 @@ class LockState(NamedTuple):
     event_t: np.ndarray      # (E,) s: and when it was found
 
 
+class ContactState(NamedTuple):
+    """The environment's contact (:mod:`ftpf.contact`), kept across the loop's chunks: in
+    contact or not, the events (``ftpf.contact.EVENT_KINDS`` indices) of the run's first
+    ``MAX_EVENTS`` and their counts."""
+
+    on: np.ndarray             # (1,) int: 1 in contact
+    count: np.ndarray          # (3,) int: separations, impacts, events
+    impulse: np.ndarray        # (1,) the impacts' total impulse
+    event_kind: np.ndarray     # (E,) int
+    event_t: np.ndarray        # (E,) s
+    event_impulse: np.ndarray  # (E,)
+
+
 class PlantData(NamedTuple):
     """Work arrays of the plant; the constraint arrays have room for the environment's row and
     a lock on every joint (the first k rows are the active ones)."""
@@ -81,12 +100,15 @@ class PlantTerms(NamedTuple):
     """What the constrained dynamics at (q, v) needs whatever the torque (with
     :class:`PlantData`'s L, MinvJ, J, gamma and LA): k active rows, the environment's Phi."""
 
-    JMJ: float            # J M^-1 J^T when k = 1
-    gamma: float          # gamma when k = 1
+    JMJ: float            # J M^-1 J^T of row r0 when it is the only KKT row
+    gamma: float          # and its gamma
     phi: float
     status: int
     smin: float
     k: int
+    r0: int               # the first KKT row (1: the environment's row is not one)
+    Jv: float             # the environment's J v
+    f_env: float          # the compliant contact's force (0 for the rigid ones)
 
 
 #: the most redundant-lock events a run logs for its message
@@ -100,6 +122,32 @@ def plant_data(n):
                      np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m)),
                      np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64),
                      np.zeros(n))
+
+
+@njit(cache=True)
+def contact_state(on):
+    return ContactState(np.full(1, on, dtype=np.int64), np.zeros(3, dtype=np.int64), np.zeros(1),
+                        np.zeros(MAX_EVENTS, dtype=np.int64), np.zeros(MAX_EVENTS), np.zeros(MAX_EVENTS))
+
+
+@inline_kernel
+def contact_event(contact, kind, t, impulse):
+    """Log an event of kind index ``kind`` (ftpf.contact.EVENT_KINDS) and count it."""
+    e = contact.count[2]
+    if e < contact.event_kind.shape[0]:
+        contact.event_kind[e], contact.event_t[e], contact.event_impulse[e] = kind, t, impulse
+    contact.count[2] = e + 1
+    if kind < 2:
+        contact.count[kind] += 1
+    contact.impulse[0] += impulse
+
+
+@inline_kernel
+def env_row(law, contact):
+    """r0: 0 when the environment's row is a KKT row (bilateral; unilateral in contact)."""
+    if law.kind == ContactKind.BILATERAL or (law.kind == ContactKind.UNILATERAL and contact.on[0] == 1):
+        return 0
+    return 1
 
 
 @njit(cache=True)
@@ -139,45 +187,58 @@ def _rows(q, v, model, pd, env, locks, need_fk):
 
 
 @inline_kernel
-def _rank_ok(pd, k, rank_tol):
-    """(J's first k rows have full row rank by ``rank_tol``, the smallest singular value): as
-    ``Simulator._full_rank``, from the eigenvalues of J J^T when k > 1."""
+def _rank_ok(pd, r0, k, rank_tol):
+    """(J's rows r0 .. k - 1 have full row rank by ``rank_tol``, the smallest singular value):
+    as ``Simulator._full_rank``, from the eigenvalues of J J^T for several rows (no row: full
+    rank)."""
     J = pd.J
-    if k == 1:
+    m = k - r0
+    if m == 0:
+        return True, np.inf
+    if m == 1:
         JJ = 0.0
         for c in range(J.shape[1]):
-            JJ += J[0, c] * J[0, c]
+            JJ += J[r0, c] * J[r0, c]
         smin = smax = np.sqrt(JJ)
     else:
-        G, V = pd.A[:k, :k], pd.V[:k, :k]
-        for r in range(k):
-            for s in range(k):
-                G[r, s] = dot(J[r], J[s])
+        G, V = pd.A[:m, :m], pd.V[:m, :m]
+        for r in range(m):
+            for s in range(m):
+                G[r, s] = dot(J[r0 + r], J[r0 + s])
                 V[r, s] = 1.0 if r == s else 0.0
-        eigh_to(G, V, pd.w[:k], pd.a[:k, :k], pd.work[:k, :k])
-        smin, smax = np.sqrt(max(pd.w[0], 0.0)), np.sqrt(max(pd.w[k - 1], 0.0))
+        eigh_to(G, V, pd.w[:m], pd.a[:m, :m], pd.work[:m, :m])
+        smin, smax = np.sqrt(max(pd.w[0], 0.0)), np.sqrt(max(pd.w[m - 1], 0.0))
     return np.isfinite(smin) and smin >= rank_tol * max(1.0, smax), smin
 
 
 @inline_kernel
-def _factor(pd, k):
-    """M^-1 J^T (rows) from pd.L, and J M^-1 J^T with its Cholesky factor when k > 1."""
-    for r in range(k):
-        chol_solve_to(pd.L, pd.J[r], pd.MinvJ[r])
-    if k > 1:
-        A = pd.A[:k, :k]
-        for r in range(k):
-            for s in range(k):
-                A[r, s] = dot(pd.J[r], pd.MinvJ[s])
-        cholesky_to(A, pd.LA[:k, :k])
+def _kkt_matrix(pd, r0, k):
+    """J M^-1 J^T over rows r0 .. k - 1 into pd.A[:m, :m] and its Cholesky factor into pd.LA."""
+    m = k - r0
+    A = pd.A[:m, :m]
+    for r in range(m):
+        for s in range(m):
+            A[r, s] = dot(pd.J[r0 + r], pd.MinvJ[r0 + s])
+    cholesky_to(A, pd.LA[:m, :m])
 
 
 @inline_kernel
-def plant_terms(q, v, model, pd, env, locks, alpha, beta, rank_tol, friction):
+def _factor(pd, r0, k):
+    """M^-1 J^T (rows 0 .. k - 1) from pd.L, and the KKT rows' J M^-1 J^T with its Cholesky
+    factor when there are several."""
+    for r in range(k):
+        chol_solve_to(pd.L, pd.J[r], pd.MinvJ[r])
+    if k - r0 > 1:
+        _kkt_matrix(pd, r0, k)
+
+
+@inline_kernel
+def plant_terms(q, v, model, pd, env, locks, alpha, beta, rank_tol, friction, law, contact):
     """L, h, the active rows J, M^-1 J^T and gamma at (q, v) into ``pd``; returns the
     :class:`PlantTerms`. h holds the joints' friction tau_f(v) too (``friction``: the table of
     :func:`ftpf.friction.friction_table`, (0, n) for none), so that the solve subtracts it with
-    C v + G."""
+    C v + G; ``law`` and ``contact`` are the contact model and its state (the compliant force
+    is computed here, from Phi and J v)."""
     cd, L, MinvJ, J = pd.chain, pd.L, pd.MinvJ, pd.J
     dynamics(q, v, pd.zero, model, cd, True)
     if friction.shape[0] > 0:
@@ -193,14 +254,17 @@ def plant_terms(q, v, model, pd, env, locks, alpha, beta, rank_tol, friction):
     for r in range(1, k):
         j = locks.rows[r - 1]
         pd.gamma[r] = 2.0 * alpha * v[j] + beta * beta * (q[model.idx_q[j]] - locks.position[j])
-    ok, smin = _rank_ok(pd, k, rank_tol)
+    r0 = env_row(law, contact)
+    ok, smin = _rank_ok(pd, r0, k, rank_tol)
     cholesky_to(cd.M, L)
-    _factor(pd, k)
+    _factor(pd, r0, k)
     JMJ = 0.0
-    for c in range(n):
-        JMJ += J[0, c] * MinvJ[0, c]
+    if r0 < k:
+        for c in range(n):
+            JMJ += J[r0, c] * MinvJ[r0, c]
+    f_env = compliant_force(law, phi, Jv) if law.kind == ContactKind.COMPLIANT else 0.0
     status = Status.OK if ok else Status.RANK_LOSS
-    return PlantTerms(JMJ, pd.gamma[0], phi, status, smin, k)
+    return PlantTerms(JMJ, pd.gamma[r0] if r0 < k else 0.0, phi, status, smin, k, r0, Jv, f_env)
 
 
 @inline_kernel
@@ -217,26 +281,37 @@ def plant_solve(pd, terms, t, u, faults, a):
     for c in range(n):
         tau[c] = (u[c] - Fa[c]) - h[c]
     chol_solve_to(L, tau, a)
-    k = terms.k
-    if k == 1:
+    if terms.f_env != 0.0:  # the compliant surface's force on the robot, -J^T f
+        for c in range(n):
+            a[c] -= terms.f_env * MinvJ[0, c]
+    k, r0 = terms.k, terms.r0
+    m = k - r0
+    if m == 0:
+        lam = -terms.f_env
+        total = lam
+        for c in range(n):
+            total += a[c]
+    elif m == 1:
         Ja0 = 0.0
         for c in range(n):
-            Ja0 += J[0, c] * a[c]
+            Ja0 += J[r0, c] * a[c]
         lam = (-terms.gamma - Ja0) / terms.JMJ
         total = lam
         for c in range(n):
-            a[c] += lam * MinvJ[0, c]
+            a[c] += lam * MinvJ[r0, c]
             total += a[c]
+        if r0 == 1:
+            lam = -terms.f_env
     else:
-        for r in range(k):
-            pd.rhs[r] = -pd.gamma[r] - dot(J[r], a)
-        chol_solve_to(pd.LA[:k, :k], pd.rhs[:k], pd.lam[:k])
-        lam = pd.lam[0]
+        for r in range(m):
+            pd.rhs[r] = -pd.gamma[r0 + r] - dot(J[r0 + r], a)
+        chol_solve_to(pd.LA[:m, :m], pd.rhs[:m], pd.lam[:m])
+        lam = pd.lam[0] if r0 == 0 else -terms.f_env
         total = 0.0
-        for r in range(k):
+        for r in range(m):
             total += pd.lam[r]
             for c in range(n):
-                a[c] += pd.lam[r] * MinvJ[r, c]
+                a[c] += pd.lam[r] * MinvJ[r0 + r, c]
         for c in range(n):
             total += a[c]
     if not np.isfinite(total):
@@ -259,7 +334,7 @@ def _hold(locks, j, q, model):
 
 
 @kernel
-def update_locks(t, q, v, model, pd, env, faults, locks, rank_tol):
+def update_locks(t, q, v, model, pd, env, faults, locks, rank_tol, law, contact):
     """``Simulator._update_locks`` at the start of a plant step: the lock faults active at t
     become rows; a release drops its row and tests the redundant locks again; a lock whose row
     would make J rank deficient is redundant (an event); when a row is added the velocity v is
@@ -293,6 +368,7 @@ def update_locks(t, q, v, model, pd, env, faults, locks, rank_tol):
         locks.count[0] = m
         locks.redundant[:] = 0
     added = False
+    r0 = env_row(law, contact)
     for j in range(n):
         if want[j] == 0 or locks.held[j] == 1 or locks.redundant[j] == 1:
             continue
@@ -300,7 +376,7 @@ def update_locks(t, q, v, model, pd, env, faults, locks, rank_tol):
         row = pd.J[k]
         row[:] = 0.0
         row[j] = 1.0
-        ok, _ = _rank_ok(pd, k + 1, rank_tol)
+        ok, _ = _rank_ok(pd, r0, k + 1, rank_tol)
         if ok:
             _hold(locks, j, q, model)
             added = True
@@ -310,15 +386,60 @@ def update_locks(t, q, v, model, pd, env, faults, locks, rank_tol):
             if e < locks.event_joint.shape[0]:
                 locks.event_joint[e], locks.event_t[e] = j, t
             locks.count[1] = e + 1
-    if added:  # v <- v - M^-1 J^T (J M^-1 J^T)^-1 J v
+    if added:  # v <- v - M^-1 J^T (J M^-1 J^T)^-1 J v over the KKT rows
         dynamics(q, v, pd.zero, model, pd.chain, False)
         k, _, _ = _rows(q, v, model, pd, env, locks, False)
         cholesky_to(pd.chain.M, pd.L)
-        _factor(pd, k)
-        for r in range(k):
-            pd.rhs[r] = dot(pd.J[r], v)
-        chol_solve_to(pd.LA[:k, :k], pd.rhs[:k], pd.lam[:k])  # k >= 2: the environment and a lock
-        for r in range(k):
+        _factor(pd, r0, k)
+        _kkt_matrix(pd, r0, k)
+        m = k - r0
+        for r in range(m):
+            pd.rhs[r] = dot(pd.J[r0 + r], v)
+        chol_solve_to(pd.LA[:m, :m], pd.rhs[:m], pd.lam[:m])
+        for r in range(m):
             for c in range(n):
-                v[c] -= pd.MinvJ[r, c] * pd.lam[r]
+                v[c] -= pd.MinvJ[r0 + r, c] * pd.lam[r]
+    return True
+
+
+@inline_kernel
+def separate_if_tensile(lam, t, law, contact):
+    """``Simulator._separate_if_tensile``: a unilateral contact whose multiplier lam is
+    tensile (f_c = -lam < 0) at the start of a plant step separates; returns whether it did
+    (the caller's terms are then stale)."""
+    if law.kind != ContactKind.UNILATERAL or contact.on[0] == 0 or -lam >= 0.0:
+        return False
+    contact.on[0] = 0
+    contact_event(contact, 0, t, 0.0)
+    return True
+
+
+@inline_kernel
+def contact_after_step(t, v, pd, terms, law, contact):
+    """``Simulator._contact_after_step`` at the end of a plant step, from the terms at the
+    new state (q, v): a unilateral contact in flight that penetrates while approaching
+    (Phi >= 0, J v > 0) takes the impact of ftpf.contact (v jumps in place; a plastic one
+    ends in contact), a compliant one logs its separations and touch-downs. Returns whether v
+    or the set of KKT rows changed (the terms are then stale)."""
+    if law.kind == ContactKind.COMPLIANT:
+        touching = 1 if terms.phi > 0.0 else 0
+        if touching != contact.on[0]:
+            contact.on[0] = touching
+            contact_event(contact, 2 if touching == 1 else 0, t, 0.0)
+        return False
+    if law.kind != ContactKind.UNILATERAL or contact.on[0] == 1 or terms.phi < 0.0 or terms.Jv <= 0.0:
+        return False
+    n, k = v.shape[0], terms.k
+    e = restitution_at(law, terms.Jv)
+    _kkt_matrix(pd, 0, k)  # the surface's row and the held locks (M^-1 J^T of every row is in pd)
+    for r in range(k):
+        pd.rhs[r] = dot(pd.J[r], v)
+    pd.rhs[0] *= 1.0 + e  # J v+ = -e J v- on the surface, 0 on the held locks
+    chol_solve_to(pd.LA[:k, :k], pd.rhs[:k], pd.lam[:k])
+    for r in range(k):
+        for c in range(n):
+            v[c] -= pd.MinvJ[r, c] * pd.lam[r]
+    contact_event(contact, 1, t, pd.lam[0])
+    if e == 0.0:
+        contact.on[0] = 1
     return True

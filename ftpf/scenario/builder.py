@@ -399,9 +399,11 @@ def build(scenario: Scenario) -> Built:
         if isinstance(value, tuple) and len(value) != robot.nv:
             raise ScenarioError(f"simulation.{name} has {len(value)} values, the robot has nv = {robot.nv} joints",
                                 where="scenario [simulation]", hint="give a scalar or one value per joint")
+    env = scenario.environment
     sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * sim.substeps), integrator=sim.integrator,
-                                 baumgarte_alpha=scenario.environment.baumgarte_alpha,
-                                 baumgarte_beta=scenario.environment.baumgarte_beta,
+                                 baumgarte_alpha=env.baumgarte_alpha, baumgarte_beta=env.baumgarte_beta,
+                                 contact=env.contact, compliance=env.compliance, stiffness=env.stiffness,
+                                 damping=env.damping, dissipation=env.dissipation, restitution=env.restitution,
                                  gravity=None,  # already in robot.model
                                  effort_limit=tuple(effort_limit(robot.model)) if sim.effort_limits == "saturate"
                                  else (), viscous_friction=sim.viscous_friction,

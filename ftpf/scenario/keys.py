@@ -98,6 +98,8 @@ def _range(f: dataclasses.Field) -> str:
         parts.append(f"> {meta['gt']:g}")
     if meta.get("ge") is not None:
         parts.append(f">= {meta['ge']:g}")
+    if meta.get("le") is not None:
+        parts.append(f"<= {meta['le']:g}")
     text = ", ".join(parts)
     if meta.get("vector"):
         text = (text + " " if text else "") + "(a scalar or one per joint)"

@@ -27,6 +27,7 @@ from ..controllers import ADPParams
 from ..params import (Checked, check_value, choice, coerce, is_internal, joint, names, nonnegative, numbers,
                       positive, setting, vector3)
 from ..regressor import RegressorParams
+from ..contact import COMPLIANCES, CONTACTS
 from ..simulator import INTEGRATORS, SimulatorParams
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpec", "BaselineParams", "ControllerSpec",
@@ -83,6 +84,16 @@ class EnvironmentSpec(Checked):
     baumgarte_alpha: float = nonnegative(SimulatorParams.baumgarte_alpha)  # 1/s, the plant's constraint
                              # stabilisation (ftpf.simulator.SimulatorParams, whose defaults these are)
     baumgarte_beta: float = nonnegative(SimulatorParams.baumgarte_beta)  # 1/s
+    contact: str = choice(SimulatorParams.contact, CONTACTS)  # bilateral (the paper's rigid Phi = 0) |
+                             # unilateral (rigid, pushes only: separation, impacts) | compliant (a force
+                             # from the penetration Phi > 0); ftpf.contact, docs/contact.md
+    compliance: str = choice(SimulatorParams.compliance, COMPLIANCES)  # compliant: linear (k delta + d
+                             # delta_dot) | hunt_crossley (k delta (1 + c delta_dot))
+    stiffness: float = positive(SimulatorParams.stiffness)  # N/m, the compliant surface's k
+    damping: float = nonnegative(SimulatorParams.damping)  # N·s/m, the linear law's d
+    dissipation: float = nonnegative(SimulatorParams.dissipation)  # s/m, the Hunt-Crossley law's c
+    restitution: float = setting(SimulatorParams.restitution, ge=0.0, le=1.0)  # unilateral impacts:
+                             # J v+ = -e J v- (0: plastic, the tool stays on the surface; 1: elastic)
 
 
 @dataclass(frozen=True)
