@@ -1,0 +1,182 @@
+"""The plant's contact models (ftpf.contact): a unilateral contact separates at the instant its
+multiplier turns tensile and lands by Newton's restitution law with the energy that law
+leaves; a compliant contact rests at the penetration f / k; both backends run each model
+alike; the bilateral default is the paper's plant (its pins are test_reproduction's)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import ftpf
+from ftpf.contact import BOUNCE_VELOCITY, compliant_force, contact_law
+from ftpf.dynamics import kinetic_energy, mass_matrix
+from ftpf.errors import ConstraintError, ScenarioError
+from ftpf.scenario import with_overrides
+
+from .test_compiled import _assert_same, _both
+
+ROBOTS = ["paper-b", "planar-3-wall"]  # a joint-space Phi on 2 joints, a plane on 3
+
+
+def _plant(name, dt=1e-4, **contact):
+    """The scenario's robot and environment in a Simulator with the contact model ``contact``."""
+    built = ftpf.scenario.build(ftpf.load_scenario(name))
+    params = dataclasses.replace(built.sim_params, dt=dt, **contact)
+    return built, ftpf.Simulator(built.robot, constraint=built.constraint, params=params)
+
+
+def _terms(sim, q):
+    """(J (nv,), G (nv,)) at q: the environment's gradient and the gravity torque."""
+    data = sim.model.createData()
+    J = sim.constraint.calc(sim.robot.create_data(), q, np.zeros(sim.nv)).J[0].copy()
+    return J, pin.computeGeneralizedGravity(sim.model, data, q).copy()
+
+
+def test_the_compliant_laws():
+    linear = contact_law("compliant", "linear", stiffness=1e4, damping=50.0)
+    hc = contact_law("compliant", "hunt_crossley", stiffness=1e4, dissipation=2.0)
+    assert compliant_force(linear, 1e-3, 0.1) == pytest.approx(1e4 * 1e-3 + 50.0 * 0.1)
+    assert compliant_force(hc, 1e-3, 0.1) == pytest.approx(1e4 * 1e-3 * (1 + 2.0 * 0.1))
+    assert compliant_force(linear, -1e-3, -5.0) == 0.0  # no penetration, no force
+    assert compliant_force(linear, 1e-3, -1.0) == 0.0   # leaving fast: the spring-damper would pull
+    assert compliant_force(hc, 1e-6, 0.3) == pytest.approx(1e4 * 1e-6 * 1.6)  # starts at 0 on impact
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_a_pressed_tool_separates_at_the_tensile_instant(name):
+    """Held at rest by u = G + J^T f(t) with f falling through 0 at t* = 0.1 s: while in
+    contact the arm stays at rest and the surface measures f_c = f; the contact separates at
+    the first plant step that starts with f < 0, and the tool then leaves the surface."""
+    built, sim = _plant(name, contact="unilateral")
+    q0 = built.q0
+    sim.reset(q0, np.zeros(sim.nv))
+    J, G = _terms(sim, q0)
+    f0, rate, h = 5.0, 50.0, sim.params.dt
+    separated_at = None
+    for _ in range(1500):
+        t = sim.t
+        f = f0 - rate * t
+        rec = sim.step(G + J * f)
+        if sim.contact_events and separated_at is None:
+            separated_at = sim.contact_events[0][0]
+        if separated_at is None:
+            assert rec.f_c[0] == pytest.approx(f, abs=1e-9)
+            assert np.max(np.abs(rec.q - q0)) < 1e-9
+    assert [e[1] for e in sim.contact_events] == ["separation"]
+    t_star = f0 / rate
+    assert t_star < separated_at <= t_star + h + 1e-12
+    assert rec.f_c[0] == 0.0 and rec.phi[0] < -1e-6  # in flight, away from the surface
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("e", [0.0, 0.5, 1.0])
+def test_a_tool_lands_with_the_chosen_restitution(name, e):
+    """Pulled off the surface, then pushed back: at the impact J v+ = -e J v- (v-: the free
+    flight's velocity over the same step), the kinetic energy drops by exactly
+    (1 - e^2) (J v-)^2 / (2 J M^-1 J^T), the logged impulse is (1 + e) J v- / J M^-1 J^T, and a
+    plastic impact ends in contact."""
+    built, sim = _plant(name, contact="unilateral", restitution=e)
+    free = ftpf.Simulator(built.robot, params=dataclasses.replace(sim.params, contact="bilateral"))
+    q0 = built.q0
+    sim.reset(q0, np.zeros(sim.nv))
+    J0, G = _terms(sim, q0)
+    data = sim.model.createData()
+    impact = None
+    for i in range(4000):
+        u = G + J0 * (-5.0 if i < 300 else 5.0)
+        if sim.contact_events and sim.contact_events[-1][1] == "separation":  # in flight: the free twin
+            free.reset(sim.q, sim.v, t=sim.t)
+            free.step(u)
+        n_events = len(sim.contact_events)
+        sim.step(u)
+        if len(sim.contact_events) > n_events and sim.contact_events[-1][1] == "impact":
+            impact = sim.contact_events[-1]
+            break
+    assert impact is not None, "the tool never came back"
+    np.testing.assert_array_equal(sim.q, free.q)  # the impact changes the velocity only
+    v_minus, v_plus = free.v, sim.v
+    J, _ = _terms(sim, sim.q)
+    M = mass_matrix(sim.model, data, sim.q)
+    JMJ = float(J @ np.linalg.solve(M, J))
+    approach = float(J @ v_minus)
+    assert approach > BOUNCE_VELOCITY  # the law's restitution applies (m/s, 0.08-0.2 here)
+    assert float(J @ v_plus) == pytest.approx(-e * approach, abs=1e-12)
+    lost = kinetic_energy(sim.model, data, sim.q, v_minus) - kinetic_energy(sim.model, data, sim.q, v_plus)
+    assert lost == pytest.approx((1 - e * e) * approach**2 / (2 * JMJ), rel=1e-9, abs=1e-15)
+    assert impact[2] == pytest.approx((1 + e) * approach / JMJ, rel=1e-9)
+    rec = sim.step(G + J0 * 5.0)
+    if e == 0.0:
+        assert rec.f_c[0] > 0.0  # landed: in contact, pressed
+    else:
+        assert rec.f_c[0] == 0.0 and float(J @ sim.v) < 0.0  # bounced: flying off
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("law,k", [("linear", 1e4), ("hunt_crossley", 1e5)])
+def test_a_compliant_surface_rests_at_the_penetration_f_over_k(name, law, k):
+    """Pressed with u = G + J^T f - K_d v until at rest: f_c = f and Phi = f / k (at rest the
+    damping does not act, and J^T (f - f_c) = 0 with J of full row rank)."""
+    built, sim = _plant(name, dt=5e-4, contact="compliant", compliance=law, stiffness=k, damping=40.0,
+                        dissipation=1.0)
+    sim.reset(built.q0, np.zeros(sim.nv))
+    f = 8.0
+    for _ in range(8000):  # 4 s
+        J, G = _terms(sim, sim.q)
+        rec = sim.step(G + J * f - 2.0 * sim.v)
+    assert np.max(np.abs(sim.v)) < 1e-6
+    assert rec.f_c[0] == pytest.approx(f, rel=1e-6)
+    assert rec.phi[0] == pytest.approx(f / k, rel=1e-6)
+    assert sim.contact_events == []  # pressed from the start: never separated
+
+
+CONTACTS = [
+    {"environment.contact": "unilateral"},
+    {"environment.contact": "unilateral", "environment.restitution": 0.5},
+    {"environment.contact": "compliant", "environment.stiffness": 1e4, "environment.damping": 30.0},
+    {"environment.contact": "compliant", "environment.compliance": "hunt_crossley", "environment.stiffness": 1e5},
+]
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("over", CONTACTS, ids=["plastic", "restitution", "linear", "hunt-crossley"])
+def test_both_backends_run_each_contact_model_alike(name, over):
+    scenario = ftpf.load_scenario(name, {"simulation.duration": 0.4, **over})
+    python, compiled = _both(scenario)
+    _assert_same(python, compiled)
+    a, b = python.contact, compiled.contact
+    assert a["model"] == b["model"] == over["environment.contact"]
+    assert (a["separations"], a["impacts"]) == (b["separations"], b["impacts"])
+    assert [e[:2] for e in a["events"]] == [e[:2] for e in b["events"]]
+    np.testing.assert_allclose([e[2] for e in a["events"]], [e[2] for e in b["events"]], rtol=1e-8, atol=1e-12)
+    assert a["impulse"] == pytest.approx(b["impulse"], rel=1e-8, abs=1e-12)
+    assert np.all(compiled.f_c >= 0.0)  # the surface never pulls
+    rigid = ftpf.simulate(with_overrides(scenario, {"environment.contact": "bilateral"}))
+    assert not np.allclose(rigid.f_c, compiled.f_c, rtol=0, atol=1e-6)  # the model acts
+    assert rigid.contact == {} and "contact:" not in rigid.message
+
+
+def test_the_contact_summary_is_said_and_saved(tmp_path):
+    result = ftpf.simulate(ftpf.load_scenario("paper-b", {"simulation.duration": 0.3,
+                                                          "environment.contact": "unilateral"}))
+    c = result.contact
+    assert c["separations"] >= 1 and c["impacts"] >= 1  # the ADP start pulls on the wall, then lands
+    assert f"unilateral contact: {c['separations']} separation" in result.message
+    assert c["impulse"] == pytest.approx(sum(e[2] for e in c["events"]))
+    again = ftpf.Result.load(result.save(tmp_path / "run.npz"))
+    assert again.contact == c
+
+
+def test_bad_contact_settings_name_their_key():
+    with pytest.raises(ScenarioError, match=r"environment.restitution = 1.5 is out of range: it must be >= 0, <= 1"):
+        ftpf.load_scenario("paper-b", {"environment.restitution": 1.5})
+    with pytest.raises(ScenarioError, match=r"environment.contact = 'elastic' is not one of"):
+        ftpf.load_scenario("paper-b", {"environment.contact": "elastic"})
+    with pytest.raises(ScenarioError, match=r"environment.stiffness = 0.0 is out of range: it must be > 0"):
+        ftpf.load_scenario("paper-b", {"environment.stiffness": 0.0})
+    robot = ftpf.load_assembly("paper_a")
+    with pytest.raises(ConstraintError, match="unilateral contact model needs a scalar environment"):
+        ftpf.Simulator(robot, params=ftpf.SimulatorParams(contact="unilateral"))
