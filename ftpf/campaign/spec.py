@@ -17,6 +17,9 @@ Special axis keys besides the scenario's dotted keys:
 * ``controller``: tables of ``[controller]`` keys set together, e.g.
   ``[{kind = "adp", mode = "ftc"}, {kind = "baseline"}]`` (one axis over controllers, without
   the baseline repeated for every ADP mode);
+* ``environment``: tables of ``[environment]`` keys set together, e.g. the contact models
+  ``[{contact = "unilateral"}, {contact = "compliant", stiffness = 1e4}]`` (no stiffness
+  repeated for the rigid models);
 * the seeds (top-level ``seeds``) set ``simulation.seed``, which draws the measurement noise,
   the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.noise`).
 
@@ -52,7 +55,8 @@ SAMPLING = ("factorial", "random")
 #: the post columns are empty.
 METRIC_COLUMNS = ("joint_rms_pre", "joint_max_pre", "joint_rms_post", "joint_max_post",
                   "force_rms_pre", "force_max_pre", "force_rms_post", "force_max_post",
-                  "fault_rms_error", "fault_lock_time", "peak_torque", "max_abs_phi", "sim_time")
+                  "fault_rms_error", "fault_lock_time", "peak_torque", "max_abs_phi", "sim_time",
+                  "separations", "impacts", "no_push_time")
 
 #: The unit of each metric column (``ftpf.metrics``): joint errors in rad, contact-force errors
 #: in N (the constraint multiplier's units: N for a normalised Phi), the fault estimate and
@@ -60,7 +64,11 @@ METRIC_COLUMNS = ("joint_rms_pre", "joint_max_pre", "joint_rms_post", "joint_max
 METRIC_UNITS = {"joint_rms_pre": "rad", "joint_max_pre": "rad", "joint_rms_post": "rad", "joint_max_post": "rad",
                 "force_rms_pre": "N", "force_max_pre": "N", "force_rms_post": "N", "force_max_post": "N",
                 "fault_rms_error": "N·m", "fault_lock_time": "s", "peak_torque": "N·m", "max_abs_phi": "m",
-                "sim_time": "s"}
+                "sim_time": "s", "separations": "", "impacts": "", "no_push_time": "s"}
+
+
+#: the axes whose values are tables of a scenario section's keys, set together (and an example)
+TABLE_AXES = {"controller": '{kind = "adp", mode = "ftc"}', "environment": '{contact = "compliant", stiffness = 1e4}'}
 
 
 def _fail(what: str, where: str, hint: str):
@@ -319,12 +327,13 @@ def scenario_of(run: Run, source: str = ""):
             raise CampaignError(f"faults = {value!r}: a fault table or a list of fault tables",
                                 where="campaign axis 'faults'", hint='e.g. {kind = "step", value = 2.0}')
         plain["faults"] = faults
-    if "controller" in plain:
-        value = plain.pop("controller")
-        if not isinstance(value, dict):
-            raise CampaignError(f"controller = {value!r}: a table of [controller] keys", where="campaign axis 'controller'",
-                                hint='e.g. {kind = "adp", mode = "ftc"}')
-        plain.update({f"controller.{k}": v for k, v in value.items()})
+    for section, example in TABLE_AXES.items():
+        if section in plain:
+            value = plain.pop(section)
+            if not isinstance(value, dict):
+                raise CampaignError(f"{section} = {value!r}: a table of [{section}] keys",
+                                    where=f"campaign axis '{section}'", hint=f"e.g. {example}")
+            plain.update({f"{section}.{k}": v for k, v in value.items()})
     scenario = with_overrides(scenario, plain) if plain else scenario
     if fault_fields:
         data = scenario_to_dict(scenario)

@@ -47,6 +47,11 @@ def _max(values) -> float:
     return float(np.max(arr)) if arr.size and not np.all(np.isnan(arr)) else math.nan
 
 
+def _period(result) -> float:
+    """The logged samples' period, s (0 with fewer than two)."""
+    return float(result.t[1] - result.t[0]) if len(result) > 1 else 0.0
+
+
 def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
     from ..metrics import fault_estimate_error, summary
 
@@ -72,6 +77,10 @@ def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
                               else max(float(v) for v in locks))
     row["peak_torque"] = _max(s["peak_torque"])
     row["max_abs_phi"] = float(s["max_abs_phi"])
+    row["separations"] = int(result.contact.get("separations", 0))
+    row["impacts"] = int(result.contact.get("impacts", 0))
+    after = result.t >= settle  # the time the tool does not push on the surface (f_c <= 0) after settling
+    row["no_push_time"] = float(np.count_nonzero(np.any(result.f_c[after] <= 0.0, axis=1))) * _period(result)
     row["sim_time"] = float(s["duration"])
     return row
 
