@@ -155,7 +155,7 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
     wall = time.perf_counter() - t_wall
     if sim.notes:
         message += "; " + "; ".join(sim.notes)
-    contact, note = contact_summary(sim.params.contact, sim.contact_events)
+    contact, note = contact_summary(sim.params.contact, sim.params.joint_stops, sim.contact_events)
     if note:
         message += "; " + note
     arrays = {name: arr[:grid.log_row(i - 1) + 1 if i else 0] for name, arr in log_.items()}

@@ -34,7 +34,7 @@ from .compiled.linalg import chol_solve_to, cholesky_to, dot, mtv_to, mv_to
 from .errors import ConstraintError
 
 __all__ = ["ConstraintValue", "Constraint", "JointSpaceConstraint", "paper_constraint_a",
-           "paper_constraint_b", "Plane", "Sphere", "Cylinder", "ConstraintStack", "JointLock",
+           "paper_constraint_b", "Plane", "Sphere", "Cylinder", "ConstraintStack", "JointLock", "JointStop",
            "ConstraintKind", "ConstraintModel", "joint_space_row", "surface_row", "constraint_inertia",
            "project_tangent"]
 
@@ -419,6 +419,21 @@ class JointLock(Constraint):
 
     def calc(self, data, q, v) -> ConstraintValue:
         return ConstraintValue(np.array([q[self.iq] - self.position]), self._J.copy(), np.zeros(1))
+
+
+class JointStop(JointLock):
+    """Phi = side (q_j - limit): joint j resting on its upper (side = +1) or lower (side = -1)
+    position limit, the stop's side where Phi > 0 (the sign convention of the environment:
+    the joint pushes on the stop with f = -lambda >= 0; ftpf.contact)."""
+
+    def __init__(self, robot, joint: int, limit: float, side: int):
+        super().__init__(robot, joint, limit)
+        self.side = 1.0 if side > 0 else -1.0
+        self.name = f"stop[{joint}{'+' if side > 0 else '-'}]"
+        self._J[0, joint] = self.side
+
+    def calc(self, data, q, v) -> ConstraintValue:
+        return ConstraintValue(np.array([self.side * (q[self.iq] - self.position)]), self._J.copy(), np.zeros(1))
 
 
 class ConstraintStack(Constraint):

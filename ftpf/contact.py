@@ -17,7 +17,9 @@ generalized force of the surface on the robot is -J_Phi^T f_c. Three models
     a plant step that ends with Phi >= 0 while approaching (J v > 0) is an impact: the
     velocity jumps by v+ = v- - M^-1 J^T Lambda, with Lambda from J M^-1 J^T Lambda = J v-
     scaled so that J v+ = -e J v- (Newton's restitution e, ``environment.restitution``; 0 is
-    plastic) while the other active rows (joint locks) keep J v+ = 0. Lambda_0 > 0 is the
+    plastic) while the other active rows (joint locks) keep J v+ = 0. An impact slower than
+    :data:`BOUNCE_VELOCITY`, or of a row already penetrated at the step's start, is plastic
+    (:func:`restitution_at`). Lambda_0 > 0 is the
     impulse (N·s for a normalised Phi) the robot exerts on the surface, logged with its time.
     A plastic impact, or one slower than :data:`BOUNCE_VELOCITY`, ends in contact; a bounce
     flies on. The kinetic energy an impact takes is (1 - e^2) (J v-)^2 / (2 J M^-1 J^T)
@@ -36,6 +38,13 @@ generalized force of the surface on the robot is -J_Phi^T f_c. Three models
     surface: a model mismatch on purpose.
 
 For a joint-space Phi (the paper's Phi_A, Phi_B) "N/m" reads N per unit of Phi.
+
+**Joint stops** (``simulation.joint_stops``): each 1-DoF joint's position limits of the model
+(URDF ``lower``/``upper``; beyond 1e10 rad, as a continuous joint's, none) are hard stops with
+the unilateral law: Phi = q_j - upper (or lower - q_j) <= 0, a stop row while the joint rests
+on it and pushes (its multiplier compressive), released when it would pull, an impact with
+``simulation.stop_restitution`` when the joint reaches it moving outwards. Impacts of the
+surface and of stops in the same plant step are one velocity jump over all the rows.
 """
 
 from __future__ import annotations
@@ -43,10 +52,12 @@ from __future__ import annotations
 from enum import IntEnum
 from typing import NamedTuple
 
+import numpy as np
+
 from .compiled.jit import inline_kernel
 
 __all__ = ["ContactKind", "ContactLaw", "CONTACTS", "COMPLIANCES", "BOUNCE_VELOCITY", "EVENT_KINDS",
-           "MAX_EVENTS", "contact_law", "compliant_force", "restitution_at", "contact_summary"]
+           "MAX_EVENTS", "contact_law", "compliant_force", "restitution_at", "contact_summary", "joint_stop_limits"]
 
 
 class ContactKind(IntEnum):
@@ -57,13 +68,17 @@ class ContactKind(IntEnum):
 
 CONTACTS = ("bilateral", "unilateral", "compliant")
 COMPLIANCES = ("linear", "hunt_crossley")
-#: m/s (unit of Phi per s): an impact approaching slower than this is plastic, so that a
-#: bouncing tool comes to rest in finitely many impacts
-BOUNCE_VELOCITY = 1e-3
+#: m/s (unit of Phi per s, rad/s for a joint stop): an impact approaching slower than this is
+#: plastic, so that a bouncing tool comes to rest in finitely many impacts (a discrete plant
+#: cannot resolve bounces slower than what the push adds in a step, |a_n| h: 0.05 m/s covers
+#: 50 m/s^2 at a 1 kHz plant; PhysX's bounce threshold is 0.2 m/s)
+BOUNCE_VELOCITY = 0.05
 
 
-#: what can happen to a contact (the compiled plant logs the index)
-EVENT_KINDS = ("separation", "impact", "contact")
+#: what can happen to a contact (the compiled plant logs the index): the surface's separation,
+#: impact, compliant touch-down; a joint stop's impact, release, and a stop the active rows
+#: already hold (it adds no row; logged once per joint)
+EVENT_KINDS = ("separation", "impact", "contact", "stop", "release", "blocked")
 #: the most events a result lists (all are counted)
 MAX_EVENTS = 64
 
@@ -99,31 +114,75 @@ def compliant_force(law, delta, delta_dot):
 
 
 @inline_kernel
-def restitution_at(law, approach):
-    """The restitution of an impact approaching at J v = ``approach`` > 0: the law's, or 0
-    below :data:`BOUNCE_VELOCITY`."""
-    return law.restitution if approach > BOUNCE_VELOCITY else 0.0
+def restitution_at(e, approach, phi_before):
+    """The restitution of an impact approaching at J v = ``approach`` > 0 of a row whose Phi
+    was ``phi_before`` at the start of the plant step: ``e``; 0 below :data:`BOUNCE_VELOCITY`
+    or when the row was already penetrated at the step's start (phi_before >= 0: a re-impact
+    of a row chattering under a push, whose bounces a discrete plant cannot resolve; plastic,
+    so the row is held and its Baumgarte term undoes the penetration)."""
+    return e if (approach > BOUNCE_VELOCITY and phi_before < 0.0) else 0.0
 
 
-def contact_summary(model: str, events, counts=None) -> tuple[dict, str]:
-    """What a run's contact did, for ``Result.contact`` and a sentence for its message: the
-    model, the numbers of separations and impacts, the total impulse (N·s) and the first
-    :data:`MAX_EVENTS` events ``[t, kind, impulse]`` (``events`` in time order; ``counts``:
-    (separations, impacts, total impulse) when ``events`` holds only the first ones). Empty
-    for the bilateral contact."""
-    if model == "bilateral":
+def joint_stop_limits(robot, on: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lower, upper, iq), each (nv,): the position limits (rad or m) of each 1-DoF joint
+    (nq = nv) of the robot's model, -inf / +inf where there is none (beyond 1e10, a joint of
+    several coordinates, or every joint unless ``on``), and the joint's q index (-1 for a
+    joint of several coordinates)."""
+    from .validity import UNBOUNDED
+
+    model = robot.model
+    lower, upper = np.full(robot.nv, -np.inf), np.full(robot.nv, np.inf)
+    iq = np.full(robot.nv, -1, dtype=np.int64)
+    for jm in model.joints[1:]:
+        if jm.nq != jm.nv:
+            continue
+        for c in range(jm.nv):
+            i = jm.idx_q + c
+            iq[jm.idx_v + c] = i
+            lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+            if on and np.isfinite(lo) and abs(lo) < UNBOUNDED:
+                lower[jm.idx_v + c] = lo
+            if on and np.isfinite(hi) and abs(hi) < UNBOUNDED:
+                upper[jm.idx_v + c] = hi
+    return lower, upper, iq
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'s' * (n != 1)}"
+
+
+def contact_summary(model: str, stops: bool, events, counts=None) -> tuple[dict, str]:
+    """What a run's contact and joint stops did, for ``Result.contact`` and a sentence for its
+    message: the model, the numbers of separations, impacts and stop impacts, the surface's
+    total impulse (N·s) and the first :data:`MAX_EVENTS` events ``[t, kind, impulse, joint]``
+    (joint -1 for the surface; ``events`` in time order, ``counts``: (separations, impacts,
+    stop impacts, total impulse) when ``events`` holds only the first ones). Empty for the
+    bilateral contact without stops."""
+    if model == "bilateral" and not stops:
         return {}, ""
-    events = [[float(t), str(kind), float(p)] for t, kind, p in events]
+    events = [[float(t), str(kind), float(p), int(j)] for t, kind, p, j in events]
     if counts is None:
         counts = (sum(e[1] == "separation" for e in events), sum(e[1] == "impact" for e in events),
-                  sum(e[2] for e in events))
-    separations, impacts, impulse = int(counts[0]), int(counts[1]), float(counts[2])
+                  sum(e[1] == "stop" for e in events), sum(e[2] for e in events if e[1] == "impact"))
+    separations, impacts, stop_impacts, impulse = int(counts[0]), int(counts[1]), int(counts[2]), float(counts[3])
     summary = {"model": model, "separations": separations, "impacts": impacts, "impulse": impulse,
-               "events": events[:MAX_EVENTS]}
-    first = next((e[0] for e in events if e[1] == "separation"), None)
-    note = f"{model} contact: {separations} separation{'s' * (separations != 1)}"
-    if first is not None:
-        note += f" (the first at t = {first:.4g} s)"
-    if model == "unilateral":
-        note += f", {impacts} impact{'s' * (impacts != 1)} ({impulse:.3g} N·s in all)"
-    return summary, note
+               "stop_impacts": stop_impacts, "events": events[:MAX_EVENTS]}
+    notes = []
+    if model != "bilateral":
+        first = next((e[0] for e in events if e[1] == "separation"), None)
+        note = f"{model} contact: {_plural(separations, 'separation')}"
+        if first is not None:
+            note += f" (the first at t = {first:.4g} s)"
+        if model == "unilateral":
+            note += f", {_plural(impacts, 'impact')} ({impulse:.3g} N·s in all)"
+        notes.append(note)
+    if stops:
+        first = next((e for e in events if e[1] == "stop"), None)
+        note = f"joint stops: {_plural(stop_impacts, 'impact')}"
+        if first is not None:
+            note += f" (the first of joint {first[3]} at t = {first[0]:.4g} s)"
+        blocked = sorted({e[3] for e in events if e[1] == "blocked"})
+        if blocked:
+            note += f"; the stops of joints {blocked} added no row (the active constraints hold them)"
+        notes.append(note)
+    return summary, "; ".join(notes)

@@ -35,8 +35,9 @@ import numpy as np
 import pinocchio as pin
 
 from .arrays import as_vector
-from .constraints import Constraint, ConstraintStack, ConstraintValue, JointLock
-from .contact import COMPLIANCES, CONTACTS, ContactKind, compliant_force, contact_law, restitution_at
+from .constraints import Constraint, ConstraintStack, ConstraintValue, JointLock, JointStop
+from .contact import (COMPLIANCES, CONTACTS, ContactKind, compliant_force, contact_law, joint_stop_limits,
+                      restitution_at)
 from .dynamics import mass_matrix
 from .errors import ConstraintError, SimulationError
 from .friction import friction_table, friction_torque
@@ -81,6 +82,9 @@ class SimulatorParams:
         ``restitution`` in [0, 1]) or ``"compliant"`` (``compliance`` ``"linear"``: k delta +
         d delta_dot with ``stiffness`` k N/m and ``damping`` d N·s/m; ``"hunt_crossley"``: k
         delta (1 + c delta_dot) with ``dissipation`` c s/m).
+    joint_stops : bool
+        The model's position limits as hard stops (the unilateral law, impacts with
+        ``stop_restitution``; :mod:`ftpf.contact`).
     """
 
     dt: float = 1e-3
@@ -99,6 +103,8 @@ class SimulatorParams:
     damping: float = 100.0
     dissipation: float = 1.0
     restitution: float = 0.0
+    joint_stops: bool = False
+    stop_restitution: float = 0.0
 
     def __post_init__(self):
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -125,7 +131,8 @@ class SimulatorParams:
                 raise SimulationError(f"unknown {name} '{getattr(self, name)}'", where="SimulatorParams",
                                       hint=f"use one of {allowed}")
         for name, lo, hi, unit in (("stiffness", 0.0, np.inf, "N/m"), ("damping", 0.0, np.inf, "N·s/m"),
-                                   ("dissipation", 0.0, np.inf, "s/m"), ("restitution", 0.0, 1.0, "")):
+                                   ("dissipation", 0.0, np.inf, "s/m"), ("restitution", 0.0, 1.0, ""),
+                                   ("stop_restitution", 0.0, 1.0, "")):
             val = getattr(self, name)
             if not (np.isfinite(val) and lo <= val <= hi and (name != "stiffness" or val > 0)):
                 raise SimulationError(f"{name} = {val} {unit} is out of range", where="SimulatorParams",
@@ -244,9 +251,15 @@ class Simulator:
             raise ConstraintError(f"the {p.contact} contact model needs a scalar environment (one row of Phi)",
                                   where="Simulator", hint="contact = 'bilateral' for free motion or several rows")
         self._in_contact = True
-        #: what happened to the contact, in time order: (t, kind, impulse) with kind "separation",
-        #: "impact" (impulse: what the robot exerted, N·s) or "contact" (a compliant touch-down)
-        self.contact_events: list[tuple[float, str, float]] = []
+        #: the joint stops' limits (nv,) each, -inf / +inf where none (all without joint_stops)
+        #: and each joint's q index (-1: a joint of several coordinates)
+        self.stop_limits = joint_stop_limits(robot, p.joint_stops)
+        self._stops: dict[int, JointStop] = {}
+        self._blocked_stops: set[int] = set()
+        #: what happened to the contact and the stops, in time order: (t, kind, impulse, joint)
+        #: with kind one of ftpf.contact.EVENT_KINDS (impulse: what the robot exerted, N·s or
+        #: N·m·s; joint -1 for the surface)
+        self.contact_events: list[tuple[float, str, float, int]] = []
         self._locks: dict[int, JointLock] = {}
         #: joints whose lock is active but adds no row (see the module docstring)
         self.redundant_locks: set[int] = set()
@@ -274,7 +287,15 @@ class Simulator:
         self.notes = []
         self._in_contact = True
         self.contact_events = []
+        self._stops.clear()
+        self._blocked_stops = set()
         self._set_active()
+        lower, upper, iq = self.stop_limits
+        for j in np.flatnonzero(np.isfinite(lower) | np.isfinite(upper)):
+            if not lower[j] - INITIAL_PHI_TOL <= self.q[iq[j]] <= upper[j] + INITIAL_PHI_TOL:
+                raise SimulationError(f"joint {j} starts at q = {self.q[iq[j]]:.6g}, outside its stops "
+                                      f"[{lower[j]:.6g}, {upper[j]:.6g}]", where="Simulator.reset",
+                                      hint="start within the joint limits, or set simulation.joint_stops = false")
         if self.constraint is not None:
             phi = self.constraint.phi(self.data, self.q)
             if np.max(np.abs(phi)) > INITIAL_PHI_TOL:
@@ -284,7 +305,7 @@ class Simulator:
                                       hint="start on the surface (solve Phi(q0) = 0 first)")
         self._update_locks()
         u = np.zeros(self.nv) if u is None else as_vector(u, self.nv, "u", where="Simulator.reset")
-        return self._record(self._separate_if_tensile(self._evaluate(self.t, self.q, self.v, u), u), u)
+        return self._record(self._release_tensile(self._evaluate(self.t, self.q, self.v, u), u), u)
 
     # ------------------------------------------------------------------ dynamics
     def saturate(self, u: np.ndarray) -> np.ndarray:
@@ -379,7 +400,7 @@ class Simulator:
 
     def _set_active(self) -> None:
         parts = ([self.constraint] if self.constraint is not None and self._env_in_kkt() else []) + \
-            [self._locks[j] for j in sorted(self._locks)]
+            [self._locks[j] for j in sorted(self._locks)] + [self._stops[j] for j in sorted(self._stops)]
         self._active = ConstraintStack(parts) if len(parts) > 1 else (parts[0] if parts else None)
 
     def _project_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -390,46 +411,91 @@ class Simulator:
         return v - MinvJt @ np.linalg.solve(J @ MinvJt, J @ v)
 
     # ------------------------------------------------------------------ contact
-    def _separate_if_tensile(self, ev: _Eval, u: np.ndarray) -> _Eval:
+    def _release_tensile(self, ev: _Eval, u: np.ndarray) -> _Eval:
         """At the start of a plant step (and at reset), under the held torque u: a unilateral
-        contact whose multiplier is tensile (the surface would pull) separates; the evaluation
-        at the current state, in flight if it did."""
-        if self.contact.kind != ContactKind.UNILATERAL or not self._in_contact or ev.f_c[0] >= 0.0:
+        contact whose multiplier is tensile (the surface would pull) separates, a joint stop
+        whose multiplier is tensile releases its joint; the evaluation at the current state,
+        again if a row went."""
+        released = False
+        if self.contact.kind == ContactKind.UNILATERAL and self._in_contact and ev.f_c[0] < 0.0:
+            self._in_contact = False
+            self.contact_events.append((self.t, "separation", 0.0, -1))
+            released = True
+        if self._stops:
+            first = len(ev.lam) - len(self._stops)  # the stops' rows come last
+            for r, j in enumerate(sorted(self._stops)):
+                if -ev.lam[first + r] < 0.0:
+                    del self._stops[j]
+                    self.contact_events.append((self.t, "release", 0.0, j))
+                    released = True
+        if not released:
             return ev
-        self._in_contact = False
         self._set_active()
-        self.contact_events.append((self.t, "separation", 0.0))
         return self._evaluate(self.t, self.q, self.v, u)
 
-    def _contact_after_step(self) -> None:
-        """At the end of a plant step: an impact of the unilateral contact in flight (Phi >= 0
-        while approaching: the velocity jump of ftpf.contact), the compliant contact's
-        separations and touch-downs."""
+    def _contact_after_step(self, q_before: np.ndarray, phi_before: np.ndarray) -> None:
+        """At the end of a plant step: the impacts (ftpf.contact), of the unilateral surface in
+        flight (Phi >= 0 while approaching) and of the joints reaching a stop while moving
+        outwards, as one velocity jump over those rows and the active ones (a plastic impact's
+        row becomes active); the compliant contact's separations and touch-downs. ``q_before``
+        and ``phi_before`` (the environment's Phi) are the step's start, for the restitution
+        (ftpf.contact.restitution_at)."""
         kind = self.contact.kind
-        if kind == ContactKind.BILATERAL or (kind == ContactKind.UNILATERAL and self._in_contact):
+        rows, gains, hits = [], [], []  # the impacting rows, 1 + e, (kind, joint, the stop)
+        if kind == ContactKind.COMPLIANT or (kind == ContactKind.UNILATERAL and not self._in_contact):
+            env = self.constraint.calc(self.data, self.q, self.v)
+            phi, approach = float(env.phi[0]), float(env.J[0] @ self.v)
+            if kind == ContactKind.COMPLIANT:
+                touching = phi > 0.0
+                if touching != self._in_contact:
+                    self._in_contact = touching
+                    self.contact_events.append((self.t, "contact" if touching else "separation", 0.0, -1))
+            elif phi >= 0.0 and approach > 0.0:
+                rows.append(env.J[0].copy())
+                gains.append(1.0 + restitution_at(self.contact.restitution, approach, float(phi_before[0])))
+                hits.append(("impact", -1, None))
+        lower, upper, iq = self.stop_limits
+        new_stops = []
+        for j in np.flatnonzero(np.isfinite(lower) | np.isfinite(upper)):
+            if j in self._stops or j in self._locks:
+                continue
+            q_j, v_j = self.q[iq[j]], self.v[j]
+            side = 1 if (q_j >= upper[j] and v_j > 0.0) else -1 if (q_j <= lower[j] and v_j < 0.0) else 0
+            if side:
+                new_stops.append((int(j), side))
+        held = self._active.calc(self.data, self.q, self.v).J if self._active is not None else np.zeros((0, self.nv))
+        if new_stops:
+            candidates = [JointStop(self.robot, j, upper[j] if side > 0 else lower[j], side) for j, side in new_stops]
+            J_try = np.vstack(rows + [held] + [c._J for c in candidates])
+            if self._full_rank(J_try)[0]:
+                for stop in candidates:
+                    rows.append(stop._J[0].copy())
+                    before = stop.calc(self.data, q_before, self.v).phi[0]
+                    gains.append(1.0 + restitution_at(self.params.stop_restitution, abs(self.v[stop.joint]), before))
+                    hits.append(("stop", stop.joint, stop))
+            else:  # the active rows already hold these joints: logged once per joint
+                for j, _ in new_stops:
+                    if j not in self._blocked_stops:
+                        self._blocked_stops.add(j)
+                        self.contact_events.append((self.t, "blocked", 0.0, j))
+        if not rows:
             return
-        env = self.constraint.calc(self.data, self.q, self.v)
-        phi, approach = float(env.phi[0]), float(env.J[0] @ self.v)
-        if kind == ContactKind.COMPLIANT:
-            touching = phi > 0.0
-            if touching != self._in_contact:
-                self._in_contact = touching
-                self.contact_events.append((self.t, "contact" if touching else "separation", 0.0))
-            return
-        if phi < 0.0 or approach <= 0.0:
-            return
-        e = restitution_at(self.contact, approach)
-        J = np.vstack([env.J[:1]] + [self._locks[j].calc(self.data, self.q, self.v).J for j in sorted(self._locks)])
+        impacting = len(rows) - sum(h[0] == "stop" for h in hits)  # the surface's row first, then held, then stops
+        J = np.vstack(rows[:impacting] + [held] + rows[impacting:])
+        gain = np.concatenate([gains[:impacting], np.ones(len(held)), gains[impacting:]])
         M = mass_matrix(self.model, self.data, self.q)
         MinvJt = np.linalg.solve(M, J.T)
-        rhs = J @ self.v
-        rhs[0] *= 1.0 + e  # J v+ = -e J v- on the surface, 0 on the held locks
-        impulse = np.linalg.solve(J @ MinvJt, rhs)
+        impulse = np.linalg.solve(J @ MinvJt, gain * (J @ self.v))  # J v+ = -e J v- on the impacting rows, 0 held
         self.v = self.v - MinvJt @ impulse
-        self.contact_events.append((self.t, "impact", float(impulse[0])))
-        if e == 0.0:
-            self._in_contact = True
-            self._set_active()
+        where = list(range(impacting)) + list(range(impacting + len(held), len(J)))
+        for r, (what, joint, stop), g in zip(where, hits, gains):
+            self.contact_events.append((self.t, what, float(impulse[r]), joint))
+            if g == 1.0:  # plastic: the row becomes active
+                if stop is None:
+                    self._in_contact = True
+                else:
+                    self._stops[joint] = stop
+        self._set_active()
 
     # ------------------------------------------------------------------ stepping
     def step(self, u, dt: float | None = None) -> StepRecord:
@@ -453,7 +519,7 @@ class Simulator:
     def _step(self, u: np.ndarray, h: float) -> StepRecord:
         self._update_locks()
         model, t, q, v = self.model, self.t, self.q, self.v
-        e1 = self._separate_if_tensile(self._evaluate(t, q, v, u), u)
+        e1 = self._release_tensile(self._evaluate(t, q, v, u), u)
         if self.params.integrator == "euler":
             v_new = v + h * e1.a
             q_new = pin.integrate(model, q, h * v_new)
@@ -469,7 +535,7 @@ class Simulator:
         if not np.isfinite(q_new.sum() + v_new.sum()):
             raise nonfinite_state_error(t + h)
         self.t, self.q, self.v = t + h, q_new, v_new
-        self._contact_after_step()
+        self._contact_after_step(q, e1.phi)
         return self._record(self._evaluate(self.t, self.q, self.v, u), u)  # v after an impact
 
     def _record(self, ev: _Eval, u: np.ndarray) -> StepRecord:

@@ -1,11 +1,14 @@
-"""The plant's contact models (ftpf.contact): a unilateral contact separates at the instant its
-multiplier turns tensile and lands by Newton's restitution law with the energy that law
-leaves; a compliant contact rests at the penetration f / k; both backends run each model
-alike; the bilateral default is the paper's plant (its pins are test_reproduction's)."""
+"""The plant's contact models and joint stops (ftpf.contact): a unilateral contact separates
+at the instant its multiplier turns tensile and lands by Newton's restitution law with the
+energy that law leaves; a compliant contact rests at the penetration f / k; a joint stop
+holds its joint within one step of motion, releases it and bounces by the same law; both
+backends run each model alike; the bilateral default is the paper's plant (its pins are
+test_reproduction's)."""
 
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -15,7 +18,7 @@ import ftpf
 from ftpf.contact import BOUNCE_VELOCITY, compliant_force, contact_law
 from ftpf.dynamics import kinetic_energy, mass_matrix
 from ftpf.errors import ConstraintError, ScenarioError
-from ftpf.scenario import with_overrides
+from ftpf.scenario import build, with_overrides
 
 from .test_compiled import _assert_same, _both
 
@@ -24,7 +27,7 @@ ROBOTS = ["paper-b", "planar-3-wall"]  # a joint-space Phi on 2 joints, a plane 
 
 def _plant(name, dt=1e-4, **contact):
     """The scenario's robot and environment in a Simulator with the contact model ``contact``."""
-    built = ftpf.scenario.build(ftpf.load_scenario(name))
+    built = build(ftpf.load_scenario(name))
     params = dataclasses.replace(built.sim_params, dt=dt, **contact)
     return built, ftpf.Simulator(built.robot, constraint=built.constraint, params=params)
 
@@ -180,3 +183,115 @@ def test_bad_contact_settings_name_their_key():
     robot = ftpf.load_assembly("paper_a")
     with pytest.raises(ConstraintError, match="unilateral contact model needs a scalar environment"):
         ftpf.Simulator(robot, params=ftpf.SimulatorParams(contact="unilateral"))
+
+
+# --------------------------------------------------------------------------- joint stops
+def _limited(robot, joint, lower, upper):
+    """``robot`` with joint ``joint``'s position limits set to [lower, upper] (in place)."""
+    iq = robot.model.joints[robot.model.getJointId(robot.joint_of_dof(joint))].idx_q
+    lo, hi = robot.model.lowerPositionLimit.copy(), robot.model.upperPositionLimit.copy()
+    lo[iq], hi[iq] = lower, upper
+    robot.model.lowerPositionLimit, robot.model.upperPositionLimit = lo, hi
+    return robot
+
+
+def _free_arm(assembly, **params):
+    robot = _limited(ftpf.load_assembly(assembly), 0, -0.4, 0.3)
+    p = ftpf.SimulatorParams(dt=1e-4, joint_stops=True, gravity=(0.0, 0.0, 0.0), **params)
+    return robot, ftpf.Simulator(robot, params=p)
+
+
+@pytest.mark.parametrize("assembly", ["paper_a", "planar_3"])
+def test_a_joint_stop_holds_its_joint_and_releases_it(assembly):
+    """Driven into its upper stop (0.3 rad) by a constant torque: one plastic impact, the joint
+    never beyond the stop by more than one plant step of its motion (h max |v|), then held on
+    it (Baumgarte: 1e-6 rad within 0.5 s); the torque reversed, the stop releases the joint in
+    the first step and the joint leaves it."""
+    robot, sim = _free_arm(assembly)
+    sim.reset(np.zeros(robot.nq), np.zeros(robot.nv))
+    u = np.zeros(robot.nv)
+    u[0] = 2.0
+    q, v = [], []
+    for _ in range(10000):  # 1 s
+        sim.step(u)
+        q.append(sim.q[0])
+        v.append(sim.v[0])
+    stops = [e for e in sim.contact_events if e[1] == "stop"]
+    assert len(stops) == 1 and stops[0][3] == 0 and stops[0][2] > 0.0
+    overshoot = max(q) - 0.3
+    assert 0.0 <= overshoot <= sim.params.dt * max(np.abs(v)) + 1e-12, overshoot
+    assert abs(sim.q[0] - 0.3) < 1e-6 and abs(sim.v[0]) < 1e-6  # resting on the stop
+    u[0] = -2.0
+    sim.step(u)
+    assert sim.contact_events[-1][1:] == ("release", 0.0, 0)
+    for _ in range(2000):
+        sim.step(u)
+    assert sim.q[0] < 0.3 - 1e-3 and sim.q[0] >= -0.4 - 1e-12
+
+
+@pytest.mark.parametrize("assembly", ["paper_a", "planar_3"])
+@pytest.mark.parametrize("e", [0.0, 0.5])
+def test_a_joint_bounces_off_its_stop_by_the_restitution_law(assembly, e):
+    """At the stop impact v_j+ = -e v_j- (v-: the free arm's velocity over the same step) and
+    the kinetic energy drops by (1 - e^2) v_j-^2 / (2 (M^-1)_jj)."""
+    robot, sim = _free_arm(assembly, stop_restitution=e)
+    free = ftpf.Simulator(robot, params=dataclasses.replace(sim.params, joint_stops=False))
+    sim.reset(np.zeros(robot.nq), np.zeros(robot.nv))
+    u = np.zeros(robot.nv)
+    u[0] = 2.0
+    data = sim.model.createData()
+    for _ in range(10000):
+        free.reset(sim.q, sim.v, t=sim.t)
+        free.step(u)
+        sim.step(u)
+        if any(ev[1] == "stop" for ev in sim.contact_events):
+            break
+    np.testing.assert_array_equal(sim.q, free.q)
+    v_minus, v_plus = free.v, sim.v
+    assert v_minus[0] > BOUNCE_VELOCITY
+    assert v_plus[0] == pytest.approx(-e * v_minus[0], abs=1e-12)
+    Minv = np.linalg.inv(mass_matrix(sim.model, data, sim.q))
+    lost = kinetic_energy(sim.model, data, sim.q, v_minus) - kinetic_energy(sim.model, data, sim.q, v_plus)
+    assert lost == pytest.approx((1 - e * e) * v_minus[0] ** 2 / (2 * Minv[0, 0]), rel=1e-9)
+
+
+def _tight_scenario(tmp_path, name, joint, upper, **over):
+    """The shipped scenario on its robot's URDF with joint ``joint``'s upper limit at ``upper``
+    (inside the run's motion), joint stops on."""
+    robot = build(ftpf.load_scenario(name)).robot
+    text = robot.to_urdf()
+    start = text.index(f'<joint name="{robot.joint_of_dof(joint)}"')
+    end = text.index("</joint>", start)
+    path = tmp_path / f"{name}.urdf"
+    path.write_text(text[:start] + re.sub(r'upper="[^"]*"', f'upper="{upper}"', text[start:end]) + text[end:])
+    # 0.45 s: the stop holds paper B's joint 0 from 0.12 s, fully constraining the arm with the
+    # wall, and the ADP law fighting it amplifies the backends' roundoff (measured: their
+    # torques 1e-12 apart at 0.36 s, 1e-6 at 0.5 s, with the same events)
+    return ftpf.load_scenario(name, {"robot.urdf": str(path), "simulation.duration": 0.45,
+                                     "simulation.joint_stops": True, **over})
+
+
+@pytest.mark.parametrize("name,joint,upper", [("paper-b", 0, 1.15), ("planar-3-wall", 0, 0.33)])
+@pytest.mark.parametrize("e", [0.0, 0.5])
+def test_both_backends_run_joint_stops_alike(tmp_path, name, joint, upper, e):
+    scenario = _tight_scenario(tmp_path, name, joint, upper, **{"simulation.stop_restitution": e})
+    python, compiled = _both(scenario)
+    _assert_same(python, compiled)
+    a, b = python.contact, compiled.contact
+    assert a["stop_impacts"] == b["stop_impacts"] >= 1
+    assert [ev[:2] + ev[3:] for ev in a["events"]] == [ev[:2] + ev[3:] for ev in b["events"]]
+    np.testing.assert_allclose([ev[2] for ev in a["events"]], [ev[2] for ev in b["events"]], rtol=1e-8, atol=1e-12)
+    h = 1.0 / scenario.simulation.control_rate / scenario.simulation.substeps
+    overshoot = compiled.q[:, joint].max() - upper
+    assert overshoot <= h * np.abs(compiled.v[:, joint]).max() + 1e-12, overshoot  # one plant step of motion at most
+    assert "joint stops:" in compiled.message
+
+
+def test_joint_stops_are_off_by_default_and_checked(tmp_path):
+    assert ftpf.Scenario().simulation.joint_stops is False
+    with pytest.raises(ScenarioError, match=r"simulation.stop_restitution = -0.5 is out of range"):
+        ftpf.load_scenario("paper-b", {"simulation.stop_restitution": -0.5})
+    robot = _limited(ftpf.load_assembly("paper_a"), 0, -0.4, 0.3)
+    sim = ftpf.Simulator(robot, params=ftpf.SimulatorParams(joint_stops=True))
+    with pytest.raises(ftpf.errors.SimulationError, match="joint 0 starts at q = 0.5, outside its stops"):
+        sim.reset(np.array([0.5, 0.0]), np.zeros(2))

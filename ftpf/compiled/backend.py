@@ -24,7 +24,7 @@ from ..simulator import Simulator, redundant_lock_note
 from .chain import chain_arrays, unsupported_joint
 from .controllers import ControllerRecord, record
 from .loop import Logs, LoopSettings, Measurement, Plant, Reference, run, time_controller
-from .plant import Status, contact_event, contact_state, lock_state
+from .plant import Status, contact_event, contact_state, lock_state, stop_state
 
 
 def unsupported(scenario, built) -> str:
@@ -111,10 +111,12 @@ def pack(scenario, built) -> Packed:
                             float(spec.max_torque), float(spec.max_velocity))
     env = built.constraint.record
     contact = contact_state(int(sim._in_contact))  # after the reset's separation test
-    for t, kind, impulse in sim.contact_events:
-        contact_event(contact, EVENT_KINDS.index(kind), t, impulse)
+    for t, kind, impulse, joint in sim.contact_events:
+        contact_event(contact, EVENT_KINDS.index(kind), t, impulse, joint)
+    lower, upper, _ = sim.stop_limits
     plant = Plant(chain_arrays(sim.model, frame), env, built.faults.table,
-                  np.array(p.effort_limit, dtype=float), lock_state(nv), sim.friction, sim.contact, contact)
+                  np.array(p.effort_limit, dtype=float), lock_state(nv), sim.friction, sim.contact, contact,
+                  stop_state(lower, upper, p.stop_restitution))
     rec_ctrl = record(ctrl, built.q0, built.v0)
     adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
     return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,
@@ -174,9 +176,9 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     notes = [redundant_lock_note(int(j), float(t)) for j, t in zip(locks.event_joint[:events], locks.event_t[:events])]
     c = P.plant.contact
     logged = min(int(c.count[2]), c.event_t.shape[0])
-    contact, note = contact_summary(built.sim_params.contact,
-                                    [(c.event_t[e], EVENT_KINDS[c.event_kind[e]], c.event_impulse[e]) for e in range(logged)],
-                                    (c.count[0], c.count[1], c.impulse[0]))
+    contact, note = contact_summary(built.sim_params.contact, built.sim_params.joint_stops,
+                                    [(c.event_t[e], EVENT_KINDS[c.event_kind[e]], c.event_impulse[e], c.event_joint[e])
+                                     for e in range(logged)], (c.count[0], c.count[1], c.count[3], c.impulse[0]))
     if note:
         notes.append(note)
     if notes:

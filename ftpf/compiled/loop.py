@@ -23,7 +23,7 @@ from .linalg import copy_to
 from ..digital import delayed_tick
 from ..faults import fault_torque
 from ..filtering import low_pass, low_pass_tangent
-from .plant import (Status, contact_after_step, plant_data, plant_solve, plant_terms, separate_if_tensile,
+from .plant import (Status, contact_after_step, plant_data, plant_solve, plant_terms, release_tensile,
                     update_locks)
 
 
@@ -47,7 +47,8 @@ class Plant(NamedTuple):
     (:class:`~ftpf.compiled.plant.LockState`, changed in place), the joints' friction
     (:func:`ftpf.friction.friction_table`; (0, n): none), the contact model
     (:class:`ftpf.contact.ContactLaw`) and its state (:class:`~ftpf.compiled.plant.ContactState`,
-    changed in place)."""
+    changed in place), and the joint stops (:class:`~ftpf.compiled.plant.StopState`, changed in
+    place)."""
 
     model: tuple
     env: tuple
@@ -57,6 +58,7 @@ class Plant(NamedTuple):
     friction: np.ndarray
     law: tuple
     contact: tuple
+    stops: tuple
 
 
 class Reference(NamedTuple):
@@ -162,7 +164,7 @@ def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
         v_k[c] = v[c] + ch * a_prev[c]
         dv[c] = ch * v_prev[c]
     integrate(plant.model, q, dv, qs)
-    terms = plant_terms(qs, v_k, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+    terms = plant_terms(qs, v_k, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
                         plant.friction, plant.law, plant.contact)
     _, status = plant_solve(pd, terms, t, u, plant.faults, a_k)
     return status, terms.smin
@@ -170,7 +172,7 @@ def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
 
 class LoopWork(NamedTuple):
     """The loop's work arrays, allocated once per call of :func:`run`: the plant's, the
-    controller's model terms', configurations (3, nq), vectors (14, nv) and forces (2, 1)."""
+    controller's model terms', configurations (4, nq), vectors (14, nv) and forces (2, 1)."""
 
     plant: tuple
     terms: tuple
@@ -191,7 +193,7 @@ def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
     saturates the commanded torque before the fault and the plant, as
     ``Simulator.saturate``."""
     n, nq = plant.model.parent.shape[0], plant.model.nq
-    work = LoopWork(plant_data(n), terms_work(n, cmodel), np.zeros((3, nq)), np.zeros((14, n)), np.zeros((2, 1)))
+    work = LoopWork(plant_data(n), terms_work(n, cmodel), np.zeros((4, nq)), np.zeros((14, n)), np.zeros((2, 1)))
     return _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work)
 
 
@@ -204,7 +206,7 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
     n, nq = plant.model.parent.shape[0], plant.model.nq
     pd, tw = work.plant, work.terms
     qbuf, buf = work.qbuf, work.buf
-    q, q_m, qs = qbuf[0], qbuf[1], qbuf[2]
+    q, q_m, qs, q0 = qbuf[0], qbuf[1], qbuf[2], qbuf[3]
     v, v_m, u, v2, v3, v4, a1, a2, a3, a4, v_new, dv = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], \
         buf[7], buf[8], buf[9], buf[10], buf[11]
     u_app = buf[12]  # what the actuators deliver: u saturated at the effort limits
@@ -219,9 +221,9 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
     tp = x[nq + n + 2]
     Tc, effort, faults = s.Tc, plant.effort, plant.faults
     h = Tc / s.substeps
-    update_locks(tp, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol, plant.law,
+    update_locks(tp, q, v, plant.model, pd, plant.env, faults, plant.locks, plant.stops, s.rank_tol, plant.law,
                  plant.contact)  # as Simulator.reset
-    terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+    terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
                         plant.friction, plant.law, plant.contact)
     have_terms = True
     for i in range(i0, i1):
@@ -267,20 +269,23 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
             return i + 1, Status.OK, t, 0.0
         for _s in range(s.substeps):
             ts = tp
-            if update_locks(ts, q, v, plant.model, pd, plant.env, faults, plant.locks, s.rank_tol, plant.law,
+            if update_locks(ts, q, v, plant.model, pd, plant.env, faults, plant.locks, plant.stops, s.rank_tol, plant.law,
                             plant.contact):
                 have_terms = False
             if not have_terms:  # the record's terms at (q, v) serve the first stage too
-                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
                                     plant.friction, plant.law, plant.contact)
             have_terms = False
             lam1, s1 = plant_solve(pd, terms, ts, u_app, faults, a1)
-            if s1 == Status.OK and separate_if_tensile(lam1, ts, plant.law, plant.contact):
-                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+            if s1 == Status.OK and release_tensile(lam1, ts, pd, terms, plant.law, plant.contact, plant.locks,
+                                                   plant.stops):
+                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
                                     plant.friction, plant.law, plant.contact)
                 _, s1 = plant_solve(pd, terms, ts, u_app, faults, a1)
             if s1 != Status.OK:
                 return i + 1, s1, ts, terms.smin
+            phi0 = terms.phi  # the step's start, for the restitution of an impact at its end
+            copy_to(q, q0)
             if s.euler:
                 for c in range(n):
                     v_new[c] = v[c] + h * a1[c]
@@ -301,10 +306,11 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
             if not (_finite(q) and _finite(v)):
                 return i + 1, Status.NONFINITE_STATE, ts + h, 0.0
             tp = ts + h
-            terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+            terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
                                 plant.friction, plant.law, plant.contact)
-            if terms.status == Status.OK and contact_after_step(tp, v, pd, terms, plant.law, plant.contact):
-                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, s.alpha, s.beta, s.rank_tol,
+            if terms.status == Status.OK and contact_after_step(tp, q, v, plant.model, pd, terms, plant.law, plant.contact,
+                                                                plant.locks, plant.stops, s.rank_tol, phi0, q0):
+                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
                                     plant.friction, plant.law, plant.contact)
             have_terms = True
             lam, s5 = plant_solve(pd, terms, tp, u_app, faults, a1)

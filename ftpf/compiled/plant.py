@@ -12,7 +12,7 @@ the Python plant calls; the contact models' laws are :mod:`ftpf.contact`'s.
 The KKT rows are rows r0 .. k - 1 of the constraint arrays: row 0, the environment's, is
 always computed (its Phi, J and M^-1 J^T serve the logs, the compliant force and impacts) and
 is a KKT row (r0 = 0) for the bilateral contact and a unilateral one in contact; the rows
-after it are the held locks.
+after it are the held locks, then the joint stops the joints rest on (:class:`StopState`).
 """
 
 from __future__ import annotations
@@ -66,11 +66,26 @@ class ContactState(NamedTuple):
     ``MAX_EVENTS`` and their counts."""
 
     on: np.ndarray             # (1,) int: 1 in contact
-    count: np.ndarray          # (3,) int: separations, impacts, events
-    impulse: np.ndarray        # (1,) the impacts' total impulse
+    count: np.ndarray          # (4,) int: separations, impacts, events, stop impacts
+    impulse: np.ndarray        # (1,) the surface's impacts' total impulse
     event_kind: np.ndarray     # (E,) int
     event_t: np.ndarray        # (E,) s
     event_impulse: np.ndarray  # (E,)
+    event_joint: np.ndarray    # (E,) int: -1 for the surface
+
+
+class StopState(NamedTuple):
+    """The joint stops (``Simulator``'s, ftpf.contact), kept across the loop's chunks: each
+    joint's limits (-inf / +inf: none), the side of the stop it rests on (0: none; those
+    joints, ascending, are the rows after the locks), and whether a blocked stop was logged."""
+
+    lower: np.ndarray          # (n,)
+    upper: np.ndarray          # (n,)
+    restitution: float
+    side: np.ndarray           # (n,) int: +1 upper, -1 lower, 0 free
+    rows: np.ndarray           # (n,) int: the joints on a stop, ascending (the first count[0])
+    count: np.ndarray          # (1,) int
+    blocked: np.ndarray        # (n,) int: 1 once a blocked stop of the joint is logged
 
 
 class PlantData(NamedTuple):
@@ -126,20 +141,33 @@ def plant_data(n):
 
 @njit(cache=True)
 def contact_state(on):
-    return ContactState(np.full(1, on, dtype=np.int64), np.zeros(3, dtype=np.int64), np.zeros(1),
-                        np.zeros(MAX_EVENTS, dtype=np.int64), np.zeros(MAX_EVENTS), np.zeros(MAX_EVENTS))
+    return ContactState(np.full(1, on, dtype=np.int64), np.zeros(4, dtype=np.int64), np.zeros(1),
+                        np.zeros(MAX_EVENTS, dtype=np.int64), np.zeros(MAX_EVENTS), np.zeros(MAX_EVENTS),
+                        np.zeros(MAX_EVENTS, dtype=np.int64))
+
+
+def stop_state(lower, upper, restitution):
+    n = lower.shape[0]
+    return StopState(np.ascontiguousarray(lower, dtype=float), np.ascontiguousarray(upper, dtype=float),
+                     float(restitution), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+                     np.zeros(1, dtype=np.int64), np.zeros(n, dtype=np.int64))
 
 
 @inline_kernel
-def contact_event(contact, kind, t, impulse):
-    """Log an event of kind index ``kind`` (ftpf.contact.EVENT_KINDS) and count it."""
+def contact_event(contact, kind, t, impulse, joint):
+    """Log an event of kind index ``kind`` (ftpf.contact.EVENT_KINDS) of ``joint`` (-1: the
+    surface) and count it."""
     e = contact.count[2]
     if e < contact.event_kind.shape[0]:
         contact.event_kind[e], contact.event_t[e], contact.event_impulse[e] = kind, t, impulse
+        contact.event_joint[e] = joint
     contact.count[2] = e + 1
     if kind < 2:
         contact.count[kind] += 1
-    contact.impulse[0] += impulse
+    elif kind == 3:
+        contact.count[3] += 1
+    if kind == 1:
+        contact.impulse[0] += impulse
 
 
 @inline_kernel
@@ -172,9 +200,9 @@ def constraint(env, q, v, model, cd, J, need_fk):
 
 
 @inline_kernel
-def _rows(q, v, model, pd, env, locks, need_fk):
-    """The active constraint rows at (q, v) into pd.J and pd.gamma's Jdot v part (the
-    environment's row first, then the held locks, Phi = q_j - q_lock); returns (k, the
+def _rows(q, v, model, pd, env, locks, stops, need_fk):
+    """The active constraint rows at (q, v) into pd.J (the environment's row first, then the
+    held locks, Phi = q_j - q_lock, then the stops, Phi = side (q_j - limit)); returns (k, the
     environment's Phi, its Jdot v)."""
     phi, jdv = constraint(env, q, v, model, pd.chain, pd.J[0], need_fk)
     k = 1 + locks.count[0]
@@ -183,7 +211,12 @@ def _rows(q, v, model, pd, env, locks, need_fk):
         row = pd.J[r]
         row[:] = 0.0
         row[j] = 1.0
-    return k, phi, jdv
+    for s in range(stops.count[0]):
+        j = stops.rows[s]
+        row = pd.J[k + s]
+        row[:] = 0.0
+        row[j] = float(stops.side[j])
+    return k + stops.count[0], phi, jdv
 
 
 @inline_kernel
@@ -233,7 +266,7 @@ def _factor(pd, r0, k):
 
 
 @inline_kernel
-def plant_terms(q, v, model, pd, env, locks, alpha, beta, rank_tol, friction, law, contact):
+def plant_terms(q, v, model, pd, env, locks, stops, alpha, beta, rank_tol, friction, law, contact):
     """L, h, the active rows J, M^-1 J^T and gamma at (q, v) into ``pd``; returns the
     :class:`PlantTerms`. h holds the joints' friction tau_f(v) too (``friction``: the table of
     :func:`ftpf.friction.friction_table`, (0, n) for none), so that the solve subtracts it with
@@ -245,15 +278,21 @@ def plant_terms(q, v, model, pd, env, locks, alpha, beta, rank_tol, friction, la
         friction_torque(v, friction, pd.tau)  # pd.tau is scratch until plant_solve
         for c in range(v.shape[0]):
             cd.h[c] += pd.tau[c]
-    k, phi, jdv = _rows(q, v, model, pd, env, locks, False)
+    k, phi, jdv = _rows(q, v, model, pd, env, locks, stops, False)
     n = v.shape[0]
     Jv = 0.0
     for c in range(n):
         Jv += J[0, c] * v[c]
     pd.gamma[0] = jdv + 2.0 * alpha * Jv + beta * beta * phi
-    for r in range(1, k):
+    n_locks = 1 + locks.count[0]
+    for r in range(1, n_locks):
         j = locks.rows[r - 1]
         pd.gamma[r] = 2.0 * alpha * v[j] + beta * beta * (q[model.idx_q[j]] - locks.position[j])
+    for r in range(n_locks, k):
+        j = stops.rows[r - n_locks]
+        side = float(stops.side[j])
+        limit = stops.upper[j] if stops.side[j] > 0 else stops.lower[j]
+        pd.gamma[r] = 2.0 * alpha * side * v[j] + beta * beta * side * (q[model.idx_q[j]] - limit)
     r0 = env_row(law, contact)
     ok, smin = _rank_ok(pd, r0, k, rank_tol)
     cholesky_to(cd.M, L)
@@ -296,6 +335,7 @@ def plant_solve(pd, terms, t, u, faults, a):
         for c in range(n):
             Ja0 += J[r0, c] * a[c]
         lam = (-terms.gamma - Ja0) / terms.JMJ
+        pd.lam[0] = lam
         total = lam
         for c in range(n):
             a[c] += lam * MinvJ[r0, c]
@@ -334,7 +374,7 @@ def _hold(locks, j, q, model):
 
 
 @kernel
-def update_locks(t, q, v, model, pd, env, faults, locks, rank_tol, law, contact):
+def update_locks(t, q, v, model, pd, env, faults, locks, stops, rank_tol, law, contact):
     """``Simulator._update_locks`` at the start of a plant step: the lock faults active at t
     become rows; a release drops its row and tests the redundant locks again; a lock whose row
     would make J rank deficient is redundant (an event); when a row is added the velocity v is
@@ -372,7 +412,7 @@ def update_locks(t, q, v, model, pd, env, faults, locks, rank_tol, law, contact)
     for j in range(n):
         if want[j] == 0 or locks.held[j] == 1 or locks.redundant[j] == 1:
             continue
-        k, _, _ = _rows(q, v, model, pd, env, locks, True)
+        k, _, _ = _rows(q, v, model, pd, env, locks, stops, True)
         row = pd.J[k]
         row[:] = 0.0
         row[j] = 1.0
@@ -388,7 +428,7 @@ def update_locks(t, q, v, model, pd, env, faults, locks, rank_tol, law, contact)
             locks.count[1] = e + 1
     if added:  # v <- v - M^-1 J^T (J M^-1 J^T)^-1 J v over the KKT rows
         dynamics(q, v, pd.zero, model, pd.chain, False)
-        k, _, _ = _rows(q, v, model, pd, env, locks, False)
+        k, _, _ = _rows(q, v, model, pd, env, locks, stops, False)
         cholesky_to(pd.chain.M, pd.L)
         _factor(pd, r0, k)
         _kkt_matrix(pd, r0, k)
@@ -403,43 +443,116 @@ def update_locks(t, q, v, model, pd, env, faults, locks, rank_tol, law, contact)
 
 
 @inline_kernel
-def separate_if_tensile(lam, t, law, contact):
-    """``Simulator._separate_if_tensile``: a unilateral contact whose multiplier lam is
-    tensile (f_c = -lam < 0) at the start of a plant step separates; returns whether it did
-    (the caller's terms are then stale)."""
-    if law.kind != ContactKind.UNILATERAL or contact.on[0] == 0 or -lam >= 0.0:
-        return False
-    contact.on[0] = 0
-    contact_event(contact, 0, t, 0.0)
-    return True
+def release_tensile(lam, t, pd, terms, law, contact, locks, stops):
+    """``Simulator._release_tensile``: at the start of a plant step, a unilateral contact whose
+    multiplier lam is tensile (f_c = -lam < 0) separates and a stop whose multiplier is tensile
+    releases its joint; returns whether a row went (the caller's terms are then stale)."""
+    released = False
+    if law.kind == ContactKind.UNILATERAL and contact.on[0] == 1 and -lam < 0.0:
+        contact.on[0] = 0
+        contact_event(contact, 0, t, 0.0, -1)
+        released = True
+    first = 1 + locks.count[0] - terms.r0  # the first stop's multiplier in pd.lam
+    m = 0
+    for s in range(stops.count[0]):
+        j = stops.rows[s]
+        if -pd.lam[first + s] < 0.0:
+            stops.side[j] = 0
+            contact_event(contact, 4, t, 0.0, j)
+            released = True
+        else:
+            stops.rows[m] = j
+            m += 1
+    stops.count[0] = m
+    return released
 
 
 @inline_kernel
-def contact_after_step(t, v, pd, terms, law, contact):
-    """``Simulator._contact_after_step`` at the end of a plant step, from the terms at the
-    new state (q, v): a unilateral contact in flight that penetrates while approaching
-    (Phi >= 0, J v > 0) takes the impact of ftpf.contact (v jumps in place; a plastic one
-    ends in contact), a compliant one logs its separations and touch-downs. Returns whether v
-    or the set of KKT rows changed (the terms are then stale)."""
+def _add_stop(stops, j, side):
+    """Joint j rests on its stop of ``side`` (rows kept ascending)."""
+    m = stops.count[0]
+    r = m
+    while r > 0 and stops.rows[r - 1] > j:
+        stops.rows[r] = stops.rows[r - 1]
+        r -= 1
+    stops.rows[r] = j
+    stops.count[0] = m + 1
+    stops.side[j] = side
+
+
+@inline_kernel
+def contact_after_step(t, q, v, model, pd, terms, law, contact, locks, stops, rank_tol, phi_before, q_before):
+    """``Simulator._contact_after_step`` at the end of a plant step, from the terms at the new
+    state (q, v): the impacts of ftpf.contact, of a unilateral surface in flight that
+    penetrates while approaching (Phi >= 0, J v > 0) and of the joints that reach a stop moving
+    outwards, as one velocity jump (v in place) over those rows and the active ones (a plastic
+    impact's row becomes active); the compliant contact's separations and touch-downs.
+    ``phi_before`` (the environment's Phi) and ``q_before`` are the step's start, for the
+    restitution (ftpf.contact.restitution_at). Returns whether v or the set of rows changed
+    (the terms are then stale)."""
+    n, k = v.shape[0], terms.k
     if law.kind == ContactKind.COMPLIANT:
         touching = 1 if terms.phi > 0.0 else 0
         if touching != contact.on[0]:
             contact.on[0] = touching
-            contact_event(contact, 2 if touching == 1 else 0, t, 0.0)
+            contact_event(contact, 2 if touching == 1 else 0, t, 0.0, -1)
+    env_hit = law.kind == ContactKind.UNILATERAL and contact.on[0] == 0 and terms.phi >= 0.0 and terms.Jv > 0.0
+    p = 0  # the joints reaching a stop: rows k .. k + p - 1
+    for j in range(n):
+        if stops.side[j] != 0 or locks.held[j] == 1:
+            continue
+        q_j = q[model.idx_q[j]]
+        side = 1 if (q_j >= stops.upper[j] and v[j] > 0.0) else (-1 if (q_j <= stops.lower[j] and v[j] < 0.0) else 0)
+        if side != 0:
+            row = pd.J[k + p]
+            row[:] = 0.0
+            row[j] = float(side)
+            pd.rhs[k + p] = float(j)  # the joint, kept here until the solve
+            p += 1
+    if not env_hit and p == 0:
         return False
-    if law.kind != ContactKind.UNILATERAL or contact.on[0] == 1 or terms.phi < 0.0 or terms.Jv <= 0.0:
-        return False
-    n, k = v.shape[0], terms.k
-    e = restitution_at(law, terms.Jv)
-    _kkt_matrix(pd, 0, k)  # the surface's row and the held locks (M^-1 J^T of every row is in pd)
-    for r in range(k):
-        pd.rhs[r] = dot(pd.J[r], v)
-    pd.rhs[0] *= 1.0 + e  # J v+ = -e J v- on the surface, 0 on the held locks
-    chol_solve_to(pd.LA[:k, :k], pd.rhs[:k], pd.lam[:k])
-    for r in range(k):
+    r_start = 0 if (env_hit or terms.r0 == 0) else 1
+    if p > 0:
+        ok, _ = _rank_ok(pd, r_start, k + p, rank_tol)
+        if not ok:  # the active rows already hold these joints: logged once per joint
+            for r in range(k, k + p):
+                j = int(pd.rhs[r])
+                if stops.blocked[j] == 0:
+                    stops.blocked[j] = 1
+                    contact_event(contact, 5, t, 0.0, j)
+            p = 0
+            if not env_hit:
+                return False
+    joints = pd.fault  # scratch (the fault torque is recomputed by the next solve): the stops' joints
+    for r in range(p):
+        joints[r] = pd.rhs[k + r]
+    for r in range(k, k + p):
+        chol_solve_to(pd.L, pd.J[r], pd.MinvJ[r])
+    e_env = restitution_at(law.restitution, terms.Jv, phi_before) if env_hit else 0.0
+    for r in range(r_start, k + p):
+        gain = 1.0
+        if r == 0 and env_hit:
+            gain = 1.0 + e_env
+        elif r >= k:
+            j = int(joints[r - k])
+            side = 1.0 if pd.J[r, j] > 0.0 else -1.0
+            limit = stops.upper[j] if side > 0.0 else stops.lower[j]
+            gain = 1.0 + restitution_at(stops.restitution, abs(v[j]), side * (q_before[model.idx_q[j]] - limit))
+        pd.work[0, r - r_start] = gain
+        pd.rhs[r - r_start] = gain * dot(pd.J[r], v)  # J v+ = -e J v- on the impacting rows, 0 held
+    _kkt_matrix(pd, r_start, k + p)
+    m = k + p - r_start
+    chol_solve_to(pd.LA[:m, :m], pd.rhs[:m], pd.lam[:m])
+    for r in range(m):
         for c in range(n):
-            v[c] -= pd.MinvJ[r, c] * pd.lam[r]
-    contact_event(contact, 1, t, pd.lam[0])
-    if e == 0.0:
-        contact.on[0] = 1
+            v[c] -= pd.MinvJ[r_start + r, c] * pd.lam[r]
+    if env_hit:
+        contact_event(contact, 1, t, pd.lam[0], -1)
+        if e_env == 0.0:
+            contact.on[0] = 1
+    for r in range(p):
+        j = int(joints[r])
+        contact_event(contact, 3, t, pd.lam[k + r - r_start], j)
+        if pd.work[0, k + r - r_start] == 1.0:
+            _add_stop(stops, j, 1 if pd.J[k + r, j] > 0.0 else -1)
     return True

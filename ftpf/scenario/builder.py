@@ -404,6 +404,7 @@ def build(scenario: Scenario) -> Built:
                                  baumgarte_alpha=env.baumgarte_alpha, baumgarte_beta=env.baumgarte_beta,
                                  contact=env.contact, compliance=env.compliance, stiffness=env.stiffness,
                                  damping=env.damping, dissipation=env.dissipation, restitution=env.restitution,
+                                 joint_stops=sim.joint_stops, stop_restitution=sim.stop_restitution,
                                  gravity=None,  # already in robot.model
                                  effort_limit=tuple(effort_limit(robot.model)) if sim.effort_limits == "saturate"
                                  else (), viscous_friction=sim.viscous_friction,

@@ -193,6 +193,10 @@ class SimulationSpec(Checked):
     friction_velocity: float = positive(SimulatorParams.friction_velocity)  # rad/s, the velocity
                              # scale of the smooth Coulomb term
     tensile_contact: str = choice("note", ("note", "stop", "ignore"))  # note | stop | ignore: f_c < 0, the robot pulling on the surface
+    joint_stops: bool = SimulatorParams.joint_stops  # the model's position limits as hard stops in the
+                             # plant (unilateral, impacts; ftpf.contact), not only checked (joint_limits)
+    stop_restitution: float = setting(SimulatorParams.stop_restitution, ge=0.0, le=1.0)  # the stops'
+                             # impacts: v_j+ = -e v_j- (0: plastic, the joint rests on its stop)
 
 
 @dataclass(frozen=True)
