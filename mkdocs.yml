@@ -46,6 +46,7 @@ nav:
       - Larger assemblies: assemblies.md
       - example-robot-data arms: robots.md
       - Campaigns: campaigns.md
+      - Contact, stops, friction, delay: contact.md
   - API reference:
       - Running: api/running.md
       - Scenarios: api/scenario.md
