@@ -89,7 +89,12 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
         result = simulate_compiled(scenario, built, progress=progress, monitor=monitor)
         return _finish(result, scenario, built)
     robot, controller, ref = built.robot, built.controller, built.reference
-    sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
+    if sim_spec.engine == "mujoco":
+        from .mujoco_engine import MujocoSimulator
+
+        sim = MujocoSimulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
+    else:
+        sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     grid = ControlGrid.of(sim_spec)
     Tc, n_ticks = grid.Tc, grid.n_ticks
     nq, nv, k, N = robot.nq, robot.nv, built.constraint.k, controller.n_critic
@@ -185,6 +190,12 @@ def _use_compiled(scenario: Scenario, built) -> bool:
         raise ScenarioError(f"simulation.backend = '{choice}'", where="scenario [simulation]",
                             hint=f"use one of {BACKENDS}")
     if choice == "python":
+        return False
+    if scenario.simulation.engine != "pinocchio":
+        if choice == "compiled":
+            raise ScenarioError(f"the compiled backend runs ftpf's own plant, not simulation.engine = "
+                                f"'{scenario.simulation.engine}'", where="scenario [simulation]",
+                                hint="set simulation.backend = 'auto' or 'python'")
         return False
     try:
         from .compiled.backend import unsupported

@@ -52,12 +52,10 @@ from __future__ import annotations
 from enum import IntEnum
 from typing import NamedTuple
 
-import numpy as np
-
 from .compiled.jit import inline_kernel
 
 __all__ = ["ContactKind", "ContactLaw", "CONTACTS", "COMPLIANCES", "BOUNCE_VELOCITY", "EVENT_KINDS",
-           "MAX_EVENTS", "contact_law", "compliant_force", "restitution_at", "contact_summary", "joint_stop_limits"]
+           "MAX_EVENTS", "contact_law", "compliant_force", "restitution_at", "contact_summary"]
 
 
 class ContactKind(IntEnum):
@@ -121,30 +119,6 @@ def restitution_at(e, approach, phi_before):
     of a row chattering under a push, whose bounces a discrete plant cannot resolve; plastic,
     so the row is held and its Baumgarte term undoes the penetration)."""
     return e if (approach > BOUNCE_VELOCITY and phi_before < 0.0) else 0.0
-
-
-def joint_stop_limits(robot, on: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(lower, upper, iq), each (nv,): the position limits (rad or m) of each 1-DoF joint
-    (nq = nv) of the robot's model, -inf / +inf where there is none (beyond 1e10, a joint of
-    several coordinates, or every joint unless ``on``), and the joint's q index (-1 for a
-    joint of several coordinates)."""
-    from .validity import UNBOUNDED
-
-    model = robot.model
-    lower, upper = np.full(robot.nv, -np.inf), np.full(robot.nv, np.inf)
-    iq = np.full(robot.nv, -1, dtype=np.int64)
-    for jm in model.joints[1:]:
-        if jm.nq != jm.nv:
-            continue
-        for c in range(jm.nv):
-            i = jm.idx_q + c
-            iq[jm.idx_v + c] = i
-            lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
-            if on and np.isfinite(lo) and abs(lo) < UNBOUNDED:
-                lower[jm.idx_v + c] = lo
-            if on and np.isfinite(hi) and abs(hi) < UNBOUNDED:
-                upper[jm.idx_v + c] = hi
-    return lower, upper, iq
 
 
 def _plural(n: int, word: str) -> str:

@@ -36,11 +36,11 @@ import pinocchio as pin
 
 from .arrays import as_vector
 from .constraints import Constraint, ConstraintStack, ConstraintValue, JointLock, JointStop
-from .contact import (COMPLIANCES, CONTACTS, ContactKind, compliant_force, contact_law, joint_stop_limits,
-                      restitution_at)
+from .contact import COMPLIANCES, CONTACTS, ContactKind, compliant_force, contact_law, restitution_at
 from .dynamics import mass_matrix
 from .errors import ConstraintError, SimulationError
 from .friction import friction_table, friction_torque
+from .validity import joint_stop_limits
 
 __all__ = ["SimulatorParams", "StepRecord", "Simulator", "INTEGRATORS"]
 

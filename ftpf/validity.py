@@ -41,6 +41,28 @@ POLICIES = ("note", "stop", "ignore")
 UNBOUNDED = 1e10
 
 
+def joint_stop_limits(robot, on: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lower, upper, iq), each (nv,): the position limits (rad or m) of each 1-DoF joint
+    (nq = nv) of the robot's model, -inf / +inf where there is none (beyond 1e10, a joint of
+    several coordinates, or every joint unless ``on``), and the joint's q index (-1 for a
+    joint of several coordinates)."""
+    model = robot.model
+    lower, upper = np.full(robot.nv, -np.inf), np.full(robot.nv, np.inf)
+    iq = np.full(robot.nv, -1, dtype=np.int64)
+    for jm in model.joints[1:]:
+        if jm.nq != jm.nv:
+            continue
+        for c in range(jm.nv):
+            i = jm.idx_q + c
+            iq[jm.idx_v + c] = i
+            lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+            if on and np.isfinite(lo) and abs(lo) < UNBOUNDED:
+                lower[jm.idx_v + c] = lo
+            if on and np.isfinite(hi) and abs(hi) < UNBOUNDED:
+                upper[jm.idx_v + c] = hi
+    return lower, upper, iq
+
+
 def check_policies(spec) -> None:
     """Raise :class:`ScenarioError` unless the policies of ``spec`` (a SimulationSpec) are known."""
     for name in ("joint_limits", "effort_limits", "tensile_contact"):

@@ -181,6 +181,8 @@ class SimulationSpec(Checked):
     max_velocity: float = positive(1e3)  # rad/s, a larger |v| stops the run
     raise_on_failure: bool = False  # raise SimulationError instead of returning success=False
     seed: int = nonnegative(0)  # seed of every random choice of the run
+    engine: str = choice("pinocchio", ("pinocchio", "mujoco"))  # the plant: pinocchio (ftpf's own) | mujoco
+                                # (the optional extra ftpf[mujoco]: MuJoCo's contact; ftpf.mujoco_engine)
     backend: str = choice("auto", ("auto", "python", "compiled"))  # auto | python | compiled: the loop in Python, or the numba kernel
                                 # (ftpf.compiled; auto = compiled where supported and numba is installed)
     joint_limits: str = choice("note", ("note", "stop", "ignore"))  # note | stop | ignore: q outside the model's position limits (ftpf.validity)
