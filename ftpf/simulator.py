@@ -463,13 +463,15 @@ class Simulator:
             side = 1 if (q_j >= upper[j] and v_j > 0.0) else -1 if (q_j <= lower[j] and v_j < 0.0) else 0
             if side:
                 new_stops.append((int(j), side))
+        if not (rows or new_stops):
+            return
         held = self._active.calc(self.data, self.q, self.v).J if self._active is not None else np.zeros((0, self.nv))
         if new_stops:
             candidates = [JointStop(self.robot, j, upper[j] if side > 0 else lower[j], side) for j, side in new_stops]
-            J_try = np.vstack(rows + [held] + [c._J for c in candidates])
-            if self._full_rank(J_try)[0]:
-                for stop in candidates:
-                    rows.append(stop._J[0].copy())
+            stop_rows = [c.calc(self.data, self.q, self.v).J[0] for c in candidates]
+            if self._full_rank(np.vstack(rows + [held] + stop_rows))[0]:
+                for stop, row in zip(candidates, stop_rows):
+                    rows.append(row)
                     before = stop.calc(self.data, q_before, self.v).phi[0]
                     gains.append(1.0 + restitution_at(self.params.stop_restitution, abs(self.v[stop.joint]), before))
                     hits.append(("stop", stop.joint, stop))
