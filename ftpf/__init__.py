@@ -2,12 +2,14 @@
 
 The public API is curated here; each topic lives in its own module (see docs/architecture.md).
 The names are imported when first used (``ftpf.Robot`` imports Pinocchio, ``ftpf.simulate``
-the compiled kernels), so ``import ftpf`` and the command line's ``--help`` stay fast.
+the compiled kernels), and so are the modules (``ftpf.scenario.build``, ``ftpf.contact``),
+so ``import ftpf`` and the command line's ``--help`` stay fast.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 
 __version__ = "0.1.0"
 
@@ -37,6 +39,8 @@ __all__ = [*_SOURCES, "__version__"]
 
 def __getattr__(name: str):
     if name not in _SOURCES:
+        if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+            return importlib.import_module(f".{name}", __name__)  # a module: ftpf.scenario, ftpf.contact, ...
         raise AttributeError(f"module 'ftpf' has no attribute '{name}'")
     module = _SOURCES[name]
     value = importlib.import_module(f".{name}" if module is None else f".{module}", __name__)

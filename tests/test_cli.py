@@ -49,6 +49,15 @@ def test_import_is_light_and_names_resolve_on_use():
     assert res.returncode == 0 and res.stdout.startswith("ftpf ")
 
 
+def test_modules_resolve_as_attributes():
+    """``ftpf.scenario.build`` works after a bare ``import ftpf`` (the modules load on use as the
+    names do); an unknown attribute is still an AttributeError."""
+    res = _python("import ftpf; print(ftpf.scenario.build.__module__, ftpf.contact.contact_law.__name__); "
+                  "hasattr(ftpf, 'nope') and print('nope exists')")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["ftpf.scenario.builder", "contact_law"]
+
+
 def test_compile_notice_only_when_a_kernel_compiles(tmp_path):
     """With an empty cache folder the first kernel compile says so on stderr, once; with the
     kernel cached, nothing is said."""
