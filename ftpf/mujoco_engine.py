@@ -45,20 +45,11 @@ from .errors import ScenarioError, SimulationError
 from .friction import friction_table, friction_torque
 from .simulator import StepRecord
 
-__all__ = ["MujocoSimulator", "TOOL_RADIUS", "available"]
+__all__ = ["MujocoSimulator", "TOOL_RADIUS"]
 
 #: m, the tool sphere's radius (the plane is shifted by it: contact where Phi = 0)
 TOOL_RADIUS = 0.01
 _WHERE = "scenario [simulation] engine = 'mujoco'"
-
-
-def available() -> bool:
-    """Whether the optional mujoco package is installed."""
-    try:
-        import mujoco  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def _mujoco():
@@ -211,7 +202,7 @@ class MujocoSimulator:
     def _apply(self, u: np.ndarray) -> None:
         """The generalized forces of the plant step: u saturated, less the fault (at the step's
         start) and the joints' friction (at its velocity)."""
-        q, v = self.d.qpos[self._qadr], self.d.qvel[self._vadr]
+        v = self.d.qvel[self._vadr]
         u_a = self.saturate(u)
         fault = self.faults.torque(self.t, u_a) if self.faults is not None else np.zeros(self.nv)
         tau = u_a - fault
@@ -219,7 +210,7 @@ class MujocoSimulator:
             tau = tau - friction_torque(v, self.friction, np.empty(self.nv))
         self.d.qfrc_applied[:] = 0.0
         self.d.qfrc_applied[self._vadr] = tau
-        self._tau, self._fault, self._q = tau, fault, q
+        self._tau, self._fault = tau, fault
 
     def _record(self, u: np.ndarray) -> StepRecord:
         q, v = self.d.qpos[self._qadr].copy(), self.d.qvel[self._vadr].copy()

@@ -254,6 +254,7 @@ class Simulator:
         #: the joint stops' limits (nv,) each, -inf / +inf where none (all without joint_stops)
         #: and each joint's q index (-1: a joint of several coordinates)
         self.stop_limits = joint_stop_limits(robot, p.joint_stops)
+        self._stop_joints = np.flatnonzero(np.isfinite(self.stop_limits[0]) | np.isfinite(self.stop_limits[1]))
         self._stops: dict[int, JointStop] = {}
         self._blocked_stops: set[int] = set()
         #: what happened to the contact and the stops, in time order: (t, kind, impulse, joint)
@@ -291,7 +292,7 @@ class Simulator:
         self._blocked_stops = set()
         self._set_active()
         lower, upper, iq = self.stop_limits
-        for j in np.flatnonzero(np.isfinite(lower) | np.isfinite(upper)):
+        for j in self._stop_joints:
             if not lower[j] - INITIAL_PHI_TOL <= self.q[iq[j]] <= upper[j] + INITIAL_PHI_TOL:
                 raise SimulationError(f"joint {j} starts at q = {self.q[iq[j]]:.6g}, outside its stops "
                                       f"[{lower[j]:.6g}, {upper[j]:.6g}]", where="Simulator.reset",
@@ -405,10 +406,14 @@ class Simulator:
 
     def _project_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The velocity after an inelastic impact onto J v = 0, in the metric of M."""
-        J = self._active.calc(self.data, q, v).J
-        M = mass_matrix(self.model, self.data, q)
-        MinvJt = np.linalg.solve(M, J.T)
-        return v - MinvJt @ np.linalg.solve(J @ MinvJt, J @ v)
+        return self._velocity_jump(q, v, self._active.calc(self.data, q, v).J, 1.0)[0]
+
+    def _velocity_jump(self, q, v, J, gain):
+        """(v+, Lambda): the impulsive velocity change v+ = v - M^-1 J^T Lambda with
+        J M^-1 J^T Lambda = gain * J v (gain 1 + e per row: J v+ = -e J v)."""
+        MinvJt = np.linalg.solve(mass_matrix(self.model, self.data, q), J.T)
+        impulse = np.linalg.solve(J @ MinvJt, gain * (J @ v))
+        return v - MinvJt @ impulse, impulse
 
     # ------------------------------------------------------------------ contact
     def _release_tensile(self, ev: _Eval, u: np.ndarray) -> _Eval:
@@ -456,7 +461,7 @@ class Simulator:
                 hits.append(("impact", -1, None))
         lower, upper, iq = self.stop_limits
         new_stops = []
-        for j in np.flatnonzero(np.isfinite(lower) | np.isfinite(upper)):
+        for j in self._stop_joints:
             if j in self._stops or j in self._locks:
                 continue
             q_j, v_j = self.q[iq[j]], self.v[j]
@@ -485,10 +490,7 @@ class Simulator:
         impacting = len(rows) - sum(h[0] == "stop" for h in hits)  # the surface's row first, then held, then stops
         J = np.vstack(rows[:impacting] + [held] + rows[impacting:])
         gain = np.concatenate([gains[:impacting], np.ones(len(held)), gains[impacting:]])
-        M = mass_matrix(self.model, self.data, self.q)
-        MinvJt = np.linalg.solve(M, J.T)
-        impulse = np.linalg.solve(J @ MinvJt, gain * (J @ self.v))  # J v+ = -e J v- on the impacting rows, 0 held
-        self.v = self.v - MinvJt @ impulse
+        self.v, impulse = self._velocity_jump(self.q, self.v, J, gain)  # J v+ = -e J v- impacting, 0 held
         where = list(range(impacting)) + list(range(impacting + len(held), len(J)))
         for r, (what, joint, stop), g in zip(where, hits, gains):
             self.contact_events.append((self.t, what, float(impulse[r]), joint))

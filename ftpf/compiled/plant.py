@@ -256,13 +256,44 @@ def _kkt_matrix(pd, r0, k):
 
 
 @inline_kernel
+def _minv_rows(pd, r0, k):
+    """M^-1 J^T of rows r0 .. k - 1 into pd.MinvJ, from the Cholesky factor pd.L of M."""
+    for r in range(r0, k):
+        chol_solve_to(pd.L, pd.J[r], pd.MinvJ[r])
+
+
+@inline_kernel
 def _factor(pd, r0, k):
     """M^-1 J^T (rows 0 .. k - 1) from pd.L, and the KKT rows' J M^-1 J^T with its Cholesky
     factor when there are several."""
-    for r in range(k):
-        chol_solve_to(pd.L, pd.J[r], pd.MinvJ[r])
+    _minv_rows(pd, 0, k)
     if k - r0 > 1:
         _kkt_matrix(pd, r0, k)
+
+
+@inline_kernel
+def _velocity_jump(pd, r0, k, v):
+    """The impulsive velocity change over rows r0 .. k - 1: v <- v - M^-1 J^T Lambda with
+    J M^-1 J^T Lambda = pd.rhs[:m] (the caller's: J v, scaled by 1 + e on an impacting row),
+    Lambda into pd.lam[:m]; M^-1 J^T of the rows must be in pd.MinvJ."""
+    _kkt_matrix(pd, r0, k)
+    m = k - r0
+    chol_solve_to(pd.LA[:m, :m], pd.rhs[:m], pd.lam[:m])
+    for r in range(m):
+        for c in range(v.shape[0]):
+            v[c] -= pd.MinvJ[r0 + r, c] * pd.lam[r]
+
+
+@inline_kernel
+def _insert_row(rows, count, j):
+    """Joint j into the ascending list rows[:count[0]] (a held lock's or a stop's)."""
+    m = count[0]
+    r = m
+    while r > 0 and rows[r - 1] > j:
+        rows[r] = rows[r - 1]
+        r -= 1
+    rows[r] = j
+    count[0] = m + 1
 
 
 @inline_kernel
@@ -362,13 +393,7 @@ def plant_solve(pd, terms, t, u, faults, a):
 @inline_kernel
 def _hold(locks, j, q, model):
     """Joint j's lock becomes a row, at its position in q (rows kept ascending)."""
-    m = locks.count[0]
-    r = m
-    while r > 0 and locks.rows[r - 1] > j:
-        locks.rows[r] = locks.rows[r - 1]
-        r -= 1
-    locks.rows[r] = j
-    locks.count[0] = m + 1
+    _insert_row(locks.rows, locks.count, j)
     locks.held[j] = 1
     locks.position[j] = q[model.idx_q[j]]
 
@@ -430,15 +455,10 @@ def update_locks(t, q, v, model, pd, env, faults, locks, stops, rank_tol, law, c
         dynamics(q, v, pd.zero, model, pd.chain, False)
         k, _, _ = _rows(q, v, model, pd, env, locks, stops, False)
         cholesky_to(pd.chain.M, pd.L)
-        _factor(pd, r0, k)
-        _kkt_matrix(pd, r0, k)
-        m = k - r0
-        for r in range(m):
+        _minv_rows(pd, r0, k)
+        for r in range(k - r0):
             pd.rhs[r] = dot(pd.J[r0 + r], v)
-        chol_solve_to(pd.LA[:m, :m], pd.rhs[:m], pd.lam[:m])
-        for r in range(m):
-            for c in range(n):
-                v[c] -= pd.MinvJ[r0 + r, c] * pd.lam[r]
+        _velocity_jump(pd, r0, k, v)
     return True
 
 
@@ -470,13 +490,7 @@ def release_tensile(lam, t, pd, terms, law, contact, locks, stops):
 @inline_kernel
 def _add_stop(stops, j, side):
     """Joint j rests on its stop of ``side`` (rows kept ascending)."""
-    m = stops.count[0]
-    r = m
-    while r > 0 and stops.rows[r - 1] > j:
-        stops.rows[r] = stops.rows[r - 1]
-        r -= 1
-    stops.rows[r] = j
-    stops.count[0] = m + 1
+    _insert_row(stops.rows, stops.count, j)
     stops.side[j] = side
 
 
@@ -526,8 +540,7 @@ def contact_after_step(t, q, v, model, pd, terms, law, contact, locks, stops, ra
     joints = pd.fault  # scratch (the fault torque is recomputed by the next solve): the stops' joints
     for r in range(p):
         joints[r] = pd.rhs[k + r]
-    for r in range(k, k + p):
-        chol_solve_to(pd.L, pd.J[r], pd.MinvJ[r])
+    _minv_rows(pd, k, k + p)
     e_env = restitution_at(law.restitution, terms.Jv, phi_before) if env_hit else 0.0
     for r in range(r_start, k + p):
         gain = 1.0
@@ -540,12 +553,7 @@ def contact_after_step(t, q, v, model, pd, terms, law, contact, locks, stops, ra
             gain = 1.0 + restitution_at(stops.restitution, abs(v[j]), side * (q_before[model.idx_q[j]] - limit))
         pd.work[0, r - r_start] = gain
         pd.rhs[r - r_start] = gain * dot(pd.J[r], v)  # J v+ = -e J v- on the impacting rows, 0 held
-    _kkt_matrix(pd, r_start, k + p)
-    m = k + p - r_start
-    chol_solve_to(pd.LA[:m, :m], pd.rhs[:m], pd.lam[:m])
-    for r in range(m):
-        for c in range(n):
-            v[c] -= pd.MinvJ[r_start + r, c] * pd.lam[r]
+    _velocity_jump(pd, r_start, k + p, v)
     if env_hit:
         contact_event(contact, 1, t, pd.lam[0], -1)
         if e_env == 0.0:
