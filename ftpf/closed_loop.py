@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from . import validity
-from .contact import contact_summary
 from .digital import ControlGrid, delayed_tick, divergence
 from .errors import FtpfError, ScenarioError, SimulationError
 from .results import Result
-from .scenario import Scenario, build, scenario_to_dict
+from .run_log import log_sizes, new_log, run_result
+from .scenario import Scenario, build
 from .scenario.builder import note_surprises
 from .scenario.schema import absolute_paths, is_robot_file
 from .simulator import Simulator
@@ -97,10 +97,7 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
         sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     grid = ControlGrid.of(sim_spec)
     Tc, n_ticks = grid.Tc, grid.n_ticks
-    nq, nv, k, N = robot.nq, robot.nv, built.constraint.k, controller.n_critic
-    shapes = {"t": (), "q": (nq,), "v": (nv,), "q_d": (nq,), "v_d": (nv,), "tau": (nv,), "f_c": (k,),
-              "f_d": (k,), "fault": (nv,), "fault_hat": (nv,), "W_K": (N,), "phi": (k,)}
-    log_ = {name: np.full((grid.log_rows, *shape), np.nan) for name, shape in shapes.items()}
+    log_ = new_log(grid, log_sizes(robot.nq, robot.nv, built.constraint.k, controller.n_critic))
     rec = sim.reset(built.q0, built.v0)
     data = controller.create_data(built.q0, built.v0)
     noise, filt = built.noise, built.filter
@@ -158,15 +155,10 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
         if monitor is not None and i % every_monitor == 0:
             monitor(t, rec.q, rec.f_c, log_["fault"][row])
     wall = time.perf_counter() - t_wall
-    if sim.notes:
-        message += "; " + "; ".join(sim.notes)
-    contact, note = contact_summary(sim.params.contact, sim.params.joint_stops, sim.contact_events)
-    if note:
-        message += "; " + note
-    arrays = {name: arr[:grid.log_row(i - 1) + 1 if i else 0] for name, arr in log_.items()}
-    result = Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
-                    wall_time=wall, timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant,
-                                            "ticks": i}, contact=contact, identified=_identified(controller, data.state))
+    result = run_result(scenario, sim.params, log_, grid.log_row(i - 1) + 1 if i else 0, success=success,
+                        message=message, notes=sim.notes, events=sim.contact_events, wall_time=wall,
+                        timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant, "ticks": i},
+                        identified=_identified(controller, data.state))
     return _finish(result, scenario, built)
 
 

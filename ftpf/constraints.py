@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from .arrays import as_vector
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 from .compiled.linalg import chol_solve_to, cholesky_to, dot, mtv_to, mv_to
 from .errors import ConstraintError
 
@@ -84,7 +84,7 @@ def constraint_model(kind: ConstraintKind, **fields) -> ConstraintModel:
     return ConstraintModel(kind=int(kind), **blank)  # an int: numba types an IntEnum member 30x slower
 
 
-@inline_kernel
+@kernel
 def joint_space_row(env, q, v, J):
     """(Phi, Jdot v) of the paper's joint-space constraints at (q, v), the Jacobian row into
     J (nv,)."""
@@ -104,7 +104,7 @@ def joint_space_row(env, q, v, J):
     return l1 * np.cos(a) + l2 * np.cos(b) - env.offset, -l1 * np.cos(a) * da ** 2 - l2 * np.cos(b) * db ** 2
 
 
-@inline_kernel
+@kernel
 def surface_row(env, pos, vel, acc, Jl, J, s3):
     """(Phi, Jdot v) of a surface touched by a point of position ``pos``, velocity ``vel``,
     classical acceleration at zero joint acceleration ``acc`` (3,) and translational Jacobian
@@ -460,7 +460,7 @@ class ConstraintStack(Constraint):
 
 
 # ---------------------------------------------------------------------------- the constraint's inertia
-@inline_kernel
+@kernel
 def constraint_inertia(M, J, L, MinvJt, A, LA, col, Lam):
     """Lam = (J M^-1 J^T)^-1 (k, k), the inertia the constraint sees, with the Cholesky factor
     L of M (nv, nv) and the rows M^-1 J_r^T into MinvJt (k, nv); A, LA (k, k) and col (k,) are
@@ -487,7 +487,7 @@ def constraint_inertia(M, J, L, MinvJt, A, LA, col, Lam):
             Lam[i, j] = col[i]
 
 
-@inline_kernel
+@kernel
 def project_tangent(J, MinvJt, Lam, tau, y, proj, out):
     """out (nv,) = P_c tau = tau - J^T Lam J M^-1 tau: the part of the torque tau that does not
     change the constraint force (the dynamically consistent projector; MinvJt and Lam from

@@ -52,7 +52,7 @@ from __future__ import annotations
 from enum import IntEnum
 from typing import NamedTuple
 
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 
 __all__ = ["ContactKind", "ContactLaw", "CONTACTS", "COMPLIANCES", "BOUNCE_VELOCITY", "EVENT_KINDS",
            "MAX_EVENTS", "contact_law", "compliant_force", "restitution_at", "contact_summary"]
@@ -99,7 +99,7 @@ def contact_law(kind: str = "bilateral", compliance: str = "linear", stiffness: 
                       float(damping), float(dissipation), float(restitution))
 
 
-@inline_kernel
+@kernel
 def compliant_force(law, delta, delta_dot):
     """The compliant model's normal force f_c >= 0 at penetration ``delta`` and its rate."""
     if delta <= 0.0:
@@ -111,7 +111,7 @@ def compliant_force(law, delta, delta_dot):
     return max(f, 0.0)
 
 
-@inline_kernel
+@kernel
 def restitution_at(e, approach, phi_before):
     """The restitution of an impact approaching at J v = ``approach`` > 0 of a row whose Phi
     was ``phi_before`` at the start of the plant step: ``e``; 0 below :data:`BOUNCE_VELOCITY`

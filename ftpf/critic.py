@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .arrays import as_vector
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 from .compiled.linalg import cholesky_to, copy_matrix_to, copy_to, dot, eigh_to
 from .errors import DimensionError
 
@@ -47,7 +47,7 @@ def basis_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return I, J
 
 
-@inline_kernel
+@kernel
 def p_of_w(W, P):
     """P(W) into P (n, n): the symmetric matrix with grad_sigma(m)^T W = P(W) m
     (P_ii = 2 W_ii, P_ij = P_ji = W_ij)."""
@@ -199,7 +199,7 @@ class CriticParams:
                                float(self.eps))
 
 
-@inline_kernel
+@kernel
 def hjb_residual(params, W, m, u, F_hat, Mdot_a, h):
     """HJB residual (34): returns e_K = rho |F_hat|^2 + Q |m|^2 + R |u|^2 + W^T h, with
     h = grad_sigma(m) Mdot_a written into h (N,)."""
@@ -212,7 +212,7 @@ def hjb_residual(params, W, m, u, F_hat, Mdot_a, h):
     return params.rho * dot(F_hat, F_hat) + params.Q * dot(m, m) + params.R * dot(u, u) + dot(W, h)
 
 
-@inline_kernel
+@kernel
 def _gershgorin(P):
     """Bounds (lo, hi) on the eigenvalues of the symmetric P: every eigenvalue lies in [lo, hi]."""
     n = P.shape[0]
@@ -227,7 +227,7 @@ def _gershgorin(P):
     return lo, hi
 
 
-@inline_kernel
+@kernel
 def _same(a, b):
     for r in range(a.shape[0]):
         if a[r] != b[r]:
@@ -235,7 +235,7 @@ def _same(a, b):
     return True
 
 
-@inline_kernel
+@kernel
 def _inside(P, p_min, p_max, lo, hi, S, L):
     """Whether every eigenvalue of the symmetric P lies strictly inside (p_min, p_max), given
     its Gershgorin bounds [lo, hi]: an edge the bounds do not clear is decided by a Cholesky
@@ -255,7 +255,7 @@ def _inside(P, p_min, p_max, lo, hi, S, L):
     return True
 
 
-@inline_kernel
+@kernel
 def _eigensystem(P, data, a, b):
     """(data.V, data.w) = the eigensystem of P = P(data.W), solved unless already known."""
     if not _same(data.W, data.W_eig):
@@ -263,7 +263,7 @@ def _eigensystem(P, data, a, b):
         copy_to(data.W, data.W_eig)
 
 
-@inline_kernel
+@kernel
 def update(params, data, P, m, u, F_hat, Mdot_a, dt, work):
     """Explicit-Euler step of the weight law (35), dW/dt = -alpha_K e_K h, in place on
     ``data.W``; P is P(W) (n, n).

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 
 __all__ = ["CHUNK", "ControlGrid", "divergence", "delayed_tick", "delay_buffers"]
 
@@ -77,7 +77,7 @@ class ControlGrid:
         return keep
 
 
-@inline_kernel
+@kernel
 def delayed_tick(i, delay):
     """The tick whose measurement the controller receives at tick i under a measurement delay
     of ``delay`` ticks (``simulation.measurement_delay``): i - delay, and tick 0's before that

@@ -28,7 +28,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 from numba import njit
 
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 from .errors import DimensionError, FaultError
 
 __all__ = [
@@ -69,7 +69,7 @@ class FaultTable(NamedTuple):
     kappa: np.ndarray     # loss of effectiveness, 1
 
 
-@inline_kernel
+@kernel
 def fault_torque(t, u, faults, out):
     """F_a(t, u) of eq. (1) into out (nv,): the sum of the rows of the :class:`FaultTable`
     ``faults`` active at t (onset <= t < end); u (nv,) is the commanded torque."""

@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from .arrays import per_channel
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 from .errors import ScenarioError
 
 __all__ = ["FilterParams", "FilterData", "coefficient", "low_pass", "low_pass_tangent"]
@@ -38,7 +38,7 @@ def coefficient(cutoff, size: int, rate: float, name: str) -> np.ndarray:
     return np.where(f > 0, -np.expm1(-2.0 * math.pi * f / rate), 1.0)
 
 
-@inline_kernel
+@kernel
 def low_pass(first, a, y, x):
     """y_k = y_{k-1} + a (x_k - y_{k-1}) per channel, in place on y (nv,) or (k,); y_0 = x_0,
     and a channel with a = 1 passes x through exactly. Both backends call it for v and f_c, and
@@ -50,7 +50,7 @@ def low_pass(first, a, y, x):
             y[c] = y[c] + a[c] * (x[c] - y[c])
 
 
-@inline_kernel
+@kernel
 def low_pass_tangent(a, dq):
     """The step of q on the configuration manifold, in place: a (x_k (-) y_{k-1}); the caller
     forms the difference and integrates (``pin`` or the compiled chain's operations)."""

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 
 __all__ = ["friction_table", "friction_torque", "friction_power"]
 
@@ -37,7 +37,7 @@ def friction_table(viscous, coulomb, velocity: float, nv: int) -> np.ndarray:
     return np.ascontiguousarray(np.stack([b, fc, np.full(nv, float(velocity))]))
 
 
-@inline_kernel
+@kernel
 def friction_torque(v, table, out):
     """tau_f(v) into ``out`` (nv,) and returned (zeros for an empty table)."""
     n = v.shape[0]

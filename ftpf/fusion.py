@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 from .errors import ScenarioError
 
 __all__ = ["FusionParams", "FusionData", "FusionConstants", "FORCE_INTEGRALS", "CONTACT_SIGNS",
@@ -108,13 +108,13 @@ class FusionParams:
                                self.force_integral == "scalar", self.contact_sign == "physical")
 
 
-@inline_kernel
+@kernel
 def _seen(params, f_c, r):
     """Row r of the force the law uses: f_c (physical) or lambda = -f_c (literal)."""
     return f_c[r] if params.physical_sign else -f_c[r]
 
 
-@inline_kernel
+@kernel
 def deviation_parts(params, data, e, de, J, m_motion, m_force):
     """m_a split into its motion part ``k_deq de + k_eq e`` (a velocity-like vector) and its
     force part ``k_tau * integral`` (a torque-like covector), into m_motion and m_force (nv,);
@@ -131,7 +131,7 @@ def deviation_parts(params, data, e, de, J, m_motion, m_force):
             m_force[c] = params.k_tau[c] * I[c]
 
 
-@inline_kernel
+@kernel
 def torque_error(params, J, f_c, f_d, e_tau):
     """e_tau = J^T (f - f_d) into e_tau (nv,)."""
     for c in range(J.shape[1]):
@@ -141,7 +141,7 @@ def torque_error(params, J, f_c, f_d, e_tau):
         e_tau[c] = s
 
 
-@inline_kernel
+@kernel
 def contact_torque(J, f_c, tau_ext):
     """tau_ext = J^T lambda = -J^T f_c, the generalized contact force on the robot (nv,)."""
     for c in range(J.shape[1]):
@@ -151,7 +151,7 @@ def contact_torque(J, f_c, tau_ext):
         tau_ext[c] = -s
 
 
-@inline_kernel
+@kernel
 def v_term_parts(params, data, a_d, de, e_tau, Jdot, v_motion, v_force):
     """v of eq. (5) split as :func:`deviation_parts`: ``-k_deq a_d + k_eq de`` and
     ``k_tau e_tau`` (+ ``k_tau Jdot^T I_f`` for the scalar integral; Jdot (k, nv) is read only
@@ -167,7 +167,7 @@ def v_term_parts(params, data, a_d, de, e_tau, Jdot, v_motion, v_force):
             v_force[c] = v_force[c] + params.k_tau[c] * s
 
 
-@inline_kernel
+@kernel
 def integrate_force(params, data, J, f_c, f_d, dt):
     """Explicit-Euler step of the integral state: d/dt = f - f_d (scalar) or e_tau (joint)."""
     I = data.I

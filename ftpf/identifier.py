@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 from .errors import ScenarioError
 
 __all__ = ["IdentifierParams", "IdentifierData", "IdentifierConstants", "GMode", "G_MODES", "activations",
@@ -112,7 +112,7 @@ class IdentifierParams:
                                    float(self.g_max))
 
 
-@inline_kernel
+@kernel
 def activations(params, z, D):
     """D (nv, N_c): D_ij = exp(-(z_i - c_j)^2 / (2 b^2)), eq. (16)."""
     c, b = params.centres, params.width
@@ -121,7 +121,7 @@ def activations(params, z, D):
             D[i, j] = np.exp(-((z[i] - c[j]) ** 2) / (2.0 * b * b))
 
 
-@inline_kernel
+@kernel
 def estimates(params, data, D, f_hat, g_hat):
     """f_hat (nv,) and the diagonal of g_hat (nv,), eqs. (17)-(18) (g_hat = 1 in ``"unit"``)."""
     for i in range(D.shape[0]):
@@ -132,7 +132,7 @@ def estimates(params, data, D, f_hat, g_hat):
         f_hat[i], g_hat[i] = sf, (1.0 if params.g_mode == GMode.UNIT else sg)
 
 
-@inline_kernel
+@kernel
 def update(params, data, D, k_deq, m, u, tau_ext, F_hat, dt, Wg_new):
     """Explicit-Euler step of (22)-(23) on the weights; Wg_new (nv, N_c) is scratch."""
     Wf, Wg = data.Wf, data.Wg

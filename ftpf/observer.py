@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 from .compiled.linalg import chol_solve_to, cholesky_to, mv_to
 from .errors import ScenarioError
 
@@ -115,7 +115,7 @@ class ObserverParams:
                                  float(self.gamma_F), self.gain == "inertia", self.model == "rigid")
 
 
-@inline_kernel
+@kernel
 def update(params, data, e_obs, v, u, tau_ext, M, h, f_hat, g_hat, dt, work):
     """Explicit-Euler step of (11)-(12) on x2 and F_hat, the rate dx1/dt into ``work.dx1``.
 

@@ -12,7 +12,9 @@ ones of a large robot), and :func:`overview_figure` the set on one page (``overv
 dash-dotted). The actual fault, q_d and f_d are the scenario's, drawn from the longest run; a
 run that diverged is drawn up to its end, its legend says when it stopped, and it never sets
 an axis: axes are scaled from the completed runs after :data:`SETTLE` (the start-up transient
-is off-scale). The fault onset is marked on every time axis.
+is off-scale). The fault onset is marked on every time axis. A line of more than
+:data:`MAX_POINTS` samples is drawn thinned to its envelope (:func:`thin`; the saved run keeps
+every sample), and legends sit in a fixed corner (:data:`LEGEND_LOC`).
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from . import metrics
 from ._io import atomic_write, output_folder
 from .errors import FtpfError
 
-__all__ = ["paper_figures", "overview_figure", "FIGURE_NAMES", "first_figure_number", "SETTLE"]
+__all__ = ["paper_figures", "overview_figure", "thin", "FIGURE_NAMES", "first_figure_number", "SETTLE",
+           "MAX_POINTS"]
 
 #: Figure stems in the paper's order (the number is added per configuration).
 FIGURE_NAMES = ("fault", "tracking", "errors_baseline", "errors_adp", "force_baseline", "force_adp",
@@ -56,6 +59,42 @@ def _label(name: str, result) -> str:
     return f"{name} (diverged at t = {t_end:.3g} s)"
 
 
+#: the most points a line is drawn with (the saved runs keep every sample): a 60 s run at
+#: 1 kHz has 60 001, and matplotlib's cost is per point
+MAX_POINTS = 4000
+#: where legends go: a fixed corner (matplotlib's "best" searches the lines' points for the
+#: emptiest place, 4.8 s of a paper-a figure set at 60 001 points a line)
+LEGEND_LOC = "upper right"
+
+
+def thin(t, y, max_points: int = MAX_POINTS):
+    """(t, y) decimated to at most about ``max_points`` points for drawing, keeping the
+    envelope: the series is cut into max_points / 2 buckets and each keeps its minimum and its
+    maximum, in time order, so a spike or a divergence stays visible at any zoom a page shows
+    (NaN, a gap, is kept where a bucket holds nothing else). Shorter series are returned as
+    they are."""
+    t, y = np.asarray(t), np.asarray(y)
+    n = y.shape[0]
+    if n <= max_points or y.ndim != 1 or t.shape != y.shape:
+        return t, y
+    size = -(-n // (max_points // 2))
+    full = n // size * size
+    blocks = y[:full].reshape(-1, size)
+    nan = np.isnan(blocks)
+    base = np.arange(blocks.shape[0]) * size
+    keep = np.concatenate([base + np.argmin(np.where(nan, np.inf, blocks), axis=1),
+                           base + np.argmax(np.where(nan, -np.inf, blocks), axis=1),
+                           np.arange(full, n), [0, n - 1]])
+    idx = np.unique(keep)
+    return t[idx], y[idx]
+
+
+def _line(ax, t, y, *args, **kwargs):
+    """``ax.plot(t, y, ...)`` with the series thinned (:func:`thin`)."""
+    y = np.broadcast_to(y, np.shape(t)) if np.ndim(y) == 0 else y
+    return ax.plot(*thin(t, y), *args, **kwargs)
+
+
 def _onset(ax, onset):
     if onset is not None:
         ax.axvline(onset, color="grey", lw=0.8, ls=":", label="fault onset")
@@ -64,7 +103,7 @@ def _onset(ax, onset):
 def _finish(fig, ax_list, path: Path, title: str):
     for ax in ax_list:
         ax.grid(True, lw=0.3)
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, loc=LEGEND_LOC)
     ax_list[-1].set_xlabel("t [s]")
     fig.suptitle(title, fontsize=10)
     return _save(fig, path, dpi=110)
@@ -167,9 +206,9 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     if adp:
         fig, axes = plt.subplots(nv, 1, figsize=(7, 1.8 + 1.6 * nv), sharex=True, squeeze=False)
         for j, ax in enumerate(axes[:, 0]):
-            ax.plot(ref.t, ref.fault[:, j], "r-", lw=2.2, alpha=0.7, label=f"actual F_a{j}")
+            _line(ax, ref.t, ref.fault[:, j], "r-", lw=2.2, alpha=0.7, label=f"actual F_a{j}")
             for name, r in adp.items():  # the paper: red actual, black dashed estimate
-                ax.plot(r.t, r.fault_hat[:, j], estimate_style.get(name, "m:"), lw=1.0,
+                _line(ax, r.t, r.fault_hat[:, j], estimate_style.get(name, "m:"), lw=1.0,
                         label=_label(f"estimate, {name}", r))
             _limits(ax, [(ref.t, ref.fault[:, j])] + [(r.t, r.fault_hat[:, j]) for r in _scaled(adp).values()])
             ax.set_ylabel(f"F_a{j} [N·m]")
@@ -180,9 +219,9 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     if adp:
         fig, axes = plt.subplots(nv, 1, figsize=(7, 1.8 + 1.6 * nv), sharex=True, squeeze=False)
         for j, ax in enumerate(axes[:, 0]):
-            ax.plot(ref.t, ref.q_d[:, j], "r--", lw=1.2, label=f"q{j}d")
+            _line(ax, ref.t, ref.q_d[:, j], "r--", lw=1.2, label=f"q{j}d")
             for name, r in adp.items():
-                ax.plot(r.t, r.q[:, j], "b" + style.get(name, "-"), lw=0.9, label=_label(f"q{j}, {name}", r))
+                _line(ax, r.t, r.q[:, j], "b" + style.get(name, "-"), lw=0.9, label=_label(f"q{j}, {name}", r))
             _limits(ax, [(ref.t, ref.q_d[:, j])] + [(r.t, r.q[:, j]) for r in _scaled(adp).values()])
             ax.set_ylabel(f"q{j} [rad]")
             _onset(ax, fault_onset)
@@ -197,8 +236,8 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
             e_q = r.e_q  # on the configuration manifold (right when nq != nv)
             for j in range(nv):
                 ls = style.get(name, "-")
-                axes[0].plot(r.t, e_q[:, j], ls, lw=0.8, label=_label(f"e_q{j}, {name}", r))
-                axes[1].plot(r.t, r.v[:, j] - r.v_d[:, j], ls, lw=0.8, label=_label(f"e_dq{j}, {name}", r))
+                _line(axes[0], r.t, e_q[:, j], ls, lw=0.8, label=_label(f"e_q{j}, {name}", r))
+                _line(axes[1], r.t, r.v[:, j] - r.v_d[:, j], ls, lw=0.8, label=_label(f"e_dq{j}, {name}", r))
         scaled = _scaled(runs).values()
         _limits(axes[0], [(r.t, r.e_q[:, j]) for r in scaled for j in range(nv)])
         _limits(axes[1], [(r.t, r.v[:, j] - r.v_d[:, j]) for r in scaled for j in range(nv)])
@@ -214,11 +253,11 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
         if not runs:
             continue
         fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-        axes[0].plot(ref.t, ref.f_d[:, 0], "r--", lw=1.2, label="f_d")
+        _line(axes[0], ref.t, ref.f_d[:, 0], "r--", lw=1.2, label="f_d")
         for name, r in runs.items():
             ls = style.get(name, "-")
-            axes[0].plot(r.t, r.f_c[:, 0], "b" + ls, lw=0.8, label=_label(f"f_c, {name}", r))
-            axes[1].plot(r.t, r.f_c[:, 0] - r.f_d[:, 0], ls, lw=0.8, label=_label(f"f_c - f_d, {name}", r))
+            _line(axes[0], r.t, r.f_c[:, 0], "b" + ls, lw=0.8, label=_label(f"f_c, {name}", r))
+            _line(axes[1], r.t, r.f_c[:, 0] - r.f_d[:, 0], ls, lw=0.8, label=_label(f"f_c - f_d, {name}", r))
         scaled = _scaled(runs).values()
         _limits(axes[0], [(ref.t, ref.f_d[:, 0])] + [(r.t, r.f_c[:, 0]) for r in scaled])
         _limits(axes[1], [(r.t, r.f_c[:, 0] - r.f_d[:, 0]) for r in scaled])
@@ -235,7 +274,7 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
         fig, ax = plt.subplots(1, 1, figsize=(7, 3.5))
         for name, r in adp.items():
             for w in range(r.W_K.shape[1]):
-                ax.plot(r.t, r.W_K[:, w], style.get(name, "-"), lw=0.9, label=_label(f"W_K{w}, {name}", r))
+                _line(ax, r.t, r.W_K[:, w], style.get(name, "-"), lw=0.9, label=_label(f"W_K{w}, {name}", r))
         _limits(ax, [(r.t, r.W_K[:, w]) for r in _scaled(adp).values() for w in range(r.W_K.shape[1])])
         ax.set_ylabel("critic weight [-]")
         _onset(ax, fault_onset)
@@ -246,7 +285,7 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     for j in (range(min(nv, 2)) if paper else _plot_joints(ref, nv)):
         fig, ax = plt.subplots(1, 1, figsize=(7, 3.5))
         for name, r in everyone.items():
-            ax.plot(r.t, r.tau[:, j], style.get(name, ":"), lw=0.8, label=_label(f"u{j}, {name}", r))
+            _line(ax, r.t, r.tau[:, j], style.get(name, ":"), lw=0.8, label=_label(f"u{j}, {name}", r))
         _limits(ax, [(r.t, r.tau[:, j]) for r in _scaled(everyone).values()])
         ax.set_ylabel(f"u{j} [N·m]")
         _onset(ax, fault_onset)
@@ -276,12 +315,12 @@ def overview_figure(results: dict, path=None, *, scenario_name: str = "", fault_
     e_f = {name: np.max(np.abs(metrics.force_error(r)), axis=1, initial=0.0) for name, r in results.items()}
     for name, r in results.items():
         ls = style.get(name, "-")
-        a_eq.plot(r.t, e_q[name], ls, lw=0.9, label=_label(name, r))
-        a_f.plot(r.t, e_f[name], ls, lw=0.9, label=_label(name, r))
+        _line(a_eq, r.t, e_q[name], ls, lw=0.9, label=_label(name, r))
+        _line(a_f, r.t, e_f[name], ls, lw=0.9, label=_label(name, r))
         if not np.all(np.isnan(r.fault_hat[:, jf])):
-            a_F.plot(r.t, r.fault_hat[:, jf], ls, lw=0.9, label=_label(f"estimate, {name}", r))
-        a_u.plot(r.t, r.tau[:, jf], ls, lw=0.9, label=_label(name, r))
-    a_F.plot(ref.t, ref.fault[:, jf], "r-", lw=2.0, alpha=0.6, label=f"actual F_a{jf}")
+            _line(a_F, r.t, r.fault_hat[:, jf], ls, lw=0.9, label=_label(f"estimate, {name}", r))
+        _line(a_u, r.t, r.tau[:, jf], ls, lw=0.9, label=_label(name, r))
+    _line(a_F, ref.t, ref.fault[:, jf], "r-", lw=2.0, alpha=0.6, label=f"actual F_a{jf}")
     _limits(a_eq, [(r.t, e_q[name]) for name, r in scaled.items()], log=True)
     _limits(a_f, [(r.t, e_f[name]) for name, r in scaled.items()], log=True)
     _limits(a_F, [(ref.t, ref.fault[:, jf])] + [(r.t, r.fault_hat[:, jf]) for r in scaled.values()
@@ -293,7 +332,7 @@ def overview_figure(results: dict, path=None, *, scenario_name: str = "", fault_
     a_u.set_ylabel(f"u{jf} [N·m]")
     for ax in axes.ravel():
         ax.grid(True, lw=0.3)
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, loc=LEGEND_LOC)
         _onset(ax, fault_onset)
     for ax in axes[1]:
         ax.set_xlabel("t [s]")

@@ -53,7 +53,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from .compiled.jit import inline_kernel
+from .compiled.jit import kernel
 from .errors import ScenarioError
 
 __all__ = ["RegressorParams", "RegressorConstants", "RegressorData", "body_torques", "update"]
@@ -141,7 +141,7 @@ def body_torques(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
     return out
 
 
-@inline_kernel
+@kernel
 def update(params, data, Y, F_hat, dt, Pphi):
     """One tick: filter the regressor columns Y (nv, nv) at (q, v, a_d) through H, fit delta
     while no fault is detected (from t_start), test the residual (from t_warmup), and write

@@ -299,10 +299,10 @@ class TaskSpaceReference(Reference):
         self._derivatives(len(self._q) - 1, *jac[-1])
 
     def _solve_compiled(self, null_gain, max_iter):
-        from .compiled.chain import chain_arrays
+        from .compiled.chain import chain_arrays, chain_data
         from .compiled.ik import OK, SINGULAR, solve_path
 
-        status, i, value = solve_path(chain_arrays(self.model, self.fid), self._P, self._dP, self._ddP, self.q_post,
+        status, i, value = solve_path(chain_arrays(self.model, self.fid), chain_data(self.model.nv), self._P, self._dP, self._ddP, self.q_post,
                                       float(null_gain), int(max_iter), IK_TOL, self.rate, IK_RANK, IK_SINGULAR,
                                       self._q, self._v, self._a)
         if status == SINGULAR:

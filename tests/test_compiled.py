@@ -221,3 +221,25 @@ def test_prismatic_joints_and_filtered_noisy_q_run_compiled():
     filtered = ftpf.load_scenario("paper-a", overrides={"simulation.duration": 0.3, "filter.q": 50.0,
                                                         "noise.q": 1e-4, "simulation.seed": 1})
     _assert_same(*_both(filtered))
+
+
+def test_one_loop_signature_for_every_controller_and_plant():
+    """numba compiles the loop once: every controller and mode, every contact model, friction,
+    delay, noise, filter, stops, locks and robot size is the same argument types (a second
+    signature would be a second compile of the whole loop, minutes on a fresh machine)."""
+    from ftpf.compiled import loop
+
+    runs = [("paper-a", {"controller.kind": kind, "controller.mode": mode})
+            for kind, mode in (("adp", "paper"), ("adp", "corrected"), ("adp", "ftc"), ("baseline", "corrected"))]
+    runs += [("paper-b", {"environment.contact": "unilateral", "environment.restitution": 0.5}),
+             ("paper-b", {"environment.contact": "compliant", "environment.compliance": "hunt_crossley",
+                          "controller.mode": "ftc"}),
+             ("planar-3-wall", {"simulation.viscous_friction": 0.1, "simulation.measurement_delay": 2,
+                                "noise.q": 1e-5, "filter.v": 100.0, "simulation.joint_stops": True}),
+             ("planar-3-wall", {"faults": [{"kind": "lock", "joint": 1, "onset": 0.01}],
+                                "controller.kind": "baseline"})]
+    for name, over in runs:
+        result = ftpf.simulate(ftpf.load_scenario(name, {**over, "simulation.duration": 0.02,
+                                                          "simulation.backend": "compiled"}))
+        assert result.timing["backend"] == "compiled", (name, over)
+    assert len(loop.run.signatures) == 1, loop.run.signatures

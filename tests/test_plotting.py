@@ -109,3 +109,20 @@ def test_overview_shows_every_run_on_log_error_axes(monkeypatch, paper_b_runs, t
     assert hi == pytest.approx(2.0 * top)  # the diverged paper-mode run does not set the axis
     ref = paper_b_runs["baseline"]
     np.testing.assert_array_equal(fault["actual F_a0"], ref.fault[:, 0])
+
+
+def test_thin_keeps_the_envelope_of_a_long_line_in_few_points():
+    """A 60 s run at 1 kHz is drawn with at most MAX_POINTS + a few points, its extremes,
+    ends, time order and gaps kept; a short line is drawn as it is."""
+    t = np.linspace(0.0, 60.0, 60_001)
+    rng = np.random.default_rng(3)
+    y = np.sin(t) + 0.01 * rng.standard_normal(t.size)
+    y[12_345] = 7.0  # a one-sample spike
+    y[40_000:40_010] = np.nan  # a gap
+    tt, yy = plotting.thin(t, y)
+    assert len(tt) <= plotting.MAX_POINTS + 4 and np.all(np.diff(tt) > 0)
+    assert np.nanmax(yy) == 7.0 and np.nanmin(yy) == np.nanmin(y)
+    assert tt[0] == t[0] and tt[-1] == t[-1] and np.isin(tt, t).all()
+    np.testing.assert_array_equal(yy, y[np.searchsorted(t, tt)])
+    short = t[:1000], y[:1000]
+    assert all(a is b or np.shares_memory(a, b) for a, b in zip(plotting.thin(*short), short))

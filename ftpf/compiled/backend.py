@@ -16,14 +16,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..contact import EVENT_KINDS, contact_summary
+from ..contact import EVENT_KINDS
 from ..digital import CHUNK, ControlGrid, delay_buffers, divergence
 from ..results import Result
-from ..scenario import scenario_to_dict
+from ..run_log import log_sizes, new_log, run_result
 from ..simulator import Simulator, redundant_lock_note
 from .chain import chain_arrays, unsupported_joint
-from .controllers import ControllerRecord, record
-from .loop import Logs, LoopSettings, Measurement, Plant, Reference, run, time_controller
+from .controllers import ADP, ControllerRecord, record
+from .controllers import terms_work
+from .loop import Logs, LoopSettings, Measurement, Plant, Reference, loop_work, run, time_controller
 from .plant import Status, contact_event, contact_state, lock_state, stop_state
 
 
@@ -73,9 +74,9 @@ class Packed:
     settings: LoopSettings
     plant: Plant
     cmodel: tuple                       # the controller's chain model
-    adp: ControllerRecord | None        # the controller: one of the two
-    baseline: ControllerRecord | None
+    ctrl: ControllerRecord              # the controller
     meas: Measurement                   # its noise is set per chunk
+    work: tuple                         # the loop's work arrays (ftpf.compiled.loop.loop_work)
     x: np.ndarray                       # the plant record (q, v, f_c, phi, t)
     grid: ControlGrid
     reference: object                   # ftpf.trajectories.Reference
@@ -117,10 +118,8 @@ def pack(scenario, built) -> Packed:
     plant = Plant(chain_arrays(sim.model, frame), env, built.faults.table,
                   np.array(p.effort_limit, dtype=float), lock_state(nv), sim.friction, sim.contact, contact,
                   stop_state(lower, upper, p.stop_restitution))
-    rec_ctrl = record(ctrl, built.q0, built.v0)
-    adp, baseline = (None, rec_ctrl) if ctrl.kind == "baseline" else (rec_ctrl, None)
-    return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), adp=adp,
-                  baseline=baseline, meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k),
+    return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), work=loop_work(plant, ctrl.model),
+                  ctrl=record(ctrl, built.q0, built.v0), meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k),
                                                       *delay_buffers(spec.measurement_delay, robot.nq, nv, k)),
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]), grid=grid, reference=ref,
                   noise=built.noise)
@@ -134,12 +133,11 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     t_wall = time.perf_counter()
     P = pack(scenario, built)
     grid = P.grid
-    nq, nv, k, N = built.robot.nq, built.robot.nv, built.constraint.k, built.controller.n_critic
+    nq, nv, k = built.robot.nq, built.robot.nv, built.constraint.k
     n_ticks, Tc = P.settings.n_ticks, P.settings.Tc
     T = n_ticks + 1
-    sizes = dict(q=nq, v=nv, tau=nv, f_c=k, fault=nv, fault_hat=nv, W_K=N, phi=k, q_d=nq, v_d=nv, f_d=k)
-    out = {name: np.full((grid.log_rows, size), np.nan) for name, size in sizes.items()}
-    out["t"] = np.full(grid.log_rows, np.nan)
+    sizes = log_sizes(nq, nv, k, built.controller.n_critic)
+    out = new_log(grid, sizes)
     chunk = min(T, CHUNK)
     if progress is not None:
         chunk = min(chunk, max(1, n_ticks // 100))
@@ -151,8 +149,7 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     while i < T and status == Status.OK:
         i0, i1 = i, min(T, i + chunk)
         ref, meas = P.chunk(i0, i1)
-        i, status, t_fail, value = run(i0, i1, P.x, P.settings, P.plant, P.cmodel, P.adp, P.baseline, ref, meas,
-                                       logs)
+        i, status, t_fail, value = run(i0, i1, P.x, P.settings, P.plant, P.cmodel, P.ctrl, ref, meas, logs, P.work)
         ticks = np.arange(i0, i)
         keep = grid.logged(ticks)
         rows, kept = grid.log_row(ticks[keep]), keep.nonzero()[0]
@@ -176,18 +173,12 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     notes = [redundant_lock_note(int(j), float(t)) for j, t in zip(locks.event_joint[:events], locks.event_t[:events])]
     c = P.plant.contact
     logged = min(int(c.count[2]), c.event_t.shape[0])
-    contact, note = contact_summary(built.sim_params.contact, built.sim_params.joint_stops,
-                                    [(c.event_t[e], EVENT_KINDS[c.event_kind[e]], c.event_impulse[e], c.event_joint[e])
-                                     for e in range(logged)], (c.count[0], c.count[1], c.count[3], c.impulse[0]))
-    if note:
-        notes.append(note)
-    if notes:
-        message += "; " + "; ".join(notes)
-    arrays = {name: a[:used] for name, a in out.items()}
-    return Result(**arrays, success=success, message=message, scenario=scenario_to_dict(scenario),
-                  wall_time=t_end - t_wall, timing={"backend": "compiled", "loop_s": t_end - t_loop,
-                                                    "setup_s": t_loop - t_wall, "ticks": i}, contact=contact,
-                  identified=built.controller.identified(P.adp.data) if P.adp is not None else {})
+    return run_result(scenario, built.sim_params, out, used, success=success, message=message, notes=notes,
+                      events=[(c.event_t[e], EVENT_KINDS[c.event_kind[e]], c.event_impulse[e], c.event_joint[e])
+                              for e in range(logged)], counts=(c.count[0], c.count[1], c.count[3], c.impulse[0]),
+                      wall_time=t_end - t_wall, timing={"backend": "compiled", "loop_s": t_end - t_loop,
+                                                        "setup_s": t_loop - t_wall, "ticks": i},
+                      identified=built.controller.identified(P.ctrl.adp.data) if P.ctrl.kind == ADP else {})
 
 
 def controller_step_seconds(scenario, built, result) -> float:
@@ -198,7 +189,8 @@ def controller_step_seconds(scenario, built, result) -> float:
 
     def timed(count):
         P = pack(scenario, built)  # a fresh controller state each time
-        args = (P.cmodel, P.plant.env, P.adp, P.baseline, result.q, result.v, result.f_c, ref, P.settings.Tc)
+        args = (P.cmodel, P.plant.env, P.ctrl, result.q, result.v, result.f_c, ref, P.settings.Tc,
+                terms_work(built.controller.model), np.zeros(built.robot.nv))
         t0 = time.perf_counter()
         time_controller(count, *args)
         return time.perf_counter() - t0

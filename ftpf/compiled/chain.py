@@ -37,9 +37,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from .jit import inline_kernel, kernel
+from .jit import kernel
 
 #: joint kinds (``ChainModel.kind``): q = θ; q = the displacement along the axis; q = (cos θ, sin θ)
 REVOLUTE, PRISMATIC, CONTINUOUS = 0, 1, 2
@@ -160,7 +159,7 @@ def chain_arrays(model, frame_id: int) -> ChainModel:
                       np.array(frame.placement.translation), kind, idx_q, int(model.nq))
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _rot_cs(axis, c, s, R):
     """Rodrigues, into R: the rotation about the unit ``axis`` by the angle of cosine c, sine s."""
     x, y, z = axis[0], axis[1], axis[2]
@@ -176,29 +175,29 @@ def _rot_cs(axis, c, s, R):
     R[2, 2] = c + z * z * C
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _matmul3(A, B, out):
     for r in range(3):
         for c in range(3):
             out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _matvec3(A, x, out):
     for r in range(3):
         out[r] = A[r, 0] * x[0] + A[r, 1] * x[1] + A[r, 2] * x[2]
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _cross_to(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True)
 def chain_data(n):
-    """The :class:`ChainData` work arrays of an n-body chain."""
+    """The :class:`ChainData` work arrays of an n-body chain (allocated in Python, once per
+    run: a jitted allocator would cost a compile of its own, and a boxing of every array)."""
     return ChainData(np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
                      np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
                      np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
@@ -206,7 +205,7 @@ def chain_data(n):
                      np.zeros((3, 3, 3)), np.zeros(n, dtype=np.int64), np.zeros((n, 3)), np.zeros((n, n)))
 
 
-@njit(cache=True, inline="always")
+@kernel
 def _revolute_only(kind):
     """True when every joint is REVOLUTE. The kernels then run the copy of their body compiled
     with ``general=False``, which has no per-joint branch: the arithmetic, and the speed, of the
@@ -217,7 +216,7 @@ def _revolute_only(kind):
     return True
 
 
-@njit(cache=True, inline="always")
+@kernel(literal=("general",))
 def _forward_kinematics(q, model, data, general):
     parent, Xp_R, Xp_p, axis, kind, idx_q = model.parent, model.Xp_R, model.Xp_p, model.axis, model.kind, \
         model.idx_q
@@ -273,7 +272,7 @@ def forward_kinematics(q, model, data):
         _forward_kinematics(q, model, data, True)
 
 
-@njit(cache=True, inline="always")
+@kernel(literal=("general",))
 def _tool_point(v, model, data, general):
     parent, kind, body, point_p = model.parent, model.kind, model.tool_joint, model.tool_p
     R, p, z, Jt, pt = data.R, data.p, data.z, data.Jt, data.pt
@@ -350,7 +349,7 @@ def tool_point(v, model, data):
         _tool_point(v, model, data, True)
 
 
-@njit(cache=True, inline="always")
+@kernel(literal=("general",))
 def _dynamics(v, a, model, data, bias, general, per_body):
     """:func:`dynamics` from the kinematics in ``data``; with ``per_body`` (and ``bias``) also
     :func:`body_torques`' columns into ``data.Yb``."""
@@ -484,7 +483,7 @@ def body_torques(q, v, a, model, data):
 
 
 # ---------------------------------------------------------------------------- configuration space
-@inline_kernel
+@kernel
 def integrate(model, q, dv, out):
     """out (nq,) = q ⊕ dv (dv (n,)), as ``pin.integrate``; ``out`` may be ``q``. A continuous
     joint turns (cos, sin) by the angle dv and renormalises to first order, as Pinocchio's
@@ -504,7 +503,7 @@ def integrate(model, q, dv, out):
             out[iq] = q[iq] + dv[i]
 
 
-@inline_kernel
+@kernel
 def difference(model, q0, q1, out):
     """out (n,) = q1 ⊖ q0, as ``pin.difference``: the tangent dv with q0 ⊕ dv = q1. A
     continuous joint gives the angle of the relative rotation R0ᵀ R1 by Pinocchio's SO(2) log
@@ -544,37 +543,33 @@ def neutral(model, out):
 
 
 # ---------------------------------------------------------------------------- allocating conveniences
-@njit(cache=True)
 def mass_matrix(q, model):
     """M(q), (n, n) (allocating)."""
     n = model.parent.shape[0]
     data = chain_data(n)
     zero = np.zeros(n)
-    dynamics(q, zero, zero, model, data, False)
+    dynamics(np.ascontiguousarray(q, dtype=float), zero, zero, model, data, False)
     return data.M.copy()
 
 
-@njit(cache=True)
 def rnea(q, v, a, model):
     """Inverse dynamics tau = M a + C v + G (allocating)."""
     data = chain_data(model.parent.shape[0])
-    dynamics(q, v, a, model, data, True)
+    dynamics(*(np.ascontiguousarray(x, dtype=float) for x in (q, v, a)), model, data, True)
     return data.h.copy()
 
 
-@njit(cache=True)
 def mass_and_bias(q, v, model):
     """(M(q), h(q, v) = C v + G) (allocating)."""
     n = model.parent.shape[0]
     data = chain_data(n)
-    dynamics(q, v, np.zeros(n), model, data, True)
+    dynamics(*(np.ascontiguousarray(x, dtype=float) for x in (q, v)), np.zeros(n), model, data, True)
     return data.M.copy(), data.h.copy()
 
 
-@njit(cache=True)
 def point_kinematics(q, v, model):
     """The tool point at (q, v): (position (3,), Jacobian (3, n), velocity, J̇ v) (allocating)."""
     data = chain_data(model.parent.shape[0])
-    forward_kinematics(q, model, data)
-    tool_point(v, model, data)
+    forward_kinematics(np.ascontiguousarray(q, dtype=float), model, data)
+    tool_point(np.ascontiguousarray(v, dtype=float), model, data)
     return data.pt[0].copy(), data.Jt.copy(), data.pt[1].copy(), data.pt[2].copy()

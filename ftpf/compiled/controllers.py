@@ -3,9 +3,11 @@ kernels of the controller's own model, then the law itself, which is the one in
 ``ftpf.controllers`` (the ADP law (40)) or ``ftpf.baselines`` (the robust baseline): the same
 kernel the Python controllers call with Pinocchio's terms.
 
-A controller travels as a :class:`ControllerRecord` (its constants, state, inputs and
-scratch); :func:`controller_step` takes one for the ADP law and ``None`` for the baseline or
-the other way round (numba compiles one specialisation per controller).
+A controller travels as a :class:`ControllerRecord`: which law runs (``kind``) and a
+:class:`LawRecord` (constants, state, inputs, scratch) for each of the two laws, the one that
+does not run a blank of the same types. Every controller, mode and switch is then one type,
+so numba compiles the loop once (a record that were "ADP or None" would make one
+specialisation of the whole loop per controller).
 """
 
 from __future__ import annotations
@@ -13,15 +15,15 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+import pinocchio as pin
 
 from .. import baselines, controllers
-from .chain import body_torques, chain_data, difference, dynamics, integrate, neutral
-from .jit import inline_kernel, kernel
+from .chain import body_torques, chain_data, difference, dynamics, integrate
+from .jit import kernel
 from .linalg import copy_matrix_to
 from .plant import constraint
 
-__all__ = ["ControllerRecord", "TermsWork", "terms_work", "adp_inputs", "baseline_inputs", "controller_step",
+__all__ = ["ControllerRecord", "LawRecord", "ADP", "BASELINE", "TermsWork", "terms_work", "adp_inputs", "baseline_inputs", "controller_step",
            "record", "JDOT_STEP"]
 
 #: step of the central difference of J_Phi along v (the Python path's
@@ -29,14 +31,27 @@ __all__ = ["ControllerRecord", "TermsWork", "terms_work", "adp_inputs", "baselin
 JDOT_STEP = 1e-6
 
 
-class ControllerRecord(NamedTuple):
-    """A controller for the kernel: ``params`` (constants), ``data`` (its states, changed in
-    place), ``inputs`` (filled every tick) and ``work`` (scratch)."""
+#: ControllerRecord.kind: the ADP law (ftpf.controllers) or the baseline (ftpf.baselines)
+ADP, BASELINE = 0, 1
+
+
+class LawRecord(NamedTuple):
+    """A law for the kernel: ``params`` (constants), ``data`` (its states, changed in place),
+    ``inputs`` (filled every tick) and ``work`` (scratch)."""
 
     params: tuple
     data: tuple
     inputs: tuple
     work: tuple
+
+
+class ControllerRecord(NamedTuple):
+    """The controller of a run: ``kind`` (:data:`ADP` or :data:`BASELINE`) says which of the
+    two laws runs; the other is a blank of the same types, never read."""
+
+    kind: int
+    adp: LawRecord
+    baseline: LawRecord
 
 
 class TermsWork(NamedTuple):
@@ -52,15 +67,14 @@ class TermsWork(NamedTuple):
     zero: np.ndarray
 
 
-@njit(cache=True)
-def terms_work(n, cmodel):
-    tw = TermsWork(chain_data(n), np.zeros(cmodel.nq), np.zeros(cmodel.nq), np.zeros(n), np.zeros(n), np.zeros(n),
-                   np.zeros(n))
-    neutral(cmodel, tw.q0)
-    return tw
+def terms_work(model) -> TermsWork:
+    """The :class:`TermsWork` of a controller on the ``pin.Model`` ``model``."""
+    n = model.nv
+    return TermsWork(chain_data(n), pin.neutral(model), np.zeros(model.nq), np.zeros(n), np.zeros(n), np.zeros(n),
+                     np.zeros(n))
 
 
-@inline_kernel
+@kernel
 def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     """The inputs of ``ftpf.controllers.law`` at a tick (the tangent vectors by
     ``ftpf.compiled.chain.difference``, as ``pin.difference`` in the Python controller)."""
@@ -104,7 +118,7 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
             inp.h_obs[c] = cd.h[c]
 
 
-@inline_kernel
+@kernel
 def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     """The inputs of ``ftpf.baselines.law`` at a tick, from the nominal model."""
     inp, cd = ctrl.inputs, tw.chain
@@ -123,22 +137,34 @@ def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
 
 
 @kernel
-def controller_step(adp, baseline, cmodel, env, tw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt):
-    """One tick of the controller that is not None: its inputs, its law, the torque into u."""
-    if adp is not None:
+def controller_step(ctrl, cmodel, env, tw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt):
+    """One tick of the controller ``ctrl`` (a :class:`ControllerRecord`): its law's inputs, the
+    law, the torque into u."""
+    if ctrl.kind == ADP:
+        adp = ctrl.adp
         adp_inputs(adp, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d)
         controllers.law(adp.params, adp.data, adp.inputs, adp.work, u, dt)
         x1, dx1 = adp.data.observer.x1, adp.work.observer.dx1
         for c in range(dx1.shape[0]):
             tw.dq[c] = dt * dx1[c]
         integrate(cmodel, x1, tw.dq, x1)  # x1 <- x1 + dt dx1 on the manifold
-    if baseline is not None:
+    else:
+        baseline = ctrl.baseline
         baseline_inputs(baseline, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d)
         baselines.law(baseline.params, baseline.data, baseline.inputs, baseline.work, u, dt)
 
 
+def _law_record(controller, q0, v0) -> LawRecord:
+    return LawRecord(controller.constants, controller.create_state(q0, v0), controller.create_inputs(),
+                     controller.create_work())
+
+
 def record(controller, q0, v0) -> ControllerRecord:
     """A Python controller (``ADPController`` or ``RobustHybridController``) as the kernel's
-    record, its state initialised at (q0, v0)."""
-    return ControllerRecord(controller.constants, controller.create_state(q0, v0), controller.create_inputs(),
-                            controller.create_work())
+    record, its state initialised at (q0, v0); the other law is a blank with its default
+    settings on the same model and environment."""
+    if controller.kind == "baseline":
+        blank = controllers.ADPController(controller.robot, controller.constraint)
+        return ControllerRecord(BASELINE, _law_record(blank, q0, v0), _law_record(controller, q0, v0))
+    blank = baselines.RobustHybridController(controller.robot, controller.constraint)
+    return ControllerRecord(ADP, _law_record(controller, q0, v0), _law_record(blank, q0, v0))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .chain import chain_data, forward_kinematics, tool_point
+from .chain import forward_kinematics, tool_point
 from .jit import kernel
 
 OK, SINGULAR, UNREACHABLE = range(3)
@@ -185,11 +185,11 @@ def _derivatives(i, Q, Vd, Ad, dP, ddP, J, Jp, h, model, cd, w3, w_n):
 
 
 @njit(cache=True)
-def solve_path(model, P, dP, ddP, q_post, null_gain, max_iter, tol, rate, rank_tol, singular, Q, Vd, Ad):
+def solve_path(model, cd, P, dP, ddP, q_post, null_gain, max_iter, tol, rate, rank_tol, singular, Q, Vd, Ad):
     """The whole task-space reference: Q, Vd, Ad (T, n) from the path samples P, dP, ddP
-    (T, 3). Returns (status, sample, value); on a failure Q[sample] holds the last iterate."""
+    (T, 3), with the chain data ``cd`` (:func:`~ftpf.compiled.chain.chain_data`) as work.
+    Returns (status, sample, value); on a failure Q[sample] holds the last iterate."""
     T, n = Q.shape
-    cd = chain_data(n)
     J, Jp = np.zeros((2, 3, n)), np.zeros((2, n, 3))
     A, V, s = np.zeros((n, 3)), np.zeros((3, 3)), np.zeros(3)
     w3, w_n = np.zeros((2, 3)), np.zeros((5, n))

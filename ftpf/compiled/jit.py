@@ -1,13 +1,24 @@
-"""The decorator of the compiled kernels that allocate nothing.
+"""The decorator of the compiled kernels, the kernel cache and the compile notice.
 
-``kernel`` compiles without numba's reference counting (its private ``_nrt=False`` option):
-with it, every array a call receives, alone or inside a tuple, costs an atomic increment
-and decrement, and the loop's kernels take the model and work arrays as tuples of some
-twenty arrays. Measured on paper A: the constraint call went from 685 ns to 31 ns. A
-``kernel`` cannot allocate (numba refuses to compile one that does); the functions that
-allocate the work arrays once per run (``chain_data``, ``plant_data``, ``run``...) keep
-``njit``. Should a numba release drop the private option, ``kernel`` is plain ``njit``:
-the same results, with the reference counting's cost.
+A :func:`kernel` is compiled for what the kernels are: internal functions that other kernels
+call, which allocate nothing.
+
+* **No reference counting** (numba's private ``_nrt=False`` option): with it, every array a
+  call receives, alone or inside a tuple, costs an atomic increment and decrement, and the
+  loop's kernels take the model and work arrays as tuples of some twenty arrays (measured on
+  paper A: the constraint call went from 685 ns to 31 ns). A kernel cannot allocate (numba
+  refuses to compile one that does); the functions that allocate work arrays keep ``njit``.
+  Should a numba release drop the private option, ``kernel`` keeps the reference counting:
+  the same results, with its cost.
+* **No CPython or C wrapper** (``no_cpython_wrapper``, ``no_cfunc_wrapper``): the wrapper
+  unboxes every array of every record a kernel takes, and over the plant's and the ADP law's
+  records it is most of a kernel's compile (2.5 s for a kernel that does nothing, against
+  0.08 s without). A kernel is called from Python through its *twin*, a second dispatcher of
+  the same function with the wrapper, made and compiled on the first call from Python (the
+  Python backend's calls of the shared laws, the tests), and cached apart.
+* **No IR-level inlining**: numba's ``inline="always"`` re-types and re-lowers the callee at
+  every call site (the loop had some 110 of them); LLVM inlines the small callees itself,
+  after numba links each callee's module into its caller.
 """
 
 from __future__ import annotations
@@ -17,11 +28,16 @@ import hashlib
 import os
 import re
 import sys
+import threading
+import time
+import types
 from pathlib import Path
 
 import numba
 import numba.core.event
 from numba import njit
+from numba.core import types as nbtypes
+from numba.core.registry import CPUDispatcher
 
 from .._io import cache_home
 
@@ -85,24 +101,60 @@ def _cache_dir() -> str | None:
     return folder if os.access(folder, os.W_OK) else None
 
 
+#: what a cold start compiles, as measured (benchmarks/bench_compile.py, a 2-core machine):
+#: the closed loop, once for every controller and plant
+COMPILE_ESTIMATE = "about two minutes"
+#: s between the progress lines of a long compile
+PROGRESS_EVERY = 15.0
+
+
 class _CompileNotice(numba.core.event.Listener):
-    """Says once per process, on standard error, that the kernels are being compiled: numba
-    announces a compile only on a cache miss, so a run that loads them says nothing."""
+    """Says on standard error that the kernels are being compiled, once per process (numba
+    announces a compile only on a cache miss, so a run that loads them says nothing); while a
+    compile goes on, a line every :data:`PROGRESS_EVERY` s with the kernels done and the time
+    taken, and at its end the total when it took longer than that."""
 
     def __init__(self):
         self.said = False
+        self.depth = 0
+        self.count = 0
+        self.t0 = 0.0
+        self._stop = None
+
+    @staticmethod
+    def _ours(event) -> bool:
+        dispatcher = event.data.get("dispatcher") if isinstance(event.data, dict) else None
+        return (getattr(getattr(dispatcher, "py_func", None), "__module__", "") or "").startswith("ftpf.")
+
+    def _progress(self, stop):
+        while not stop.wait(PROGRESS_EVERY):
+            print(f"ftpf: still compiling ({self.count} kernels done, {time.perf_counter() - self.t0:.0f} s)",
+                  file=sys.stderr, flush=True)
 
     def on_start(self, event):
-        dispatcher = event.data.get("dispatcher") if isinstance(event.data, dict) else None
-        module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
-        if not self.said and module.startswith("ftpf."):
+        if not self._ours(event):
+            return
+        if not self.said:
             self.said = True
             where = f" into {CACHE_DIR}" if CACHE_DIR else ""
-            print(f"ftpf: compiling the kernels once{where} (about a minute per controller; "
-                  f"later runs load them)", file=sys.stderr, flush=True)
+            print(f"ftpf: compiling the kernels once{where} ({COMPILE_ESTIMATE} on a fresh install; later runs "
+                  f"load them)", file=sys.stderr, flush=True)
+        if self.depth == 0:
+            self.t0 = time.perf_counter()
+            self._stop = threading.Event()
+            threading.Thread(target=self._progress, args=(self._stop,), daemon=True).start()
+        self.depth += 1
 
     def on_end(self, event):
-        pass
+        if not self._ours(event):
+            return
+        self.depth -= 1
+        self.count += 1
+        if self.depth == 0:
+            self._stop.set()
+            took = time.perf_counter() - self.t0
+            if took > PROGRESS_EVERY:
+                print(f"ftpf: compiled {self.count} kernels in {took:.0f} s", file=sys.stderr, flush=True)
 
 
 #: set before any ftpf kernel is decorated (every kernel module imports this one first);
@@ -124,13 +176,56 @@ except ImportError:  # numba moved its internals
 
 #: error_model="numpy": a division by zero gives inf or NaN, as in numpy, which the loop's
 #: finiteness checks then report, instead of raising ZeroDivisionError from inside a kernel.
-kernel = njit(cache=True, _nrt=False, error_model="numpy") if NO_REFCOUNT else \
-    njit(cache=True, error_model="numpy")
+_OPTIONS = dict(error_model="numpy", **({"_nrt": False} if NO_REFCOUNT else {}))
 
-#: a ``kernel`` that numba inlines into its callers (its own ``inline="always"``, at the level
-#: of numba's IR): for the small kernels called several times a tick with the large records
-#: (the plant's work, the chain data). A call that is not inlined copies every array of every
-#: record it is given (some 40 arrays of 7 to 11 words for the plant's work): 60 to 80 ns a
-#: call, more than the arithmetic of most of them on a 2-joint arm.
-inline_kernel = njit(cache=True, _nrt=False, error_model="numpy", inline="always") if NO_REFCOUNT else \
-    njit(cache=True, error_model="numpy", inline="always")
+
+class Kernel(CPUDispatcher):
+    """The dispatcher of a :func:`kernel`: compiled without wrappers for the kernels that call
+    it; a call from Python goes to its twin (:meth:`from_python`)."""
+
+    _twin = None
+    #: the arguments a literal constant specialises on (``kernel(literal=...)``); any other
+    #: argument is typed by its type alone
+    literal_args: frozenset = frozenset()
+
+    def get_call_template(self, args, kws):
+        """numba tries a literal constant's own type first: ``contact_event(c, 1, ...)`` and
+        ``contact_event(c, 2, ...)`` would be two compiles. Only ``literal_args`` do that."""
+        names = self._compiler.pysig.parameters
+        args = tuple(a if name in self.literal_args else nbtypes.unliteral(a) for name, a in zip(names, args))
+        kws = {k: (a if k in self.literal_args else nbtypes.unliteral(a)) for k, a in kws.items()}
+        return super().get_call_template(args, kws)
+
+    def from_python(self):
+        """The twin: the same function compiled with the CPython wrapper (made once; its cache
+        entry is apart from the kernel's, under the name ``<name>__py``)."""
+        if self._twin is None:
+            f = self.py_func
+            twin = types.FunctionType(f.__code__, f.__globals__, f.__name__, f.__defaults__, f.__closure__)
+            twin.__qualname__ = f"{f.__qualname__}__py"
+            twin.__module__, twin.__doc__ = f.__module__, f.__doc__
+            self._twin = njit(cache=True, **_OPTIONS)(twin)
+        return self._twin
+
+    def __call__(self, *args, **kwargs):
+        return self.from_python()(*args, **kwargs)
+
+
+def entry(func):
+    """Decorate a kernel that Python calls (the loop's entry): compiled with the CPython
+    wrapper, without reference counting, cached."""
+    return njit(cache=True, **_OPTIONS)(func)
+
+
+def kernel(func=None, *, literal=()):
+    """Decorate an internal kernel (see the module docstring): callable from kernels at full
+    speed and from Python through its twin. ``literal``: the names of the arguments whose
+    constant values each get their own specialisation (a flag that removes a branch from an
+    inner loop); every other argument is compiled for by type."""
+    if func is None:
+        return lambda f: kernel(f, literal=literal)
+    disp = Kernel(py_func=func, locals={}, targetoptions=dict(nopython=True, no_cpython_wrapper=True,
+                                                              no_cfunc_wrapper=True, **_OPTIONS))
+    disp.literal_args = frozenset(literal)
+    disp.enable_caching()
+    return disp

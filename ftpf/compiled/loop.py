@@ -14,11 +14,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from .chain import difference, integrate
-from .controllers import controller_step, terms_work
-from .jit import inline_kernel, kernel
+from .controllers import ADP, controller_step, terms_work
+from .jit import entry, kernel
 from .linalg import copy_to
 from ..digital import delayed_tick
 from ..faults import fault_torque
@@ -103,7 +102,7 @@ class Logs(NamedTuple):
     phi: np.ndarray
 
 
-@inline_kernel
+@kernel
 def _finite(x):
     for c in range(x.shape[0]):
         if not np.isfinite(x[c]):
@@ -111,7 +110,7 @@ def _finite(x):
     return True
 
 
-@inline_kernel
+@kernel
 def _absmax(x):
     m = 0.0
     for c in range(x.shape[0]):
@@ -141,7 +140,7 @@ def _filter(first, meas, model, q_m, v_m, f_m, dq):
     copy_to(meas.y_f, f_m)
 
 
-@inline_kernel
+@kernel
 def _delay(i, meas, q_m, v_m, f_m):
     """The measurement delay of ``ftpf.digital.delayed_tick``, in place: tick i's measurement
     goes into the ring buffer, the one taken N ticks before (tick 0's until then) comes out."""
@@ -156,7 +155,7 @@ def _delay(i, meas, q_m, v_m, f_m):
     copy_to(meas.d_f[src], f_m)
 
 
-@inline_kernel
+@kernel
 def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
     """One RK4 stage at time t: v_k = v + ch a_prev at q + ch v_prev (on the manifold, into qs;
     dv (nv,) is scratch), its acceleration into a_k; returns (status, smin)."""
@@ -181,28 +180,26 @@ class LoopWork(NamedTuple):
     fbuf: np.ndarray
 
 
-@njit(cache=True)
-def run(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs):
+def loop_work(plant, cmodel_pin) -> LoopWork:
+    """The work arrays of :func:`run` (allocated in Python, once per run), for the plant's
+    chain model and the controller's ``pin.Model``."""
+    n, nq = plant.model.parent.shape[0], plant.model.nq
+    return LoopWork(plant_data(n), terms_work(cmodel_pin), np.zeros((4, nq)), np.zeros((14, n)), np.zeros((2, 1)))
+
+
+@entry
+def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
     """Ticks i0 .. i1 - 1 of the digital loop, from the plant record x = (q, v, f_c, phi,
     t_plant) (updated in place, so that the loop runs in chunks: ``ref``, ``meas.noise`` and
     ``logs`` hold the chunk's rows, row j for tick i0 + j; the plant's time is
     accumulated step by step as the Python simulator does); fills the logs and returns (next
     tick, status, t of the failure, a value for the message). The run is over when the next
-    tick exceeds ``s.n_ticks`` or the status is not OK. The controller is ``adp`` or
-    ``baseline`` (the other is None) on the chain model ``cmodel``; ``plant.effort``
-    saturates the commanded torque before the fault and the plant, as
-    ``Simulator.saturate``."""
-    n, nq = plant.model.parent.shape[0], plant.model.nq
-    work = LoopWork(plant_data(n), terms_work(n, cmodel), np.zeros((4, nq)), np.zeros((14, n)), np.zeros((2, 1)))
-    return _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work)
-
-
-@kernel
-def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
-    """The body of :func:`run`, without reference counting (a ``kernel``): in an ``njit``
-    function every read of a record's field inside the loop increments and decrements the
-    reference count of each of its arrays, which cost more than the arithmetic of a tick (the
-    plant's forward kinematics of the paper's arm: 460 ns against 115 ns)."""
+    tick exceeds ``s.n_ticks`` or the status is not OK. The controller is ``ctrl`` (a
+    :class:`~ftpf.compiled.controllers.ControllerRecord`) on the chain model ``cmodel``;
+    ``plant.effort`` saturates the commanded torque before the fault and the plant, as
+    ``Simulator.saturate``; ``work`` is :func:`loop_work`'s. The one entry of the loop from
+    Python: every argument is of the same type for every scenario the loop runs, so numba
+    compiles it once (``tests/test_compiled.py`` checks it)."""
     n, nq = plant.model.parent.shape[0], plant.model.nq
     pd, tw = work.plant, work.terms
     qbuf, buf = work.qbuf, work.buf
@@ -243,7 +240,7 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
             _delay(i, meas, q_m, v_m, f_m)
         if meas.a.shape[0] > 0:
             _filter(i == 0, meas, plant.model, q_m, v_m, f_m, dq)
-        controller_step(adp, baseline, cmodel, plant.env, tw, u, q_m, v_m, f_m, ref.q_d[j], ref.v_d[j],
+        controller_step(ctrl, cmodel, plant.env, tw, u, q_m, v_m, f_m, ref.q_d[j], ref.v_d[j],
                         ref.a_d[j], ref.f_d[j], Tc)
         copy_to(q, logs.q[j])
         copy_to(v, logs.v[j])
@@ -252,9 +249,9 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
             u_app[c] = min(max(u[c], -effort[c]), effort[c]) if effort.shape[0] > 0 else u[c]
         fault_torque(t, u_app, faults, logs.fault[j])
         copy_to(u, logs.tau[j])
-        if adp is not None:
-            copy_to(adp.data.regressor.F_fault, logs.fault_hat[j])  # the controller's fault estimate
-            copy_to(adp.data.critic.W, logs.W_K[j])
+        if ctrl.kind == ADP:
+            copy_to(ctrl.adp.data.regressor.F_fault, logs.fault_hat[j])  # the controller's fault estimate
+            copy_to(ctrl.adp.data.critic.W, logs.W_K[j])
         if not _finite(u):
             return i + 1, Status.NONFINITE_TORQUE, t, 0.0
         if not _finite(v):
@@ -326,18 +323,13 @@ def _ticks(i0, i1, x, s, plant, cmodel, adp, baseline, ref, meas, logs, work):
     return i1, Status.OK, (i1 - 1) * Tc, 0.0
 
 
-@njit(cache=True)
-def time_controller(n, cmodel, env, adp, baseline, q, v, f_c, ref, Tc):
-    """Run the controller on n recorded measurements (for the benchmark)."""
-    return _time_ticks(n, cmodel, env, adp, baseline, q, v, f_c, ref, Tc, terms_work(v.shape[1], cmodel),
-                       np.zeros(v.shape[1]))
-
-
-@kernel
-def _time_ticks(n, cmodel, env, adp, baseline, q, v, f_c, ref, Tc, tw, u):
+@entry
+def time_controller(n, cmodel, env, ctrl, q, v, f_c, ref, Tc, tw, u):
+    """Run the controller on n recorded measurements (for the benchmark; ``tw`` from
+    :func:`~ftpf.compiled.controllers.terms_work`, u (nv,) scratch)."""
     total = 0.0
     for i in range(n):
-        controller_step(adp, baseline, cmodel, env, tw, u, q[i], v[i], f_c[i], ref.q_d[i], ref.v_d[i], ref.a_d[i],
+        controller_step(ctrl, cmodel, env, tw, u, q[i], v[i], f_c[i], ref.q_d[i], ref.v_d[i], ref.a_d[i],
                         ref.f_d[i], Tc)
         total += u[0]
     return total

@@ -21,14 +21,13 @@ from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from ..constraints import ConstraintKind, joint_space_row, surface_row
 from ..contact import MAX_EVENTS, ContactKind, compliant_force, restitution_at
 from ..faults import FaultKind, fault_torque
 from ..friction import friction_torque
 from .chain import chain_data, dynamics, forward_kinematics, tool_point
-from .jit import inline_kernel, kernel
+from .jit import kernel
 from .linalg import chol_solve_to, cholesky_to, dot, eigh_to
 
 
@@ -130,7 +129,6 @@ class PlantTerms(NamedTuple):
 MAX_LOCK_EVENTS = 64
 
 
-@njit(cache=True)
 def plant_data(n):
     m = n + 1
     return PlantData(chain_data(n), np.zeros((n, n)), np.zeros((m, n)), np.zeros((m, n)), np.zeros(m),
@@ -139,7 +137,6 @@ def plant_data(n):
                      np.zeros(n))
 
 
-@njit(cache=True)
 def contact_state(on):
     return ContactState(np.full(1, on, dtype=np.int64), np.zeros(4, dtype=np.int64), np.zeros(1),
                         np.zeros(MAX_EVENTS, dtype=np.int64), np.zeros(MAX_EVENTS), np.zeros(MAX_EVENTS),
@@ -153,7 +150,7 @@ def stop_state(lower, upper, restitution):
                      np.zeros(1, dtype=np.int64), np.zeros(n, dtype=np.int64))
 
 
-@inline_kernel
+@kernel
 def contact_event(contact, kind, t, impulse, joint):
     """Log an event of kind index ``kind`` (ftpf.contact.EVENT_KINDS) of ``joint`` (-1: the
     surface) and count it."""
@@ -170,7 +167,7 @@ def contact_event(contact, kind, t, impulse, joint):
         contact.impulse[0] += impulse
 
 
-@inline_kernel
+@kernel
 def env_row(law, contact):
     """r0: 0 when the environment's row is a KKT row (bilateral; unilateral in contact)."""
     if law.kind == ContactKind.BILATERAL or (law.kind == ContactKind.UNILATERAL and contact.on[0] == 1):
@@ -178,14 +175,13 @@ def env_row(law, contact):
     return 1
 
 
-@njit(cache=True)
 def lock_state(n):
     return LockState(np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n, dtype=np.int64),
                      np.zeros(n, dtype=np.int64), np.zeros(2, dtype=np.int64),
                      np.zeros(MAX_LOCK_EVENTS, dtype=np.int64), np.zeros(MAX_LOCK_EVENTS))
 
 
-@inline_kernel
+@kernel
 def constraint(env, q, v, model, cd, J, need_fk):
     """(phi, Jdot v) of the scalar environment ``env`` at (q, v), its Jacobian row into J (n,):
     ``ftpf.constraints``' kernels, on the tool point of ``model`` from the chain data ``cd``
@@ -199,7 +195,7 @@ def constraint(env, q, v, model, cd, J, need_fk):
     return surface_row(env, cd.pt[0], cd.pt[1], cd.pt[2], cd.Jt, J, cd.s3)
 
 
-@inline_kernel
+@kernel
 def _rows(q, v, model, pd, env, locks, stops, need_fk):
     """The active constraint rows at (q, v) into pd.J (the environment's row first, then the
     held locks, Phi = q_j - q_lock, then the stops, Phi = side (q_j - limit)); returns (k, the
@@ -219,7 +215,7 @@ def _rows(q, v, model, pd, env, locks, stops, need_fk):
     return k + stops.count[0], phi, jdv
 
 
-@inline_kernel
+@kernel
 def _rank_ok(pd, r0, k, rank_tol):
     """(J's rows r0 .. k - 1 have full row rank by ``rank_tol``, the smallest singular value):
     as ``Simulator._full_rank``, from the eigenvalues of J J^T for several rows (no row: full
@@ -244,7 +240,7 @@ def _rank_ok(pd, r0, k, rank_tol):
     return np.isfinite(smin) and smin >= rank_tol * max(1.0, smax), smin
 
 
-@inline_kernel
+@kernel
 def _kkt_matrix(pd, r0, k):
     """J M^-1 J^T over rows r0 .. k - 1 into pd.A[:m, :m] and its Cholesky factor into pd.LA."""
     m = k - r0
@@ -255,14 +251,14 @@ def _kkt_matrix(pd, r0, k):
     cholesky_to(A, pd.LA[:m, :m])
 
 
-@inline_kernel
+@kernel
 def _minv_rows(pd, r0, k):
     """M^-1 J^T of rows r0 .. k - 1 into pd.MinvJ, from the Cholesky factor pd.L of M."""
     for r in range(r0, k):
         chol_solve_to(pd.L, pd.J[r], pd.MinvJ[r])
 
 
-@inline_kernel
+@kernel
 def _factor(pd, r0, k):
     """M^-1 J^T (rows 0 .. k - 1) from pd.L, and the KKT rows' J M^-1 J^T with its Cholesky
     factor when there are several."""
@@ -271,7 +267,7 @@ def _factor(pd, r0, k):
         _kkt_matrix(pd, r0, k)
 
 
-@inline_kernel
+@kernel
 def _velocity_jump(pd, r0, k, v):
     """The impulsive velocity change over rows r0 .. k - 1: v <- v - M^-1 J^T Lambda with
     J M^-1 J^T Lambda = pd.rhs[:m] (the caller's: J v, scaled by 1 + e on an impacting row),
@@ -284,7 +280,7 @@ def _velocity_jump(pd, r0, k, v):
             v[c] -= pd.MinvJ[r0 + r, c] * pd.lam[r]
 
 
-@inline_kernel
+@kernel
 def _insert_row(rows, count, j):
     """Joint j into the ascending list rows[:count[0]] (a held lock's or a stop's)."""
     m = count[0]
@@ -296,7 +292,7 @@ def _insert_row(rows, count, j):
     count[0] = m + 1
 
 
-@inline_kernel
+@kernel
 def plant_terms(q, v, model, pd, env, locks, stops, alpha, beta, rank_tol, friction, law, contact):
     """L, h, the active rows J, M^-1 J^T and gamma at (q, v) into ``pd``; returns the
     :class:`PlantTerms`. h holds the joints' friction tau_f(v) too (``friction``: the table of
@@ -337,7 +333,7 @@ def plant_terms(q, v, model, pd, env, locks, stops, alpha, beta, rank_tol, frict
     return PlantTerms(JMJ, pd.gamma[r0] if r0 < k else 0.0, phi, status, smin, k, r0, Jv, f_env)
 
 
-@inline_kernel
+@kernel
 def plant_solve(pd, terms, t, u, faults, a):
     """Constrained forward dynamics under the commanded torque u at time t (faults applied),
     from :func:`plant_terms`: the acceleration into a; returns (the environment's multiplier,
@@ -390,7 +386,7 @@ def plant_solve(pd, terms, t, u, faults, a):
     return lam, Status.OK
 
 
-@inline_kernel
+@kernel
 def _hold(locks, j, q, model):
     """Joint j's lock becomes a row, at its position in q (rows kept ascending)."""
     _insert_row(locks.rows, locks.count, j)
@@ -462,7 +458,7 @@ def update_locks(t, q, v, model, pd, env, faults, locks, stops, rank_tol, law, c
     return True
 
 
-@inline_kernel
+@kernel
 def release_tensile(lam, t, pd, terms, law, contact, locks, stops):
     """``Simulator._release_tensile``: at the start of a plant step, a unilateral contact whose
     multiplier lam is tensile (f_c = -lam < 0) separates and a stop whose multiplier is tensile
@@ -487,14 +483,14 @@ def release_tensile(lam, t, pd, terms, law, contact, locks, stops):
     return released
 
 
-@inline_kernel
+@kernel
 def _add_stop(stops, j, side):
     """Joint j rests on its stop of ``side`` (rows kept ascending)."""
     _insert_row(stops.rows, stops.count, j)
     stops.side[j] = side
 
 
-@inline_kernel
+@kernel
 def contact_after_step(t, q, v, model, pd, terms, law, contact, locks, stops, rank_tol, phi_before, q_before):
     """``Simulator._contact_after_step`` at the end of a plant step, from the terms at the new
     state (q, v): the impacts of ftpf.contact, of a unilateral surface in flight that
