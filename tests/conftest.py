@@ -18,6 +18,38 @@ os.environ["PYTHONPATH"] = os.pathsep.join(
     [str(Path(ftpf.__file__).resolve().parents[1]), *filter(None, [os.environ.get("PYTHONPATH")])])
 ASSEMBLIES = REPO / "robots" / "assemblies"
 
+#: What the tests compile, split in two parts that compile at once on two cores before the
+#: test processes start (each would otherwise compile all of it, the same kernels at the same
+#: time): the closed loop's one signature; the Python backend's calls of the shared laws and
+#: the task-space reference's IK.
+_WARM = (
+    "import ftpf; ftpf.simulate(ftpf.load_scenario('paper-a', {'simulation.duration': 0.01, "
+    "'simulation.backend': 'compiled'}))",
+    "import ftpf\n"
+    "for kind in ('adp', 'baseline'):\n"
+    "    ftpf.simulate(ftpf.load_scenario('planar-4-wall', {'simulation.duration': 0.01, "
+    "'simulation.backend': 'python', 'controller.kind': kind, 'controller.mode': 'ftc'}))",
+)
+
+
+def pytest_sessionstart(session):
+    """Compile the kernels once, in parallel, before any test (in the main process only: the
+    xdist workers start after this hook and load them from numba's cache)."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    import subprocess
+    import sys
+    import time
+
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True) for code in _WARM]
+    errors = [err for proc in procs for err in [proc.communicate()[1]] if proc.returncode]
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        reporter.write_line(f"ftpf kernels compiled or loaded in {time.perf_counter() - t0:.0f} s"
+                            + ("" if not errors else f" (a warm-up failed; the tests will say why: {errors[0][-300:]})"))
+
 JOINTS = ("joint_x", "joint_y", "joint_z")
 LINKS = ("link_0.25m", "link_0.5m", "link_1m")
 

@@ -176,6 +176,7 @@ def test_four_runs_on_two_workers_table_report_figures(tmp_path, capsys, monkeyp
     assert ("faults", fault, "adp-corrected") in summary and len([k for k in summary if k[0] == "faults"]) == 2
 
 
+@pytest.mark.slow  # about 16 s: a campaign on a local Dask cluster, interrupted, then resumed
 def test_interrupted_campaign_resumed_gives_every_row_once(tmp_path):
     path = _write(tmp_path, SMALL)
     out = tmp_path / "out"
@@ -265,6 +266,7 @@ def test_real_cluster_through_scheduler_address(tmp_path, capsys):
                     proc.kill()
 
 
+@pytest.mark.slow  # about 10 s: it waits out Dask's connection timeout
 def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
     path = _write(tmp_path, SMALL.replace("seeds = 2", "seeds = 1"))
     assert main(["campaign", str(path), "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o"),
@@ -285,6 +287,7 @@ def test_shipped_campaigns_validate(name, caplog):
     assert not [r.getMessage() for r in caplog.records if "never fire" in r.getMessage()]
 
 
+@pytest.mark.slow  # about 18 s: a campaign process interrupted by SIGINT, then resumed
 def test_campaign_killed_by_ctrl_c_keeps_its_rows_and_resumes(tmp_path):
     text = SMALL.replace("seeds = 2", "seeds = 4").replace('"simulation.duration" = 1.0', '"simulation.duration" = 1.5')
     path = _write(tmp_path, text)

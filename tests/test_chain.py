@@ -138,7 +138,7 @@ def _check_against_pinocchio(model, frame_id, rng):
         np.testing.assert_allclose(acc_, Jdv, rtol=0, atol=DYNAMICS_TOL)
 
         # the kernels on one work set, as the closed loop calls them
-        dynamics(q, v, a, chain, cd, True)
+        dynamics(q, v, a, chain, cd, True, False)
         tool_point(v, chain, cd)
         np.testing.assert_allclose(cd.M, M, rtol=0, atol=KINEMATICS_TOL)
         np.testing.assert_allclose(cd.h, tau, rtol=0, atol=DYNAMICS_TOL)
@@ -278,7 +278,7 @@ def test_records_keep_the_former_positions():
     cd = chain_data(6)
     assert isinstance(cd, ChainData)
     q, v, a = _random_state(robot.model, np.random.default_rng(0))
-    dynamics(q, v, a, chain, cd, True)
+    dynamics(q, v, a, chain, cd, True, False)
     assert cd[14] is cd.M and cd[15] is cd.h and cd[16] is cd.Jt
 
 

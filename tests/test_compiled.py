@@ -151,15 +151,23 @@ def test_continuous_joints_run_compiled(kind):
     _assert_same(python, compiled)
 
 
+#: s: the duration the scenarios of the next test are built for
+SHORT = 0.05
+
+
+@pytest.mark.slow  # about 30 s: every run of every example campaign is built
 def test_every_shipped_scenario_and_example_takes_the_compiled_loop():
     """backend = "auto" picks the compiled loop for every shipped scenario (either controller),
-    every fault kind and every run of the example campaigns."""
+    every fault kind and every run of the example campaigns. What decides it (the robot's
+    joints, the controller, the faults' kinds and joints, the environment) does not depend on
+    the duration, so each is built for SHORT s (a task-space reference is solved over the
+    duration: 60 s of IK per build made this test 70 s long)."""
     from ftpf.faults import FAULT_KINDS
-    from ftpf.scenario import shipped_scenarios
+    from ftpf.scenario import shipped_scenarios, with_overrides
 
     for name in shipped_scenarios():
         for kind in ("adp", "baseline"):
-            s = ftpf.load_scenario(name, overrides={"controller.kind": kind})
+            s = ftpf.load_scenario(name, overrides={"controller.kind": kind, "simulation.duration": SHORT})
             assert unsupported(s, build(s)) == "", name
     for fault in FAULT_KINDS:
         s = ftpf.load_scenario("paper-a", overrides={"faults": [{**_fault_of_kind(fault), "joint": 0}]})
@@ -172,7 +180,7 @@ def test_every_shipped_scenario_and_example_takes_the_compiled_loop():
     assert campaigns
     for path in campaigns:
         for run in expand(load_campaign(path)):
-            s = scenario_of(run, str(path))
+            s = with_overrides(scenario_of(run, str(path)), {"simulation.duration": SHORT})
             assert unsupported(s, build(s)) == "", (path.name, run)
 
 

@@ -121,6 +121,7 @@ def _wait(proc: subprocess.Popen, seconds: float) -> None:
         time.sleep(min(0.005, max(0.0, deadline - time.monotonic())))
 
 
+@pytest.mark.slow  # about 100 s: nine `ftpf run --compare` processes, each started, most killed
 def test_killing_ftpf_run_leaves_only_complete_files(tmp_path):
     """``ftpf run --compare`` killed at RUN_KILLS seeded moments: what it leaves is whole."""
     _warm_kernels()

@@ -108,6 +108,7 @@ def _peak(duration: float, every: int) -> dict:
 HOUR_EXTRA_MB = 64
 
 
+@pytest.mark.slow  # about 80 s: 3.6 million ticks
 def test_an_hour_at_1khz_decimated_stays_within_a_bound():
     short = _peak(1.0, 1000)
     hour = _peak(3600.0, 1000)

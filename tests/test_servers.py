@@ -83,6 +83,7 @@ def saved_run(tmp_path_factory):
 
 
 # ------------------------------------------------------------------ the defaults
+@pytest.mark.slow  # about 12 s: a live view and a campaign's Dask cluster started together
 def test_a_live_view_and_a_campaign_listen_on_loopback_only(tmp_path, monkeypatch, capsys):
     """ftpf run --view serves a run live; while it still serves, ftpf campaign runs 2 runs on
     2 workers; every listening socket of this process and its children is looked at once the

@@ -205,7 +205,7 @@ def chain_data(n):
                      np.zeros((3, 3, 3)), np.zeros(n, dtype=np.int64), np.zeros((n, 3)), np.zeros((n, n)))
 
 
-@kernel
+@kernel(inline=True)
 def _revolute_only(kind):
     """True when every joint is REVOLUTE. The kernels then run the copy of their body compiled
     with ``general=False``, which has no per-joint branch: the arithmetic, and the speed, of the
@@ -216,7 +216,7 @@ def _revolute_only(kind):
     return True
 
 
-@kernel(literal=("general",))
+@kernel(inline=True)
 def _forward_kinematics(q, model, data, general):
     parent, Xp_R, Xp_p, axis, kind, idx_q = model.parent, model.Xp_R, model.Xp_p, model.axis, model.kind, \
         model.idx_q
@@ -265,14 +265,12 @@ def _forward_kinematics(q, model, data, general):
 @kernel
 def forward_kinematics(q, model, data):
     """World rotations R, joint origins p, world joint axes z and angular subspaces zw at q
-    (size ``model.nq``), into ``data``."""
-    if _revolute_only(model.kind):
-        _forward_kinematics(q, model, data, False)
-    else:
-        _forward_kinematics(q, model, data, True)
+    (size ``model.nq``), into ``data``. (Off the tick's hot path: one copy of the body, with
+    the joint-kind branches.)"""
+    _forward_kinematics(q, model, data, not _revolute_only(model.kind))
 
 
-@kernel(literal=("general",))
+@kernel(inline=True)
 def _tool_point(v, model, data, general):
     parent, kind, body, point_p = model.parent, model.kind, model.tool_joint, model.tool_p
     R, p, z, Jt, pt = data.R, data.p, data.z, data.Jt, data.pt
@@ -343,13 +341,10 @@ def tool_point(v, model, data):
     :func:`forward_kinematics` or :func:`dynamics` at q first): its world position, velocity
     and classical acceleration at zero joint acceleration (J̇ v) into the rows of ``data.pt``,
     its translational Jacobian (3, n) into ``data.Jt`` (columns of joints off its path are 0)."""
-    if _revolute_only(model.kind):
-        _tool_point(v, model, data, False)
-    else:
-        _tool_point(v, model, data, True)
+    _tool_point(v, model, data, not _revolute_only(model.kind))
 
 
-@kernel(literal=("general",))
+@kernel(inline=True)
 def _dynamics(v, a, model, data, bias, general, per_body):
     """:func:`dynamics` from the kinematics in ``data``; with ``per_body`` (and ``bias``) also
     :func:`body_torques`' columns into ``data.Yb``."""
@@ -454,16 +449,16 @@ def _dynamics(v, a, model, data, bias, general, per_body):
 
 
 @kernel
-def dynamics(q, v, a, model, data, bias):
+def dynamics(q, v, a, model, data, bias, per_body):
     """M(q) into ``data.M`` and, when ``bias``, the inverse dynamics M a + C v + G by recursive
     Newton-Euler into ``data.h`` (h = 0 otherwise), from one forward-kinematics pass at q (left
-    in ``data`` for :func:`tool_point`). q has ``model.nq`` entries, v and a n."""
-    if _revolute_only(model.kind):
-        _forward_kinematics(q, model, data, False)
-        _dynamics(v, a, model, data, bias, False, False)
-    else:
-        _forward_kinematics(q, model, data, True)
-        _dynamics(v, a, model, data, bias, True, False)
+    in ``data`` for :func:`tool_point`). q has ``model.nq`` entries, v and a n. ``per_body``
+    (with ``bias``): also :func:`body_torques`' columns. The bodies of forward kinematics and
+    dynamics are inlined here (numba's IR), once: a call of either passes both records, some
+    40 arrays, and the tick's plant and controllers call this a few times each."""
+    general = not _revolute_only(model.kind)
+    _forward_kinematics(q, model, data, general)
+    _dynamics(v, a, model, data, bias, general, per_body)
 
 
 @kernel
@@ -474,12 +469,7 @@ def body_torques(q, v, a, model, data):
     block of body i times the body's inertial parameters: the derivative of the inverse
     dynamics with respect to a scale of body i's mass and rotational inertia
     (``ftpf.regressor``)."""
-    if _revolute_only(model.kind):
-        _forward_kinematics(q, model, data, False)
-        _dynamics(v, a, model, data, True, False, True)
-    else:
-        _forward_kinematics(q, model, data, True)
-        _dynamics(v, a, model, data, True, True, True)
+    dynamics(q, v, a, model, data, True, True)
 
 
 # ---------------------------------------------------------------------------- configuration space
@@ -548,14 +538,14 @@ def mass_matrix(q, model):
     n = model.parent.shape[0]
     data = chain_data(n)
     zero = np.zeros(n)
-    dynamics(np.ascontiguousarray(q, dtype=float), zero, zero, model, data, False)
+    dynamics(np.ascontiguousarray(q, dtype=float), zero, zero, model, data, False, False)
     return data.M.copy()
 
 
 def rnea(q, v, a, model):
     """Inverse dynamics tau = M a + C v + G (allocating)."""
     data = chain_data(model.parent.shape[0])
-    dynamics(*(np.ascontiguousarray(x, dtype=float) for x in (q, v, a)), model, data, True)
+    dynamics(*(np.ascontiguousarray(x, dtype=float) for x in (q, v, a)), model, data, True, False)
     return data.h.copy()
 
 
@@ -563,7 +553,7 @@ def mass_and_bias(q, v, model):
     """(M(q), h(q, v) = C v + G) (allocating)."""
     n = model.parent.shape[0]
     data = chain_data(n)
-    dynamics(*(np.ascontiguousarray(x, dtype=float) for x in (q, v)), np.zeros(n), model, data, True)
+    dynamics(*(np.ascontiguousarray(x, dtype=float) for x in (q, v)), np.zeros(n), model, data, True, False)
     return data.M.copy(), data.h.copy()
 
 

@@ -99,7 +99,7 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
             copy_matrix_to(cd.M, inp.M)
         at_q = True
     elif need_M:
-        dynamics(q, tw.zero, tw.zero, cmodel, cd, False)
+        dynamics(q, tw.zero, tw.zero, cmodel, cd, False, False)
         copy_matrix_to(cd.M, inp.M)
         at_q = True
     constraint(env, q, v, cmodel, cd, inp.J[0], not at_q)
@@ -112,7 +112,7 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
         for c in range(n):
             inp.Jdot[0, c] = (tw.Jp[c] - tw.Jm[c]) / (2.0 * JDOT_STEP)
     if p.observer.rigid_model:
-        dynamics(obs.x1, obs.x2, tw.zero, cmodel, cd, True)
+        dynamics(obs.x1, obs.x2, tw.zero, cmodel, cd, True, False)
         copy_matrix_to(cd.M, inp.M_obs)
         for c in range(n):
             inp.h_obs[c] = cd.h[c]
@@ -123,7 +123,7 @@ def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     """The inputs of ``ftpf.baselines.law`` at a tick, from the nominal model."""
     inp, cd = ctrl.inputs, tw.chain
     n = v.shape[0]
-    dynamics(q, v, tw.zero, cmodel, cd, True)
+    dynamics(q, v, tw.zero, cmodel, cd, True, False)
     copy_matrix_to(cd.M, inp.M)
     difference(cmodel, q_d, q, inp.e)
     for c in range(n):
@@ -136,10 +136,11 @@ def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     inp.f_d[0] = f_d[0]
 
 
-@kernel
+@kernel(inline=True)
 def controller_step(ctrl, cmodel, env, tw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt):
     """One tick of the controller ``ctrl`` (a :class:`ControllerRecord`): its law's inputs, the
-    law, the torque into u."""
+    law, the torque into u. Inlined into the loop (its one call site there): as a level of its
+    own it linked and compiled both laws once more (11 s of a cold start)."""
     if ctrl.kind == ADP:
         adp = ctrl.adp
         adp_inputs(adp, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d)

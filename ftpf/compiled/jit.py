@@ -217,15 +217,19 @@ def entry(func):
     return njit(cache=True, **_OPTIONS)(func)
 
 
-def kernel(func=None, *, literal=()):
+def kernel(func=None, *, literal=(), inline=False):
     """Decorate an internal kernel (see the module docstring): callable from kernels at full
     speed and from Python through its twin. ``literal``: the names of the arguments whose
     constant values each get their own specialisation (a flag that removes a branch from an
-    inner loop); every other argument is compiled for by type."""
+    inner loop); every other argument is compiled for by type. ``inline``: numba inlines the
+    kernel into its callers' IR, for a large kernel with one call site per entry (its code is
+    then linked and compiled once, in its caller, instead of once more in a level of its
+    own)."""
     if func is None:
-        return lambda f: kernel(f, literal=literal)
+        return lambda f: kernel(f, literal=literal, inline=inline)
+    extra = {"inline": "always"} if inline else {}
     disp = Kernel(py_func=func, locals={}, targetoptions=dict(nopython=True, no_cpython_wrapper=True,
-                                                              no_cfunc_wrapper=True, **_OPTIONS))
+                                                              no_cfunc_wrapper=True, **_OPTIONS, **extra))
     disp.literal_args = frozenset(literal)
     disp.enable_caching()
     return disp

@@ -20,7 +20,8 @@ from .controllers import ADP, controller_step, terms_work
 from .jit import entry, kernel
 from .linalg import copy_to
 from ..digital import delayed_tick
-from ..faults import fault_torque
+from ..contact import ContactKind
+from ..faults import FaultKind, fault_torque
 from ..filtering import low_pass, low_pass_tangent
 from .plant import (Status, contact_after_step, plant_data, plant_solve, plant_terms, release_tensile,
                     update_locks)
@@ -102,7 +103,7 @@ class Logs(NamedTuple):
     phi: np.ndarray
 
 
-@kernel
+@kernel(inline=True)
 def _finite(x):
     for c in range(x.shape[0]):
         if not np.isfinite(x[c]):
@@ -110,7 +111,7 @@ def _finite(x):
     return True
 
 
-@kernel
+@kernel(inline=True)
 def _absmax(x):
     m = 0.0
     for c in range(x.shape[0]):
@@ -140,7 +141,7 @@ def _filter(first, meas, model, q_m, v_m, f_m, dq):
     copy_to(meas.y_f, f_m)
 
 
-@kernel
+@kernel(inline=True)
 def _delay(i, meas, q_m, v_m, f_m):
     """The measurement delay of ``ftpf.digital.delayed_tick``, in place: tick i's measurement
     goes into the ring buffer, the one taken N ticks before (tick 0's until then) comes out."""
@@ -155,36 +156,32 @@ def _delay(i, meas, q_m, v_m, f_m):
     copy_to(meas.d_f[src], f_m)
 
 
-@kernel
-def _rk4_stage(ch, t, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u, plant, pd, s):
-    """One RK4 stage at time t: v_k = v + ch a_prev at q + ch v_prev (on the manifold, into qs;
-    dv (nv,) is scratch), its acceleration into a_k; returns (status, smin)."""
-    for c in range(v.shape[0]):
-        v_k[c] = v[c] + ch * a_prev[c]
-        dv[c] = ch * v_prev[c]
-    integrate(plant.model, q, dv, qs)
-    terms = plant_terms(qs, v_k, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
-                        plant.friction, plant.law, plant.contact)
-    _, status = plant_solve(pd, terms, t, u, plant.faults, a_k)
-    return status, terms.smin
-
-
 class LoopWork(NamedTuple):
-    """The loop's work arrays, allocated once per call of :func:`run`: the plant's, the
-    controller's model terms', configurations (4, nq), vectors (14, nv) and forces (2, 1)."""
+    """The loop's work arrays, allocated once per run (:func:`loop_work`): the plant's, the
+    controller's model terms', configurations (4, nq), vectors (6, nv), forces (2, 1), and
+    the RK4 stages' velocities and accelerations (4, nv) each (row 0: the step's start)."""
 
     plant: tuple
     terms: tuple
     qbuf: np.ndarray
     buf: np.ndarray
     fbuf: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
 
 
 def loop_work(plant, cmodel_pin) -> LoopWork:
     """The work arrays of :func:`run` (allocated in Python, once per run), for the plant's
     chain model and the controller's ``pin.Model``."""
     n, nq = plant.model.parent.shape[0], plant.model.nq
-    return LoopWork(plant_data(n), terms_work(cmodel_pin), np.zeros((4, nq)), np.zeros((14, n)), np.zeros((2, 1)))
+    return LoopWork(plant_data(n), terms_work(cmodel_pin), np.zeros((4, nq)), np.zeros((6, n)), np.zeros((2, 1)),
+                    np.zeros((4, n)), np.zeros((4, n)))
+
+
+#: the evaluations of the plant in a step (:func:`run`): at its start, the RK4 stages 1-3, at its end
+START, END = 0, 4
+#: the RK4 stages' fractions of the step
+STAGE_FRACTION = (0.0, 0.5, 0.5, 1.0)
 
 
 @entry
@@ -200,14 +197,22 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
     ``Simulator.saturate``; ``work`` is :func:`loop_work`'s. The one entry of the loop from
     Python: every argument is of the same type for every scenario the loop runs, so numba
     compiles it once (``tests/test_compiled.py`` checks it)."""
-    n, nq = plant.model.parent.shape[0], plant.model.nq
+    # Each record is read into its parts once, here: numba keeps every variable in a stack
+    # slot and loads the whole of it at each use, and LLVM's SROA splits each such load into
+    # its scalars; loads of the plant's or the controller's record in the tick loop cost tens
+    # of seconds of compile (the controller's holds both laws, some 1 400 scalars).
+    model, env, faults, effort = plant.model, plant.env, plant.faults, plant.effort
+    locks, stops, friction, law, contact = plant.locks, plant.stops, plant.friction, plant.law, plant.contact
+    alpha, beta, rank_tol = s.alpha, s.beta, s.rank_tol
+    adp = ctrl.kind == ADP
+    F_fault, W_K = ctrl.adp.data.regressor.F_fault, ctrl.adp.data.critic.W  # what is logged of the ADP law
+    noise, filtered, delayed = meas.noise, meas.a.shape[0] > 0, meas.d_q.shape[0] > 1
+    n, nq = model.parent.shape[0], model.nq
     pd, tw = work.plant, work.terms
-    qbuf, buf = work.qbuf, work.buf
+    qbuf, buf, vel, acc = work.qbuf, work.buf, work.vel, work.acc
     q, q_m, qs, q0 = qbuf[0], qbuf[1], qbuf[2], qbuf[3]
-    v, v_m, u, v2, v3, v4, a1, a2, a3, a4, v_new, dv = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], \
-        buf[7], buf[8], buf[9], buf[10], buf[11]
-    u_app = buf[12]  # what the actuators deliver: u saturated at the effort limits
-    dq = buf[13]
+    v_m, u, u_app, v_new, dv, dq = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5]  # u_app: u saturated
+    v, a1 = vel[0], acc[0]
     f_c, f_m = work.fbuf[0], work.fbuf[1]
     for c in range(nq):
         q[c] = x[c]
@@ -216,32 +221,34 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
     f_c[0] = x[nq + n]
     phi = x[nq + n + 1]
     tp = x[nq + n + 2]
-    Tc, effort, faults = s.Tc, plant.effort, plant.faults
-    h = Tc / s.substeps
-    update_locks(tp, q, v, plant.model, pd, plant.env, faults, plant.locks, plant.stops, s.rank_tol, plant.law,
-                 plant.contact)  # as Simulator.reset
-    terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
-                        plant.friction, plant.law, plant.contact)
-    have_terms = True
+    Tc, substeps, euler = s.Tc, s.substeps, s.euler
+    h = Tc / substeps
+    # what can change the plant's rows, tested once: the event kernels take the large records,
+    # and a call of one costs more than the arithmetic of a 2-joint tick
+    locking = _any_lock(faults)
+    releasing = law.kind == ContactKind.UNILATERAL or _any_finite(stops.lower, stops.upper)
+    impacting = law.kind != ContactKind.BILATERAL or _any_finite(stops.lower, stops.upper)
+    if locking:
+        update_locks(tp, q, v, model, pd, env, faults, locks, stops, rank_tol, law, contact)  # as Simulator.reset
+    fresh = False  # the terms at (q, v) of the last step's end serve the next step's start
     for i in range(i0, i1):
         t = i * Tc
         j = i - i0  # the chunk's row
-        if meas.noise.shape[0] > 0:
+        if noise.shape[0] > 0:
             for c in range(n):
-                dq[c] = meas.noise[j, c]
-                v_m[c] = v[c] + meas.noise[j, n + c]
-            integrate(plant.model, q, dq, q_m)
-            f_m[0] = f_c[0] + meas.noise[j, 2 * n]
+                dq[c] = noise[j, c]
+                v_m[c] = v[c] + noise[j, n + c]
+            integrate(model, q, dq, q_m)
+            f_m[0] = f_c[0] + noise[j, 2 * n]
         else:
             copy_to(q, q_m)
             copy_to(v, v_m)
             f_m[0] = f_c[0]
-        if meas.d_q.shape[0] > 1:
+        if delayed:
             _delay(i, meas, q_m, v_m, f_m)
-        if meas.a.shape[0] > 0:
-            _filter(i == 0, meas, plant.model, q_m, v_m, f_m, dq)
-        controller_step(ctrl, cmodel, plant.env, tw, u, q_m, v_m, f_m, ref.q_d[j], ref.v_d[j],
-                        ref.a_d[j], ref.f_d[j], Tc)
+        if filtered:
+            _filter(i == 0, meas, model, q_m, v_m, f_m, dq)
+        controller_step(ctrl, cmodel, env, tw, u, q_m, v_m, f_m, ref.q_d[j], ref.v_d[j], ref.a_d[j], ref.f_d[j], Tc)
         copy_to(q, logs.q[j])
         copy_to(v, logs.v[j])
         logs.f_c[j, 0], logs.phi[j, 0] = f_c[0], phi
@@ -249,9 +256,9 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
             u_app[c] = min(max(u[c], -effort[c]), effort[c]) if effort.shape[0] > 0 else u[c]
         fault_torque(t, u_app, faults, logs.fault[j])
         copy_to(u, logs.tau[j])
-        if ctrl.kind == ADP:
-            copy_to(ctrl.adp.data.regressor.F_fault, logs.fault_hat[j])  # the controller's fault estimate
-            copy_to(ctrl.adp.data.critic.W, logs.W_K[j])
+        if adp:
+            copy_to(F_fault, logs.fault_hat[j])  # the controller's fault estimate
+            copy_to(W_K, logs.W_K[j])
         if not _finite(u):
             return i + 1, Status.NONFINITE_TORQUE, t, 0.0
         if not _finite(v):
@@ -264,63 +271,87 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
             return i + 1, Status.DIVERGED_VELOCITY, t, vmax
         if i == s.n_ticks:
             return i + 1, Status.OK, t, 0.0
-        for _s in range(s.substeps):
+        for _s in range(substeps):
             ts = tp
-            if update_locks(ts, q, v, plant.model, pd, plant.env, faults, plant.locks, plant.stops, s.rank_tol, plant.law,
-                            plant.contact):
-                have_terms = False
-            if not have_terms:  # the record's terms at (q, v) serve the first stage too
-                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
-                                    plant.friction, plant.law, plant.contact)
-            have_terms = False
-            lam1, s1 = plant_solve(pd, terms, ts, u_app, faults, a1)
-            if s1 == Status.OK and release_tensile(lam1, ts, pd, terms, plant.law, plant.contact, plant.locks,
-                                                   plant.stops):
-                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
-                                    plant.friction, plant.law, plant.contact)
-                _, s1 = plant_solve(pd, terms, ts, u_app, faults, a1)
-            if s1 != Status.OK:
-                return i + 1, s1, ts, terms.smin
-            phi0 = terms.phi  # the step's start, for the restitution of an impact at its end
-            copy_to(q, q0)
-            if s.euler:
+            if locking and update_locks(ts, q, v, model, pd, env, faults, locks, stops, rank_tol, law, contact):
+                fresh = False
+            # The plant step as its evaluations, each at (qe, ve, te) into a_out, in one loop
+            # with one call of plant_terms and plant_solve (inlined here once, not at each of
+            # the five places a step evaluates the plant): START at the step's start (again
+            # after a tensile release), the RK4 stages 1-3 (or the Euler step), END at its end
+            # (again after an impact).
+            stage, released, checked, phi0 = START, False, False, 0.0
+            qe, ve, te, a_out = q, v, ts, a1
+            while True:
+                if not fresh:
+                    terms = plant_terms(qe, ve, model, pd, env, locks, stops, alpha, beta, rank_tol, friction, law,
+                                        contact)
+                fresh = False
+                if stage == END and not checked:
+                    checked = True
+                    if impacting and terms.status == Status.OK and contact_after_step(
+                            tp, q, v, model, pd, terms, law, contact, locks, stops, rank_tol, phi0, q0):
+                        continue  # v or the rows changed: the end again
+                lam, st = plant_solve(pd, terms, te, u_app, faults, a_out)
+                if stage == START and st == Status.OK and releasing and not released:
+                    released = True
+                    if release_tensile(lam, ts, pd, terms, law, contact, locks, stops):
+                        continue  # a row went: the start again
+                if st != Status.OK:
+                    return i + 1, st, te, terms.smin
+                if stage == END:
+                    phi = terms.phi
+                    f_c[0] = -lam
+                    fresh = True
+                    break
+                if stage == START:
+                    phi0 = terms.phi  # the step's start, for the restitution of an impact at its end
+                    copy_to(q, q0)
+                if euler or stage == 3:
+                    if euler:
+                        for c in range(n):
+                            v_new[c] = v[c] + h * a1[c]
+                            dv[c] = h * v_new[c]
+                    else:
+                        for c in range(n):
+                            dv[c] = (h / 6.0) * (v[c] + 2.0 * vel[1, c] + 2.0 * vel[2, c] + vel[3, c])
+                            v_new[c] = v[c] + (h / 6.0) * (a1[c] + 2.0 * acc[1, c] + 2.0 * acc[2, c] + acc[3, c])
+                    integrate(model, q, dv, q)
+                    copy_to(v_new, v)
+                    if not (_finite(q) and _finite(v)):
+                        return i + 1, Status.NONFINITE_STATE, ts + h, 0.0
+                    tp = ts + h
+                    stage, qe, ve, te, a_out = END, q, v, tp, a1
+                    continue
+                stage += 1  # RK4 stage k: v + c_k h a_{k-1} at q + c_k h v_{k-1}
+                ch = STAGE_FRACTION[stage] * h
                 for c in range(n):
-                    v_new[c] = v[c] + h * a1[c]
-                    dv[c] = h * v_new[c]
-                integrate(plant.model, q, dv, q)
-            else:
-                for c_k, a_prev, v_prev, v_k, a_k in ((0.5, a1, v, v2, a2), (0.5, a2, v2, v3, a3),
-                                                      (1.0, a3, v3, v4, a4)):
-                    sk, sm = _rk4_stage(c_k * h, ts + c_k * h, q, v, a_prev, v_prev, qs, dv, v_k, a_k, u_app,
-                                        plant, pd, s)
-                    if sk != Status.OK:
-                        return i + 1, sk, ts + c_k * h, sm
-                for c in range(n):
-                    dv[c] = (h / 6.0) * (v[c] + 2.0 * v2[c] + 2.0 * v3[c] + v4[c])
-                    v_new[c] = v[c] + (h / 6.0) * (a1[c] + 2.0 * a2[c] + 2.0 * a3[c] + a4[c])
-                integrate(plant.model, q, dv, q)
-            copy_to(v_new, v)
-            if not (_finite(q) and _finite(v)):
-                return i + 1, Status.NONFINITE_STATE, ts + h, 0.0
-            tp = ts + h
-            terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
-                                plant.friction, plant.law, plant.contact)
-            if terms.status == Status.OK and contact_after_step(tp, q, v, plant.model, pd, terms, plant.law, plant.contact,
-                                                                plant.locks, plant.stops, s.rank_tol, phi0, q0):
-                terms = plant_terms(q, v, plant.model, pd, plant.env, plant.locks, plant.stops, s.alpha, s.beta, s.rank_tol,
-                                    plant.friction, plant.law, plant.contact)
-            have_terms = True
-            lam, s5 = plant_solve(pd, terms, tp, u_app, faults, a1)
-            if s5 != Status.OK:
-                return i + 1, s5, ts + h, terms.smin
-            phi = terms.phi
-            f_c[0] = -lam
+                    vel[stage, c] = v[c] + ch * acc[stage - 1, c]
+                    dv[c] = ch * vel[stage - 1, c]
+                integrate(model, q, dv, qs)
+                qe, ve, te, a_out = qs, vel[stage], ts + ch, acc[stage]
         for c in range(nq):
             x[c] = q[c]
         for c in range(n):
             x[nq + c] = v[c]
         x[nq + n], x[nq + n + 1], x[nq + n + 2] = f_c[0], phi, tp
     return i1, Status.OK, (i1 - 1) * Tc, 0.0
+
+
+@kernel(inline=True)
+def _any_lock(faults):
+    for s in range(faults.kind.shape[0]):
+        if faults.kind[s] == FaultKind.LOCK:
+            return True
+    return False
+
+
+@kernel(inline=True)
+def _any_finite(lower, upper):
+    for c in range(lower.shape[0]):
+        if np.isfinite(lower[c]) or np.isfinite(upper[c]):
+            return True
+    return False
 
 
 @entry

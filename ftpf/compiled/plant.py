@@ -150,7 +150,7 @@ def stop_state(lower, upper, restitution):
                      np.zeros(1, dtype=np.int64), np.zeros(n, dtype=np.int64))
 
 
-@kernel
+@kernel(inline=True)
 def contact_event(contact, kind, t, impulse, joint):
     """Log an event of kind index ``kind`` (ftpf.contact.EVENT_KINDS) of ``joint`` (-1: the
     surface) and count it."""
@@ -167,7 +167,7 @@ def contact_event(contact, kind, t, impulse, joint):
         contact.impulse[0] += impulse
 
 
-@kernel
+@kernel(inline=True)
 def env_row(law, contact):
     """r0: 0 when the environment's row is a KKT row (bilateral; unilateral in contact)."""
     if law.kind == ContactKind.BILATERAL or (law.kind == ContactKind.UNILATERAL and contact.on[0] == 1):
@@ -181,7 +181,7 @@ def lock_state(n):
                      np.zeros(MAX_LOCK_EVENTS, dtype=np.int64), np.zeros(MAX_LOCK_EVENTS))
 
 
-@kernel
+@kernel(inline=True)
 def constraint(env, q, v, model, cd, J, need_fk):
     """(phi, Jdot v) of the scalar environment ``env`` at (q, v), its Jacobian row into J (n,):
     ``ftpf.constraints``' kernels, on the tool point of ``model`` from the chain data ``cd``
@@ -195,7 +195,7 @@ def constraint(env, q, v, model, cd, J, need_fk):
     return surface_row(env, cd.pt[0], cd.pt[1], cd.pt[2], cd.Jt, J, cd.s3)
 
 
-@kernel
+@kernel(inline=True)
 def _rows(q, v, model, pd, env, locks, stops, need_fk):
     """The active constraint rows at (q, v) into pd.J (the environment's row first, then the
     held locks, Phi = q_j - q_lock, then the stops, Phi = side (q_j - limit)); returns (k, the
@@ -215,7 +215,7 @@ def _rows(q, v, model, pd, env, locks, stops, need_fk):
     return k + stops.count[0], phi, jdv
 
 
-@kernel
+@kernel(inline=True)
 def _rank_ok(pd, r0, k, rank_tol):
     """(J's rows r0 .. k - 1 have full row rank by ``rank_tol``, the smallest singular value):
     as ``Simulator._full_rank``, from the eigenvalues of J J^T for several rows (no row: full
@@ -240,7 +240,7 @@ def _rank_ok(pd, r0, k, rank_tol):
     return np.isfinite(smin) and smin >= rank_tol * max(1.0, smax), smin
 
 
-@kernel
+@kernel(inline=True)
 def _kkt_matrix(pd, r0, k):
     """J M^-1 J^T over rows r0 .. k - 1 into pd.A[:m, :m] and its Cholesky factor into pd.LA."""
     m = k - r0
@@ -251,14 +251,14 @@ def _kkt_matrix(pd, r0, k):
     cholesky_to(A, pd.LA[:m, :m])
 
 
-@kernel
+@kernel(inline=True)
 def _minv_rows(pd, r0, k):
     """M^-1 J^T of rows r0 .. k - 1 into pd.MinvJ, from the Cholesky factor pd.L of M."""
     for r in range(r0, k):
         chol_solve_to(pd.L, pd.J[r], pd.MinvJ[r])
 
 
-@kernel
+@kernel(inline=True)
 def _factor(pd, r0, k):
     """M^-1 J^T (rows 0 .. k - 1) from pd.L, and the KKT rows' J M^-1 J^T with its Cholesky
     factor when there are several."""
@@ -267,7 +267,7 @@ def _factor(pd, r0, k):
         _kkt_matrix(pd, r0, k)
 
 
-@kernel
+@kernel(inline=True)
 def _velocity_jump(pd, r0, k, v):
     """The impulsive velocity change over rows r0 .. k - 1: v <- v - M^-1 J^T Lambda with
     J M^-1 J^T Lambda = pd.rhs[:m] (the caller's: J v, scaled by 1 + e on an impacting row),
@@ -280,7 +280,7 @@ def _velocity_jump(pd, r0, k, v):
             v[c] -= pd.MinvJ[r0 + r, c] * pd.lam[r]
 
 
-@kernel
+@kernel(inline=True)
 def _insert_row(rows, count, j):
     """Joint j into the ascending list rows[:count[0]] (a held lock's or a stop's)."""
     m = count[0]
@@ -292,7 +292,7 @@ def _insert_row(rows, count, j):
     count[0] = m + 1
 
 
-@kernel
+@kernel(inline=True)
 def plant_terms(q, v, model, pd, env, locks, stops, alpha, beta, rank_tol, friction, law, contact):
     """L, h, the active rows J, M^-1 J^T and gamma at (q, v) into ``pd``; returns the
     :class:`PlantTerms`. h holds the joints' friction tau_f(v) too (``friction``: the table of
@@ -300,7 +300,7 @@ def plant_terms(q, v, model, pd, env, locks, stops, alpha, beta, rank_tol, frict
     C v + G; ``law`` and ``contact`` are the contact model and its state (the compliant force
     is computed here, from Phi and J v)."""
     cd, L, MinvJ, J = pd.chain, pd.L, pd.MinvJ, pd.J
-    dynamics(q, v, pd.zero, model, cd, True)
+    dynamics(q, v, pd.zero, model, cd, True, False)
     if friction.shape[0] > 0:
         friction_torque(v, friction, pd.tau)  # pd.tau is scratch until plant_solve
         for c in range(v.shape[0]):
@@ -333,7 +333,7 @@ def plant_terms(q, v, model, pd, env, locks, stops, alpha, beta, rank_tol, frict
     return PlantTerms(JMJ, pd.gamma[r0] if r0 < k else 0.0, phi, status, smin, k, r0, Jv, f_env)
 
 
-@kernel
+@kernel(inline=True)
 def plant_solve(pd, terms, t, u, faults, a):
     """Constrained forward dynamics under the commanded torque u at time t (faults applied),
     from :func:`plant_terms`: the acceleration into a; returns (the environment's multiplier,
@@ -386,7 +386,7 @@ def plant_solve(pd, terms, t, u, faults, a):
     return lam, Status.OK
 
 
-@kernel
+@kernel(inline=True)
 def _hold(locks, j, q, model):
     """Joint j's lock becomes a row, at its position in q (rows kept ascending)."""
     _insert_row(locks.rows, locks.count, j)
@@ -448,7 +448,7 @@ def update_locks(t, q, v, model, pd, env, faults, locks, stops, rank_tol, law, c
                 locks.event_joint[e], locks.event_t[e] = j, t
             locks.count[1] = e + 1
     if added:  # v <- v - M^-1 J^T (J M^-1 J^T)^-1 J v over the KKT rows
-        dynamics(q, v, pd.zero, model, pd.chain, False)
+        dynamics(q, v, pd.zero, model, pd.chain, False, False)
         k, _, _ = _rows(q, v, model, pd, env, locks, stops, False)
         cholesky_to(pd.chain.M, pd.L)
         _minv_rows(pd, r0, k)
@@ -483,7 +483,7 @@ def release_tensile(lam, t, pd, terms, law, contact, locks, stops):
     return released
 
 
-@kernel
+@kernel(inline=True)
 def _add_stop(stops, j, side):
     """Joint j rests on its stop of ``side`` (rows kept ascending)."""
     _insert_row(stops.rows, stops.count, j)
