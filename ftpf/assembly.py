@@ -9,6 +9,7 @@ module's index in the chain), and the tool frame keeps the tool module's name (`
 from __future__ import annotations
 
 import copy
+import hashlib
 import os
 import tomllib
 from dataclasses import dataclass
@@ -16,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import AssemblyError, ModelError
+from ._io import atomic_write
+from .errors import AssemblyError, FtpfError, ModelError
 from .modules import ModuleKit, load_kit
 from .robot import Robot
 
@@ -118,7 +120,43 @@ def assembly_urdf(chain, *, name: str = "assembly", kit: ModuleKit | None = None
         raise AssemblyError("no joint at all: the robot could not move", where=where,
                             hint="add joint modules, e.g. 'joint_z'")
 
-    import yourdfpy  # here, not at the top: it costs about a second to import (trimesh, scipy)
+    tool_frame = specs[-1].tool_frame
+    cached = _cache_path(name, uses, specs)
+    if cached is not None and cached.is_file():
+        return cached.read_text(encoding="utf-8"), tool_frame
+    text = _write_urdf(name, uses, specs)
+    if cached is not None:
+        try:
+            atomic_write(cached, lambda fh: fh.write(text.encode("utf-8")))
+        except FtpfError:  # a cache that cannot be written costs time, not the result
+            pass
+    return text, tool_frame
+
+
+def _cache_path(name: str, uses, specs) -> Path | None:
+    """Where the URDF of this chain is kept between processes (``~/.cache/ftpf/assemblies``):
+    named after a hash of everything it is made from (the name, each module's file and the
+    twist between them, the yourdfpy version), so a changed module file makes a new one.
+    Assembling goes through yourdfpy, whose import alone takes about two seconds; a cached
+    chain skips it. None when there is no cache folder."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from ._io import cache_home
+
+    digest = hashlib.sha1(name.encode())
+    try:
+        digest.update(version("yourdfpy").encode())
+    except PackageNotFoundError:
+        return None
+    for use, spec in zip(uses, specs):
+        digest.update(f"|{spec.name}|{float(use.twist)!r}|".encode())
+        digest.update(Path(spec.path).read_bytes())
+    return cache_home() / "assemblies" / f"{digest.hexdigest()[:20]}.urdf"
+
+
+def _write_urdf(name: str, uses, specs) -> str:
+    """The assembled URDF text of a checked chain (through yourdfpy)."""
+    import yourdfpy  # here, not at the top: it costs about two seconds to import (trimesh, scipy)
 
     links, joints, materials = [], [], {}
     n_moving = 0
@@ -155,7 +193,7 @@ def assembly_urdf(chain, *, name: str = "assembly", kit: ModuleKit | None = None
     robot = yourdfpy.Robot(name=name, links=links, joints=joints, materials=list(materials.values()))
     urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
     text = urdf.write_xml_string()
-    return (text.decode() if isinstance(text, bytes) else text), tool_frame
+    return text.decode() if isinstance(text, bytes) else text
 
 
 def assemble(chain, *, name: str = "assembly", module_dirs=(), source: str | None = None) -> Robot:

@@ -33,9 +33,10 @@ _WARM = (
 
 
 def pytest_sessionstart(session):
-    """Compile the kernels once, in parallel, before any test (in the main process only: the
-    xdist workers start after this hook and load them from numba's cache)."""
-    if os.environ.get("PYTEST_XDIST_WORKER"):
+    """With pytest-xdist's workers (``-n``): compile the kernels once, in parallel, before any
+    test, in the main process (the workers start after this hook and load them from numba's
+    cache)."""
+    if os.environ.get("PYTEST_XDIST_WORKER") or not session.config.getoption("numprocesses", None):
         return
     import subprocess
     import sys

@@ -143,3 +143,32 @@ def test_unknown_example_and_frame():
     robot = ftpf.assemble(PAPER_CHAIN)
     with pytest.raises(ModelError, match="unknown frame 'tpc'.*tcp"):
         robot.frame_id("tpc")
+
+
+@pytest.mark.parametrize("chain", [["base", "joint_z", "link_1m", "joint_z", "link_0.5m", "tool"],
+                                   ["base", "joint_z", "link_1m", "joint_y", "link_0.5m", "joint_x", "link_0.25m",
+                                    "tool_gripper"]])
+def test_an_assembled_urdf_is_cached_by_what_it_is_made_of(chain, tmp_path, monkeypatch):
+    """The second assembly of a chain reads the first one's URDF (no yourdfpy), the same text;
+    a changed module file or twist is another entry."""
+    import shutil
+
+    from ftpf import assembly
+    from ftpf.modules import default_robots_dir
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    first = assembly.assembly_urdf(chain)
+    entries = list((tmp_path / "cache" / "ftpf" / "assemblies").glob("*.urdf"))
+    assert len(entries) == 1 and entries[0].read_text() == first[0]
+    monkeypatch.setattr(assembly, "_write_urdf", lambda *a: pytest.fail("assembled again"))
+    assert assembly.assembly_urdf(chain) == first
+    monkeypatch.undo()
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    twisted = [chain[0], {"module": chain[1], "twist": 0.5}, *chain[2:]]
+    assert assembly.assembly_urdf(twisted)[0] != first[0]
+    kit = tmp_path / "kit"
+    shutil.copytree(default_robots_dir() / "modules", kit)
+    urdf = kit / f"{chain[2]}.urdf"
+    urdf.write_text(urdf.read_text().replace("<robot", "<!-- changed -->\n<robot", 1))
+    assembly.assembly_urdf(chain, kit=ftpf.modules.load_kit([kit]))
+    assert len(list((tmp_path / "cache" / "ftpf" / "assemblies").glob("*.urdf"))) == 3
