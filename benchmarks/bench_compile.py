@@ -81,12 +81,13 @@ def child(scenario_name: str, controllers: list[str]) -> dict:
         ftpf.simulate(scenario)
         runs.append((c, cold, time.perf_counter() - t0, r.success))
     # the loop's entry: the kernel of the largest object code
-    from numba.core.registry import CPUDispatcher  # noqa: F401
     import gc
+
+    from numba.core.dispatcher import Dispatcher
 
     best = None
     for obj in gc.get_objects():
-        if type(obj).__name__ != "CPUDispatcher":
+        if not isinstance(obj, Dispatcher):
             continue
         mod = getattr(obj.py_func, "__module__", "")
         if not mod.startswith("ftpf."):

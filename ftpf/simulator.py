@@ -3,7 +3,8 @@ fixed-step integrators and a zero-order hold of the commanded torque.
 
 Plant (eq. (1) with the sign of docs/corrections.md#contact-sign): ``M a + h = tau + J^T lambda``
 and ``J a = -gamma`` with ``gamma = Jdot v + 2 alpha J v + beta^2 Phi``, solved by
-``pin.forwardDynamics(model, data, q, v, tau, J, gamma)``; the applied torque is
+``pin.forwardDynamics(model, data, q, v, tau, J, gamma)`` (gamma and the RK4 / Euler steps are
+:mod:`ftpf.integrators`' kernels, which the compiled loop calls too); the applied torque is
 ``tau = u - F_a(t, u)`` (less the joints' friction tau_f(v) when ``viscous_friction`` or
 ``coulomb_friction`` is set, :mod:`ftpf.friction`) and the measured contact force
 ``f_c = -lambda`` (the force the robot exerts along +grad Phi). That is the ``bilateral``
@@ -40,6 +41,7 @@ from .contact import COMPLIANCES, CONTACTS, ContactKind, compliant_force, contac
 from .dynamics import mass_matrix
 from .errors import ConstraintError, SimulationError
 from .friction import friction_table, friction_torque
+from .integrators import baumgarte_rows, euler_increment, rk4_increment, rk4_stage
 from .validity import joint_stop_limits
 
 __all__ = ["SimulatorParams", "StepRecord", "Simulator", "INTEGRATORS"]
@@ -335,7 +337,9 @@ class Simulator:
             cval = c.calc(self.data, q, v)
             self._check_rank(cval.J, t, q)
             p = self.params
-            gamma = cval.Jdot_v + 2.0 * p.baumgarte_alpha * (cval.J @ v) + p.baumgarte_beta**2 * cval.phi
+            gamma = np.empty(len(cval.phi))
+            baumgarte_rows(np.ascontiguousarray(cval.Jdot_v, dtype=float), cval.J @ v,
+                           np.ascontiguousarray(cval.phi, dtype=float), p.baumgarte_alpha, p.baumgarte_beta, gamma)
             a = pin.forwardDynamics(self.model, self.data, q, v, drive, cval.J, gamma).copy()
             lam = self.data.lambda_c.copy()
         if not np.isfinite(a.sum() + lam.sum()):  # one reduction: NaN and Inf propagate
@@ -524,18 +528,21 @@ class Simulator:
         self._update_locks()
         model, t, q, v = self.model, self.t, self.q, self.v
         e1 = self._release_tensile(self._evaluate(t, q, v, u), u)
+        dq, v_new = np.empty(self.nv), np.empty(self.nv)  # the laws are ftpf.integrators' kernels
         if self.params.integrator == "euler":
-            v_new = v + h * e1.a
-            q_new = pin.integrate(model, q, h * v_new)
+            euler_increment(h, v, e1.a, dq, v_new)
         else:
-            v2 = v + 0.5 * h * e1.a
-            e2 = self._evaluate(t + 0.5 * h, pin.integrate(model, q, 0.5 * h * v), v2, u)
-            v3 = v + 0.5 * h * e2.a
-            e3 = self._evaluate(t + 0.5 * h, pin.integrate(model, q, 0.5 * h * v2), v3, u)
-            v4 = v + h * e3.a
-            e4 = self._evaluate(t + h, pin.integrate(model, q, h * v3), v4, u)
-            q_new = pin.integrate(model, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
-            v_new = v + (h / 6.0) * (e1.a + 2.0 * e2.a + 2.0 * e3.a + e4.a)
+            stages, a_prev, v_prev = [v], e1.a, v
+            accelerations = [e1.a]
+            for c in (0.5, 0.5, 1.0):
+                v_k = np.empty(self.nv)
+                rk4_stage(c * h, v, a_prev, v_prev, v_k, dq)
+                e_k = self._evaluate(t + c * h, pin.integrate(model, q, dq), v_k, u)
+                stages.append(v_k)
+                accelerations.append(e_k.a)
+                a_prev, v_prev = e_k.a, v_k
+            rk4_increment(h, *stages, *accelerations, dq, v_new)
+        q_new = pin.integrate(model, q, dq)
         if not np.isfinite(q_new.sum() + v_new.sum()):
             raise nonfinite_state_error(t + h)
         self.t, self.q, self.v = t + h, q_new, v_new

@@ -207,9 +207,8 @@ def chain_data(n):
 
 @kernel(inline=True)
 def _revolute_only(kind):
-    """True when every joint is REVOLUTE. The kernels then run the copy of their body compiled
-    with ``general=False``, which has no per-joint branch: the arithmetic, and the speed, of the
-    revolute-only kernels (a branch per joint pair costs ~10% on the paper's 2-joint arm)."""
+    """True when every joint is REVOLUTE: the kernels' bodies then skip the per-joint test of
+    the joint's kind (``general`` False)."""
     for i in range(kind.shape[0]):
         if kind[i] != REVOLUTE:
             return False

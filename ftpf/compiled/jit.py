@@ -16,9 +16,16 @@ call, which allocate nothing.
   0.08 s without). A kernel is called from Python through its *twin*, a second dispatcher of
   the same function with the wrapper, made and compiled on the first call from Python (the
   Python backend's calls of the shared laws, the tests), and cached apart.
-* **No IR-level inlining**: numba's ``inline="always"`` re-types and re-lowers the callee at
-  every call site (the loop had some 110 of them); LLVM inlines the small callees itself,
-  after numba links each callee's module into its caller.
+* **IR-level inlining only where it was measured to pay** (``kernel(inline=True)``): numba's
+  ``inline="always"`` re-types and re-lowers the callee at every call site (the loop had some
+  110 of them, ten minutes of compile). LLVM inlines the small callees itself after numba
+  links each callee's module into its caller; what it cannot take out is the passing of a
+  large record to a call it does not inline (every array's fields, some 600 scalars for the
+  plant's), so the plant evaluation, at its one call site in the loop, and the small kernels
+  over the large records, at their few, are inlined.
+* **One specialisation per argument type**: numba types a constant argument as its literal
+  value first, so ``contact_event(c, 1, ...)`` and ``contact_event(c, 2, ...)`` would be two
+  compiles; a kernel is compiled for its arguments' types alone.
 """
 
 from __future__ import annotations
@@ -184,17 +191,11 @@ class Kernel(CPUDispatcher):
     it; a call from Python goes to its twin (:meth:`from_python`)."""
 
     _twin = None
-    #: the arguments a literal constant specialises on (``kernel(literal=...)``); any other
-    #: argument is typed by its type alone
-    literal_args: frozenset = frozenset()
 
     def get_call_template(self, args, kws):
-        """numba tries a literal constant's own type first: ``contact_event(c, 1, ...)`` and
-        ``contact_event(c, 2, ...)`` would be two compiles. Only ``literal_args`` do that."""
-        names = self._compiler.pysig.parameters
-        args = tuple(a if name in self.literal_args else nbtypes.unliteral(a) for name, a in zip(names, args))
-        kws = {k: (a if k in self.literal_args else nbtypes.unliteral(a)) for k, a in kws.items()}
-        return super().get_call_template(args, kws)
+        """The call's types without literal values (see the module docstring)."""
+        return super().get_call_template(tuple(nbtypes.unliteral(a) for a in args),
+                                         {k: nbtypes.unliteral(a) for k, a in kws.items()})
 
     def from_python(self):
         """The twin: the same function compiled with the CPython wrapper (made once; its cache
@@ -217,19 +218,15 @@ def entry(func):
     return njit(cache=True, **_OPTIONS)(func)
 
 
-def kernel(func=None, *, literal=(), inline=False):
+def kernel(func=None, *, inline=False):
     """Decorate an internal kernel (see the module docstring): callable from kernels at full
-    speed and from Python through its twin. ``literal``: the names of the arguments whose
-    constant values each get their own specialisation (a flag that removes a branch from an
-    inner loop); every other argument is compiled for by type. ``inline``: numba inlines the
-    kernel into its callers' IR, for a large kernel with one call site per entry (its code is
-    then linked and compiled once, in its caller, instead of once more in a level of its
-    own)."""
+    speed and from Python through its twin. ``inline``: numba inlines the kernel into its
+    callers' IR; for a kernel over large records with one or a few call sites, whose call
+    would pass every array of the records (see the module docstring)."""
     if func is None:
-        return lambda f: kernel(f, literal=literal, inline=inline)
+        return lambda f: kernel(f, inline=inline)
     extra = {"inline": "always"} if inline else {}
     disp = Kernel(py_func=func, locals={}, targetoptions=dict(nopython=True, no_cpython_wrapper=True,
                                                               no_cfunc_wrapper=True, **_OPTIONS, **extra))
-    disp.literal_args = frozenset(literal)
     disp.enable_caching()
     return disp

@@ -19,10 +19,11 @@ from .chain import difference, integrate
 from .controllers import ADP, controller_step, terms_work
 from .jit import entry, kernel
 from .linalg import copy_to
-from ..digital import delayed_tick
 from ..contact import ContactKind
+from ..digital import delayed_tick
 from ..faults import FaultKind, fault_torque
 from ..filtering import low_pass, low_pass_tangent
+from ..integrators import euler_increment, rk4_increment, rk4_stage
 from .plant import (Status, contact_after_step, plant_data, plant_solve, plant_terms, release_tensile,
                     update_locks)
 
@@ -309,13 +310,9 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
                     copy_to(q, q0)
                 if euler or stage == 3:
                     if euler:
-                        for c in range(n):
-                            v_new[c] = v[c] + h * a1[c]
-                            dv[c] = h * v_new[c]
+                        euler_increment(h, v, a1, dv, v_new)
                     else:
-                        for c in range(n):
-                            dv[c] = (h / 6.0) * (v[c] + 2.0 * vel[1, c] + 2.0 * vel[2, c] + vel[3, c])
-                            v_new[c] = v[c] + (h / 6.0) * (a1[c] + 2.0 * acc[1, c] + 2.0 * acc[2, c] + acc[3, c])
+                        rk4_increment(h, v, vel[1], vel[2], vel[3], a1, acc[1], acc[2], acc[3], dv, v_new)
                     integrate(model, q, dv, q)
                     copy_to(v_new, v)
                     if not (_finite(q) and _finite(v)):
@@ -325,9 +322,7 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
                     continue
                 stage += 1  # RK4 stage k: v + c_k h a_{k-1} at q + c_k h v_{k-1}
                 ch = STAGE_FRACTION[stage] * h
-                for c in range(n):
-                    vel[stage, c] = v[c] + ch * acc[stage - 1, c]
-                    dv[c] = ch * vel[stage - 1, c]
+                rk4_stage(ch, v, acc[stage - 1], vel[stage - 1], vel[stage], dv)
                 integrate(model, q, dv, qs)
                 qe, ve, te, a_out = qs, vel[stage], ts + ch, acc[stage]
         for c in range(nq):

@@ -26,6 +26,7 @@ from ..constraints import ConstraintKind, joint_space_row, surface_row
 from ..contact import MAX_EVENTS, ContactKind, compliant_force, restitution_at
 from ..faults import FaultKind, fault_torque
 from ..friction import friction_torque
+from ..integrators import baumgarte
 from .chain import chain_data, dynamics, forward_kinematics, tool_point
 from .jit import kernel
 from .linalg import chol_solve_to, cholesky_to, dot, eigh_to
@@ -310,16 +311,16 @@ def plant_terms(q, v, model, pd, env, locks, stops, alpha, beta, rank_tol, frict
     Jv = 0.0
     for c in range(n):
         Jv += J[0, c] * v[c]
-    pd.gamma[0] = jdv + 2.0 * alpha * Jv + beta * beta * phi
+    pd.gamma[0] = baumgarte(jdv, Jv, phi, alpha, beta)
     n_locks = 1 + locks.count[0]
-    for r in range(1, n_locks):
+    for r in range(1, n_locks):  # a lock's row: Phi = q_j - q_lock, J v = v_j, Jdot v = 0
         j = locks.rows[r - 1]
-        pd.gamma[r] = 2.0 * alpha * v[j] + beta * beta * (q[model.idx_q[j]] - locks.position[j])
-    for r in range(n_locks, k):
+        pd.gamma[r] = baumgarte(0.0, v[j], q[model.idx_q[j]] - locks.position[j], alpha, beta)
+    for r in range(n_locks, k):  # a stop's row: Phi = side (q_j - limit)
         j = stops.rows[r - n_locks]
         side = float(stops.side[j])
         limit = stops.upper[j] if stops.side[j] > 0 else stops.lower[j]
-        pd.gamma[r] = 2.0 * alpha * side * v[j] + beta * beta * side * (q[model.idx_q[j]] - limit)
+        pd.gamma[r] = baumgarte(0.0, side * v[j], side * (q[model.idx_q[j]] - limit), alpha, beta)
     r0 = env_row(law, contact)
     ok, smin = _rank_ok(pd, r0, k, rank_tol)
     cholesky_to(cd.M, L)
