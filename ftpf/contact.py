@@ -53,9 +53,10 @@ from enum import IntEnum
 from typing import NamedTuple
 
 from .compiled.jit import kernel
+from .compiled.linalg import chol_solve_to, cholesky_to, dot
 
 __all__ = ["ContactKind", "ContactLaw", "CONTACTS", "COMPLIANCES", "BOUNCE_VELOCITY", "EVENT_KINDS",
-           "MAX_EVENTS", "contact_law", "compliant_force", "restitution_at", "contact_summary"]
+           "MAX_EVENTS", "contact_law", "compliant_force", "restitution_at", "velocity_jump", "contact_summary"]
 
 
 class ContactKind(IntEnum):
@@ -119,6 +120,24 @@ def restitution_at(e, approach, phi_before):
     of a row chattering under a push, whose bounces a discrete plant cannot resolve; plastic,
     so the row is held and its Baumgarte term undoes the penetration)."""
     return e if (approach > BOUNCE_VELOCITY and phi_before < 0.0) else 0.0
+
+
+@kernel
+def velocity_jump(J, MinvJ, rhs, A, LA, lam, v):
+    """The impulsive velocity change over the m rows of J (m, n), in place: v <- v - M^-1 J^T
+    Lambda with J M^-1 J^T Lambda = rhs (m,), the caller's J v- scaled by 1 + e on an impacting
+    row (so that J v+ = -e J v-) and by 1 on a held one (J v+ = 0: a lock's onset, an active
+    row during an impact); M^-1 J^T by rows in MinvJ (m, n). Lambda, the impulses, into lam
+    (m,); A and LA (m, m) are scratch. Both plants' impacts and lock projections."""
+    m = J.shape[0]
+    for r in range(m):
+        for s in range(m):
+            A[r, s] = dot(J[r], MinvJ[s])
+    cholesky_to(A, LA)
+    chol_solve_to(LA, rhs, lam)
+    for r in range(m):
+        for c in range(v.shape[0]):
+            v[c] -= MinvJ[r, c] * lam[r]
 
 
 def _plural(n: int, word: str) -> str:

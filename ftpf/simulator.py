@@ -37,7 +37,8 @@ import pinocchio as pin
 
 from .arrays import as_vector
 from .constraints import Constraint, ConstraintStack, ConstraintValue, JointLock, JointStop
-from .contact import COMPLIANCES, CONTACTS, ContactKind, compliant_force, contact_law, restitution_at
+from .contact import (COMPLIANCES, CONTACTS, ContactKind, compliant_force, contact_law, restitution_at,
+                      velocity_jump)
 from .dynamics import mass_matrix
 from .errors import ConstraintError, SimulationError
 from .friction import friction_table, friction_torque
@@ -413,11 +414,16 @@ class Simulator:
         return self._velocity_jump(q, v, self._active.calc(self.data, q, v).J, 1.0)[0]
 
     def _velocity_jump(self, q, v, J, gain):
-        """(v+, Lambda): the impulsive velocity change v+ = v - M^-1 J^T Lambda with
-        J M^-1 J^T Lambda = gain * J v (gain 1 + e per row: J v+ = -e J v)."""
-        MinvJt = np.linalg.solve(mass_matrix(self.model, self.data, q), J.T)
-        impulse = np.linalg.solve(J @ MinvJt, gain * (J @ v))
-        return v - MinvJt @ impulse, impulse
+        """(v+, Lambda): the impulsive velocity change of :func:`ftpf.contact.velocity_jump`
+        with J M^-1 J^T Lambda = gain * J v (gain 1 + e per row: J v+ = -e J v), on Pinocchio's
+        M."""
+        J = np.ascontiguousarray(J, dtype=float)
+        m = J.shape[0]
+        MinvJ = np.ascontiguousarray(np.linalg.solve(mass_matrix(self.model, self.data, q), J.T).T)
+        v_new, impulse = np.array(v, dtype=float), np.empty(m)
+        velocity_jump(J, MinvJ, np.ascontiguousarray(gain * (J @ v), dtype=float), np.empty((m, m)),
+                      np.empty((m, m)), impulse, v_new)
+        return v_new, impulse
 
     # ------------------------------------------------------------------ contact
     def _release_tensile(self, ev: _Eval, u: np.ndarray) -> _Eval:

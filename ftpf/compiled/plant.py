@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..constraints import ConstraintKind, joint_space_row, surface_row
-from ..contact import MAX_EVENTS, ContactKind, compliant_force, restitution_at
+from ..contact import MAX_EVENTS, ContactKind, compliant_force, restitution_at, velocity_jump
 from ..faults import FaultKind, fault_torque
 from ..friction import friction_torque
 from ..integrators import baumgarte
@@ -270,15 +270,10 @@ def _factor(pd, r0, k):
 
 @kernel(inline=True)
 def _velocity_jump(pd, r0, k, v):
-    """The impulsive velocity change over rows r0 .. k - 1: v <- v - M^-1 J^T Lambda with
-    J M^-1 J^T Lambda = pd.rhs[:m] (the caller's: J v, scaled by 1 + e on an impacting row),
-    Lambda into pd.lam[:m]; M^-1 J^T of the rows must be in pd.MinvJ."""
-    _kkt_matrix(pd, r0, k)
+    """:func:`ftpf.contact.velocity_jump` over rows r0 .. k - 1, with pd.rhs[:m] (the caller's)
+    and M^-1 J^T of the rows in pd.MinvJ; Lambda into pd.lam[:m]."""
     m = k - r0
-    chol_solve_to(pd.LA[:m, :m], pd.rhs[:m], pd.lam[:m])
-    for r in range(m):
-        for c in range(v.shape[0]):
-            v[c] -= pd.MinvJ[r0 + r, c] * pd.lam[r]
+    velocity_jump(pd.J[r0:k], pd.MinvJ[r0:k], pd.rhs[:m], pd.A[:m, :m], pd.LA[:m, :m], pd.lam[:m], v)
 
 
 @kernel(inline=True)
