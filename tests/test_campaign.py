@@ -289,7 +289,9 @@ def test_shipped_campaigns_validate(name, caplog):
 
 @pytest.mark.slow  # about 18 s: a campaign process interrupted by SIGINT, then resumed
 def test_campaign_killed_by_ctrl_c_keeps_its_rows_and_resumes(tmp_path):
-    text = SMALL.replace("seeds = 2", "seeds = 4").replace('"simulation.duration" = 1.0', '"simulation.duration" = 1.5')
+    # 24 runs of 3 s: after the first two rows there are seconds of work left, so the signal
+    # lands mid-campaign (8 runs of 1.5 s could all finish between the check and the signal)
+    text = SMALL.replace("seeds = 2", "seeds = 12").replace('"simulation.duration" = 1.0', '"simulation.duration" = 3.0')
     path = _write(tmp_path, text)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ftpf.cli", "campaign", str(path), "--workers", "1", "--out", str(out), "-q",
@@ -306,9 +308,9 @@ def test_campaign_killed_by_ctrl_c_keeps_its_rows_and_resumes(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     kept = read_table(table)
-    assert 2 <= len(kept) < 8
+    assert 2 <= len(kept) < 24
     assert main(["campaign", str(path), "--workers", "2", "--out", str(out), "-q", "--no-plots", "--resume"]) == 0
     rows = read_table(table)
     ids = [r["run_id"] for r in rows]
-    assert len(ids) == len(set(ids)) == 8
+    assert len(ids) == len(set(ids)) == 24
     assert {r["run_id"] for r in kept} <= set(ids)
