@@ -287,11 +287,12 @@ def test_shipped_campaigns_validate(name, caplog):
     assert not [r.getMessage() for r in caplog.records if "never fire" in r.getMessage()]
 
 
-@pytest.mark.slow  # about 18 s: a campaign process interrupted by SIGINT, then resumed
+@pytest.mark.slow  # about 20 s: a campaign process interrupted by SIGINT, then resumed
 def test_campaign_killed_by_ctrl_c_keeps_its_rows_and_resumes(tmp_path):
-    # 24 runs of 3 s: after the first two rows there are seconds of work left, so the signal
-    # lands mid-campaign (8 runs of 1.5 s could all finish between the check and the signal)
-    text = SMALL.replace("seeds = 2", "seeds = 12").replace('"simulation.duration" = 1.0', '"simulation.duration" = 3.0')
+    # 24 runs of 20 s: after the first two rows there are seconds of simulation left (about 0.2 s
+    # a run), so the signal lands mid-campaign; with 8 runs of 1.5 s, and with 24 of 3 s, the
+    # rest could finish (their rows written in a burst) before the signal took effect
+    text = SMALL.replace("seeds = 2", "seeds = 12").replace('"simulation.duration" = 1.0', '"simulation.duration" = 20.0')
     path = _write(tmp_path, text)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ftpf.cli", "campaign", str(path), "--workers", "1", "--out", str(out), "-q",
