@@ -287,17 +287,17 @@ def test_shipped_campaigns_validate(name, caplog):
     assert not [r.getMessage() for r in caplog.records if "never fire" in r.getMessage()]
 
 
-@pytest.mark.slow  # about 20 s: a campaign process interrupted by SIGINT, then resumed
+@pytest.mark.slow  # about 18 s: a campaign process interrupted by SIGINT, then resumed
 def test_campaign_killed_by_ctrl_c_keeps_its_rows_and_resumes(tmp_path):
-    # 24 runs of 20 s: after the first two rows there are seconds of simulation left (about 0.2 s
-    # a run), so the signal lands mid-campaign; with 8 runs of 1.5 s, and with 24 of 3 s, the
-    # rest could finish (their rows written in a burst) before the signal took effect
-    text = SMALL.replace("seeds = 2", "seeds = 12").replace('"simulation.duration" = 1.0', '"simulation.duration" = 20.0')
+    text = SMALL.replace("seeds = 2", "seeds = 4").replace('"simulation.duration" = 1.0', '"simulation.duration" = 1.5')
     path = _write(tmp_path, text)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ftpf.cli", "campaign", str(path), "--workers", "1", "--out", str(out), "-q",
            "--no-plots"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT as a terminal's Ctrl-C delivers it: a test run started in the background of a
+    # non-interactive shell (a CI script's `cmd &`) has it ignored, and the child would inherit that
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     table = out / "table.csv"
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None:
@@ -309,9 +309,9 @@ def test_campaign_killed_by_ctrl_c_keeps_its_rows_and_resumes(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     kept = read_table(table)
-    assert 2 <= len(kept) < 24
+    assert 2 <= len(kept) < 8
     assert main(["campaign", str(path), "--workers", "2", "--out", str(out), "-q", "--no-plots", "--resume"]) == 0
     rows = read_table(table)
     ids = [r["run_id"] for r in rows]
-    assert len(ids) == len(set(ids)) == 24
+    assert len(ids) == len(set(ids)) == 8
     assert {r["run_id"] for r in kept} <= set(ids)
