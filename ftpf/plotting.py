@@ -19,6 +19,9 @@ every sample), and legends sit in a fixed corner (:data:`LEGEND_LOC`).
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +53,38 @@ def _pyplot():
         raise FtpfError("matplotlib is not installed", where="ftpf.plotting",
                         hint="pip install matplotlib (or run with --no-plots)") from exc
     return plt
+
+
+#: processes drawing the figure set at most (matplotlib draws on one core; a figure costs
+#: about 0.3 s, so the set of 11 on two cores takes half the time)
+MAX_DRAW_WORKERS = 4
+_JOBS: list = []
+
+
+def _draw_job(i: int):
+    return _JOBS[i]()
+
+
+def _workers(jobs: list) -> int:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return min(len(jobs), MAX_DRAW_WORKERS, cores)
+
+
+def _draw(jobs: list) -> list[Path]:
+    """Run the figure functions ``jobs`` (each draws and saves one figure and returns its
+    path) and return their paths in order: on forked processes, one per core up to
+    :data:`MAX_DRAW_WORKERS`, where the system forks (the children inherit the runs, so
+    nothing is copied); one after the other elsewhere, or on one core."""
+    global _JOBS
+    workers = _workers(jobs)
+    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return [job() for job in jobs]
+    _JOBS = jobs
+    try:
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            return pool.map(_draw_job, range(len(jobs)), chunksize=1)
+    finally:
+        _JOBS = []
 
 
 def _label(name: str, result) -> str:
@@ -109,11 +144,25 @@ def _finish(fig, ax_list, path: Path, title: str):
     return _save(fig, path, dpi=110)
 
 
+#: the margins around the axes of every figure, inches: room for the tick labels and the axis
+#: label on the left, the time axis below and the title above
+MARGINS = {"left": 0.9, "right": 0.15, "bottom": 0.5, "top": 0.45}
+
+
+def _layout(fig):
+    """Place the axes with the fixed :data:`MARGINS` (the tick labels are short: matplotlib
+    moves a common power of ten above the axis). ``tight_layout`` measures every label by
+    drawing the figure once more, which was a third of the time of the figure set."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=MARGINS["left"] / w, right=1 - MARGINS["right"] / w, bottom=MARGINS["bottom"] / h,
+                        top=1 - MARGINS["top"] / h, hspace=0.12, wspace=0.25)
+
+
 def _save(fig, path, dpi: int) -> Path:
     """Save and close ``fig`` as a PNG, atomically (a kill never leaves a half-written file)."""
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    _layout(fig)
     path = atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi))
     plt.close(fig)
     return path
@@ -191,32 +240,33 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     base = results.get("baseline")
     style = {"adp-corrected": "-", "adp-paper": "--", "adp-ftc": "-."}
     estimate_style = {"adp-corrected": "k--", "adp-ftc": "g-."}
-    written = []
     title = f"{scenario_name}: " if scenario_name else ""
     ref = _reference_run(results)
     if ref is None:
-        return written
+        return []
     nv = ref.v.shape[1]
 
     def path(i, stem=None):
         stem = stem or FIGURE_NAMES[i]
         return out / (f"fig{n0 + i:02d}_{stem}.png" if paper else f"{stem}.png")
 
+    jobs = []  # one function per figure, drawing it and returning its path
+
     # 1. fault and its estimate
-    if adp:
+    def fault():
         fig, axes = plt.subplots(nv, 1, figsize=(7, 1.8 + 1.6 * nv), sharex=True, squeeze=False)
         for j, ax in enumerate(axes[:, 0]):
             _line(ax, ref.t, ref.fault[:, j], "r-", lw=2.2, alpha=0.7, label=f"actual F_a{j}")
             for name, r in adp.items():  # the paper: red actual, black dashed estimate
                 _line(ax, r.t, r.fault_hat[:, j], estimate_style.get(name, "m:"), lw=1.0,
-                        label=_label(f"estimate, {name}", r))
+                      label=_label(f"estimate, {name}", r))
             _limits(ax, [(ref.t, ref.fault[:, j])] + [(r.t, r.fault_hat[:, j]) for r in _scaled(adp).values()])
             ax.set_ylabel(f"F_a{j} [N·m]")
             _onset(ax, fault_onset)
-        written.append(_finish(fig, list(axes[:, 0]), path(0), title + "actual and estimated actuator fault"))
+        return _finish(fig, list(axes[:, 0]), path(0), title + "actual and estimated actuator fault")
 
     # 2. joint tracking of the proposed controller
-    if adp:
+    def tracking():
         fig, axes = plt.subplots(nv, 1, figsize=(7, 1.8 + 1.6 * nv), sharex=True, squeeze=False)
         for j, ax in enumerate(axes[:, 0]):
             _line(ax, ref.t, ref.q_d[:, j], "r--", lw=1.2, label=f"q{j}d")
@@ -225,12 +275,13 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
             _limits(ax, [(ref.t, ref.q_d[:, j])] + [(r.t, r.q[:, j]) for r in _scaled(adp).values()])
             ax.set_ylabel(f"q{j} [rad]")
             _onset(ax, fault_onset)
-        written.append(_finish(fig, list(axes[:, 0]), path(1), title + "joint tracking, proposed controller"))
+        return _finish(fig, list(axes[:, 0]), path(1), title + "joint tracking, proposed controller")
+
+    if adp:
+        jobs += [fault, tracking]
 
     # 3-4. tracking and velocity errors
-    for i, runs in ((2, {"baseline": base} if base is not None else {}), (3, adp)):
-        if not runs:
-            continue
+    def errors(i, runs):
         fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
         for name, r in runs.items():
             e_q = r.e_q  # on the configuration manifold (right when nq != nv)
@@ -246,12 +297,10 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
         for ax in axes:
             _onset(ax, fault_onset)
         who = "existing (baseline)" if i == 2 else "proposed"
-        written.append(_finish(fig, list(axes), path(i), title + f"tracking and velocity errors, {who} controller"))
+        return _finish(fig, list(axes), path(i), title + f"tracking and velocity errors, {who} controller")
 
     # 5-6. force tracking and force error
-    for i, runs in ((4, {"baseline": base} if base is not None else {}), (5, adp)):
-        if not runs:
-            continue
+    def force(i, runs):
         fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
         _line(axes[0], ref.t, ref.f_d[:, 0], "r--", lw=1.2, label="f_d")
         for name, r in runs.items():
@@ -266,11 +315,17 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
         for ax in axes:
             _onset(ax, fault_onset)
         who = "existing (baseline)" if i == 4 else "proposed"
-        written.append(_finish(fig, list(axes), path(i), title + f"force tracking and error, {who} controller "
-                               f"(scaled from t = {SETTLE:g} s)"))
+        return _finish(fig, list(axes), path(i), title + f"force tracking and error, {who} controller "
+                       f"(scaled from t = {SETTLE:g} s)")
+
+    baseline_runs = {"baseline": base} if base is not None else {}
+    for draw, first in ((errors, 2), (force, 4)):
+        for i, runs in ((first, baseline_runs), (first + 1, adp)):
+            if runs:
+                jobs.append(partial(draw, i, runs))
 
     # 7. critic weights
-    if adp and any(r.W_K.shape[1] for r in adp.values()):
+    def critic():
         fig, ax = plt.subplots(1, 1, figsize=(7, 3.5))
         for name, r in adp.items():
             for w in range(r.W_K.shape[1]):
@@ -278,11 +333,15 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
         _limits(ax, [(r.t, r.W_K[:, w]) for r in _scaled(adp).values() for w in range(r.W_K.shape[1])])
         ax.set_ylabel("critic weight [-]")
         _onset(ax, fault_onset)
-        written.append(_finish(fig, [ax], path(6), title + "critic NN weights"))
+        return _finish(fig, [ax], path(6), title + "critic NN weights")
+
+    if adp and any(r.W_K.shape[1] for r in adp.values()):
+        jobs.append(critic)
 
     # 8-. control torque per joint (the paper's two; every joint, or the faulty and worst ones)
-    everyone = {**adp, **({"baseline": base} if base is not None else {})}
-    for j in (range(min(nv, 2)) if paper else _plot_joints(ref, nv)):
+    everyone = {**adp, **baseline_runs}
+
+    def torque(j):
         fig, ax = plt.subplots(1, 1, figsize=(7, 3.5))
         for name, r in everyone.items():
             _line(ax, r.t, r.tau[:, j], style.get(name, ":"), lw=0.8, label=_label(f"u{j}, {name}", r))
@@ -290,11 +349,13 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
         ax.set_ylabel(f"u{j} [N·m]")
         _onset(ax, fault_onset)
         stem = f"torque_joint{j}"
-        written.append(_finish(fig, [ax], path(7 + j, stem) if paper else path(0, stem),
-                               title + f"control torque, joint {j}"))
-    written.append(overview_figure(results, out / "overview.png", scenario_name=scenario_name,
-                                   fault_onset=fault_onset))
-    return written
+        return _finish(fig, [ax], path(7 + j, stem) if paper else path(0, stem),
+                       title + f"control torque, joint {j}")
+
+    jobs += [partial(torque, j) for j in (range(min(nv, 2)) if paper else _plot_joints(ref, nv))]
+    jobs.append(partial(overview_figure, results, out / "overview.png", scenario_name=scenario_name,
+                        fault_onset=fault_onset))
+    return _draw(jobs)
 
 
 def overview_figure(results: dict, path=None, *, scenario_name: str = "", fault_onset: float | None = None):
@@ -339,6 +400,6 @@ def overview_figure(results: dict, path=None, *, scenario_name: str = "", fault_
     fig.suptitle((f"{scenario_name}: " if scenario_name else "") + "overview (axes from the completed runs, "
                  f"after t = {SETTLE:g} s)", fontsize=10)
     if path is None:
-        fig.tight_layout()
+        _layout(fig)
         return fig
     return _save(fig, path, dpi=100)

@@ -37,6 +37,7 @@ def _drawn(monkeypatch, runs, tmp_path, **kw):
         return finish(fig, ax_list, path, title)
 
     monkeypatch.setattr(plotting, "_finish", record)
+    monkeypatch.setattr(plotting, "MAX_DRAW_WORKERS", 1)  # drawn here, where they are recorded
     paths = plotting.paper_figures(runs, tmp_path, fault_onset=0.6, **kw)
     assert all(p.stat().st_size > 1000 for p in paths)
     return seen, [p.name for p in paths]
@@ -77,6 +78,20 @@ def test_every_joint_and_the_names_of_an_own_scenario(monkeypatch, tmp_path):
     _, names = _drawn(monkeypatch, runs, tmp_path, config="")
     assert {"torque_joint0.png", "torque_joint1.png", "torque_joint2.png", "overview.png", "fault.png"} <= set(names)
     assert not any(n.startswith("fig") for n in names)
+
+
+def test_figures_drawn_on_several_processes_are_the_ones_drawn_on_one(monkeypatch, paper_b_runs, tmp_path):
+    """The set is drawn on forked processes where the system has more than one core: the same
+    files in the same order, the same images as drawn one after the other."""
+    if "fork" not in __import__("multiprocessing").get_all_start_methods():
+        pytest.skip("this system does not fork")
+    monkeypatch.setattr(plotting, "MAX_DRAW_WORKERS", 1)
+    one = plotting.paper_figures(paper_b_runs, tmp_path / "one", config="b", fault_onset=0.6)
+    monkeypatch.setattr(plotting, "MAX_DRAW_WORKERS", 2)
+    monkeypatch.setattr(plotting, "_workers", lambda jobs: 2)  # two processes even on one core
+    two = plotting.paper_figures(paper_b_runs, tmp_path / "two", config="b", fault_onset=0.6)
+    assert [p.name for p in one] == [p.name for p in two] and len(one) >= 10
+    assert all(a.read_bytes() == b.read_bytes() for a, b in zip(one, two))
 
 
 def test_every_axis_has_a_unit(monkeypatch, paper_b_runs, tmp_path):

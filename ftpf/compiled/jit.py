@@ -30,7 +30,6 @@ call, which allocate nothing.
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import os
 import re
@@ -47,6 +46,12 @@ from numba.core import types as nbtypes
 from numba.core.registry import CPUDispatcher
 
 from .._io import cache_home
+
+
+#: a relative import (``from .x import a, b`` or with the names in parentheses over lines):
+#: what :func:`kernel_sources` follows. A regular expression, not a parse: parsing every
+#: module on each import cost a quarter of a second.
+_RELATIVE_IMPORT = re.compile(r"^[ \t]*from[ \t]+(\.+)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)", re.M)
 
 
 def kernel_sources(root: Path | None = None) -> list[Path]:
@@ -71,17 +76,17 @@ def kernel_sources(root: Path | None = None) -> list[Path]:
         name = path.relative_to(root).with_suffix("").as_posix().replace("/", ".")
         package_name = name if path.name == "__init__.py" else name.rpartition(".")[0]
         package_name = package_name.removesuffix(".__init__")
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.level:
-                base = package_name.split(".")
-                base = base[:len(base) - node.level + 1]
-                target = ".".join(base + ([node.module] if node.module else []))
-                names = [f"{target}.{a.name}" for a in node.names]
-                candidates = names if node.module is None else [target] + names
-                for c in candidates:
-                    for key in (c, f"{c}.__init__"):
-                        if key in modules:
-                            todo.append(modules[key])
+        text = path.read_text()
+        for dots, module, names in _RELATIVE_IMPORT.findall(text):
+            base = package_name.split(".")
+            base = base[:len(base) - len(dots) + 1]
+            target = ".".join(base + ([module] if module else []))
+            names = re.sub(r"#[^\n]*", "", names).strip("() \n").split(",")
+            names = [f"{target}.{n.split()[0]}" for n in names if n.strip()]
+            for c in (names if not module else [target] + names):
+                for key in (c, f"{c}.__init__"):
+                    if key in modules:
+                        todo.append(modules[key])
     return sorted(seen)
 
 
