@@ -26,8 +26,18 @@ import numpy as np
 import pinocchio as pin
 
 from ftpf.closed_loop import simulate
-from ftpf.scenario import (ADPParams, BaselineParams, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec,
-                           Scenario, SimulationSpec, paper_scenario, robot_from_spec)
+from ftpf.run.build import robot_from_spec
+from ftpf.scenario import (
+    ADPParams,
+    BaselineParams,
+    ControllerSpec,
+    EnvironmentSpec,
+    ReferenceSpec,
+    RobotSpec,
+    Scenario,
+    SimulationSpec,
+    paper_scenario,
+)
 
 ARMS = {
     "ur5": (RobotSpec(assembly="", example="ur5"), (0.0, -1.2, 1.5, -1.9, -1.57, 0.0)),
@@ -67,7 +77,8 @@ def bare_pinocchio_us(result_q, model, constraint, calls_per_tick: int) -> float
 
 
 def row(label: str, scenario: Scenario, backend: str) -> str:
-    from ftpf.scenario import build, with_overrides
+    from ftpf.run.build import build
+    from ftpf.scenario import with_overrides
 
     scenario = with_overrides(scenario, {"simulation.backend": backend})
     t0 = time.perf_counter()

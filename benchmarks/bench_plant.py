@@ -14,8 +14,8 @@ import numpy as np
 import pinocchio as pin
 
 import ftpf
-from ftpf.constraints import Plane, paper_constraint_b
-from ftpf.simulator import Simulator, SimulatorParams
+from ftpf.plant.constraints import Plane, paper_constraint_b
+from ftpf.plant.simulator import Simulator, SimulatorParams
 
 
 def _setup(name):

@@ -1,6 +1,6 @@
-"""Building a task-space reference (ftpf.trajectories.TaskSpaceReference): us per sample of
+"""Building a task-space reference (ftpf.control.references.TaskSpaceReference): us per sample of
 the IK solve with its differential kinematics, Python (Pinocchio, numpy SVD) against the
-numba kernel (ftpf.compiled.ik), on the shipped task-space scenarios' robots and paths.
+numba kernel (ftpf.control.ik), on the shipped task-space scenarios' robots and paths.
 
 Run: ``python benchmarks/bench_reference.py [--duration 10] [--rate 1000]``. Each row solves
 the scenario's path over ``--duration`` s on the control grid with both backends (the kernel
@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 
-from ftpf.scenario import load_scenario, robot_from_spec
-from ftpf.scenario.builder import _tool_position
-from ftpf.trajectories import CirclePath, LinePath, TaskSpaceReference
+from ftpf.control.references import CirclePath, LinePath, TaskSpaceReference
+from ftpf.run.build import _tool_position, robot_from_spec
+from ftpf.scenario import load_scenario
 
 SCENARIOS = ("planar-3-wall", "spatial-6-circle", "ur5-table-line", "panda-table-line")
 

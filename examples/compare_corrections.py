@@ -12,7 +12,7 @@ import argparse
 import numpy as np
 
 import ftpf
-from ftpf import metrics
+from ftpf.analysis import metrics
 
 PAPER_CHOICE = {"contact_sign": "literal", "observer_gain": "paper", "g_hat": "adapt",
                 "force_integral": "joint", "critic_band": False}

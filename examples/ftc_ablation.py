@@ -19,7 +19,7 @@ import argparse
 
 import numpy as np
 
-from ftpf import metrics
+from ftpf.analysis import metrics
 from ftpf.closed_loop import simulate
 from ftpf.scenario import load_scenario
 

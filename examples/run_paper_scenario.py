@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 
 import ftpf
-from ftpf import metrics
+from ftpf.analysis import metrics
 
 
 def main(argv=None) -> int:

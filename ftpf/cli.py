@@ -22,8 +22,8 @@ __all__ = ["main", "build_parser", "load_robot"]
 def load_robot(path: str, *, tool_frame: str | None = None):
     """A Robot from an assembly file (.toml or a shipped assembly name), a URDF file, or
     ``example:NAME`` for example-robot-data."""
-    from .assembly import load_assembly
-    from .robot import Robot
+    from .model.assembly import load_assembly
+    from .model.robot import Robot
 
     if path.startswith("example:"):
         return Robot.from_example(path.split(":", 1)[1], tool_frame=tool_frame)
@@ -34,7 +34,7 @@ def load_robot(path: str, *, tool_frame: str | None = None):
 
 
 def _cmd_assemble(args) -> int:
-    from .assembly import load_assembly
+    from .model.assembly import load_assembly
 
     robot = load_assembly(args.file)
     if args.output:
@@ -47,7 +47,7 @@ def _cmd_assemble(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    from .checks import check_dynamics, format_checks
+    from .model.properties import check_dynamics, format_checks
 
     robot = load_robot(args.path)
     print(f"{robot.name}: valid model, nq = {robot.nq}, nv = {robot.nv}, tool frame "
@@ -97,8 +97,8 @@ def _paper_config(scenario) -> str:
 
 
 def _cmd_run(args) -> int:
+    from .analysis.report import console_table, write_report
     from .errors import VisualizationError
-    from .report import console_table, write_report
     from .scenario import load_scenario, parse_override
 
     if args.host is not None and not args.view:
@@ -137,7 +137,7 @@ def _cmd_run(args) -> int:
         config = _paper_config(base)
         write_report(out, results, scenario_name=base.name, config=config, onset=onset, command=args.command_line)
         if not args.no_plots:
-            from .plotting import paper_figures
+            from .analysis.plots import paper_figures
 
             paper_figures(results, out / "figures", config=config, scenario_name=base.name, fault_onset=onset)
         print(f"{base.name}: {base.simulation.duration:g} s, results in {out}/")
@@ -177,9 +177,9 @@ def _simulate_plan(args, base, plan, out, results: dict, vis) -> None:
 
 
 def _cmd_view(args) -> int:
+    from . import visualization as viewer
     from .errors import VisualizationError
     from .results import Result
-    from . import visualization as viewer
 
     if args.host is not None and args.html:
         raise VisualizationError("--html starts no server for --host to apply to", where="ftpf view",

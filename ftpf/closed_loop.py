@@ -4,8 +4,8 @@ Digital control (docs/corrections.md#digital-loop): at each tick t_k = k / contr
 controller gets the measurements q, v, f_c (the force measured at that instant, under the torque held since the
 previous tick) and the reference; it returns the torque u, held (zero-order hold) over the
 next period while the plant takes ``substeps`` steps. The controller never sees the
-simulator; with ``[noise]`` set it sees noisy measurements (ftpf.noise), with ``[filter]``
-low-pass filtered ones (ftpf.filtering); the log keeps the true states. A run that diverges
+simulator; with ``[noise]`` set it sees noisy measurements (ftpf.run.noise), with ``[filter]``
+low-pass filtered ones (ftpf.run.filtering); the log keeps the true states. A run that diverges
 (a non-finite torque or state, |u| or |v| above its bound, a plant error) stops, keeps its
 data up to that point and says when and why in ``message``; it raises only with
 ``simulation.raise_on_failure``.
@@ -19,15 +19,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import validity
-from .digital import ControlGrid, delayed_tick, divergence
 from .errors import FtpfError, ScenarioError, SimulationError
+from .plant.simulator import Simulator
 from .results import Result
-from .run_log import log_sizes, new_log, run_result
-from .scenario import Scenario, build
-from .scenario.builder import note_surprises
+from .run import violations as validity
+from .run.build import build, note_surprises
+from .run.digital import ControlGrid, delayed_tick, divergence
+from .run.log import log_sizes, new_log, run_result
+from .scenario import Scenario
 from .scenario.schema import absolute_paths, is_robot_file
-from .simulator import Simulator
 
 __all__ = ["simulate"]
 
@@ -43,7 +43,7 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
     ----------
     scenario : Scenario or Robot, optional
         The scenario (default: ``Scenario()``, the paper's configuration A, corrected ADP); or
-        the robot (a :class:`~ftpf.robot.Robot`, a name or a path), the rest given by keyword.
+        the robot (a :class:`~ftpf.model.robot.Robot`, a name or a path), the rest given by keyword.
     robot, environment, reference, faults, controller, noise, filter, name
         Each replaces its part of the scenario: a Robot or name; a constraint object
         (``ftpf.Plane(robot, ...)``, ``ftpf.Sphere``, ``ftpf.Cylinder``, the paper's) or an
@@ -90,7 +90,7 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
         return _finish(result, scenario, built)
     robot, controller, ref = built.robot, built.controller, built.reference
     if sim_spec.engine == "mujoco":
-        from .mujoco_engine import MujocoSimulator
+        from .plant.mujoco_engine import MujocoSimulator
 
         sim = MujocoSimulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     else:

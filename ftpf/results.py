@@ -20,7 +20,7 @@ name                  shape        meaning
 error in the plant); ``message`` says when and why. The data up to that point is kept.
 ``identified`` holds what the controller identified by the end of the run (the ``ftc`` mode:
 ``fault_detected_at``, s, or None, and ``model_scale``, each body's fitted 1 + delta_i).
-``contact`` says what happened to a unilateral or compliant contact (:func:`ftpf.contact.contact_summary`:
+``contact`` says what happened to a unilateral or compliant contact (:func:`ftpf.plant.contact.contact_summary`:
 the model, the numbers of separations and impacts, the total impulse and the first events,
 each ``[t, kind, impulse]``; empty for the bilateral contact).
 ``Result.save`` writes an ``.npz`` with the resolved scenario as JSON, atomically.
@@ -65,7 +65,7 @@ class Result:
     wall_time: float = float("nan")  # s, how long the run took
     timing: dict = field(default_factory=dict)  # s spent in the controller and in the plant
     identified: dict = field(default_factory=dict)  # what the controller identified, at the end of the run
-    contact: dict = field(default_factory=dict)  # separations and impacts (ftpf.contact.contact_summary)
+    contact: dict = field(default_factory=dict)  # separations and impacts (ftpf.plant.contact.contact_summary)
     robot_urdf: str = ""  # the URDF of a robot read from a user's file (shipped and example robots go by name)
 
     def __len__(self) -> int:
@@ -77,13 +77,13 @@ class Result:
         (a continuous joint's (cos, sin)) ``pin.difference(model, q_d, q)`` per sample, with
         the model of the run's robot (:meth:`run_scenario`)."""
         if self.q.shape[1] == self.v.shape[1]:
-            from .metrics import joint_error
+            from .analysis.metrics import joint_error
 
             return joint_error(self)
         import pinocchio as pin
 
         from .errors import DimensionError
-        from .scenario import robot_from_spec
+        from .run.build import robot_from_spec
 
         nq, nv = self.q.shape[1], self.v.shape[1]
         if not self.scenario:
@@ -99,8 +99,8 @@ class Result:
 
     @property
     def e_f(self) -> np.ndarray:
-        """The force error f_c - f_d, (T, k) (:func:`ftpf.metrics.force_error`)."""
-        from .metrics import force_error
+        """The force error f_c - f_d, (T, k) (:func:`ftpf.analysis.metrics.force_error`)."""
+        from .analysis.metrics import force_error
 
         return force_error(self)
 
@@ -108,7 +108,7 @@ class Result:
         """The one-page overview of this run (joint and force errors, the fault and its
         estimate, the faulty joint's torque): saved as a PNG at ``path`` (returned), or the
         matplotlib Figure without one."""
-        from .plotting import overview_figure
+        from .analysis.plots import overview_figure
 
         name = title or self.scenario.get("name", "")
         onsets = [f.get("onset") for f in self.scenario.get("faults", []) if isinstance(f, dict)]

@@ -4,7 +4,7 @@ The scene of a Result (:func:`build_scene`) holds
 
 * the robot (``pinocchio.visualize.MeshcatVisualizer``);
 * the **environment the run used**: the constraint is rebuilt from the Result's saved scenario
-  by :func:`ftpf.scenario.build` (:func:`environment_constraint`), so a plane with
+  by :func:`ftpf.run.build.build` (:func:`environment_constraint`), so a plane with
   ``environment.through_tool = true`` is drawn where the builder put it (through the tool at
   ``reference.q0``), not at the raw ``environment.offset`` of the file. A plane is drawn as a
   slab whose face is the plane and whose body lies on the side the robot pushes towards
@@ -315,10 +315,10 @@ def serve_forever(vis, *, poll: float = 1.0) -> None:
 # ---------------------------------------------------------------------------- the environment
 def environment_constraint(scenario):
     """The constraint a run used, rebuilt from its scenario (a Scenario, or the saved dict) by
-    the builder's own :func:`ftpf.scenario.builder.build_environment` (so ``through_tool``
+    the builder's own :func:`ftpf.run.build.build_environment` (so ``through_tool``
     resolves as it did)."""
+    from .run.build import build_environment
     from .scenario import Scenario, scenario_from_dict
-    from .scenario.builder import build_environment
 
     return build_environment(scenario if isinstance(scenario, Scenario) else scenario_from_dict(scenario))[1]
 
@@ -360,7 +360,13 @@ def _joint_axis(robot, q, dof: int):
 def surface_of(constraint, robot, q) -> Surface:
     """The :class:`Surface` of a built constraint (``q``: a configuration, for the joint-space
     constraints' base joint)."""
-    from .constraints import ConstraintKind, Cylinder, PaperConstraint, Plane, Sphere
+    from .plant.constraints import (
+        ConstraintKind,
+        Cylinder,
+        PaperConstraint,
+        Plane,
+        Sphere,
+    )
 
     if isinstance(constraint, Plane):
         return Surface("plane", normal=np.asarray(constraint.normal, dtype=float), offset=float(constraint.offset))
@@ -747,7 +753,7 @@ def build_scene(result, vis=None, *, constraint=None) -> Scene:
     OrderedMesh, _ = _kinds()
     from pinocchio.visualize import MeshcatVisualizer
 
-    from .scenario import robot_from_spec
+    from .run.build import robot_from_spec
 
     if len(result) == 0:
         raise VisualizationError("the run has no samples", where="scene", hint="run it again")
@@ -1036,7 +1042,8 @@ class LiveView:
 
     def __init__(self, vis, scenario, *, rate: float = 30.0):
         from .results import Result
-        from .scenario import build, scenario_to_dict
+        from .run.build import build
+        from .scenario import scenario_to_dict
 
         built = build(scenario)
         nv, k = built.robot.nv, built.constraint.k

@@ -8,8 +8,8 @@ import pytest
 import yourdfpy
 
 import ftpf
-from ftpf.checks import mass_matrix
 from ftpf.errors import AssemblyError, ModelError
+from ftpf.model.properties import mass_matrix
 
 from .conftest import ASSEMBLIES
 
@@ -153,8 +153,8 @@ def test_an_assembled_urdf_is_cached_by_what_it_is_made_of(chain, tmp_path, monk
     a changed module file or twist is another entry."""
     import shutil
 
-    from ftpf import assembly
-    from ftpf.modules import default_robots_dir
+    from ftpf.model import assembly
+    from ftpf.model.kit import default_robots_dir
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     first = assembly.assembly_urdf(chain)
@@ -170,5 +170,5 @@ def test_an_assembled_urdf_is_cached_by_what_it_is_made_of(chain, tmp_path, monk
     shutil.copytree(default_robots_dir() / "modules", kit)
     urdf = kit / f"{chain[2]}.urdf"
     urdf.write_text(urdf.read_text().replace("<robot", "<!-- changed -->\n<robot", 1))
-    assembly.assembly_urdf(chain, kit=ftpf.modules.load_kit([kit]))
+    assembly.assembly_urdf(chain, kit=ftpf.model.kit.load_kit([kit]))
     assert len(list((tmp_path / "cache" / "ftpf" / "assemblies").glob("*.urdf"))) == 3

@@ -15,8 +15,16 @@ import pytest
 
 pytest.importorskip("dask.distributed")
 
-from ftpf.campaign import (METRIC_COLUMNS, campaign_from_dict, expand, load_campaign, load_table, read_table,
-                           run_campaign, scenario_of)
+from ftpf.campaign import (
+    METRIC_COLUMNS,
+    campaign_from_dict,
+    expand,
+    load_campaign,
+    load_table,
+    read_table,
+    run_campaign,
+    scenario_of,
+)
 from ftpf.campaign.report import summarize, write_report
 from ftpf.cli import main
 from ftpf.errors import CampaignError

@@ -14,10 +14,20 @@ import types
 import numpy as np
 import pytest
 
-from ftpf.campaign import (METRIC_COLUMNS, METRIC_UNITS, campaign_from_dict, expand, label, load_table, read_table,
-                           summarize, write_npz, write_report)
+from ftpf.campaign import (
+    METRIC_COLUMNS,
+    METRIC_UNITS,
+    campaign_from_dict,
+    expand,
+    label,
+    load_table,
+    read_table,
+    runner,
+    summarize,
+    write_npz,
+    write_report,
+)
 from ftpf.campaign import report as campaign_report
-from ftpf.campaign import runner
 from ftpf.campaign.table import _columns, _Table
 
 #: A message with commas, double quotes and a line break (the CSV must quote it; one line per run).

@@ -1,4 +1,4 @@
-"""The compiled rigid-body kernels (ftpf.compiled.chain) against Pinocchio: random kinematic
+"""The compiled rigid-body kernels (ftpf.model.chain) against Pinocchio: random kinematic
 trees of revolute, prismatic and continuous joints, the kit's chains and example-robot-data
 arms; and the configuration-space kernels (integrate, difference, neutral)."""
 
@@ -11,10 +11,27 @@ import pytest
 pytest.importorskip("numba")
 
 import ftpf
-from ftpf import regressor
-from ftpf.compiled.chain import (CONTINUOUS, PRISMATIC, REVOLUTE, ChainData, ChainModel, body_torques,
-                                 chain_arrays, chain_data, difference, dynamics, integrate, mass_and_bias, mass_matrix, neutral,
-                                 point_kinematics, rnea, tool_point, unsupported_joint)
+from ftpf.control import regressor
+from ftpf.model.chain import (
+    CONTINUOUS,
+    PRISMATIC,
+    REVOLUTE,
+    ChainData,
+    ChainModel,
+    body_torques,
+    chain_arrays,
+    chain_data,
+    difference,
+    dynamics,
+    integrate,
+    mass_and_bias,
+    mass_matrix,
+    neutral,
+    point_kinematics,
+    rnea,
+    tool_point,
+    unsupported_joint,
+)
 
 from .conftest import random_chain
 

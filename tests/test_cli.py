@@ -44,24 +44,24 @@ def test_import_is_light_and_names_resolve_on_use():
                   "import ftpf.cli; print(sorted(m for m in heavy if m in sys.modules)); "
                   "print(ftpf.Robot.__module__, ftpf.simulate.__module__, all(hasattr(ftpf, n) for n in ftpf.__all__))")
     assert res.returncode == 0, res.stderr
-    assert res.stdout.split("\n")[:3] == ["[]", "[]", "ftpf.robot ftpf.closed_loop True"]
+    assert res.stdout.split("\n")[:3] == ["[]", "[]", "ftpf.model.robot ftpf.closed_loop True"]
     res = subprocess.run([sys.executable, "-m", "ftpf", "--version"], capture_output=True, text=True)
     assert res.returncode == 0 and res.stdout.startswith("ftpf ")
 
 
 def test_modules_resolve_as_attributes():
-    """``ftpf.scenario.build`` works after a bare ``import ftpf`` (the modules load on use as the
-    names do); an unknown attribute is still an AttributeError."""
-    res = _python("import ftpf; print(ftpf.scenario.build.__module__, ftpf.contact.contact_law.__name__); "
+    """``ftpf.run.build.build`` works after a bare ``import ftpf`` (the packages and their modules
+    load on use as the names do); an unknown attribute is still an AttributeError."""
+    res = _python("import ftpf; print(ftpf.run.build.build.__module__, ftpf.plant.contact.contact_law.__name__); "
                   "hasattr(ftpf, 'nope') and print('nope exists')")
     assert res.returncode == 0, res.stderr
-    assert res.stdout.split() == ["ftpf.scenario.builder", "contact_law"]
+    assert res.stdout.split() == ["ftpf.run.build", "contact_law"]
 
 
 def test_compile_notice_only_when_a_kernel_compiles(tmp_path):
     """With an empty cache folder the first kernel compile says so on stderr, once; with the
     kernel cached, nothing is said."""
-    code = ("import numpy as np; from ftpf.compiled import linalg; "
+    code = ("import numpy as np; from ftpf._kernels import linalg; "
             "linalg.dot(np.ones(3), np.ones(3)); linalg.mv_to(np.eye(2), np.ones(2), np.zeros(2))")
     first = _python(code, NUMBA_CACHE_DIR=str(tmp_path))
     assert first.returncode == 0, first.stderr
@@ -76,7 +76,7 @@ def test_the_kernel_cache_is_keyed_by_the_kernels_sources_only():
     figures, viewer, reports and campaigns are not (a change there recompiles nothing)."""
     import re
 
-    from ftpf.compiled.jit import kernel_sources
+    from ftpf._kernels.jit import kernel_sources
 
     from .conftest import REPO
 
@@ -84,8 +84,8 @@ def test_the_kernel_cache_is_keyed_by_the_kernels_sources_only():
     defining = {p.relative_to(REPO).as_posix() for p in (REPO / "ftpf").rglob("*.py")
                 if re.search(r"^@(inline_)?kernel", p.read_text(), re.M)}
     assert defining and defining <= sources
-    assert {"ftpf/dynamics.py", "ftpf/errors.py", "ftpf/compiled/jit.py"} <= sources
-    for outside in ("ftpf/cli.py", "ftpf/plotting.py", "ftpf/visualization.py", "ftpf/report.py",
+    assert {"ftpf/model/dynamics.py", "ftpf/errors.py", "ftpf/_kernels/jit.py"} <= sources
+    for outside in ("ftpf/cli.py", "ftpf/analysis/plots.py", "ftpf/visualization.py", "ftpf/analysis/report.py",
                     "ftpf/campaign/runner.py", "ftpf/__init__.py"):
         assert outside not in sources
 
@@ -101,9 +101,9 @@ def test_bad_assembly_gives_one_line_error(tmp_path, capsys):
 def test_check_refuses_to_check_nothing(capsys):
     import pytest
 
-    from ftpf.checks import check_dynamics
     from ftpf.cli import load_robot
     from ftpf.errors import DimensionError
+    from ftpf.model.properties import check_dynamics
 
     with pytest.raises(SystemExit) as info:
         main(["check", "planar_3", "--samples", "0"])

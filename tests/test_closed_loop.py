@@ -12,14 +12,24 @@ import pinocchio as pin
 import pytest
 
 import ftpf
-from ftpf import metrics
+from ftpf.analysis import metrics
 from ftpf.closed_loop import simulate
+from ftpf.control.references import PaperReferenceB
 from ftpf.errors import ScenarioError, SimulationError
 from ftpf.results import ARRAY_NAMES, Result
-from ftpf.scenario import (ADPParams, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec, Scenario,
-                           SimulationSpec, paper_scenario, scenario_from_dict, scenario_to_dict,
-                           with_overrides)
-from ftpf.trajectories import PaperReferenceB
+from ftpf.scenario import (
+    ADPParams,
+    ControllerSpec,
+    EnvironmentSpec,
+    ReferenceSpec,
+    RobotSpec,
+    Scenario,
+    SimulationSpec,
+    paper_scenario,
+    scenario_from_dict,
+    scenario_to_dict,
+    with_overrides,
+)
 
 #: The observer's claim: the fault estimate follows within 1 s (docs/corrections.md#observer-gain:
 #: with Gamma_F = 56 M M^T the B step is within 10 % after ~0.53 s).
@@ -110,7 +120,8 @@ def test_baseline_runs_and_has_no_estimates():
 def test_baseline_with_inertia_scaling_holds_the_panda_at_1khz():
     """The baseline's torque gains, tuned on the paper's 1 kg arm, are far too stiff for the
     Panda's wrist at 1 kHz; mapped through M_hat / m_ref they hold it (docs/corrections.md#inertia-scaling)."""
-    from ftpf.scenario import BaselineParams, robot_from_spec
+    from ftpf.run.build import robot_from_spec
+    from ftpf.scenario import BaselineParams
 
     spec = RobotSpec(assembly="", example="panda", lock=("panda_finger_joint1", "panda_finger_joint2"))
     q0 = (0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.8)
@@ -142,7 +153,7 @@ def test_paper_mode_diverges_and_says_when():
 
 @pytest.mark.parametrize("backend", ["python", "compiled"])
 def test_nan_injected_stops_and_keeps_the_data(monkeypatch, backend):
-    from ftpf import trajectories
+    from ftpf.control import references as trajectories
 
     original = trajectories._q1_a
 

@@ -8,10 +8,11 @@ import pytest
 pytest.importorskip("numba")
 
 import ftpf
+from ftpf._kernels.linalg import chol_solve, cholesky, eigh
 from ftpf.compiled.backend import unsupported
-from ftpf.compiled.linalg import chol_solve, cholesky, eigh
 from ftpf.errors import ScenarioError
-from ftpf.scenario import build, with_overrides
+from ftpf.run.build import build
+from ftpf.scenario import with_overrides
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 6, 7])
@@ -110,7 +111,7 @@ LOCKS = [{"kind": "lock", "joint": 1, "onset": 1.0, "end": 2.0}]
 ])
 def test_locks_run_compiled(name, over):
     """Lock faults as rows of the plant's constraint stack, with the velocity projected at each
-    onset, in the compiled loop as in ftpf.simulator."""
+    onset, in the compiled loop as in ftpf.plant.simulator."""
     scenario = ftpf.load_scenario(name, overrides={"simulation.duration": 3.0, **over})
     assert unsupported(scenario, build(scenario)) == ""
     python, compiled = _both(scenario)
@@ -162,7 +163,7 @@ def test_every_shipped_scenario_and_example_takes_the_compiled_loop():
     joints, the controller, the faults' kinds and joints, the environment) does not depend on
     the duration, so each is built for SHORT s (a task-space reference is solved over the
     duration: 60 s of IK per build made this test 70 s long)."""
-    from ftpf.faults import FAULT_KINDS
+    from ftpf.plant.faults import FAULT_KINDS
     from ftpf.scenario import shipped_scenarios, with_overrides
 
     for name in shipped_scenarios():
@@ -185,7 +186,7 @@ def test_every_shipped_scenario_and_example_takes_the_compiled_loop():
 
 
 def _fault_of_kind(kind):
-    from ftpf.faults import FAULT_KINDS
+    from ftpf.plant.faults import FAULT_KINDS
 
     cls = FAULT_KINDS[kind]
     values = {"value": 1.0, "rate": 1.0, "amplitude": 1.0, "omega": 1.0, "on_time": 0.1, "off_time": 0.1,
@@ -210,7 +211,7 @@ def test_compiled_says_which_feature_is_missing():
         ftpf.simulate(with_overrides(lock, {"simulation.backend": "compiled"}))
     with pytest.raises(ScenarioError, match="backend"):
         ftpf.simulate(with_overrides(lock, {"simulation.backend": "gpu"}))
-    from ftpf.compiled.chain import unsupported_joint
+    from ftpf.model.chain import unsupported_joint
 
     model = pin.Model()
     model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")

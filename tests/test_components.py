@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ftpf import fusion, identifier
-from ftpf.dynamics import nominal_model
-from ftpf.controllers import MODES, switches_for_mode
+from ftpf.control import fusion, identifier
+from ftpf.control.adp import MODES, switches_for_mode
+from ftpf.control.fusion import FusionParams
+from ftpf.control.identifier import IdentifierParams
 from ftpf.errors import ScenarioError
-from ftpf.fusion import FusionParams
-from ftpf.identifier import IdentifierParams
+from ftpf.model.dynamics import nominal_model
 
 
 def _rbf(p, d, q):

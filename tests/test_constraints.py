@@ -8,9 +8,15 @@ import pinocchio as pin
 import pytest
 
 import ftpf
-from ftpf.constraints import (ConstraintStack, Cylinder, Plane, Sphere, paper_constraint_a,
-                              paper_constraint_b)
 from ftpf.errors import ConstraintError, DimensionError
+from ftpf.plant.constraints import (
+    ConstraintStack,
+    Cylinder,
+    Plane,
+    Sphere,
+    paper_constraint_a,
+    paper_constraint_b,
+)
 
 from .conftest import random_chain
 

@@ -1,4 +1,4 @@
-"""The plant's contact models and joint stops (ftpf.contact): a unilateral contact separates
+"""The plant's contact models and joint stops (ftpf.plant.contact): a unilateral contact separates
 at the instant its multiplier turns tensile and lands by Newton's restitution law with the
 energy that law leaves; a compliant contact rests at the penetration f / k; a joint stop
 holds its joint within one step of motion, releases it and bounces by the same law; both
@@ -15,10 +15,11 @@ import pinocchio as pin
 import pytest
 
 import ftpf
-from ftpf.contact import BOUNCE_VELOCITY, compliant_force, contact_law
-from ftpf.dynamics import kinetic_energy, mass_matrix
 from ftpf.errors import ConstraintError, ScenarioError
-from ftpf.scenario import build, with_overrides
+from ftpf.model.dynamics import kinetic_energy, mass_matrix
+from ftpf.plant.contact import BOUNCE_VELOCITY, compliant_force, contact_law
+from ftpf.run.build import build
+from ftpf.scenario import with_overrides
 
 from .test_compiled import _assert_same, _both
 

@@ -6,7 +6,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ftpf.critic import CriticParams, CriticWork, P_of_W, W_of_P, basis_size, hjb_residual, initial_weights, update
+from ftpf.control.critic import (
+    CriticParams,
+    CriticWork,
+    P_of_W,
+    W_of_P,
+    basis_size,
+    hjb_residual,
+    initial_weights,
+    update,
+)
 
 from .reference.critic import grad_sigma, sigma
 

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 import ftpf
-from ftpf.checks import check_dynamics
-from ftpf.scenario import RobotSpec, robot_from_spec
+from ftpf.model.properties import check_dynamics
+from ftpf.run.build import robot_from_spec
+from ftpf.scenario import RobotSpec
 
 #: The arms of example-robot-data 5.0: a fixed base and one serial chain to the tool, a gripper
 #: at its end allowed (docs/robots.md). Left out: bravo7_gripper, whose two finger links have no
@@ -96,7 +97,7 @@ def test_ftpf_check_command_on_an_example_arm(capsys):
 
 def test_so_arms_have_the_fixed_base_of_their_urdf():
     """example-robot-data loads so100 and so101 on a free-flyer; ftpf gives the arm its URDF
-    describes: six joints on a fixed base, with the meshes (ftpf.robot._EXAMPLE_FIXED_BASE)."""
+    describes: six joints on a fixed base, with the meshes (ftpf.model.robot._EXAMPLE_FIXED_BASE)."""
     robot = robot_from_spec(RobotSpec(assembly="", example="so100"))
     assert robot.joint_names == ["shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex", "wrist_roll", "gripper"]
     assert robot.source == "example-robot-data:so100" and robot.name == "so100"
@@ -118,9 +119,9 @@ def test_an_empty_position_range_is_read_as_no_limit_and_said(caplog):
     """lower = upper (both 0 when left out, as in example-robot-data's double pendulums): ftpf
     check samples the joint over [-pi, pi], not at that one value, and a run is not out of its
     limits from the first tick; a real range is kept."""
-    from ftpf.validity import joint_limit_violation
+    from ftpf.run.violations import joint_limit_violation
 
-    with caplog.at_level(logging.WARNING, logger="ftpf.robot"):
+    with caplog.at_level(logging.WARNING, logger="ftpf.model.robot"):
         robot = ftpf.Robot.from_urdf_string(EMPTY_RANGE.format(limit='lower="0" upper="0"'))
     assert "joints ['j1'] declare no position range (lower = upper = 0)" in caplog.text
     assert "no position limit" in caplog.text
@@ -131,7 +132,7 @@ def test_an_empty_position_range_is_read_as_no_limit_and_said(caplog):
     assert joint_limit_violation(t, q, robot.model.lowerPositionLimit, robot.model.upperPositionLimit) is None
     assert robot.with_gravity((0, 0, -9.81)).model.upperPositionLimit[0] > 1e300  # kept by the copies
     caplog.clear()
-    with caplog.at_level(logging.WARNING, logger="ftpf.robot"):
+    with caplog.at_level(logging.WARNING, logger="ftpf.model.robot"):
         ranged = ftpf.Robot.from_urdf_string(EMPTY_RANGE.format(limit='lower="-1" upper="2"'))
     assert "position range" not in caplog.text
     assert (ranged.model.lowerPositionLimit[0], ranged.model.upperPositionLimit[0]) == (-1.0, 2.0)

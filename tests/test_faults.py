@@ -1,4 +1,4 @@
-"""Actuator-fault specs and profiles (ftpf.faults): closed forms, composition, errors, I/O."""
+"""Actuator-fault specs and profiles (ftpf.plant.faults): closed forms, composition, errors, I/O."""
 
 from __future__ import annotations
 
@@ -9,9 +9,20 @@ import numpy as np
 import pytest
 
 from ftpf.errors import DimensionError, FaultError
-from ftpf.faults import (
-    FAULT_KINDS, BiasFault, FaultSet, IntermittentFault, LockFault, LossOfEffectivenessFault,
-    RampFault, SinusoidFault, StepFault, fault_set, make_fault, paper_fault_a, paper_fault_b,
+from ftpf.plant.faults import (
+    FAULT_KINDS,
+    BiasFault,
+    FaultSet,
+    IntermittentFault,
+    LockFault,
+    LossOfEffectivenessFault,
+    RampFault,
+    SinusoidFault,
+    StepFault,
+    fault_set,
+    make_fault,
+    paper_fault_a,
+    paper_fault_b,
 )
 
 #: Profiles are a few flops of float64; the paper's cos t = sin(t + π/2) rewrite costs ~1 ulp.

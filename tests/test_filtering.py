@@ -1,4 +1,4 @@
-"""The measurement filter (ftpf.filtering): coefficients, the step response on two robot
+"""The measurement filter (ftpf.run.filtering): coefficients, the step response on two robot
 sizes, pass-through of unfiltered channels, both backends, and what it buys under noise."""
 
 from __future__ import annotations
@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 import ftpf
-from ftpf import metrics
+from ftpf.analysis import metrics
 from ftpf.errors import ScenarioError
-from ftpf.filtering import FilterParams, coefficient
-from ftpf.scenario import FilterSpec, build, with_overrides
+from ftpf.run.build import build
+from ftpf.run.filtering import FilterParams, coefficient
+from ftpf.scenario import FilterSpec, with_overrides
 
 
 def test_coefficient_and_bad_cutoffs():

@@ -1,4 +1,4 @@
-"""Joint friction of the plant (ftpf.friction) and the measurement delay: friction dissipates
+"""Joint friction of the plant (ftpf.plant.friction) and the measurement delay: friction dissipates
 energy at the stated rate, a delay shifts the measurements by exactly N ticks, both backends
 run each the same, both are off by default, and bad settings name their key."""
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import ftpf
-from ftpf.dynamics import kinetic_energy
 from ftpf.errors import ScenarioError
-from ftpf.friction import friction_power, friction_table, friction_torque
+from ftpf.model.dynamics import kinetic_energy
+from ftpf.plant.friction import friction_power, friction_table, friction_torque
 from ftpf.scenario import with_overrides
 
 from .test_compiled import _assert_same, _both
@@ -68,7 +68,7 @@ def test_friction_is_off_by_default_and_checked():
     with pytest.raises(ScenarioError, match="simulation.viscous_friction = -0.1 is out of range"):
         ftpf.load_scenario("paper-b", {"simulation.viscous_friction": -0.1})
     with pytest.raises(ScenarioError, match="simulation.coulomb_friction has 3 values, the robot has nv = 2"):
-        ftpf.scenario.build(ftpf.load_scenario("paper-b", {"simulation.coulomb_friction": [0.1, 0.1, 0.1]}))
+        ftpf.run.build.build(ftpf.load_scenario("paper-b", {"simulation.coulomb_friction": [0.1, 0.1, 0.1]}))
     with pytest.raises(ScenarioError, match="simulation.friction_velocity = 0.0 is out of range"):
         ftpf.load_scenario("paper-b", {"simulation.friction_velocity": 0.0})
 
@@ -78,7 +78,7 @@ def test_friction_is_off_by_default_and_checked():
 def test_a_delay_shifts_the_measurements_by_exactly_n_ticks(delay, monkeypatch):
     """What the controller receives at tick i is the plant's state at tick i - N (tick 0's
     before): recorded inside the controller's step on the Python backend."""
-    from ftpf.controllers import ADPController
+    from ftpf.control.adp import ADPController
 
     seen = []
     step = ADPController.step

@@ -9,11 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ftpf import metrics
+from ftpf.analysis import metrics
 from ftpf.closed_loop import simulate
-from ftpf.controllers import MODES
+from ftpf.control.adp import MODES
 from ftpf.errors import ScenarioError
-from ftpf.scenario import build, load_scenario
+from ftpf.run.build import build
+from ftpf.scenario import load_scenario
 
 
 def _run(name, **overrides):
@@ -77,7 +78,7 @@ def test_fault_estimate_separates_from_the_model_error(config):
 
 def test_a_fault_below_the_threshold_is_not_detected():
     """0.1 N·m is below the 0.25 N·m threshold: never detected; the fit keeps running (the
-    documented case of ftpf.regressor)."""
+    documented case of ftpf.control.regressor)."""
     r = simulate(load_scenario("paper-b", {"controller.mode": "ftc", **_short_b(
         faults=[{"kind": "step", "joint": 0, "value": 0.1, "onset": 3.0}])}))
     assert r.success and r.identified["fault_detected_at"] is None

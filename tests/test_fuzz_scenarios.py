@@ -10,7 +10,7 @@ own type (boundaries of its range, NaN and infinities, wrong lengths, the names 
 kinds use) or from any TOML value at all (strings, integers beyond int64, dates, nested lists and
 tables); now and then a whole section is replaced or an unknown key added. The file is written
 with the corpus's TOML writer (read back to the same document first), then loaded
-(:func:`ftpf.scenario.load_scenario`) and built (:func:`ftpf.scenario.build`), which is enough:
+(:func:`ftpf.scenario.load_scenario`) and built (:func:`ftpf.run.build.build`), which is enough:
 every check before a run lives there.
 """
 
@@ -28,7 +28,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ftpf.errors import FtpfError
-from ftpf.scenario import Scenario, build, load_scenario, with_overrides
+from ftpf.run.build import build
+from ftpf.scenario import Scenario, load_scenario, with_overrides
 
 from .corpus import dumps
 
@@ -61,8 +62,8 @@ SECTIONS = list(_sections())
 def _words() -> list[str]:
     """The names the scenario's settings take: every field's declared choices (the schema's own
     metadata), the fault kinds, the switches, the shipped names, and a few hostile strings."""
-    from ftpf.controllers import ADPSwitches
-    from ftpf.faults import FAULT_KINDS
+    from ftpf.control.adp import ADPSwitches
+    from ftpf.plant.faults import FAULT_KINDS
     from ftpf.scenario import shipped_scenarios
 
     choices = {c for _, f, _ in LEAVES for c in f.metadata.get("choices", ())}
@@ -111,8 +112,8 @@ def _number(f: dataclasses.Field, valid: bool):
 def _typed(key: str, f: dataclasses.Field, default, valid: bool):
     """Values of the field's own type: right in range, length and name when ``valid``, else
     right or wrong in any of them."""
-    from ftpf.controllers import ADPSwitches
-    from ftpf.faults import FAULT_KINDS
+    from ftpf.control.adp import ADPSwitches
+    from ftpf.plant.faults import FAULT_KINDS
 
     meta = f.metadata
     number = _number(f, valid)

@@ -1,4 +1,4 @@
-"""The controller kernels (ftpf.controllers.law, ftpf.baselines.law and the components they
+"""The controller kernels (ftpf.control.adp.law, ftpf.control.baseline.law and the components they
 compose) against the plain-numpy references of tests/reference, for every switch combination
 and n = 1..7, with one and two constraint rows, on revolute and continuous-joint robots."""
 
@@ -13,11 +13,11 @@ import pinocchio as pin
 import pytest
 
 import ftpf
-from ftpf.baselines import BaselineParams, RobustHybridController
-from ftpf.constraints import ConstraintStack, Plane
-from ftpf.dynamics import nominal_model
-from ftpf.controllers import MODES, ADPController, ADPParams, ADPSwitches
-from ftpf.regressor import RegressorParams
+from ftpf.control.adp import MODES, ADPController, ADPParams, ADPSwitches
+from ftpf.control.baseline import BaselineParams, RobustHybridController
+from ftpf.control.regressor import RegressorParams
+from ftpf.model.dynamics import nominal_model
+from ftpf.plant.constraints import ConstraintStack, Plane
 
 from .conftest import random_chain
 from .reference import adp as ref_adp

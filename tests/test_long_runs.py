@@ -13,7 +13,7 @@ import pytest
 import ftpf
 from ftpf.errors import ScenarioError
 from ftpf.results import ARRAY_NAMES
-from ftpf.scenario.builder import memory_estimate
+from ftpf.run.build import memory_estimate
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -67,7 +67,7 @@ def test_the_compiled_loop_streams_chunks_without_changing_a_digit():
 
 def test_the_memory_estimate_follows_the_decimation():
     scenario = ftpf.load_scenario("paper-a", {"simulation.duration": 86400.0, "simulation.log_every": 1000})
-    robot = ftpf.scenario.build(ftpf.load_scenario("paper-a", {"simulation.duration": 0.01})).robot
+    robot = ftpf.run.build.build(ftpf.load_scenario("paper-a", {"simulation.duration": 0.01})).robot
     day = memory_estimate(scenario, robot)
     assert day["reference"] == 0 and sum(day.values()) < 100e6  # a day at 1 kHz, one row a second
     full = memory_estimate(ftpf.load_scenario("paper-a", {"simulation.duration": 86400.0}), robot)
@@ -77,7 +77,7 @@ def test_the_memory_estimate_follows_the_decimation():
 def test_a_run_that_cannot_fit_is_refused_with_the_estimate_and_a_decimation():
     scenario = ftpf.load_scenario("paper-a", {"simulation.duration": 1e9})
     with pytest.raises(ScenarioError, match=r"would need about .* GiB \(log .* GiB.*simulation\.log_every = \d+"):
-        ftpf.scenario.build(scenario)
+        ftpf.run.build.build(scenario)
 
 
 def test_a_tool_path_is_counted_whole():
@@ -85,7 +85,7 @@ def test_a_tool_path_is_counted_whole():
     log does not shrink it, and the refusal says so."""
     scenario = ftpf.load_scenario("ur5-table-line", {"simulation.duration": 1e8, "simulation.log_every": 10**6})
     with pytest.raises(ScenarioError, match="a tool path is solved on the whole control grid"):
-        ftpf.scenario.build(scenario)
+        ftpf.run.build.build(scenario)
 
 
 _MEASURE = """

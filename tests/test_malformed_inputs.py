@@ -42,8 +42,8 @@ import pytest
 import ftpf
 from ftpf import errors as E
 from ftpf._io import output_folder
-from ftpf.checks import check_dynamics
 from ftpf.cli import build_parser, load_robot, main
+from ftpf.model.properties import check_dynamics
 from ftpf.results import ARRAY_NAMES
 from ftpf.scenario import parse_override
 
@@ -1027,7 +1027,7 @@ def test_the_valid_inputs_the_cases_break_are_valid(tmp_path):
     result = ftpf.simulate(ftpf.load_scenario(_write("s.toml", dumps(SCENARIO))(tmp_path)))
     assert result.success and len(result) == 51
     line = merge(SCENARIO, merge(LINE, {"simulation": {"duration": 0.01}}))
-    ftpf.scenario.build(ftpf.load_scenario(_write("line.toml", dumps(line))(tmp_path)))
+    ftpf.run.build.build(ftpf.load_scenario(_write("line.toml", dumps(line))(tmp_path)))
     spec = load_campaign(_small_campaign(tmp_path))
     validate(spec, expand(spec))
     assert len(ftpf.Result.load(_saved(tmp_path))) == 21

@@ -1,4 +1,4 @@
-"""Metrics of ftpf.metrics against closed forms on hand-built Results (no simulation)."""
+"""Metrics of ftpf.analysis.metrics against closed forms on hand-built Results (no simulation)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftpf import metrics
+from ftpf.analysis import metrics
 from ftpf.errors import DimensionError
 from ftpf.results import Result
 

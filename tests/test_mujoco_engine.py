@@ -1,4 +1,4 @@
-"""The second engine (ftpf.mujoco_engine): the same scenario on MuJoCo and on ftpf's own plant
+"""The second engine (ftpf.plant.mujoco_engine): the same scenario on MuJoCo and on ftpf's own plant
 agrees, and what MuJoCo cannot model is refused before the run. Skipped where the optional
 extra is not installed (CI installs it: the README's test command takes ``.[test,mujoco]``)."""
 

@@ -1,4 +1,4 @@
-"""Seeded measurement noise and uncertain set-up (scenario [noise], ftpf.noise)."""
+"""Seeded measurement noise and uncertain set-up (scenario [noise], ftpf.run.noise)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import pytest
 
 import ftpf
 from ftpf.errors import ScenarioError
-from ftpf.noise import MeasurementNoise, initial_offset, mass_errors
-from ftpf.scenario import NoiseSpec, build, paper_scenario, with_overrides
+from ftpf.run.build import build
+from ftpf.run.noise import MeasurementNoise, initial_offset, mass_errors
+from ftpf.scenario import NoiseSpec, paper_scenario, with_overrides
 
 
 def _short(**over):

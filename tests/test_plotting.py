@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ftpf import plotting
+from ftpf.analysis import plots as plotting
 from ftpf.closed_loop import simulate
 from ftpf.scenario import load_scenario
 
@@ -103,7 +103,7 @@ def test_every_axis_has_a_unit(monkeypatch, paper_b_runs, tmp_path):
 def test_overview_shows_every_run_on_log_error_axes(monkeypatch, paper_b_runs, tmp_path):
     """The overview's error panels are logarithmic (the controllers differ by decades) and
     scaled from the completed runs; its fault panel draws the scenario's fault."""
-    from ftpf import metrics
+    from ftpf.analysis import metrics
 
     drawn = {}
     save = plotting._save

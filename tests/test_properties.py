@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import ftpf
-from ftpf.checks import check_dynamics
+from ftpf.model.properties import check_dynamics
 
 from .conftest import random_chain
 

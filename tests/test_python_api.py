@@ -101,7 +101,7 @@ def test_make_fault_takes_a_joint_name():
 def test_an_unknown_joint_name_in_a_file_lists_the_joints():
     scenario = ftpf.load_scenario("paper-b", {"reference.offset_joint": "elbow"})
     with pytest.raises(ScenarioError, match="reference.offset_joint = 'elbow' is not a joint") as info:
-        ftpf.scenario.build(scenario)
+        ftpf.run.build.build(scenario)
     assert "['joint1', 'joint2']" in info.value.hint
 
 
@@ -135,7 +135,7 @@ def test_e_q_is_on_the_manifold_when_nq_differs_from_nv():
 
     result = ftpf.simulate(hold_scenario("double_pendulum_continuous", duration=0.1))
     assert result.q.shape[1] == 4 and result.v.shape[1] == 2
-    model = ftpf.scenario.robot_from_spec(ftpf.scenario_from_dict(result.scenario).robot).model
+    model = ftpf.run.build.robot_from_spec(ftpf.scenario_from_dict(result.scenario).robot).model
     expected = np.array([pin.difference(model, qd, q) for qd, q in zip(result.q_d, result.q)])
     np.testing.assert_allclose(result.e_q, expected, atol=1e-15)
     assert np.max(np.abs(result.e_q)) > 0

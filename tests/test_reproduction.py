@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import ftpf
-from ftpf import metrics
-from ftpf.report import FAULT_TOL
+from ftpf.analysis import metrics
+from ftpf.analysis.report import FAULT_TOL
 
 
 def _g(x, digits):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import ftpf
+from ftpf.analysis.plots import FIGURE_NAMES
 from ftpf.cli import main
 from ftpf.errors import ScenarioError
-from ftpf.plotting import FIGURE_NAMES
 from ftpf.results import ARRAY_NAMES, Result
 from ftpf.scenario import paper_scenario, scenario_to_dict, shipped_scenarios
 
@@ -97,8 +97,8 @@ def test_global_flags_work_anywhere():
 @pytest.mark.parametrize("name", ["paper-a", "spatial-6-circle"])
 def test_console_table_is_a_table_for_any_size(name):
     """One line per run and the same columns whatever n; numbers in significant digits."""
-    from ftpf import metrics
-    from ftpf.report import console_table, format_number
+    from ftpf.analysis import metrics
+    from ftpf.analysis.report import console_table, format_number
 
     base = ftpf.load_scenario(name, overrides={"simulation.duration": 0.2})
     results = {stem: ftpf.simulate(ftpf.with_overrides(base, {"controller.kind": kind,

@@ -12,8 +12,8 @@ import pytest
 
 import ftpf
 from ftpf.errors import ScenarioError
+from ftpf.run.build import build
 from ftpf.scenario import Scenario, with_overrides
-from ftpf.scenario.builder import build
 
 
 def _ranged(cls=Scenario, prefix=""):
@@ -94,7 +94,7 @@ def test_q0_is_one_angle_per_joint_or_a_unit_configuration():
     configuration, whose (cos, sin) pair must be unit length."""
     import numpy as np
 
-    from ftpf.scenario.builder import posture_configuration
+    from ftpf.run.build import posture_configuration
 
     from .test_validation import urdf
 
@@ -128,8 +128,8 @@ def test_number_lists_are_numbers(key, value, message):
 def test_one_robot_source():
     """Two sources in one scenario are an error; an override of one source replaces the
     robot (the file's other source is cleared); no source is the paper's arm."""
+    from ftpf.run.build import robot_from_spec
     from ftpf.scenario import scenario_from_dict
-    from ftpf.scenario.builder import robot_from_spec
 
     both = scenario_from_dict({"robot": {"assembly": "planar_3", "example": "ur5"}})
     with pytest.raises(ScenarioError, match=re.escape("robot.assembly = 'planar_3' and robot.example = 'ur5' "
@@ -145,7 +145,7 @@ def test_one_robot_source():
 
 def _leaves(cls=Scenario, prefix=""):
     """(dotted key, field, default) of every scenario key (internal fields are no keys)."""
-    from ftpf.params import is_internal
+    from ftpf.settings.fields import is_internal
 
     defaults = cls()
     for f in dataclasses.fields(cls):
@@ -200,8 +200,8 @@ def test_a_misspelt_choice_names_its_key_and_the_choices(key):
 def test_the_controller_gains_are_their_params():
     """One definition per setting: [controller.adp] and [controller.baseline] are the
     controllers' own params (no twin spec classes), checked when made in Python too."""
-    from ftpf.baselines import BaselineParams
-    from ftpf.controllers import ADPParams
+    from ftpf.control.adp import ADPParams
+    from ftpf.control.baseline import BaselineParams
 
     assert type(Scenario().controller.adp) is ADPParams and type(Scenario().controller.baseline) is BaselineParams
     with pytest.raises(ScenarioError, match=re.escape("BaselineParams.gain_scaling = 'inertai' is not one of")):

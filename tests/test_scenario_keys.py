@@ -16,7 +16,7 @@ PAGE = Path(__file__).resolve().parents[1] / "docs" / "scenario-keys.md"
 
 
 def _leaves(cls, prefix=""):
-    from ftpf.params import is_internal
+    from ftpf.settings.fields import is_internal
 
     for f in dataclasses.fields(cls):
         if is_internal(f):

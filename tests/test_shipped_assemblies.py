@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import ftpf
-from ftpf import metrics
+from ftpf.analysis import metrics
 
 SCENARIOS = ("planar-3-wall", "planar-4-wall", "spatial-6-circle", "ur5-table-line", "panda-table-line")
 

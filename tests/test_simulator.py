@@ -7,11 +7,25 @@ import pinocchio as pin
 import pytest
 
 import ftpf
-from ftpf.constraints import Plane, Sphere, paper_constraint_a, paper_constraint_b
-from ftpf.dynamics import coriolis_matrix, drift, gravity, input_matrix, kinetic_energy, mass_matrix, nonlinear_effects
 from ftpf.errors import ConstraintError, DimensionError, SimulationError
-from ftpf.faults import FaultSet, LockFault, LossOfEffectivenessFault, StepFault, paper_fault_a
-from ftpf.simulator import Simulator, SimulatorParams
+from ftpf.model.dynamics import (
+    coriolis_matrix,
+    drift,
+    gravity,
+    input_matrix,
+    kinetic_energy,
+    mass_matrix,
+    nonlinear_effects,
+)
+from ftpf.plant.constraints import Plane, Sphere, paper_constraint_a, paper_constraint_b
+from ftpf.plant.faults import (
+    FaultSet,
+    LockFault,
+    LossOfEffectivenessFault,
+    StepFault,
+    paper_fault_a,
+)
+from ftpf.plant.simulator import Simulator, SimulatorParams
 
 from .conftest import random_chain
 

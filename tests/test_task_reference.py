@@ -8,9 +8,9 @@ import pinocchio as pin
 import pytest
 
 import ftpf
-from ftpf.constraints import Plane
+from ftpf.control.references import CirclePath, LinePath, TaskSpaceReference
 from ftpf.errors import ScenarioError
-from ftpf.trajectories import CirclePath, LinePath, TaskSpaceReference
+from ftpf.plant.constraints import Plane
 
 from .conftest import random_chain
 
@@ -90,7 +90,7 @@ def test_circle_on_the_6_joint_arm():
 
 @pytest.mark.parametrize("n", [2, 5, 7])
 def test_compiled_ik_is_the_python_ik(n, paper_a):
-    """The numba solve (ftpf.compiled.ik) against the Python one, 4 s at 1 kHz: a_d carries
+    """The numba solve (ftpf.control.ik) against the Python one, 4 s at 1 kHz: a_d carries
     the second difference of q_d over h^2 = 1e-6, hence its looser bound."""
     if n == 2:
         robot, q0 = paper_a, np.array([0.0, 1.2])
@@ -135,9 +135,16 @@ def test_singular_path_fails_with_its_time(compiled):
 
 
 def test_scenario_with_a_line_on_a_table_runs_the_baseline_at_1khz():
-    from ftpf.scenario import (BaselineParams, ControllerSpec, EnvironmentSpec, ReferenceSpec, RobotSpec,
-                               Scenario, SimulationSpec)
-    from ftpf import metrics
+    from ftpf.analysis import metrics
+    from ftpf.scenario import (
+        BaselineParams,
+        ControllerSpec,
+        EnvironmentSpec,
+        ReferenceSpec,
+        RobotSpec,
+        Scenario,
+        SimulationSpec,
+    )
 
     s = Scenario(name="ur5-table", robot=RobotSpec(assembly="", example="ur5"),
                  environment=EnvironmentSpec(kind="plane", normal=(0, 0, 1.0), through_tool=True),
@@ -161,5 +168,5 @@ def test_a_reference_off_the_surface_is_an_error_before_the_run():
     from ftpf.errors import ScenarioError
 
     with pytest.raises(ScenarioError, match=r"leaves the environment .* at t = [0-9.]+ s: \|(Phi\(q_d\)|J_Phi v_d)\| = "):
-        ftpf.scenario.build(ftpf.load_scenario("ur5-table-line", overrides={"environment.normal": [0.0, 0.3, -1.0]}))
-    ftpf.scenario.build(ftpf.load_scenario("ur5-table-line"))  # the shipped one lies on its table
+        ftpf.run.build.build(ftpf.load_scenario("ur5-table-line", overrides={"environment.normal": [0.0, 0.3, -1.0]}))
+    ftpf.run.build.build(ftpf.load_scenario("ur5-table-line"))  # the shipped one lies on its table

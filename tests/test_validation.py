@@ -119,7 +119,7 @@ def test_physical_inertias_are_accepted(inertial):
 
 def test_a_bad_inertia_fixed_to_the_base_is_a_note(caplog):
     """A link that never moves never enters the dynamics (tiago's antenna, off by 1e-8)."""
-    from ftpf.validation import validate_urdf
+    from ftpf.model.urdf_checks import validate_urdf
 
     bad = INERTIAL.format(m=1, ixx=0.01, iyy=0.08, izz=0.08, ixy=0.5)
     extra = (f'<link name="sensor">{bad}</link>'
@@ -157,7 +157,7 @@ def test_round_off_on_a_zero_inertia_is_a_point_mass():
 
 
 def test_zero_effort_is_read_as_no_limit_and_said(caplog):
-    from ftpf.validation import validate_urdf
+    from ftpf.model.urdf_checks import validate_urdf
 
     info = validate_urdf(urdf().replace('effort="10" velocity="1"/></joint>\n  \n', 'effort="0" velocity="1"/></joint>\n  \n'))
     assert len(info.notes) == 1 and "joints ['j2'] declare effort='0'" in info.notes[0]
@@ -165,7 +165,7 @@ def test_zero_effort_is_read_as_no_limit_and_said(caplog):
 
 
 def test_a_floating_base_has_no_link_fixed_to_it():
-    from ftpf.validation import validate_urdf
+    from ftpf.model.urdf_checks import validate_urdf
 
     bad = INERTIAL.format(m=1, ixx=0.01, iyy=0.08, izz=0.08, ixy=0.5)
     extra = (f'<link name="sensor">{bad}</link>'
@@ -179,7 +179,7 @@ def test_a_bad_link_welded_into_a_physical_body_is_a_note():
     """What the dynamics sees is the body Pinocchio merges across fixed joints (anymal's dummy
     base link beside its base_inertia link): judged whole, it is accepted with a note; the
     same bad link alone on its joint is an error."""
-    from ftpf.validation import validate_urdf
+    from ftpf.model.urdf_checks import validate_urdf
 
     bad = INERTIAL.format(m=1e-3, ixx=1e-6, iyy=1e-6, izz=1e-6, ixy=1e-6).replace('ixz="0" iyz="0"', 'ixz="1e-6" iyz="1e-6"')
     heavy = INERTIAL.format(m=2, ixx=0.02, iyy=0.1, izz=0.1, ixy=0)

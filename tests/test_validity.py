@@ -1,4 +1,4 @@
-"""Physical validity of a run (ftpf.validity): joint limits and tensile contact, on both
+"""Physical validity of a run (ftpf.run.violations): joint limits and tensile contact, on both
 backends and more than one robot size."""
 
 from __future__ import annotations
@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import ftpf
-from ftpf import validity
 from ftpf.errors import ScenarioError
-from ftpf.scenario import build, with_overrides
+from ftpf.run import violations as validity
+from ftpf.run.build import build
+from ftpf.scenario import with_overrides
 
 
 @pytest.mark.parametrize("n", [2, 7])

@@ -21,7 +21,13 @@ import pytest
 from ftpf.cli import main
 from ftpf.closed_loop import simulate
 from ftpf.errors import VisualizationError
-from ftpf.scenario import build, load_scenario, paper_scenario, scenario_to_dict, with_overrides
+from ftpf.run.build import build
+from ftpf.scenario import (
+    load_scenario,
+    paper_scenario,
+    scenario_to_dict,
+    with_overrides,
+)
 
 from .test_closed_loop import _hold_scenario
 
@@ -400,8 +406,9 @@ def test_the_tool_is_drawn_on_the_surface_in_a_browser(wall_result, tmp_path, mo
     gap, radius = _tool_to_surface(img)
     assert gap <= radius + 3, f"the tool marker is {gap - radius:.0f} px off the surface"
 
-    from ftpf.constraints import Plane
-    from ftpf.scenario import robot_from_spec, scenario_from_dict
+    from ftpf.plant.constraints import Plane
+    from ftpf.run.build import robot_from_spec
+    from ftpf.scenario import scenario_from_dict
 
     env = wall_result.scenario["environment"]
     robot = robot_from_spec(scenario_from_dict(wall_result.scenario).robot)

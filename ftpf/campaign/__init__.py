@@ -18,7 +18,7 @@ Special axis keys besides the scenario's dotted keys:
 * ``faults.FIELD``: sets ``FIELD`` (``joint``, ``onset``, ``value``, ...) on every fault of
   the run;
 * the seeds (top-level ``seeds``) set ``simulation.seed``, which draws the measurement noise,
-  the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.noise`).
+  the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.run.noise`).
 
 The package re-exports the public names of its modules:
 
@@ -34,10 +34,33 @@ The package re-exports the public names of its modules:
 
 from .report import AXIS_UNITS, SUMMARY_COLUMNS, numeric, summarize, write_report
 from .runner import CampaignOutcome, execute, run_campaign
-from .spec import (METRIC_COLUMNS, METRIC_UNITS, REPORT_KEYS, SAMPLING, TOP_KEYS, Axis, CampaignSpec, Run,
-                   campaign_from_dict, expand, label, load_campaign, scenario_of, validate)
-from .table import (NPZ, NUMBER_COLUMNS, ROW_COLUMNS, TABLE, TAIL_COLUMNS, TEXT_COLUMNS, load_table, read_table,
-                    write_npz)
+from .spec import (
+                   METRIC_COLUMNS,
+                   METRIC_UNITS,
+                   REPORT_KEYS,
+                   SAMPLING,
+                   TOP_KEYS,
+                   Axis,
+                   CampaignSpec,
+                   Run,
+                   campaign_from_dict,
+                   expand,
+                   label,
+                   load_campaign,
+                   scenario_of,
+                   validate,
+)
+from .table import (
+                   NPZ,
+                   NUMBER_COLUMNS,
+                   ROW_COLUMNS,
+                   TABLE,
+                   TAIL_COLUMNS,
+                   TEXT_COLUMNS,
+                   load_table,
+                   read_table,
+                   write_npz,
+)
 
 __all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict", "expand", "validate",
            "execute", "run_campaign", "read_table", "load_table", "write_npz", "METRIC_COLUMNS", "METRIC_UNITS",

@@ -34,8 +34,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._io import atomic_write_text
-from .spec import METRIC_COLUMNS, CampaignSpec, _fail, expand, load_campaign, scenario_of, validate
-from .table import TABLE, _columns, _describe, _row_metrics, _Table, read_table, write_npz
+from .spec import (
+    METRIC_COLUMNS,
+    CampaignSpec,
+    _fail,
+    expand,
+    load_campaign,
+    scenario_of,
+    validate,
+)
+from .table import (
+    TABLE,
+    _columns,
+    _describe,
+    _row_metrics,
+    _Table,
+    read_table,
+    write_npz,
+)
 
 __all__ = ["execute", "run_campaign", "CampaignOutcome"]
 

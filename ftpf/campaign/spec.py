@@ -21,7 +21,7 @@ Special axis keys besides the scenario's dotted keys:
   ``[{contact = "unilateral"}, {contact = "compliant", stiffness = 1e4}]`` (no stiffness
   repeated for the rigid models);
 * the seeds (top-level ``seeds``) set ``simulation.seed``, which draws the measurement noise,
-  the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.noise`).
+  the initial offset and the nominal-model error (``[noise]``, :mod:`ftpf.run.noise`).
 
 The metric columns live here too (``report.metric`` must name one of them); the rest of the
 results table is :mod:`ftpf.campaign.table`.
@@ -58,7 +58,7 @@ METRIC_COLUMNS = ("joint_rms_pre", "joint_max_pre", "joint_rms_post", "joint_max
                   "fault_rms_error", "fault_lock_time", "peak_torque", "max_abs_phi", "sim_time",
                   "separations", "impacts", "no_push_time")
 
-#: The unit of each metric column (``ftpf.metrics``): joint errors in rad, contact-force errors
+#: The unit of each metric column (``ftpf.analysis.metrics``): joint errors in rad, contact-force errors
 #: in N (the constraint multiplier's units: N for a normalised Phi), the fault estimate and
 #: torques in N·m, times in s, the constraint violation in m (Phi's units for a distance).
 METRIC_UNITS = {"joint_rms_pre": "rad", "joint_max_pre": "rad", "joint_rms_post": "rad", "joint_max_post": "rad",
@@ -314,7 +314,12 @@ def _base_path(name: str, source: str) -> str:
 
 def scenario_of(run: Run, source: str = ""):
     """The resolved :class:`~ftpf.scenario.Scenario` of a run."""
-    from ..scenario import load_scenario, scenario_from_dict, scenario_to_dict, with_overrides
+    from ..scenario import (
+        load_scenario,
+        scenario_from_dict,
+        scenario_to_dict,
+        with_overrides,
+    )
 
     over = dict(run.overrides)
     scenario = load_scenario(_base_path(over.pop("scenario"), source))
@@ -355,7 +360,8 @@ def validate(campaign: CampaignSpec, runs: list[Run]) -> None:
     CampaignError
         Naming the run's axis values and the field that is wrong.
     """
-    from ..scenario import build, with_overrides
+    from ..run.build import build
+    from ..scenario import with_overrides
 
     checked = set()
     for run in runs:

@@ -53,7 +53,7 @@ def _period(result) -> float:
 
 
 def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
-    from ..metrics import fault_estimate_error, summary
+    from ..analysis.metrics import fault_estimate_error, summary
 
     onsets = [float(f.get("onset", 0.0)) for f in scenario.faults]
     onset = min(onsets) if onsets else None

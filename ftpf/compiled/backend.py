@@ -5,7 +5,7 @@ the robot has a joint other than a 1-DoF revolute, prismatic or continuous one, 
 controller is neither the ADP law nor the baseline (a user's own controller object runs on
 the Python backend), a lock holds a continuous joint, or the environment is not one of the
 scalar kinds the kernel knows. The plant's constraint stack is the environment's row plus a
-row per held lock, as in ``ftpf.simulator``.
+row per held lock, as in ``ftpf.plant.simulator``.
 :func:`simulate_compiled` returns the same :class:`~ftpf.results.Result` as the Python loop.
 """
 
@@ -16,22 +16,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..contact import EVENT_KINDS
-from ..digital import CHUNK, ControlGrid, delay_buffers, divergence
+from ..model.chain import chain_arrays, unsupported_joint
+from ..plant.contact import EVENT_KINDS
+from ..plant.simulator import Simulator, redundant_lock_note
 from ..results import Result
-from ..run_log import log_sizes, new_log, run_result
-from ..simulator import Simulator, redundant_lock_note
-from .chain import chain_arrays, unsupported_joint
-from .controllers import ADP, ControllerRecord, record
-from .controllers import terms_work
-from .loop import Logs, LoopSettings, Measurement, Plant, Reference, loop_work, run, time_controller
-from .plant import Status, contact_event, contact_state, lock_state, stop_state
+from ..run.digital import CHUNK, ControlGrid, delay_buffers, divergence
+from ..run.log import log_sizes, new_log, run_result
+from .controller_terms import ADP, ControllerRecord, record, terms_work
+from .loop import (
+    Logs,
+    LoopSettings,
+    Measurement,
+    Plant,
+    Reference,
+    loop_work,
+    run,
+    time_controller,
+)
+from .plant_terms import Status, contact_event, contact_state, lock_state, stop_state
 
 
 def unsupported(scenario, built) -> str:
     """Why the compiled loop cannot run this scenario ('' when it can)."""
-    from ..baselines import RobustHybridController
-    from ..controllers import ADPController
+    from ..control.adp import ADPController
+    from ..control.baseline import RobustHybridController
 
     if not isinstance(built.controller, (ADPController, RobustHybridController)):
         return f"the compiled loop does not know the controller '{scenario.controller.kind}'"
@@ -52,7 +60,11 @@ def unsupported(scenario, built) -> str:
 def _message(status, t_tick, t_stage, value, q, u, v, spec) -> str:
     """The Python loop's message for the kernel's status, from the same builders (q, u, v: the
     last logged tick)."""
-    from ..simulator import nonfinite_acceleration_error, nonfinite_state_error, rank_loss_error
+    from ..plant.simulator import (
+        nonfinite_acceleration_error,
+        nonfinite_state_error,
+        rank_loss_error,
+    )
 
     if status in (Status.DIVERGED_TORQUE, Status.DIVERGED_VELOCITY, Status.NONFINITE_TORQUE,
                   Status.NONFINITE_VELOCITY):
@@ -79,8 +91,8 @@ class Packed:
     work: tuple                         # the loop's work arrays (ftpf.compiled.loop.loop_work)
     x: np.ndarray                       # the plant record (q, v, f_c, phi, t)
     grid: ControlGrid
-    reference: object                   # ftpf.trajectories.Reference
-    noise: object                       # ftpf.noise.MeasurementNoise or None
+    reference: object                   # ftpf.control.references.Reference
+    noise: object                       # ftpf.run.noise.MeasurementNoise or None
 
     def chunk(self, i0: int, i1: int) -> tuple[Reference, Measurement]:
         """The reference on ticks i0 .. i1 - 1 and the measurement record with their noise

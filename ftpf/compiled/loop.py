@@ -1,7 +1,7 @@
 """The compiled digital loop of ``ftpf.closed_loop.simulate``: measurements (noise, the
-low-pass filter of ``ftpf.filtering``), the controller (:mod:`ftpf.compiled.controllers`),
+low-pass filter of ``ftpf.run.filtering``), the controller (:mod:`ftpf.compiled.controller_terms`),
 the zero-order hold over the plant's RK4 or semi-implicit Euler sub-steps
-(:mod:`ftpf.compiled.plant`), the logs and the divergence checks, in one numba kernel;
+(:mod:`ftpf.compiled.plant_terms`), the logs and the divergence checks, in one numba kernel;
 ``ftpf.compiled.backend`` packs a built scenario into its records.
 
 Nothing here allocates per tick: the kernels write into work arrays that :func:`run`
@@ -15,17 +15,24 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .chain import difference, integrate
-from .controllers import ADP, controller_step, terms_work
-from .jit import entry, kernel
-from .linalg import copy_to
-from ..contact import ContactKind
-from ..digital import delayed_tick
-from ..faults import FaultKind, fault_torque
-from ..filtering import low_pass, low_pass_tangent
-from ..integrators import euler_increment, rk4_increment, rk4_stage
-from .plant import (Status, contact_after_step, plant_data, plant_solve, plant_terms, release_tensile,
-                    update_locks)
+from .._kernels.jit import entry, kernel
+from .._kernels.linalg import copy_to
+from ..model.chain import difference, integrate
+from ..plant.contact import ContactKind
+from ..plant.faults import FaultKind, fault_torque
+from ..plant.integrators import euler_increment, rk4_increment, rk4_stage
+from ..run.digital import delayed_tick
+from ..run.filtering import low_pass, low_pass_tangent
+from .controller_terms import ADP, controller_step, terms_work
+from .plant_terms import (
+    Status,
+    contact_after_step,
+    plant_data,
+    plant_solve,
+    plant_terms,
+    release_tensile,
+    update_locks,
+)
 
 
 class LoopSettings(NamedTuple):
@@ -45,10 +52,10 @@ class LoopSettings(NamedTuple):
 class Plant(NamedTuple):
     """The plant: the true robot's chain model, the environment, the faults, the actuators'
     effort limits (N·m per joint; empty: none), the state of the joint locks
-    (:class:`~ftpf.compiled.plant.LockState`, changed in place), the joints' friction
-    (:func:`ftpf.friction.friction_table`; (0, n): none), the contact model
-    (:class:`ftpf.contact.ContactLaw`) and its state (:class:`~ftpf.compiled.plant.ContactState`,
-    changed in place), and the joint stops (:class:`~ftpf.compiled.plant.StopState`, changed in
+    (:class:`~ftpf.compiled.plant_terms.LockState`, changed in place), the joints' friction
+    (:func:`ftpf.plant.friction.friction_table`; (0, n): none), the contact model
+    (:class:`ftpf.plant.contact.ContactLaw`) and its state (:class:`~ftpf.compiled.plant_terms.ContactState`,
+    changed in place), and the joint stops (:class:`~ftpf.compiled.plant_terms.StopState`, changed in
     place)."""
 
     model: tuple
@@ -122,7 +129,7 @@ def _absmax(x):
 
 @kernel
 def _filter(first, meas, model, q_m, v_m, f_m, dq):
-    """The first-order low-pass of ``ftpf.filtering.FilterParams.step`` on the measurements, in
+    """The first-order low-pass of ``ftpf.run.filtering.FilterParams.step`` on the measurements, in
     place (q on the configuration manifold; dq (nv,) is scratch)."""
     n, k = v_m.shape[0], f_m.shape[0]
     fa = meas.a
@@ -144,7 +151,7 @@ def _filter(first, meas, model, q_m, v_m, f_m, dq):
 
 @kernel(inline=True)
 def _delay(i, meas, q_m, v_m, f_m):
-    """The measurement delay of ``ftpf.digital.delayed_tick``, in place: tick i's measurement
+    """The measurement delay of ``ftpf.run.digital.delayed_tick``, in place: tick i's measurement
     goes into the ring buffer, the one taken N ticks before (tick 0's until then) comes out."""
     D = meas.d_q.shape[0]  # N + 1
     slot = i % D
@@ -193,7 +200,7 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
     accumulated step by step as the Python simulator does); fills the logs and returns (next
     tick, status, t of the failure, a value for the message). The run is over when the next
     tick exceeds ``s.n_ticks`` or the status is not OK. The controller is ``ctrl`` (a
-    :class:`~ftpf.compiled.controllers.ControllerRecord`) on the chain model ``cmodel``;
+    :class:`~ftpf.compiled.controller_terms.ControllerRecord`) on the chain model ``cmodel``;
     ``plant.effort`` saturates the commanded torque before the fault and the plant, as
     ``Simulator.saturate``; ``work`` is :func:`loop_work`'s. The one entry of the loop from
     Python: every argument is of the same type for every scenario the loop runs, so numba
@@ -352,7 +359,7 @@ def _any_finite(lower, upper):
 @entry
 def time_controller(n, cmodel, env, ctrl, q, v, f_c, ref, Tc, tw, u):
     """Run the controller on n recorded measurements (for the benchmark; ``tw`` from
-    :func:`~ftpf.compiled.controllers.terms_work`, u (nv,) scratch)."""
+    :func:`~ftpf.compiled.controller_terms.terms_work`, u (nv,) scratch)."""
     total = 0.0
     for i in range(n):
         controller_step(ctrl, cmodel, env, tw, u, q[i], v[i], f_c[i], ref.q_d[i], ref.v_d[i], ref.a_d[i],

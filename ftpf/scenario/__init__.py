@@ -1,4 +1,5 @@
-"""Scenarios: a tree of frozen dataclasses describing one closed-loop run, and its building.
+"""Scenarios: a tree of frozen dataclasses describing one closed-loop run (configuration only:
+this package imports neither Pinocchio nor numba, nor any implementation module at import time).
 
 ``Scenario()`` with the defaults alone is a valid run (the paper's configuration A, corrected
 ADP). Every field comments its unit. Plain dicts (from TOML or JSON) fill the tree with
@@ -6,23 +7,38 @@ ADP). Every field comments its unit. Plain dicts (from TOML or JSON) fill the tr
 allowed ones; :func:`scenario_to_dict` gives the resolved scenario stored with the results.
 :func:`paper_scenario` gives the paper's two configurations with Table 1's values.
 
-:func:`build` turns a scenario into the objects of a run: the true robot, the constraint,
-the reference, the faults, the controller (with its own model) and the simulator settings.
+:func:`ftpf.run.build.build` turns a scenario into the objects of a run: the true robot, the
+constraint, the reference, the faults, the controller (with its own model) and the simulator
+settings.
 
-The package re-exports the public names of its modules:
-
-* :mod:`ftpf.scenario.schema`: the tree of specs, dict <-> scenario, overrides, scenario
-  files and the shipped scenarios, :func:`paper_scenario`;
-* :mod:`ftpf.scenario.builder`: :func:`build`, :class:`Built`, :func:`robot_from_spec`.
+The package re-exports the public names of :mod:`ftpf.scenario.schema`: the tree of specs,
+dict <-> scenario, overrides, scenario files and the shipped scenarios, :func:`paper_scenario`.
 """
 
-from .builder import Built, build, robot_from_spec
-from .schema import (ADPParams, BaselineParams, ControllerSpec, FtcSpec, EnvironmentSpec, FilterSpec, NoiseSpec, ReferenceSpec,
-                     RobotSpec, Scenario, SimulationSpec, load_scenario, paper_scenario, parse_override,
-                     resolve_scenario_path, scenario_from_dict, scenario_to_dict, shipped_scenarios, with_overrides)
+from .schema import (
+                     ADPParams,
+                     BaselineParams,
+                     ControllerSpec,
+                     EnvironmentSpec,
+                     FilterSpec,
+                     FtcSpec,
+                     NoiseSpec,
+                     ReferenceSpec,
+                     RobotSpec,
+                     Scenario,
+                     SimulationSpec,
+                     load_scenario,
+                     paper_scenario,
+                     parse_override,
+                     resolve_scenario_path,
+                     scenario_from_dict,
+                     scenario_to_dict,
+                     shipped_scenarios,
+                     with_overrides,
+)
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpec", "BaselineParams", "ControllerSpec",
            "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "paper_scenario",
-           "build", "Built", "with_overrides", "load_scenario", "resolve_scenario_path",
-           "shipped_scenarios", "parse_override", "robot_from_spec"]
+           "with_overrides", "load_scenario", "resolve_scenario_path",
+           "shipped_scenarios", "parse_override"]

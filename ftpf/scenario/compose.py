@@ -1,7 +1,7 @@
 """Objects in: a scenario made of the objects a Python user already holds.
 
-:func:`compose` turns a robot (a :class:`~ftpf.robot.Robot`, a name or a path), an
-environment (a constraint object of :mod:`ftpf.constraints`, e.g. ``ftpf.Plane(robot, ...)``,
+:func:`compose` turns a robot (a :class:`~ftpf.model.robot.Robot`, a name or a path), an
+environment (a constraint object of :mod:`ftpf.plant.constraints`, e.g. ``ftpf.Plane(robot, ...)``,
 or an :class:`EnvironmentSpec`), a reference, faults (``ftpf.make_fault(...)`` specs),
 a controller (:func:`ADP`, :func:`Baseline` or a :class:`ControllerSpec`) and simulation
 settings into the :class:`~ftpf.scenario.Scenario` that ``ftpf.simulate`` runs and the saved
@@ -18,8 +18,19 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from ..errors import ScenarioError
-from .schema import (ControllerSpec, EnvironmentSpec, FilterSpec, FtcSpec, NoiseSpec,
-                     ReferenceSpec, RobotSpec, Scenario, SimulationSpec, scenario_from_dict, scenario_to_dict)
+from .schema import (
+    ControllerSpec,
+    EnvironmentSpec,
+    FilterSpec,
+    FtcSpec,
+    NoiseSpec,
+    ReferenceSpec,
+    RobotSpec,
+    Scenario,
+    SimulationSpec,
+    scenario_from_dict,
+    scenario_to_dict,
+)
 
 __all__ = ["ADP", "Baseline", "compose"]
 
@@ -62,7 +73,7 @@ def _robot(robot) -> RobotSpec:
     """The RobotSpec of a Robot object (by its source), a RobotSpec, a mapping, or a name or
     path: ``*.urdf`` a URDF file, ``*.toml`` an assembly file, a shipped assembly name, else an
     example-robot-data name."""
-    from ..robot import Robot
+    from ..model.robot import Robot
 
     if isinstance(robot, (RobotSpec, Mapping)):
         return _spec(RobotSpec, robot, "robot")
@@ -95,7 +106,7 @@ def _robot(robot) -> RobotSpec:
 
 
 def _assemblies_dir() -> Path:
-    from ..modules import default_robots_dir
+    from ..model.kit import default_robots_dir
 
     return (default_robots_dir() / "assemblies").resolve()
 
@@ -106,7 +117,7 @@ def _shipped_assemblies() -> set[str]:
 
 def _environment(env) -> tuple[EnvironmentSpec, str]:
     """(EnvironmentSpec, tool frame or '') of a constraint object or an EnvironmentSpec."""
-    from .. import constraints as c
+    from ..plant import constraints as c
 
     if isinstance(env, (EnvironmentSpec, Mapping)):
         return _spec(EnvironmentSpec, env, "environment"), ""
@@ -132,7 +143,7 @@ def _environment(env) -> tuple[EnvironmentSpec, str]:
 
 
 def _faults(faults) -> tuple:
-    from ..faults import FaultSpec
+    from ..plant.faults import FaultSpec
 
     out = []
     for i, f in enumerate(faults):

@@ -8,7 +8,7 @@ allowed ones; :func:`scenario_to_dict` gives the resolved scenario stored with t
 reads a scenario file or a shipped name (:func:`shipped_scenarios`), and :func:`paper_scenario`
 gives the paper's two configurations with Table 1's values.
 
-Turning a scenario into the objects of a run is :mod:`ftpf.scenario.builder`.
+Turning a scenario into the objects of a run is :mod:`ftpf.run.build`.
 """
 
 from __future__ import annotations
@@ -21,14 +21,26 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.adp import ADPParams
+from ..control.baseline import BaselineParams
+from ..control.regressor import RegressorParams
 from ..errors import ScenarioError
-from ..baselines import BaselineParams
-from ..controllers import ADPParams
-from ..params import (Checked, check_value, choice, coerce, is_internal, joint, names, nonnegative, numbers,
-                      positive, setting, vector3)
-from ..regressor import RegressorParams
-from ..contact import COMPLIANCES, CONTACTS
-from ..simulator import INTEGRATORS, SimulatorParams
+from ..plant.contact import COMPLIANCES, CONTACTS
+from ..plant.simulator import INTEGRATORS, SimulatorParams
+from ..settings.fields import (
+    Checked,
+    check_value,
+    choice,
+    coerce,
+    is_internal,
+    joint,
+    names,
+    nonnegative,
+    numbers,
+    positive,
+    setting,
+    vector3,
+)
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpec", "BaselineParams", "ControllerSpec",
            "MODELS", "ENVIRONMENTS", "REFERENCES",
@@ -60,7 +72,7 @@ class RobotSpec:
 
 @dataclass(frozen=True)
 class EnvironmentSpec(Checked):
-    """The rigid environment Phi(q) = 0 (see ftpf.constraints) and its contact-force sign: the
+    """The rigid environment Phi(q) = 0 (see ftpf.plant.constraints) and its contact-force sign: the
     measured f_c = -lambda is the force the tool exerts along +grad Phi, positive when it
     pushes towards the side where Phi > 0. paper_a: Phi_A = l1 + l2 cos q2 - offset (the
     wheel), f_c > 0 presses it; paper_b: Phi_B = x - wall, f_c > 0 pushes the wall along +x;
@@ -82,11 +94,11 @@ class EnvironmentSpec(Checked):
     form: str = choice("distance", ("distance", "squared"))  # sphere/cylinder: distance (|d| - r) | squared ((|d|^2 - r^2)/2)
     through_tool: bool = False  # plane: set the offset so that it passes through the tool at reference.q0
     baumgarte_alpha: float = nonnegative(SimulatorParams.baumgarte_alpha)  # 1/s, the plant's constraint
-                             # stabilisation (ftpf.simulator.SimulatorParams, whose defaults these are)
+                             # stabilisation (ftpf.plant.simulator.SimulatorParams, whose defaults these are)
     baumgarte_beta: float = nonnegative(SimulatorParams.baumgarte_beta)  # 1/s
     contact: str = choice(SimulatorParams.contact, CONTACTS)  # bilateral (the paper's rigid Phi = 0) |
                              # unilateral (rigid, pushes only: separation, impacts) | compliant (a force
-                             # from the penetration Phi > 0); ftpf.contact, docs/contact.md
+                             # from the penetration Phi > 0); ftpf.plant.contact, docs/contact.md
     compliance: str = choice(SimulatorParams.compliance, COMPLIANCES)  # compliant: linear (k delta + d
                              # delta_dot) | hunt_crossley (k delta (1 + c delta_dot))
     stiffness: float = positive(SimulatorParams.stiffness)  # N/m, the compliant surface's k
@@ -136,7 +148,7 @@ class FtcSpec(Checked):
     alpha2: float = positive(RegressorParams.alpha2)  # 1/s, observer gain on v
     gamma_F: float = positive(RegressorParams.gamma_F)  # 1/s^2, observer adaptation gain
                              # (H(s) = gamma_F / (s^2 + alpha2 s + gamma_F))
-    # the model-error identifier (ftpf.regressor.RegressorParams, whose defaults these are)
+    # the model-error identifier (ftpf.control.regressor.RegressorParams, whose defaults these are)
     t_start: float = nonnegative(RegressorParams.t_start)  # s, the model-error fit starts
     t_warmup: float = nonnegative(RegressorParams.t_warmup)  # s, fault detection is armed
     threshold: float = positive(RegressorParams.threshold)  # N·m, a residual |F_hat - H[Y] delta| above it is a fault
@@ -182,28 +194,28 @@ class SimulationSpec(Checked):
     raise_on_failure: bool = False  # raise SimulationError instead of returning success=False
     seed: int = nonnegative(0)  # seed of every random choice of the run
     engine: str = choice("pinocchio", ("pinocchio", "mujoco"))  # the plant: pinocchio (ftpf's own) | mujoco
-                                # (the optional extra ftpf[mujoco]: MuJoCo's contact; ftpf.mujoco_engine)
+                                # (the optional extra ftpf[mujoco]: MuJoCo's contact; ftpf.plant.mujoco_engine)
     backend: str = choice("auto", ("auto", "python", "compiled"))  # auto | python | compiled: the loop in Python, or the numba kernel
                                 # (ftpf.compiled; auto = compiled where supported and numba is installed)
-    joint_limits: str = choice("note", ("note", "stop", "ignore"))  # note | stop | ignore: q outside the model's position limits (ftpf.validity)
+    joint_limits: str = choice("note", ("note", "stop", "ignore"))  # note | stop | ignore: q outside the model's position limits (ftpf.run.violations)
     effort_limits: str = choice("note", ("note", "stop", "ignore", "saturate"))  # note | stop | ignore | saturate: |u| above the model's effort limits
                                  # (saturate: the actuators clip the torque the plant receives)
     viscous_friction: float = nonnegative(0.0, vector=True)  # N·m·s/rad, the plant's joint friction
-                             # b v (ftpf.friction; 0: none; the controllers do not know it)
+                             # b v (ftpf.plant.friction; 0: none; the controllers do not know it)
     coulomb_friction: float = nonnegative(0.0, vector=True)  # N·m, the plant's Coulomb level F_c,
                              # smoothed as F_c tanh(v / friction_velocity)
     friction_velocity: float = positive(SimulatorParams.friction_velocity)  # rad/s, the velocity
                              # scale of the smooth Coulomb term
     tensile_contact: str = choice("note", ("note", "stop", "ignore"))  # note | stop | ignore: f_c < 0, the robot pulling on the surface
     joint_stops: bool = SimulatorParams.joint_stops  # the model's position limits as hard stops in the
-                             # plant (unilateral, impacts; ftpf.contact), not only checked (joint_limits)
+                             # plant (unilateral, impacts; ftpf.plant.contact), not only checked (joint_limits)
     stop_restitution: float = setting(SimulatorParams.stop_restitution, ge=0.0, le=1.0)  # the stops'
                              # impacts: v_j+ = -e v_j- (0: plastic, the joint rests on its stop)
 
 
 @dataclass(frozen=True)
 class NoiseSpec(Checked):
-    """Seeded randomness of a run, drawn from ``simulation.seed`` (ftpf.noise): Gaussian
+    """Seeded randomness of a run, drawn from ``simulation.seed`` (ftpf.run.noise): Gaussian
     measurement noise on what the controller sees, and an uncertain set-up. All zero: the run
     is deterministic and the seed has no effect."""
 
@@ -218,7 +230,7 @@ class NoiseSpec(Checked):
 
 @dataclass(frozen=True)
 class FilterSpec(Checked):
-    """A first-order low-pass filter on what the controller measures (ftpf.filtering), after
+    """A first-order low-pass filter on what the controller measures (ftpf.run.filtering), after
     the measurement noise. Cutoffs in Hz, a scalar or one per channel; 0 = not filtered (all
     zero: no filter, the run is the unfiltered one)."""
 
@@ -235,7 +247,7 @@ class Scenario:
     robot: RobotSpec = field(default_factory=RobotSpec)
     environment: EnvironmentSpec = field(default_factory=EnvironmentSpec)
     reference: ReferenceSpec = field(default_factory=ReferenceSpec)
-    faults: tuple = field(default=(), metadata={"faults": True})  # fault tables {"kind": ..., "joint": ..., ...} (ftpf.faults)
+    faults: tuple = field(default=(), metadata={"faults": True})  # fault tables {"kind": ..., "joint": ..., ...} (ftpf.plant.faults)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     noise: NoiseSpec = field(default_factory=NoiseSpec)

@@ -1,6 +1,6 @@
 """The ADP controller, law (40) composing the fusion, observer, identifier and critic, in
 numpy and Pinocchio: the oracle of tests/test_kernels.py. Its settings are ftpf's own (the
-component Params that ftpf.controllers.ADPController builds from ADPParams)."""
+component Params that ftpf.control.adp.ADPController builds from ADPParams)."""
 
 from __future__ import annotations
 
@@ -9,15 +9,15 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 
-from ftpf import controllers
-from ftpf.dynamics import symmetric_from_upper
-from ftpf.regressor import body_torques
+from ftpf.control import adp as controllers
+from ftpf.control.regressor import body_torques
+from ftpf.model.dynamics import symmetric_from_upper
 
 from . import critic, fusion, identifier, observer, regressor
 
 
 class ADPController:
-    """The reference of ftpf.controllers.ADPController (the same protocol)."""
+    """The reference of ftpf.control.adp.ADPController (the same protocol)."""
 
     def __init__(self, robot, constraint, params: controllers.ADPParams):
         c = controllers.ADPController(robot, constraint, params)

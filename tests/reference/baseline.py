@@ -1,5 +1,5 @@
 """The robust hybrid baseline in numpy and Pinocchio: the oracle of tests/test_kernels.py,
-over the settings of ftpf.baselines.BaselineParams and its nominal model."""
+over the settings of ftpf.control.baseline.BaselineParams and its nominal model."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 
-from ftpf.baselines import BaselineParams
-from ftpf.dynamics import symmetric_from_upper
+from ftpf.control.baseline import BaselineParams
+from ftpf.model.dynamics import symmetric_from_upper
 
 
 class RobustHybridController:
-    """The reference of ftpf.baselines.RobustHybridController (the same protocol)."""
+    """The reference of ftpf.control.baseline.RobustHybridController (the same protocol)."""
 
     def __init__(self, robot, constraint, params: BaselineParams):
         self.constraint, self.params, self.k = constraint, params, constraint.k

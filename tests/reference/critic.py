@@ -1,12 +1,12 @@
 """The critic, eqs. (28)-(35), in numpy: the quadratic basis, its gradient, the HJB residual
 (34) and the weight law (35) with the band projection, over the settings of
-ftpf.critic.CriticParams."""
+ftpf.control.critic.CriticParams."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ftpf.critic import basis_pairs
+from ftpf.control.critic import basis_pairs
 
 
 def sigma(m: np.ndarray) -> np.ndarray:

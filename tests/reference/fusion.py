@@ -1,4 +1,4 @@
-"""m_a (after eq. (3)) and v of eq. (5) in numpy, over the settings of ftpf.fusion.FusionParams."""
+"""m_a (after eq. (3)) and v of eq. (5) in numpy, over the settings of ftpf.control.fusion.FusionParams."""
 
 from __future__ import annotations
 

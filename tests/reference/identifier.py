@@ -1,5 +1,5 @@
 """The RBF identifier, eqs. (16)-(23), in numpy, over the settings of
-ftpf.identifier.IdentifierParams."""
+ftpf.control.identifier.IdentifierParams."""
 
 from __future__ import annotations
 

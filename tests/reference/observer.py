@@ -1,11 +1,11 @@
 """The fault observer, eqs. (11)-(12), in numpy and Pinocchio, over the settings of
-ftpf.observer.ObserverParams."""
+ftpf.control.observer.ObserverParams."""
 
 from __future__ import annotations
 
 import pinocchio as pin
 
-from ftpf.dynamics import symmetric_from_upper
+from ftpf.model.dynamics import symmetric_from_upper
 
 
 def update(p, s, model, pdata, q, v, u, tau_ext, *, dt, f_hat, g_hat) -> None:

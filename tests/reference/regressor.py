@@ -1,6 +1,6 @@
-"""The model-error identifier of the ftc mode (ftpf.regressor) in numpy: the filter H of the
+"""The model-error identifier of the ftc mode (ftpf.control.regressor) in numpy: the filter H of the
 body-torque columns, the recursive least squares on F_hat = H[Y] delta, the detection and
-the isolated fault estimate, over the settings of ftpf.regressor.RegressorParams."""
+the isolated fault estimate, over the settings of ftpf.control.regressor.RegressorParams."""
 
 from __future__ import annotations
 

@@ -1,0 +1,8 @@
+"""The bottom of the fast path: the numba decorators and their kernel cache (:mod:`.jit`), and
+small dense linear algebra without LAPACK (:mod:`.linalg`: Cholesky, triangular solves, a
+warm-started Jacobi eigensolver). Every kernel of the other layers is built with these.
+"""
+
+from .._lazy import submodules
+
+__getattr__ = submodules(__name__)

@@ -1,0 +1,236 @@
+"""The decorator of the compiled kernels, the kernel cache and the compile notice.
+
+A :func:`kernel` is compiled for what the kernels are: internal functions that other kernels
+call, which allocate nothing.
+
+* **No reference counting** (numba's private ``_nrt=False`` option): with it, every array a
+  call receives, alone or inside a tuple, costs an atomic increment and decrement, and the
+  loop's kernels take the model and work arrays as tuples of some twenty arrays (measured on
+  paper A: the constraint call went from 685 ns to 31 ns). A kernel cannot allocate (numba
+  refuses to compile one that does); the functions that allocate work arrays keep ``njit``.
+  Should a numba release drop the private option, ``kernel`` keeps the reference counting:
+  the same results, with its cost.
+* **No CPython or C wrapper** (``no_cpython_wrapper``, ``no_cfunc_wrapper``): the wrapper
+  unboxes every array of every record a kernel takes, and over the plant's and the ADP law's
+  records it is most of a kernel's compile (2.5 s for a kernel that does nothing, against
+  0.08 s without). A kernel is called from Python through its *twin*, a second dispatcher of
+  the same function with the wrapper, made and compiled on the first call from Python (the
+  Python backend's calls of the shared laws, the tests), and cached apart.
+* **IR-level inlining only where it was measured to pay** (``kernel(inline=True)``): numba's
+  ``inline="always"`` re-types and re-lowers the callee at every call site (the loop had some
+  110 of them, ten minutes of compile). LLVM inlines the small callees itself after numba
+  links each callee's module into its caller; what it cannot take out is the passing of a
+  large record to a call it does not inline (every array's fields, some 600 scalars for the
+  plant's), so the plant evaluation, at its one call site in the loop, and the small kernels
+  over the large records, at their few, are inlined.
+* **One specialisation per argument type**: numba types a constant argument as its literal
+  value first, so ``contact_event(c, 1, ...)`` and ``contact_event(c, 2, ...)`` would be two
+  compiles; a kernel is compiled for its arguments' types alone.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import sys
+import threading
+import time
+import types
+from pathlib import Path
+
+import numba
+import numba.core.event
+from numba import njit
+from numba.core import types as nbtypes
+from numba.core.registry import CPUDispatcher
+
+from .._io import cache_home
+
+#: a relative import (``from .x import a, b`` or with the names in parentheses over lines):
+#: what :func:`kernel_sources` follows. A regular expression, not a parse: parsing every
+#: module on each import cost a quarter of a second.
+_RELATIVE_IMPORT = re.compile(r"^[ \t]*from[ \t]+(\.+)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)", re.M)
+
+
+def kernel_sources(root: Path | None = None) -> list[Path]:
+    """The ftpf source files the compiled kernels are built from: every module that defines
+    a kernel (imports this module) and, transitively, every ftpf module those import (a
+    kernel freezes the globals it reads, constants included, at compile time). The command
+    line, figures, viewer, reports and campaigns are not among them, so a change there does
+    not recompile anything."""
+    root = root or Path(__file__).resolve().parents[2]
+    package = root / "ftpf"
+    modules = {p.relative_to(root).with_suffix("").as_posix().replace("/", "."): p
+               for p in package.rglob("*.py")}
+    todo = [p for p in modules.values()
+            if p.name != "jit.py" and re.search(r"^\s*from \.+(_kernels\.)?jit import", p.read_text(), re.M)]
+    todo.append(Path(__file__).resolve())
+    seen: dict[Path, None] = {}
+    while todo:
+        path = todo.pop()
+        if path in seen:
+            continue
+        seen[path] = None
+        name = path.relative_to(root).with_suffix("").as_posix().replace("/", ".")
+        package_name = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        package_name = package_name.removesuffix(".__init__")
+        text = path.read_text()
+        for dots, module, names in _RELATIVE_IMPORT.findall(text):
+            base = package_name.split(".")
+            base = base[:len(base) - len(dots) + 1]
+            target = ".".join(base + ([module] if module else []))
+            names = re.sub(r"#[^\n]*", "", names).strip("() \n").split(",")
+            names = [f"{target}.{n.split()[0]}" for n in names if n.strip()]
+            for c in (names if not module else [target] + names):
+                for key in (c, f"{c}.__init__"):
+                    if key in modules:
+                        todo.append(modules[key])
+    return sorted(seen)
+
+
+def _cache_dir() -> str | None:
+    """Where numba keeps ftpf's compiled kernels: a folder named after a hash of the kernels'
+    sources (:func:`kernel_sources`), under ``$NUMBA_CACHE_DIR`` when set, else
+    ``$XDG_CACHE_HOME/ftpf`` (default ``~/.cache/ftpf``). numba keys its cache by each
+    function's own file only, so a kernel that inlines one from another module (the law
+    inlines the critic's update) would load a stale build after that module changed,
+    silently, and a record class that moved module makes the old index unreadable; a folder
+    per version of the sources avoids both. None (numba's default, ``__pycache__``) when the
+    folder cannot be created. Old folders can be deleted at any time."""
+    root = Path(__file__).resolve().parents[2]
+    digest = hashlib.sha1()
+    for path in kernel_sources(root):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    base = os.environ.get("NUMBA_CACHE_DIR") or str(cache_home())
+    folder = os.path.join(base, f"kernels-{digest.hexdigest()[:16]}")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return None
+    return folder if os.access(folder, os.W_OK) else None
+
+
+#: what a cold start compiles, as measured (benchmarks/bench_compile.py, a 2-core machine):
+#: the closed loop, once for every controller and plant
+COMPILE_ESTIMATE = "about two minutes"
+#: s between the progress lines of a long compile
+PROGRESS_EVERY = 15.0
+
+
+class _CompileNotice(numba.core.event.Listener):
+    """Says on standard error that the kernels are being compiled, once per process (numba
+    announces a compile only on a cache miss, so a run that loads them says nothing); while a
+    compile goes on, a line every :data:`PROGRESS_EVERY` s with the kernels done and the time
+    taken, and at its end the total when it took longer than that."""
+
+    def __init__(self):
+        self.said = False
+        self.depth = 0
+        self.count = 0
+        self.t0 = 0.0
+        self._stop = None
+
+    @staticmethod
+    def _ours(event) -> bool:
+        dispatcher = event.data.get("dispatcher") if isinstance(event.data, dict) else None
+        return (getattr(getattr(dispatcher, "py_func", None), "__module__", "") or "").startswith("ftpf.")
+
+    def _progress(self, stop):
+        while not stop.wait(PROGRESS_EVERY):
+            print(f"ftpf: still compiling ({self.count} kernels done, {time.perf_counter() - self.t0:.0f} s)",
+                  file=sys.stderr, flush=True)
+
+    def on_start(self, event):
+        if not self._ours(event):
+            return
+        if not self.said:
+            self.said = True
+            where = f" into {CACHE_DIR}" if CACHE_DIR else ""
+            print(f"ftpf: compiling the kernels once{where} ({COMPILE_ESTIMATE} on a fresh install; later runs "
+                  f"load them)", file=sys.stderr, flush=True)
+        if self.depth == 0:
+            self.t0 = time.perf_counter()
+            self._stop = threading.Event()
+            threading.Thread(target=self._progress, args=(self._stop,), daemon=True).start()
+        self.depth += 1
+
+    def on_end(self, event):
+        if not self._ours(event):
+            return
+        self.depth -= 1
+        self.count += 1
+        if self.depth == 0:
+            self._stop.set()
+            took = time.perf_counter() - self.t0
+            if took > PROGRESS_EVERY:
+                print(f"ftpf: compiled {self.count} kernels in {took:.0f} s", file=sys.stderr, flush=True)
+
+
+#: set before any ftpf kernel is decorated (every kernel module imports this one first);
+#: numba reads it when a function's cache is created
+CACHE_DIR = _cache_dir()
+if CACHE_DIR is not None:
+    numba.config.CACHE_DIR = CACHE_DIR
+
+#: the one listener of the process (kept so that a test can reset it)
+COMPILE_NOTICE = _CompileNotice()
+numba.core.event.register("numba:compile", COMPILE_NOTICE)
+
+try:
+    from numba.core.cpu import CPUTargetOptions
+
+    NO_REFCOUNT = hasattr(CPUTargetOptions, "_nrt")
+except ImportError:  # numba moved its internals
+    NO_REFCOUNT = False
+
+#: error_model="numpy": a division by zero gives inf or NaN, as in numpy, which the loop's
+#: finiteness checks then report, instead of raising ZeroDivisionError from inside a kernel.
+_OPTIONS = dict(error_model="numpy", **({"_nrt": False} if NO_REFCOUNT else {}))
+
+
+class Kernel(CPUDispatcher):
+    """The dispatcher of a :func:`kernel`: compiled without wrappers for the kernels that call
+    it; a call from Python goes to its twin (:meth:`from_python`)."""
+
+    _twin = None
+
+    def get_call_template(self, args, kws):
+        """The call's types without literal values (see the module docstring)."""
+        return super().get_call_template(tuple(nbtypes.unliteral(a) for a in args),
+                                         {k: nbtypes.unliteral(a) for k, a in kws.items()})
+
+    def from_python(self):
+        """The twin: the same function compiled with the CPython wrapper (made once; its cache
+        entry is apart from the kernel's, under the name ``<name>__py``)."""
+        if self._twin is None:
+            f = self.py_func
+            twin = types.FunctionType(f.__code__, f.__globals__, f.__name__, f.__defaults__, f.__closure__)
+            twin.__qualname__ = f"{f.__qualname__}__py"
+            twin.__module__, twin.__doc__ = f.__module__, f.__doc__
+            self._twin = njit(cache=True, **_OPTIONS)(twin)
+        return self._twin
+
+    def __call__(self, *args, **kwargs):
+        return self.from_python()(*args, **kwargs)
+
+
+def entry(func):
+    """Decorate a kernel that Python calls (the loop's entry): compiled with the CPython
+    wrapper, without reference counting, cached."""
+    return njit(cache=True, **_OPTIONS)(func)
+
+
+def kernel(func=None, *, inline=False):
+    """Decorate an internal kernel (see the module docstring): callable from kernels at full
+    speed and from Python through its twin. ``inline``: numba inlines the kernel into its
+    callers' IR; for a kernel over large records with one or a few call sites, whose call
+    would pass every array of the records (see the module docstring)."""
+    if func is None:
+        return lambda f: kernel(f, inline=inline)
+    extra = {"inline": "always"} if inline else {}
+    disp = Kernel(py_func=func, locals={}, targetoptions=dict(nopython=True, no_cpython_wrapper=True,
+                                                              no_cfunc_wrapper=True, **_OPTIONS, **extra))
+    disp.enable_caching()
+    return disp

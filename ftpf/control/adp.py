@@ -1,0 +1,570 @@
+"""The ADP fault-tolerant position-force controller: control law (40) composing the fusion
+m_a (fusion.py), the fault observer (observer.py), the RBF identifier (identifier.py) and the
+critic (critic.py); and the controller protocol the closed loop uses.
+
+Protocol (shared with :class:`ftpf.control.baseline.RobustHybridController`)::
+
+    data = controller.create_data(q0, v0)
+    u = controller.step(data, t, q, v, f_c, ref, dt=Tc)   # torque for the next period; the
+                                                          # controller's states advance by Tc
+    controller.fault_estimate(data)  # (nv,), NaN without an observer
+    controller.critic_weights(data)  # (N,), empty without a critic
+
+A controller sees only the measurements q, v, f_c, the reference and its own models (a
+nominal robot model and the known environment); it never sees the simulator.
+
+The law is one allocation-free kernel, :func:`law`, over named records: the constants
+(:class:`ADPConstants`), the states (:class:`ADPState`), what it reads at a tick
+(:class:`ADPInputs`: the measurements in tangent coordinates and the model terms) and its
+scratch (:class:`ADPWork`). :meth:`ADPController.step` fills the inputs from Pinocchio; the
+compiled loop (``ftpf.compiled``) fills the same record from its own chain kernels and calls
+the same :func:`law`.
+
+Modes (docs/corrections.md): ``"paper"`` is the equations as printed (with the resolutions
+of what the paper leaves open); ``"corrected"`` turns on ftpf's minimal corrections, each a
+named switch of :class:`ADPSwitches`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from .._kernels.jit import kernel
+from .._kernels.linalg import cholesky_to, mtv_to, mv_to, solve_lower_to
+from ..errors import ScenarioError
+from ..model.dynamics import effort_limit, symmetric_from_upper
+from ..plant.constraints import constraint_inertia, project_tangent
+from ..settings.fields import Checked, choice, internal, nonnegative, numbers, positive
+from . import critic as critic_mod
+from . import fusion as fusion_mod
+from . import identifier as identifier_mod
+from . import observer as observer_mod
+from . import regressor as regressor_mod
+from .fusion import FusionParams
+from .identifier import IdentifierParams
+from .observer import ObserverParams, ObserverWork
+from .regressor import RegressorConstants, RegressorData, RegressorParams
+
+__all__ = ["ADPSwitches", "ADPParams", "GAIN_SCALINGS", "ControllerData", "ADPController", "MODES", "switches_for_mode",
+           "ADPConstants", "ADPState", "ADPInputs", "ADPWork", "law"]
+
+
+@dataclass(frozen=True)
+class ADPSwitches:
+    """The corrections of docs/corrections.md, one switch each (values of the ``corrected`` mode first).
+
+    Attributes
+    ----------
+    contact_sign : str
+        docs/corrections.md#contact-sign: ``"physical"`` (e_tau = J^T(f_c - f_d), f_c = -lambda) or ``"literal"``.
+    observer_gain : str
+        docs/corrections.md#observer-gain: ``"inertia"`` (Gamma_F = gamma_F M M^T) or ``"paper"`` (alpha_F I).
+    g_hat : str
+        docs/corrections.md#g-hat: ``"frozen"``, ``"projected"`` or ``"adapt"`` (the paper's (23)).
+    force_integral : str
+        docs/corrections.md#force-integral: ``"scalar"`` (J^T int(f_c - f_d)) or ``"joint"`` (int e_tau).
+    critic_band : bool
+        docs/corrections.md#critic-band: keep eig P(W_K) in [p_min, p_max].
+    observer_model : str
+        docs/corrections.md#observer-model (not a correction of the corrected mode): ``"rigid"`` or ``"nn"``.
+    fault_ff : bool
+        Not in the paper: compensate the estimated fault, u += F_hat (docs/corrections.md#control-law);
+        with ``motion_ff = "learned"`` the isolated estimate F_hat - H[Y] delta (the model error
+        is then in the feedforward). The compensation of each joint is clipped at the model's
+        effort limit: no actuator fault takes more torque than the actuator gives, and a seized
+        joint, whose whole torque the observer reads as a fault, would otherwise wind it up.
+
+    The switches of the ``ftc`` mode (docs/ftc.md), each off in the paper and corrected modes:
+
+    motion_ff : str
+        ``"none"``, ``"nominal"`` (u += the inverse dynamics of the controller's nominal model at
+        (q, v, a_d)) or ``"learned"`` (the same with each body's parameters scaled by the model-error
+        identifier's 1 + delta_i).
+    contact_ff : bool
+        u += J_Phi^T f_d, the torque that holds the desired contact force.
+    fresh_force : bool
+        Update the force integral with this tick's force sample before the torque (the paper's
+        explicit Euler uses it one tick later).
+    critic_cost : str
+        ``"paper"`` (34) or ``"feedback"``: the cost on the feedback torque alone,
+        e_K = Q |m|^2 + R |u_fb|^2 + W^T grad_sigma(m) k_deq g_hat u_fb, with a normalised
+        gradient, whose residual vanishes at P(W*) = 2 sqrt(Q R) / k_deq I (docs/ftc.md#critic).
+    model_error : str
+        ``"none"`` or ``"regressor"``: the identifier of ``ftpf.control.regressor`` (the model error fitted
+        before the fault, frozen at detection; the fault estimate isolated from it).
+    feedback_projection : bool
+        Project the motion part of the feedback with P_c = I - J^T Lam J M_hat^-1, so that it
+        does not act on the contact force (measurement noise on q, v then stays out of f_c).
+    observer_velocity : bool
+        The motion feedback reads the observer's velocity x2 (its one-tick prediction from the
+        model and the last measurement: a model-based filter of the measured v) instead of v:
+        less velocity noise into the contact force, but x2 lags a fault step (off in ftc;
+        docs/ftc.md#the-force-loop-and-measurement-noise).
+    """
+
+    contact_sign: str = "physical"
+    observer_gain: str = "inertia"
+    g_hat: str = "frozen"
+    force_integral: str = "scalar"
+    critic_band: bool = True
+    observer_model: str = "rigid"
+    fault_ff: bool = False
+    motion_ff: str = "none"
+    contact_ff: bool = False
+    fresh_force: bool = False
+    critic_cost: str = "paper"
+    model_error: str = "none"
+    feedback_projection: bool = False
+    observer_velocity: bool = False
+
+    def __post_init__(self):
+        for name, allowed in (("motion_ff", MOTION_FF), ("critic_cost", CRITIC_COSTS), ("model_error", MODEL_ERRORS)):
+            if getattr(self, name) not in allowed:
+                raise ScenarioError(f"switch {name} = {getattr(self, name)!r}", where="controller.switches",
+                                    hint=f"use one of {allowed}")
+        if self.motion_ff == "learned" and self.model_error != "regressor":
+            raise ScenarioError("switch motion_ff = 'learned' without model_error = 'regressor'",
+                                where="controller.switches", hint="the learned feedforward is the identifier's model")
+
+
+MOTION_FF = ("none", "nominal", "learned")
+CRITIC_COSTS = ("paper", "feedback")
+MODEL_ERRORS = ("none", "regressor")
+
+
+MODES = {
+    "corrected": ADPSwitches(),
+    "paper": ADPSwitches(contact_sign="literal", observer_gain="paper", g_hat="adapt",
+                         force_integral="joint", critic_band=False),
+    "ftc": ADPSwitches(g_hat="unit", fault_ff=True, motion_ff="learned", contact_ff=True, fresh_force=True,
+                       critic_cost="feedback", model_error="regressor", feedback_projection=True),
+}
+
+
+def switches_for_mode(mode: str, **overrides) -> ADPSwitches:
+    """The switches of ``mode`` with any of them overridden by keyword."""
+    if mode not in MODES:
+        raise ScenarioError(f"unknown mode '{mode}'", where="controller", hint=f"use one of {sorted(MODES)}")
+    try:
+        return replace(MODES[mode], **overrides)
+    except TypeError:
+        allowed = sorted(ADPSwitches.__dataclass_fields__)
+        raise ScenarioError(f"unknown switch in {sorted(overrides)}", where="controller",
+                            hint=f"switches are {allowed}") from None
+
+
+#: How a controller's gains meet the robot's inertia: as joint torques, or through M_hat(q) / m_ref.
+GAIN_SCALINGS = ("none", "inertia")
+
+
+@dataclass(frozen=True)
+class ADPParams(Checked):
+    """Gains of the ADP controller: the scenario's ``[controller.adp]`` (Table 1 values,
+    configuration A's fusion gains). The observer's, the critic's and the identifier's defaults
+    are written once, in their own params (:class:`~ftpf.control.observer.ObserverParams`,
+    :class:`~ftpf.control.critic.CriticParams`, :class:`~ftpf.control.identifier.IdentifierParams`); the ftc
+    mode replaces some with ``[controller.ftc]`` (:class:`~ftpf.scenario.FtcSpec`).
+
+    ``gain_scaling = "inertia"`` (docs/corrections.md#inertia-scaling): the law, the critic and
+    the identifier work in coordinates z with ``dq = L^-T dz``, ``L L^T = M_hat(q) / m_ref``,
+    in which every direction has the inertia ``m_ref``; the torque is ``u = L u_z``. Without
+    it the paper's joint-independent gains make light distal links (wrist rolls, 1e-4 kg·m^2)
+    far too stiff for a 1 kHz loop; the naive mapping ``u = M_hat u / m_ref`` is not passive
+    (M_hat P(W) is not symmetric) and diverges on a 3-joint arm. ``regressor`` (the ftc mode's
+    model-error identifier) and ``switches`` (the mode's) are set by the scenario builder.
+    """
+
+    # fusion gains: a scalar, or one value per joint (configuration B: 0.95, 3.34, 1.45)
+    k_deq: float = positive(1.1, vector=True)  # s (velocity weight in m_a)
+    k_eq: float = positive(6.4, vector=True)  # 1 (position weight in m_a)
+    k_tau: float = nonnegative(4.1, vector=True)  # force-integral weight in m_a
+    Q: float = positive(critic_mod.CriticParams.Q)  # cost weight on |m_a|^2
+    R: float = positive(critic_mod.CriticParams.R)  # cost weight on |u|^2, 1/(N·m)^2
+    rho: float = nonnegative(critic_mod.CriticParams.rho)  # cost weight on |F_hat|^2, 1/(N·m)^2
+    alpha_K: float = nonnegative(critic_mod.CriticParams.alpha_K)  # critic learning rate
+    W0: tuple = numbers(())  # initial critic weights, n(n+1)/2 values; () = the rule of
+                             # ftpf.control.critic.initial_weights ([20, 25, 30] for n = 2)
+    p_min: float = positive(critic_mod.CriticParams.p_min)  # eigenvalue band of P(W_K) (critic_band)
+    p_max: float = positive(critic_mod.CriticParams.p_max)  # the band's upper edge
+    critic_eps: float = positive(critic_mod.CriticParams.eps)  # regularisation of the feedback-cost
+                             # gradient dW/dt = -alpha_K e_K h / (h^T h + critic_eps |m|^4)
+    alpha1: float = positive(ObserverParams.alpha1)  # 1/s, observer gain on q
+    alpha2: float = positive(ObserverParams.alpha2)  # 1/s, observer gain on v
+    alpha_F: float = nonnegative(ObserverParams.alpha_F)  # paper's fault adaptation gain
+    gamma_F: float = positive(ObserverParams.gamma_F)  # 1/s^2, inertia-scaled fault adaptation gain
+                             # (docs/corrections.md#observer-gain)
+    centres: tuple = numbers(IdentifierParams.centres)  # rad, RBF centres
+    width: float = positive(IdentifierParams.width)  # rad, RBF width b
+    alpha_f: float = nonnegative(IdentifierParams.alpha_f)  # RBF f learning rate
+    alpha_g: float = nonnegative(IdentifierParams.alpha_g)  # RBF g learning rate
+    g_min: float = positive(IdentifierParams.g_min)  # band of g_hat for g_hat = "projected"
+    g_max: float = positive(IdentifierParams.g_max)  # the band's upper edge
+    gain_scaling: str = choice("none", GAIN_SCALINGS)  # none | inertia: the law in inertia-normalised
+                             # coordinates (docs/corrections.md#inertia-scaling)
+    m_ref: float = positive(1.0 / 3.0)  # kg·m^2, the inertia whose loop gain the paper's gains set (the
+                             # distal joint of the paper's arm, the lightest its gains handle at 1 kHz)
+    regressor: RegressorParams = internal(default_factory=RegressorParams)
+    switches: ADPSwitches = internal(default_factory=ADPSwitches)
+
+
+class ADPConstants(NamedTuple):
+    """The constants the kernel :func:`law` reads."""
+
+    fusion: fusion_mod.FusionConstants
+    observer: observer_mod.ObserverConstants
+    identifier: identifier_mod.IdentifierConstants
+    critic: critic_mod.CriticConstants
+    inertia_scaling: bool   # gain_scaling == "inertia"
+    m_ref: float            # kg·m^2
+    fault_ff: bool          # add F_hat to the torque
+    regressor: RegressorConstants
+    motion_ff: int          # 0 none, 1 nominal, 2 learned
+    contact_ff: bool
+    fresh_force: bool
+    critic_feedback: bool   # critic_cost == "feedback"
+    projection: bool        # feedback_projection
+    observer_velocity: bool  # de = x2 - v_d in the motion feedback
+    comp_limit: np.ndarray   # (nv,) N·m, the bound of the fault compensation (the model's effort limits)
+
+
+class ADPState(NamedTuple):
+    """The controller's states, changed in place by :func:`law` (x1 by the caller)."""
+
+    fusion: fusion_mod.FusionData
+    observer: observer_mod.ObserverData
+    identifier: identifier_mod.IdentifierData
+    critic: critic_mod.CriticData
+    regressor: RegressorData   # also holds the fault estimate the controller reports (F_fault)
+
+
+class ADPInputs(NamedTuple):
+    """What :func:`law` reads at one tick, filled by the backend: the measurements in tangent
+    coordinates and the controller's model terms (its nominal robot, the known environment).
+
+    Shapes: nv vectors, k-vectors for forces, (k, nv) Jacobians, (nv, nv) matrices."""
+
+    e: np.ndarray       # q - q_d (pin.difference(q_d, q))
+    de: np.ndarray      # v - v_d
+    v: np.ndarray       # the measured velocity
+    a_d: np.ndarray     # the reference acceleration
+    z: np.ndarray       # the RBF input: q - neutral (the joint coordinates)
+    e_obs: np.ndarray   # q - x1, the observer's position innovation
+    f_c: np.ndarray     # the measured contact force (k,)
+    f_d: np.ndarray     # the desired contact force (k,)
+    J: np.ndarray       # J_Phi(q)
+    Jdot: np.ndarray    # dJ_Phi/dt along v (read with the scalar force integral)
+    M: np.ndarray       # M_hat(q) (read with the inertia gain scaling)
+    M_obs: np.ndarray   # M_hat(x1) (read by the rigid observer)
+    h_obs: np.ndarray   # h_hat(x1, x2) = C v + G at the observer's state (rigid observer)
+    Y_ff: np.ndarray    # (nv, nv) body torques of the nominal model at (q, v, a_d) (motion_ff, model_error)
+
+    @classmethod
+    def create(cls, nv: int, k: int) -> "ADPInputs":
+        vec = [np.zeros(nv) for _ in range(6)]
+        return cls(*vec, np.zeros(k), np.zeros(k), np.zeros((k, nv)), np.zeros((k, nv)), np.zeros((nv, nv)),
+                   np.zeros((nv, nv)), np.zeros(nv), np.zeros((nv, nv)))
+
+
+class ADPWork(NamedTuple):
+    """Scratch of :func:`law` (allocated once; nothing in it survives a tick)."""
+
+    observer: ObserverWork
+    critic: critic_mod.CriticWork
+    D: np.ndarray        # (nv, N_c) RBF activations
+    Wg_new: np.ndarray   # (nv, N_c)
+    f_hat: np.ndarray
+    g_hat: np.ndarray
+    m_motion: np.ndarray
+    m_force: np.ndarray
+    tau_ext: np.ndarray
+    e_tau: np.ndarray
+    v_motion: np.ndarray
+    v_force: np.ndarray
+    m_z: np.ndarray
+    ext_z: np.ndarray
+    F_z: np.ndarray
+    v_z: np.ndarray
+    u_z: np.ndarray
+    Mdot_a: np.ndarray
+    t1: np.ndarray
+    P: np.ndarray        # (nv, nv) P(W_K)
+    L: np.ndarray        # (nv, nv) Cholesky factor of M_hat(q) / m_ref
+    Ms: np.ndarray       # (nv, nv) M_hat(q) / m_ref
+    u_fb: np.ndarray     # (nv,) the feedback torque (in z)
+    m_zm: np.ndarray     # (nv,) the motion part of m_z
+    u_m: np.ndarray      # (nv,) the motion part of the feedback torque
+    comp: np.ndarray     # (nv,) the compensated fault
+    Pphi: np.ndarray     # (nv,)
+    Lc: np.ndarray       # (nv, nv) Cholesky factor of M_hat(q) (projection)
+    MinvJt: np.ndarray   # (k, nv)
+    A: np.ndarray        # (k, k)
+    LA: np.ndarray       # (k, k)
+    Lam: np.ndarray      # (k, k)
+    y1: np.ndarray       # (k,)
+    proj: np.ndarray     # (k,)
+    de: np.ndarray       # (nv,) the velocity error the law reads
+
+    @classmethod
+    def create(cls, nv: int, n_centres: int, k: int = 1) -> "ADPWork":
+        return cls(ObserverWork.create(nv), critic_mod.CriticWork.create(nv), np.zeros((nv, n_centres)),
+                   np.zeros((nv, n_centres)), *(np.zeros(nv) for _ in range(15)),
+                   *(np.zeros((nv, nv)) for _ in range(3)), *(np.zeros(nv) for _ in range(5)), np.zeros((nv, nv)),
+                   np.zeros((k, nv)), *(np.zeros((k, k)) for _ in range(3)), np.zeros(k), np.zeros(k), np.zeros(nv))
+
+
+@kernel
+def law(params, data, inp, work, u, dt):
+    """One control tick: the torque of law (40) into u (nv,), then an explicit-Euler step of
+    every state (the force integral, the critic (34)-(35), the identifier (22)-(23), the
+    observer (11)-(12), the model-error identifier); the observer's dx1 is left in
+    ``work.observer.dx1`` for the caller to integrate on the configuration manifold.
+
+    (40): ``u = -(k_deq / 2) R^-1 g_hat P(W_K) m_a`` (P(W) m = grad_sigma(m)^T W).
+
+    With ``inertia_scaling`` (docs/corrections.md#inertia-scaling) the law works in
+    inertia-normalised coordinates z, dq = L^-T dz with L L^T = M_hat(q) / m_ref, in which every
+    direction has the inertia m_ref. Vectors (e, de, a_d) map by L^T, covectors (torques,
+    J^T I) by L^-1, so m_z = L^T m_motion + L^-1 m_force, and the torque is u = L u_z. The motion
+    feedback is then passive (v^T u is a quadratic form in L^T v) and the force loop has the
+    gain of a joint of inertia m_ref, whatever the robot's inertia.
+
+    The ``ftc`` switches (:class:`ADPSwitches`, docs/ftc.md) add to this feedback, in order:
+    the force integral's fresh sample (before the torque), the projection of the motion part
+    of the feedback onto the constraint's tangent space, the critic's feedback cost, the
+    motion feedforward Y_ff (1 + delta), the contact feedforward J^T f_d and the fault
+    compensation; and after the observer, the model-error identifier (``ftpf.control.regressor``)."""
+    fu, ob, idn, cr = params.fusion, params.observer, params.identifier, params.critic
+    w = work
+    n = u.shape[0]
+    F_hat = data.observer.F_hat
+    kd = fu.k_deq
+    if params.fresh_force:
+        fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
+    identifier_mod.activations(idn, inp.z, w.D)
+    identifier_mod.estimates(idn, data.identifier, w.D, w.f_hat, w.g_hat)
+    for c in range(n):  # v - v_d, or x2 - v_d
+        w.de[c] = inp.de[c] - inp.v[c] + data.observer.x2[c] if params.observer_velocity else inp.de[c]
+    fusion_mod.deviation_parts(fu, data.fusion, inp.e, w.de, inp.J, w.m_motion, w.m_force)
+    fusion_mod.contact_torque(inp.J, inp.f_c, w.tau_ext)
+    fusion_mod.torque_error(fu, inp.J, inp.f_c, inp.f_d, w.e_tau)
+    fusion_mod.v_term_parts(fu, data.fusion, inp.a_d, w.de, w.e_tau, inp.Jdot, w.v_motion, w.v_force)
+    critic_mod.p_of_w(data.critic.W, w.P)
+    learned = params.motion_ff == 2
+    for c in range(n):  # the fault the law compensates: the isolated one when the model error is in the ff
+        lim = params.comp_limit[c]
+        w.comp[c] = min(max(data.regressor.F_fault[c] if learned else F_hat[c], -lim), lim)
+    if params.inertia_scaling:
+        for i in range(n):
+            for j in range(n):
+                w.Ms[i, j] = inp.M[i, j] / params.m_ref
+        cholesky_to(w.Ms, w.L)
+        mtv_to(w.L, w.m_motion, w.m_zm)
+        solve_lower_to(w.L, w.m_force, w.t1)
+        for c in range(n):
+            w.m_z[c] = w.m_zm[c] + w.t1[c]
+        solve_lower_to(w.L, w.tau_ext, w.ext_z)
+        solve_lower_to(w.L, F_hat, w.F_z)
+        mtv_to(w.L, w.v_motion, w.v_z)
+        solve_lower_to(w.L, w.v_force, w.t1)
+        for c in range(n):
+            w.v_z[c] += w.t1[c]
+        mv_to(w.P, w.m_z, w.t1)
+        for c in range(n):
+            w.u_z[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]  # (40) in z
+        mv_to(w.L, w.u_z, u)
+        if params.projection:
+            mv_to(w.P, w.m_zm, w.t1)
+            for c in range(n):
+                w.u_fb[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]
+            mv_to(w.L, w.u_fb, w.u_m)
+        for c in range(n):
+            w.u_fb[c] = w.u_z[c]
+        if params.fault_ff:
+            solve_lower_to(w.L, w.comp, w.t1)
+            for c in range(n):
+                u[c] = u[c] + w.comp[c]
+                w.u_z[c] = w.u_z[c] + w.t1[c]
+    else:
+        for c in range(n):
+            w.m_zm[c] = w.m_motion[c]
+            w.m_z[c] = w.m_motion[c] + w.m_force[c]
+            w.ext_z[c] = w.tau_ext[c]
+            w.F_z[c] = F_hat[c]
+            w.v_z[c] = w.v_motion[c] + w.v_force[c]
+        mv_to(w.P, w.m_z, w.t1)
+        for c in range(n):
+            u[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]  # (40)
+            w.u_fb[c] = u[c]
+            if params.fault_ff:
+                u[c] = u[c] + w.comp[c]
+            w.u_z[c] = u[c]
+        if params.projection:
+            mv_to(w.P, w.m_zm, w.t1)
+            for c in range(n):
+                w.u_m[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]
+    if params.projection:  # u -= (I - P_c) u_m: the motion feedback leaves the contact force alone
+        constraint_inertia(inp.M, inp.J, w.Lc, w.MinvJt, w.A, w.LA, w.y1, w.Lam)
+        project_tangent(inp.J, w.MinvJt, w.Lam, w.u_m, w.y1, w.proj, w.t1)
+        for c in range(n):
+            u[c] = u[c] - (w.u_m[c] - w.t1[c])
+    if params.critic_feedback:  # the cost of the feedback alone, along dm/dt = k_deq g_hat u_fb
+        for c in range(n):
+            w.Mdot_a[c] = kd[c] * w.g_hat[c] * w.u_fb[c]
+        critic_mod.update(cr, data.critic, w.P, w.m_z, w.u_fb, w.F_z, w.Mdot_a, dt, w.critic)
+    else:
+        for c in range(n):  # (25): dm_a/dt along the identified model
+            w.Mdot_a[c] = kd[c] * (w.f_hat[c] + w.g_hat[c] * (w.u_z[c] + w.ext_z[c]) - w.g_hat[c] * w.F_z[c]) \
+                + w.v_z[c]
+        critic_mod.update(cr, data.critic, w.P, w.m_z, w.u_z, w.F_z, w.Mdot_a, dt, w.critic)
+    identifier_mod.update(idn, data.identifier, w.D, kd, w.m_z, w.u_z, w.ext_z, w.F_z, dt, w.Wg_new)
+    delta = data.regressor.delta
+    for c in range(n):
+        if params.motion_ff > 0:  # the inverse dynamics of the controller's model at (q, v, a_d)
+            s = 0.0
+            for i in range(n):
+                s += inp.Y_ff[c, i] * ((1.0 + delta[i]) if learned else 1.0)
+            u[c] = u[c] + s
+        if params.contact_ff:  # the torque that holds f_d (f_c = -lambda)
+            s = 0.0
+            for r in range(inp.J.shape[0]):
+                s += inp.J[r, c] * inp.f_d[r]
+            u[c] = u[c] + s
+    observer_mod.update(ob, data.observer, inp.e_obs, inp.v, u, w.tau_ext, inp.M_obs, inp.h_obs, w.f_hat,
+                        w.g_hat, dt, w.observer)
+    regressor_mod.update(params.regressor, data.regressor, inp.Y_ff, F_hat, dt, w.Pphi)
+    if not params.fresh_force:
+        fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
+
+
+@dataclass
+class ControllerData:
+    """Mutable data of a Python controller (the ADP law or the baseline): its law's state,
+    inputs and scratch records, its own pin.Data and the torque of the last tick."""
+
+    state: tuple
+    inputs: tuple
+    work: tuple
+    pdata: pin.Data
+    u: np.ndarray
+
+
+class ADPController:
+    """Control law (40): ``u = -(k_deq / 2) R^-1 g_hat^T grad_sigma(m_a)^T W_K``.
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's model of the robot (for the rigid-body observer and sizes).
+    constraint : Constraint
+        The known environment (J_Phi, and Jdot for the scalar force integral).
+    params : ADPParams
+    """
+
+    kind = "adp"
+
+    def __init__(self, robot, constraint, params: ADPParams = ADPParams()):
+        self.robot, self.model = robot, robot.model
+        self.constraint = constraint
+        self.params = params
+        nv, k = robot.nv, constraint.k
+        sw = params.switches
+        self.nv, self.k = nv, k
+        self.fusion = FusionParams.make(nv, k, k_deq=params.k_deq, k_eq=params.k_eq, k_tau=params.k_tau,
+                                        force_integral=sw.force_integral, contact_sign=sw.contact_sign)
+        self.observer = ObserverParams(alpha1=params.alpha1, alpha2=params.alpha2, gain=sw.observer_gain,
+                                       alpha_F=params.alpha_F, gamma_F=params.gamma_F, model=sw.observer_model)
+        self.identifier = IdentifierParams(nv=nv, centres=params.centres, width=params.width,
+                                           alpha_f=params.alpha_f, alpha_g=params.alpha_g, g_mode=sw.g_hat,
+                                           g_min=params.g_min, g_max=params.g_max)
+        feedback_cost = sw.critic_cost == "feedback"
+        self.critic = critic_mod.CriticParams(n=nv, Q=params.Q, R=params.R, rho=0.0 if feedback_cost else params.rho,
+                                              alpha_K=params.alpha_K, W0=tuple(params.W0),
+                                              projection=sw.critic_band, p_min=params.p_min,
+                                              p_max=params.p_max, normalised=feedback_cost, eps=params.critic_eps)
+        if sw.model_error == "regressor":
+            if sw.observer_gain != "inertia" or sw.observer_model != "rigid":
+                raise ScenarioError("switch model_error = 'regressor' needs observer_gain = 'inertia' and "
+                                    "observer_model = 'rigid'", where="controller.switches",
+                                    hint="the identifier filters the regressor through the rigid observer's H(s)")
+            if robot.model.njoints - 1 != nv:
+                raise ScenarioError(f"model_error = 'regressor' on a robot with {robot.model.njoints - 1} bodies and "
+                                    f"nv = {nv}", where="controller.switches",
+                                    hint="the identifier scales one body per 1-DoF joint")
+        self.regressor = replace(params.regressor, enabled=sw.model_error == "regressor", alpha2=float(params.alpha2),
+                                 gamma_F=float(params.gamma_F))
+        self.n_critic = critic_mod.basis_size(nv)
+        self.constants = ADPConstants(self.fusion.constants(), self.observer.constants(),
+                                      self.identifier.constants(), self.critic.constants(),
+                                      params.gain_scaling == "inertia", float(params.m_ref), bool(sw.fault_ff),
+                                      self.regressor.constants(), MOTION_FF.index(sw.motion_ff), bool(sw.contact_ff),
+                                      bool(sw.fresh_force), feedback_cost, bool(sw.feedback_projection),
+                                      bool(sw.observer_velocity), effort_limit(robot.model))
+        self._q0 = pin.neutral(robot.model)
+
+    def create_state(self, q0, v0) -> ADPState:
+        return ADPState(self.fusion.create_data(), self.observer.create_data(q0, v0),
+                        self.identifier.create_data(), self.critic.create_data(), self.regressor.create_data(self.nv))
+
+    def create_inputs(self) -> ADPInputs:
+        return ADPInputs.create(self.nv, self.k)
+
+    def create_work(self) -> ADPWork:
+        return ADPWork.create(self.nv, len(self.identifier.centres), self.k)
+
+    def create_data(self, q0, v0) -> ControllerData:
+        return ControllerData(self.create_state(q0, v0), self.create_inputs(), self.create_work(),
+                              self.model.createData(), np.zeros(self.nv))
+
+    def _fill_inputs(self, data: ControllerData, q, v, f_c, ref) -> None:
+        """The inputs of :func:`law` at this tick, from Pinocchio."""
+        model, pdata, inp, c = self.model, data.pdata, data.inputs, self.constants
+        obs = data.state.observer
+        inp.e[:] = pin.difference(model, ref.q_d, q)
+        inp.de[:] = v - ref.v_d
+        inp.v[:] = v
+        inp.a_d[:] = ref.a_d
+        inp.z[:] = pin.difference(model, self._q0, q)
+        inp.e_obs[:] = pin.difference(model, obs.x1, q)
+        inp.f_c[:] = f_c
+        inp.f_d[:] = ref.f_d
+        inp.J[:] = self.constraint.calc(pdata, q, v).J
+        if c.fusion.scalar_integral:
+            inp.Jdot[:] = self.constraint.jacobian_derivative(pdata, model, q, v)
+        if c.inertia_scaling or c.projection:
+            inp.M[:] = symmetric_from_upper(pin.crba(model, pdata, q))
+        if c.motion_ff or c.regressor.enabled:
+            inp.Y_ff[:] = regressor_mod.body_torques(model, pdata, q, v, ref.a_d)
+        if c.observer.rigid_model:
+            inp.M_obs[:] = symmetric_from_upper(pin.crba(model, pdata, obs.x1))
+            inp.h_obs[:] = pin.nonLinearEffects(model, pdata, obs.x1, obs.x2)
+
+    def step(self, data: ControllerData, t: float, q, v, f_c, ref, *, dt: float) -> np.ndarray:
+        """One control tick (docs/corrections.md#digital-loop): the torque u, then an
+        explicit-Euler update of every state."""
+        self._fill_inputs(data, q, v, f_c, ref)
+        law(self.constants, data.state, data.inputs, data.work, data.u, float(dt))
+        obs = data.state.observer
+        obs.x1[:] = pin.integrate(self.model, obs.x1, dt * data.work.observer.dx1)
+        return data.u.copy()
+
+    def fault_estimate(self, data: ControllerData) -> np.ndarray:
+        """The fault estimate: the observer's F_hat, isolated from the model error
+        (F_hat - H[Y] delta) with the model-error identifier."""
+        return data.state.regressor.F_fault.copy()
+
+    def identified(self, state: ADPState) -> dict:
+        """What the model-error identifier found ({} without it): the time the fault was
+        detected (s, None if never) and each body's fitted parameter scale 1 + delta_i of the
+        nominal model (ftpf.control.regressor)."""
+        if not self.regressor.enabled:
+            return {}
+        t = float(state.regressor.clock[1])
+        return {"fault_detected_at": None if np.isnan(t) else t,
+                "model_scale": [float(1.0 + d) for d in state.regressor.delta]}
+
+    def critic_weights(self, data: ControllerData) -> np.ndarray:
+        return data.state.critic.W.copy()

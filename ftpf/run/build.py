@@ -1,0 +1,426 @@
+"""Building a scenario: turning a :class:`~ftpf.scenario.Scenario` into the objects of a run.
+
+:func:`build` makes the true robot, the constraint, the reference, the faults, the controller
+(with its own model) and the simulator settings, and returns them as :class:`Built`;
+:func:`robot_from_spec` gives the robot a :class:`~ftpf.scenario.RobotSpec` names (cached per
+process). The scenario tree itself is :mod:`ftpf.scenario.schema`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..scenario.schema import ENVIRONMENTS, EnvironmentSpec, RobotSpec, Scenario
+from .digital import CHUNK
+
+__all__ = ["build", "build_environment", "Built", "robot_from_spec", "posture_configuration", "ENVIRONMENTS"]
+
+
+# ---------------------------------------------------------------------------- building
+@dataclass
+class Built:
+    """The objects of one run, made from a scenario."""
+
+    robot: object
+    constraint: object
+    reference: object
+    faults: object
+    controller: object
+    sim_params: object
+    q0: np.ndarray
+    v0: np.ndarray
+    noise: object = None  # ftpf.run.noise.MeasurementNoise, or None without measurement noise
+    filter: object = None  # ftpf.run.filtering.FilterParams, or None without a measurement filter
+
+
+def robot_from_spec(spec: RobotSpec):
+    """The Robot a RobotSpec names (assembly, URDF or example-robot-data), joints locked.
+
+    Robots are cached per process (by the spec and the modification time of its file), so a
+    campaign worker builds each model once; every user of the cached Robot copies its model
+    into its own ``pin.Data`` and never changes it."""
+    stamps = tuple(os.stat(p).st_mtime_ns if os.path.isfile(p) else None  # isfile never raises
+                   for p in (spec.urdf, spec.assembly) if p)
+    return _cached_robot(spec, stamps)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_robot(spec: RobotSpec, stamps):
+    from ..model.assembly import load_assembly
+    from ..model.robot import Robot
+
+    tool = spec.tool_frame or None
+    sources = [f"robot.{key} = {getattr(spec, key)!r}" for key in ("assembly", "urdf", "example")
+               if getattr(spec, key)]
+    if len(sources) > 1:
+        raise ScenarioError(f"{' and '.join(sources)} are both set: one would silently win",
+                            where="scenario [robot]", hint="give one robot source (none: the paper's arm A)")
+    if spec.urdf:
+        robot = Robot.from_urdf(Path(spec.urdf), tool_frame=tool)
+    elif spec.example:
+        robot = Robot.from_example(spec.example, tool_frame=tool)
+    else:
+        robot = load_assembly(spec.assembly or "paper_a")
+        if tool:
+            robot.frame_id(tool)
+            robot.tool_frame = tool
+    return robot.reduced(list(spec.lock)) if spec.lock else robot
+
+
+
+
+def _tool_position(robot, q, frame) -> np.ndarray:
+    import pinocchio as pin
+
+    data = robot.create_data()
+    pin.framesForwardKinematics(robot.model, data, np.asarray(q, dtype=float))
+    return data.oMf[robot.frame_id(frame or robot.tool_frame)].translation.copy()
+
+
+def _constraint(spec: EnvironmentSpec, robot, frame, tool_at_q0=None):
+    from ..plant import constraints as c
+
+    if spec.kind == "paper_a":
+        return c.paper_constraint_a(robot, l1=spec.l1, l2=spec.l2, offset=spec.offset)
+    if spec.kind in ("paper_b", "paper_b_literal"):
+        return c.paper_constraint_b(robot, l1=spec.l1, l2=spec.l2, wall=spec.wall,
+                                    relative=spec.kind == "paper_b")
+    if spec.kind == "plane":
+        offset = spec.offset if tool_at_q0 is None else float(
+            np.asarray(spec.normal, dtype=float) @ tool_at_q0 / np.linalg.norm(spec.normal))
+        return c.Plane(robot, normal=spec.normal, offset=offset, frame=frame)
+    if spec.kind == "sphere":
+        return c.Sphere(robot, center=spec.center, radius=spec.radius, frame=frame, form=spec.form)
+    if spec.kind == "cylinder":
+        return c.Cylinder(robot, point=spec.center, axis=spec.axis, radius=spec.radius, frame=frame,
+                          form=spec.form)
+    raise ScenarioError(f"unknown environment kind '{spec.kind}'", where="scenario [environment]",
+                        hint=f"use one of {ENVIRONMENTS}")
+
+
+def _reference(scenario: Scenario, robot, constraint, data):
+    from ..control.references import (
+        PaperReferenceA,
+        PaperReferenceB,
+        consistent_initial_state,
+    )
+
+    spec, env = scenario.reference, scenario.environment
+    if spec.kind == "paper_a":
+        ref = PaperReferenceA(robot.nv, f_d=spec.f_d,
+                              elbow=float(np.arccos(np.clip((env.offset - env.l1) / env.l2, -1, 1))))
+        solve = None
+    elif spec.kind == "paper_b":
+        ref = PaperReferenceB(robot.nv, f_d=spec.f_d, l1=env.l1, l2=env.l2, wall=env.wall,
+                              relative=env.kind != "paper_b_literal")
+
+        def solve(q):
+            q = q.copy()
+            q[1] = ref.elbow_from(q[0])[0]
+            return q
+    elif spec.kind in ("line", "circle"):
+        from ..control.references import (
+            CirclePath,
+            LinePath,
+            TaskSpaceReference,
+            project_onto_constraint,
+        )
+
+        posture = posture_configuration(robot, spec.q0)
+        frame = scenario.robot.tool_frame or None
+        centre = _tool_position(robot, posture, frame) + np.asarray(spec.path_offset, dtype=float)
+        path = (LinePath(centre, spec.path_dir, spec.path_size, spec.path_omega) if spec.kind == "line" else
+                CirclePath(centre, spec.path_dir, spec.path_dir2, spec.path_size, spec.path_omega))
+        ref = TaskSpaceReference(robot, path, duration=scenario.simulation.duration,
+                                 rate=scenario.simulation.control_rate, q_posture=posture,
+                                 f_d=spec.f_d, k=constraint.k, frame=frame)
+
+        def solve(q):
+            return project_onto_constraint(constraint, data, robot.model, q)
+    elif spec.kind == "hold":
+        from ..control.references import HoldReference, project_onto_constraint
+
+        q_d = project_onto_constraint(constraint, data, robot.model, posture_configuration(robot, spec.q0))
+        ref = HoldReference(q_d, robot.nv, f_d=spec.f_d, k=constraint.k)
+
+        def solve(q):
+            return project_onto_constraint(constraint, data, robot.model, q)
+    else:
+        raise ScenarioError(f"unknown reference kind '{spec.kind}'", where="scenario [reference]",
+                            hint="use paper_a, paper_b, hold, line or circle")
+    joint = robot.dof_index(spec.offset_joint, key="reference.offset_joint", error=ScenarioError)
+    from .noise import initial_offset
+
+    offset = spec.initial_offset + initial_offset(scenario.noise.initial_offset, scenario.simulation.seed)
+    q0, v0 = consistent_initial_state(ref, constraint, data, offset=offset,
+                                      joint=joint, solve=solve, model=robot.model)
+    return ref, q0, v0
+
+
+def posture_configuration(robot, q0) -> np.ndarray:
+    """``reference.q0`` as a configuration of the robot: one angle per joint (nv values; a
+    continuous joint's angle becomes its (cos, sin) pair) or the configuration itself (nq
+    values, whose (cos, sin) pairs and quaternions must be unit length)."""
+    import pinocchio as pin
+
+    model = robot.model
+    q0 = np.asarray(q0, dtype=float).ravel()
+    if q0.size == model.nv:
+        return pin.integrate(model, pin.neutral(model), q0)
+    if q0.size != model.nq:
+        raise ScenarioError(f"reference.q0 has {q0.size} values, the robot has nv = {model.nv} joints"
+                            + (f" (nq = {model.nq})" if model.nq != model.nv else ""),
+                            where="scenario [reference]", hint="one angle per joint, rad (m for a prismatic joint)")
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq > joint.nv:
+            part = q0[joint.idx_q:joint.idx_q + joint.nq]
+            if abs(float(np.linalg.norm(part)) - 1.0) > 1e-9:
+                raise ScenarioError(f"reference.q0[{joint.idx_q}:{joint.idx_q + joint.nq}] = "
+                                    f"{np.array2string(part, precision=4)} of joint '{model.names[j]}' "
+                                    f"has norm {np.linalg.norm(part):.6g}, not 1", where="scenario [reference]",
+                                    hint=f"give one angle per joint ({model.nv} values) instead, or unit "
+                                         "(cos, sin) pairs and quaternions")
+    return q0
+
+
+#: Tolerances of the reference check: |Phi(q_d)| (the units of Phi: m for a normalised surface)
+#: and |J v_d| (per s). The shipped references hold both to round-off (1e-15).
+REFERENCE_PHI_TOL = 1e-6
+REFERENCE_JV_TOL = 1e-5
+#: Control ticks of the reference the check takes over the run (about; the first and the last among them).
+REFERENCE_SAMPLES = 201
+
+
+def _check_reference(reference, constraint, robot, sim) -> None:
+    """The desired motion lies on the environment: Phi(q_d) = 0 and J v_d = 0 at about
+    REFERENCE_SAMPLES control ticks over the run, else a ScenarioError naming the first time and
+    the value (a path that leaves the surface makes the position and force loops fight)."""
+    n = max(0, int(round(float(sim.duration) * float(sim.control_rate))))
+    ticks = np.unique(np.append(np.arange(0, n + 1, max(1, n // (REFERENCE_SAMPLES - 1))), n))
+    times = ticks / float(sim.control_rate)
+    q_d, v_d, _, _ = reference.grid(times)
+    data = robot.create_data()
+    for t, q, v in zip(times, q_d, v_d):
+        c = constraint.calc(data, q, v)
+        phi, jv = float(np.max(np.abs(c.phi))), float(np.max(np.abs(c.J @ v)))
+        if phi > REFERENCE_PHI_TOL or jv > REFERENCE_JV_TOL:
+            what = (f"|Phi(q_d)| = {phi:.3g} (tolerance {REFERENCE_PHI_TOL:g})" if phi > REFERENCE_PHI_TOL
+                    else f"|J_Phi v_d| = {jv:.3g} /s (tolerance {REFERENCE_JV_TOL:g})")
+            raise ScenarioError(f"the reference leaves the environment '{constraint.name}' at t = {t:.4g} s: {what}",
+                                where="scenario [reference]",
+                                hint="the desired path must lie on the surface (Phi(q_d) = 0, J v_d = 0): put the "
+                                     "path in the surface (path_dir, path_dir2 tangent to it) or the surface through "
+                                     "the path; f_c > 0 is the tool pushing towards Phi > 0 (a plane: along its "
+                                     "normal; a sphere or cylinder: away from the centre or axis)")
+
+
+#: The log of a run may take at most this share of the machine's memory.
+LOG_MEMORY_SHARE = 0.5
+
+
+def _check_settings(scenario: Scenario) -> None:
+    """The checks that join several settings (each field's own range is the schema's)."""
+    sim, a, filt = scenario.simulation, scenario.controller.adp, scenario.filter
+    ticks = sim.duration * sim.control_rate
+    if ticks < 2:
+        raise ScenarioError(f"simulation.duration = {sim.duration:g} s at simulation.control_rate = "
+                            f"{sim.control_rate:g} Hz is {ticks:.3g} control ticks: a run needs at least 2",
+                            where="scenario [simulation]", hint="a longer duration or a higher control rate")
+    for low, high in (("p_min", "p_max"), ("g_min", "g_max")):
+        if not getattr(a, low) < getattr(a, high):
+            raise ScenarioError(f"controller.adp.{low} = {getattr(a, low):g} is not below controller.adp.{high} = "
+                                f"{getattr(a, high):g}", where="scenario [controller.adp]",
+                                hint="the band [low, high] must not be empty")
+    nyquist = sim.control_rate / 2.0
+    for channel in ("q", "v", "f_c"):
+        cutoff = np.atleast_1d(np.asarray(getattr(filt, channel), dtype=float))
+        if np.any(cutoff >= nyquist):
+            raise ScenarioError(f"filter.{channel} = {getattr(filt, channel)!r} Hz is not below the Nyquist "
+                                f"frequency {nyquist:g} Hz of simulation.control_rate = {sim.control_rate:g} Hz",
+                                where="scenario [filter]",
+                                hint="a cutoff below half the control rate, or 0 for no filter")
+    name = scenario.name
+    if not name or name in (".", "..") or any(c in name for c in "/\\") or name != name.strip():
+        raise ScenarioError(f"name = {name!r} cannot name a folder of results", where="scenario",
+                            hint="a plain name such as 'my-wall-run' (no path separators, not empty): "
+                                 "ftpf run writes runs/<name>/")
+
+
+def memory_estimate(scenario: Scenario, robot) -> dict:
+    """Bytes a run of ``scenario`` on ``robot`` keeps, by part: ``log`` (one row of every logged
+    array per logged tick: ``simulation.log_every``), ``reference`` (a tool-path reference
+    solves its whole path on the control grid before the run; the others are evaluated tick by
+    tick), ``chunk`` (the compiled loop's work rows). The bound is rough on the side of caution:
+    it counts 6 constraint rows and nv (nv + 1) / 2 critic weights."""
+    sim = scenario.simulation
+    ticks = int(round(sim.duration * sim.control_rate)) + 1
+    rows = -(-(ticks - 1) // int(sim.log_every)) + 1
+    k = 6
+    width = 1 + 2 * robot.nq + 5 * robot.nv + 3 * k + robot.nv * (robot.nv + 1) // 2
+    path = scenario.reference.kind in ("line", "circle")
+    # a path's samples: q (nq), v, a (nv) and p, dp, ddp (3 each), plus a Python object per sample
+    reference = ticks * (8.0 * (robot.nq + 2 * robot.nv + 9) + 400.0) if path else 0.0
+    return {"log": rows * width * 8.0, "reference": reference, "chunk": min(ticks, CHUNK) * 2 * width * 8.0}
+
+
+def _check_log_size(scenario: Scenario, robot) -> None:
+    """Refuse, before allocating anything, a run whose memory (:func:`memory_estimate`) would
+    exceed :data:`LOG_MEMORY_SHARE` of the machine's memory."""
+    sim = scenario.simulation
+    parts = memory_estimate(scenario, robot)
+    need = sum(parts.values())
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not on every platform
+        return
+    if need > LOG_MEMORY_SHARE * total:
+        what = ", ".join(f"{name} {size / 2**30:.3g} GiB" for name, size in parts.items() if size)
+        hint = "a shorter duration, a lower control rate"
+        if parts["log"] > parts["reference"]:
+            every = int(sim.log_every) * max(2, int(np.ceil(parts["log"] / (0.1 * total))))
+            hint += f", or decimated logging (simulation.log_every = {every} keeps one tick in {every})"
+        else:
+            hint += " (a tool path is solved on the whole control grid before the run), or a joint-space reference"
+        raise ScenarioError(f"simulation.duration = {sim.duration:g} s at {sim.control_rate:g} Hz is "
+                            f"{int(round(sim.duration * sim.control_rate)) + 1:.3g} ticks: the run would need about "
+                            f"{need / 2**30:.3g} GiB ({what}), more than {LOG_MEMORY_SHARE:.0%} of this machine's "
+                            f"{total / 2**30:.3g} GiB", where="scenario [simulation]", hint=hint)
+
+
+def note_surprises(scenario: Scenario) -> None:
+    """Legal settings a user would want to hear about, said as warnings when the scenario is
+    run (a build for a check alone says nothing): a fault whose onset is at or after the end
+    never fires; a negative f_d asks the tool to pull on the surface, which only the plant's
+    bilateral contact allows."""
+    import logging
+
+    log = logging.getLogger("ftpf.scenario")
+    end = scenario.simulation.duration
+    late = [f"faults[{i}] (onset {f['onset']:g} s)" for i, f in enumerate(scenario.faults)
+            if isinstance(f, dict) and isinstance(f.get("onset"), (int, float)) and f["onset"] >= end]
+    if late:
+        log.warning(f"{scenario.name}: {', '.join(late)} never fire{'s' if len(late) == 1 else ''}: "
+                    f"the run ends at {end:g} s")
+    if scenario.reference.f_d < 0:
+        log.warning(f"{scenario.name}: reference.f_d = {scenario.reference.f_d:g} < 0 asks the tool to pull on "
+                    "the surface: the plant's contact is bilateral and holds it, a real contact would separate "
+                    "(f_c > 0 is the tool pushing)")
+
+
+def _controller_model(scenario: Scenario, robot):
+    """The robot model every controller of the scenario gets (the fair protocol of
+    :class:`~ftpf.scenario.ControllerSpec`): the plant's with the link masses off by
+    ``controller.model_mass_error`` (plus the seeded ``noise.mass_error``), or the plant's own
+    with ``controller.model = "exact"``."""
+    from ..model.dynamics import nominal_model
+    from ..model.robot import Robot
+    from ..scenario.schema import MODELS
+    from .noise import mass_errors
+
+    cs = scenario.controller
+    if cs.model not in MODELS:
+        raise ScenarioError(f"controller.model = '{cs.model}'", where="scenario [controller]",
+                            hint="'nominal' (the fair protocol: link masses off by controller.model_mass_error) "
+                                 "or 'exact' (the plant's own model, an idealisation)")
+    if cs.model == "exact":
+        if scenario.noise.mass_error:
+            raise ScenarioError(f"noise.mass_error = {scenario.noise.mass_error} with controller.model = 'exact'",
+                                where="scenario [noise]",
+                                hint="a random model error needs the nominal model: controller.model = 'nominal'")
+        return robot
+    n_bodies = robot.model.njoints - 1
+    base = cs.model_mass_error
+    if isinstance(base, tuple) and len(base) != n_bodies:
+        raise ScenarioError(f"controller.model_mass_error has {len(base)} values, the robot has {n_bodies} links",
+                            where="scenario [controller]", hint="a scalar (+e, -e, ... alternating) or one per link")
+    error = mass_errors(base, scenario.noise.mass_error, n_bodies, scenario.simulation.seed)
+    return Robot(nominal_model(robot.model, error), robot.visual_model, robot.collision_model, urdf=robot.to_urdf(),
+                 name=robot.name + "-nominal", tool_frame=robot.tool_frame)
+
+
+def build_environment(scenario: Scenario):
+    """(robot, constraint) of a scenario: the plant's robot (its gravity set) and the
+    environment as the run uses it (``through_tool`` resolved), without the rest of a build
+    (what a viewer of a saved run needs)."""
+    robot = robot_from_spec(scenario.robot)
+    if scenario.simulation.gravity:  # the plant's and every controller model's gravity
+        robot = robot.with_gravity(scenario.simulation.gravity)
+    frame = scenario.robot.tool_frame or None
+    env = scenario.environment
+    if env.through_tool and not scenario.reference.q0:
+        raise ScenarioError("environment.through_tool needs reference.q0 (one angle per joint)",
+                            where="scenario [environment]", hint="set reference.q0")
+    tool_at_q0 = (_tool_position(robot, posture_configuration(robot, scenario.reference.q0), frame)
+                  if env.through_tool else None)
+    return robot, _constraint(env, robot, frame, tool_at_q0)
+
+
+def build(scenario: Scenario) -> Built:
+    """Make the robot, environment, reference, faults, controller and plant settings."""
+    from ..control.adp import ADPController, switches_for_mode
+    from ..control.baseline import RobustHybridController
+    from ..control.regressor import RegressorParams
+    from ..plant.faults import FaultSet
+    from ..plant.simulator import SimulatorParams
+
+    _check_settings(scenario)
+    robot, constraint = build_environment(scenario)
+    _check_log_size(scenario, robot)
+    reference, q0, v0 = _reference(scenario, robot, constraint, robot.create_data())
+    _check_reference(reference, constraint, robot, scenario.simulation)
+    faults = FaultSet.for_robot(list(scenario.faults), robot)
+    cs = scenario.controller
+    sim = scenario.simulation
+    model_robot = _controller_model(scenario, robot)
+    if cs.kind == "adp":
+        a = cs.adp
+        for name in ("k_deq", "k_eq", "k_tau"):
+            value = getattr(a, name)
+            if isinstance(value, tuple) and len(value) != robot.nv:
+                raise ScenarioError(f"controller.adp.{name} has {len(value)} values, the robot has "
+                                    f"nv = {robot.nv} joints", where="scenario [controller.adp]",
+                                    hint="give a scalar or one value per joint")
+        if cs.mode == "ftc":  # the ftc mode's own gains in place of [controller.adp]'s
+            f = cs.ftc
+            a = dataclasses.replace(a, Q=f.Q, R=f.R, k_tau=f.k_tau, alpha_K=f.alpha_K, critic_eps=f.critic_eps,
+                                    p_max=f.p_max, alpha2=f.alpha2, gamma_F=f.gamma_F,
+                                    regressor=RegressorParams(t_start=f.t_start, t_warmup=f.t_warmup,
+                                                              threshold=f.threshold, p0=f.p0))
+        sw = switches_for_mode(cs.mode, **dict(cs.switches))
+        controller = ADPController(model_robot, constraint, dataclasses.replace(a, switches=sw))
+    elif cs.kind == "baseline":
+        controller = RobustHybridController(model_robot, constraint, cs.baseline)
+    else:
+        raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
+                            hint="use 'adp' or 'baseline'")
+    from .violations import effort_limit
+
+    for name in ("viscous_friction", "coulomb_friction"):
+        value = getattr(sim, name)
+        if isinstance(value, tuple) and len(value) != robot.nv:
+            raise ScenarioError(f"simulation.{name} has {len(value)} values, the robot has nv = {robot.nv} joints",
+                                where="scenario [simulation]", hint="give a scalar or one value per joint")
+    env = scenario.environment
+    sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * sim.substeps), integrator=sim.integrator,
+                                 baumgarte_alpha=env.baumgarte_alpha, baumgarte_beta=env.baumgarte_beta,
+                                 contact=env.contact, compliance=env.compliance, stiffness=env.stiffness,
+                                 damping=env.damping, dissipation=env.dissipation, restitution=env.restitution,
+                                 joint_stops=sim.joint_stops, stop_restitution=sim.stop_restitution,
+                                 gravity=None,  # already in robot.model
+                                 effort_limit=tuple(effort_limit(robot.model)) if sim.effort_limits == "saturate"
+                                 else (), viscous_friction=sim.viscous_friction,
+                                 coulomb_friction=sim.coulomb_friction, friction_velocity=sim.friction_velocity)
+    from .filtering import FilterParams
+    from .noise import MeasurementNoise
+
+    noise = MeasurementNoise.from_spec(scenario.noise, robot.model, constraint.k, sim.seed)
+    filt = FilterParams.from_spec(scenario.filter, robot.model, constraint.k, sim.control_rate)
+    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise, filt)
