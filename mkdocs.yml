@@ -47,6 +47,7 @@ nav:
       - example-robot-data arms: robots.md
       - Campaigns: campaigns.md
       - Contact, stops, friction, delay: contact.md
+      - Viewing runs: viewer.md
   - API reference:
       - Running: api/running.md
       - Scenarios: api/scenario.md
@@ -56,3 +57,4 @@ nav:
       - Campaigns: api/campaign.md
       - Viewer and figures: api/viewer.md
       - Errors: api/errors.md
+  - Changelog: changelog.md

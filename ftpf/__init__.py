@@ -2,7 +2,7 @@
 
 The public API is curated here; each topic lives in its own module (see docs/architecture.md).
 The names are imported when first used (``ftpf.Robot`` imports Pinocchio, ``ftpf.simulate``
-the compiled kernels), and so are the modules (``ftpf.scenario.build``, ``ftpf.plant.contact``),
+the compiled kernels), and so are the modules (``ftpf.run.build``, ``ftpf.plant.contact``),
 so ``import ftpf`` and the command line's ``--help`` stay fast.
 """
 

@@ -112,9 +112,9 @@ def _cmd_run(args) -> int:
         overrides["simulation.duration"] = args.duration
     if str(args.scenario).endswith(".npz"):  # re-run a saved run, from any folder
         from .results import Result
-        from .scenario import with_overrides
+        from .scenario import from_result, with_overrides
 
-        base = Result.load(args.scenario).run_scenario()
+        base = from_result(Result.load(args.scenario))
         base = with_overrides(base, overrides) if overrides else base
     else:
         base = load_scenario(args.scenario, overrides)
@@ -128,7 +128,7 @@ def _cmd_run(args) -> int:
     results, vis = {}, None
     try:
         if args.view:
-            from . import visualization as viewer
+            from . import viz as viewer
 
             vis, line = _start_live_viewer(viewer, host, loopback)
             print(f"{line}; waiting for a browser to open it", flush=True)
@@ -165,7 +165,7 @@ def _simulate_plan(args, base, plan, out, results: dict, vis) -> None:
         scenario = with_overrides(base, {"controller.kind": kind, "controller.mode": mode})
         ticks = int(round(scenario.simulation.duration * scenario.simulation.control_rate))
         if vis is not None:
-            from .visualization import LiveView
+            from .viz import LiveView
 
             live = LiveView(vis, scenario)
         with tqdm(total=ticks, desc=f"{base.name} {stem}", unit="tick", leave=False,
@@ -177,7 +177,7 @@ def _simulate_plan(args, base, plan, out, results: dict, vis) -> None:
 
 
 def _cmd_view(args) -> int:
-    from . import visualization as viewer
+    from . import viz as viewer
     from .errors import VisualizationError
     from .results import Result
 

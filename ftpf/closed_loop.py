@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import FtpfError, ScenarioError, SimulationError
+from .model.dynamics import manifold_error
 from .plant.simulator import Simulator
 from .results import Result
 from .run import violations as validity
@@ -57,7 +58,7 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
         bar on stderr.
     monitor : callable, optional
         ``monitor(t, q, f_c, fault)`` called at ``monitor.rate`` Hz of simulated time (default
-        30), e.g. a live viewer (:class:`ftpf.visualization.LiveView`).
+        30), e.g. a live viewer (:class:`ftpf.viz.LiveView`).
 
     Returns
     -------
@@ -210,7 +211,10 @@ def _identified(controller, state) -> dict:
 
 
 def _finish(result: Result, scenario: Scenario, built) -> Result:
-    result = validity.apply(result, scenario.simulation, built.robot.model)
+    model = built.robot.model
+    result = validity.apply(result, scenario.simulation, model)
+    if model.nq != model.nv:  # the joint error lives on the manifold: the run has the model, the Result not
+        result.e_q_manifold = manifold_error(model, result.q_d, result.q)
     spec = scenario.robot
     if spec.urdf or is_robot_file(spec.assembly):  # a user's file: the run keeps its robot (shipped ones go by name)
         result.robot_urdf = built.robot.to_urdf()

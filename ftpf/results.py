@@ -23,7 +23,11 @@ error in the plant); ``message`` says when and why. The data up to that point is
 ``contact`` says what happened to a unilateral or compliant contact (:func:`ftpf.plant.contact.contact_summary`:
 the model, the numbers of separations and impacts, the total impulse and the first events,
 each ``[t, kind, impulse]``; empty for the bilateral contact).
-``Result.save`` writes an ``.npz`` with the resolved scenario as JSON, atomically.
+``e_q_manifold`` (T, nv) is the joint error on the configuration manifold, stored by the run
+when nq != nv (a continuous joint). ``Result.save`` writes an ``.npz`` with the resolved
+scenario as JSON, atomically; :func:`ftpf.scenario.from_result` gives the scenario back, to
+replay or re-run it from any folder. This module is a leaf: it imports numpy and ftpf's
+errors and file helpers only (``plot`` imports the figures when called).
 """
 
 from __future__ import annotations
@@ -35,8 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write, cache_home
-from .errors import FtpfError
+from ._io import atomic_write
+from .errors import DimensionError, FtpfError
 
 __all__ = ["Result", "ARRAY_NAMES"]
 
@@ -67,6 +71,7 @@ class Result:
     identified: dict = field(default_factory=dict)  # what the controller identified, at the end of the run
     contact: dict = field(default_factory=dict)  # separations and impacts (ftpf.plant.contact.contact_summary)
     robot_urdf: str = ""  # the URDF of a robot read from a user's file (shipped and example robots go by name)
+    e_q_manifold: np.ndarray | None = None  # (T, nv) rad, q - q_d on the manifold, stored when nq != nv
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -74,35 +79,22 @@ class Result:
     @property
     def e_q(self) -> np.ndarray:
         """The joint error q - q_d, (T, nv) rad, on the configuration manifold: when nq != nv
-        (a continuous joint's (cos, sin)) ``pin.difference(model, q_d, q)`` per sample, with
-        the model of the run's robot (:meth:`run_scenario`)."""
+        (a continuous joint's (cos, sin)) the run's ``pin.difference(model, q_d, q)`` per
+        sample, which the run stores (:attr:`e_q_manifold`)."""
         if self.q.shape[1] == self.v.shape[1]:
-            from .analysis.metrics import joint_error
-
-            return joint_error(self)
-        import pinocchio as pin
-
-        from .errors import DimensionError
-        from .run.build import robot_from_spec
-
+            return self.q - self.q_d
+        if self.e_q_manifold is not None:
+            return self.e_q_manifold
         nq, nv = self.q.shape[1], self.v.shape[1]
-        if not self.scenario:
-            raise DimensionError(f"joint errors on robots with nq != nv (here nq = {nq}, nv = {nv}) need "
-                                 "pin.difference and the robot's model, and the result holds no scenario",
-                                 where="Result.e_q", hint="compute pin.difference(model, q_d, q) per sample")
-        model = robot_from_spec(self.run_scenario().robot).model
-        if (model.nq, model.nv) != (nq, nv):
-            raise DimensionError(f"the scenario's robot has nq = {model.nq}, nv = {model.nv}, the arrays nq = {nq}, "
-                                 f"nv = {nv}", where="Result.e_q", hint="the result and its scenario do not belong together")
-        e = np.array([pin.difference(model, a, b) for a, b in zip(self.q_d, self.q)])
-        return e.reshape(len(self), self.v.shape[1])
+        raise DimensionError(f"joint errors on robots with nq != nv (here nq = {nq}, nv = {nv}) need "
+                             "pin.difference and the robot's model, and this result holds no e_q_manifold",
+                             where="Result.e_q", hint="run it again (ftpf run RUN.npz), or compute "
+                                                      "ftpf.model.dynamics.manifold_error(model, q_d, q)")
 
     @property
     def e_f(self) -> np.ndarray:
-        """The force error f_c - f_d, (T, k) (:func:`ftpf.analysis.metrics.force_error`)."""
-        from .analysis.metrics import force_error
-
-        return force_error(self)
+        """The force error f_c - f_d, (T, k)."""
+        return self.f_c - self.f_d
 
     def plot(self, path=None, *, title: str | None = None):
         """The one-page overview of this run (joint and force errors, the fault and its
@@ -128,6 +120,8 @@ class Result:
                 "wall_time": self.wall_time, "timing": self.timing, "identified": self.identified,
                 "contact": self.contact, "robot_urdf": self.robot_urdf, "format": "ftpf-result-1"}
         arrays = {name: getattr(self, name) for name in ARRAY_NAMES}
+        if self.e_q_manifold is not None:
+            arrays["e_q_manifold"] = self.e_q_manifold
         return atomic_write(path, lambda fh: np.savez(fh, meta=np.array(json.dumps(meta)), **arrays))
 
     @classmethod
@@ -152,6 +146,7 @@ class Result:
                                     where=str(path), hint=hint)
                 meta = json.loads(str(npz["meta"]))
                 arrays = {name: np.asarray(npz[name]) for name in ARRAY_NAMES}
+                e_q = np.asarray(npz["e_q_manifold"]) if "e_q_manifold" in npz.files else None
         except FtpfError:
             raise
         except FileNotFoundError:
@@ -168,35 +163,14 @@ class Result:
                 raise FtpfError(f"not an ftpf result file: its metadata's {key} = {meta[key]!r:.60} is not {what}",
                                 where=str(path), hint=hint)
         _check_arrays(arrays, str(path))
-        return cls(**arrays, success=bool(meta["success"]), message=str(meta["message"]),
+        if e_q is not None and e_q.shape != arrays["v"].shape:
+            raise FtpfError(f"e_q_manifold has shape {e_q.shape}, expected {arrays['v'].shape} like v", where=str(path),
+                            hint="the file is damaged or was not written by Result.save; run it again")
+        return cls(**arrays, e_q_manifold=e_q, success=bool(meta["success"]), message=str(meta["message"]),
                    scenario=meta["scenario"], wall_time=meta.get("wall_time", float("nan")),
                    timing=meta.get("timing", {}), identified=meta.get("identified", {}),
                    contact=meta.get("contact", {}) if isinstance(meta.get("contact", {}), dict) else {},
                    robot_urdf=str(meta.get("robot_urdf", "")))
-
-    def run_scenario(self):
-        """The :class:`~ftpf.scenario.Scenario` of this run, to replay or re-run it from any
-        folder: the saved (resolved) scenario, its robot the URDF the run used when the result
-        holds it (:attr:`robot_urdf`, written once into ftpf's cache folder), else the shipped
-        or example-robot-data model it names."""
-        import dataclasses
-        import hashlib
-
-        from .scenario import RobotSpec, scenario_from_dict
-
-        scenario = scenario_from_dict(self.scenario)
-        if not self.robot_urdf:
-            return scenario
-        text = self.robot_urdf
-        path = cache_home() / "robots" / f"{hashlib.sha256(text.encode()).hexdigest()[:20]}.urdf"
-        if not path.is_file():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write(path, lambda fh: fh.write(text.encode()))
-        spec = scenario.robot
-        return dataclasses.replace(scenario, robot=RobotSpec(urdf=str(path), tool_frame=spec.tool_frame,
-                                                             lock=spec.lock))
-
-
 
 
 

@@ -172,3 +172,13 @@ def test_an_assembled_urdf_is_cached_by_what_it_is_made_of(chain, tmp_path, monk
     urdf.write_text(urdf.read_text().replace("<robot", "<!-- changed -->\n<robot", 1))
     assembly.assembly_urdf(chain, kit=ftpf.model.kit.load_kit([kit]))
     assert len(list((tmp_path / "cache" / "ftpf" / "assemblies").glob("*.urdf"))) == 3
+
+
+@pytest.mark.parametrize("name, nv", [("paper_a", 2), ("spatial_6", 6)])
+def test_a_joint_is_shown_by_its_index_and_its_model_name(name, nv):
+    """The kit names joints from 1 while every index is 0-based: labels carry both."""
+    robot = ftpf.load_assembly(name)
+    assert robot.nv == nv
+    assert [robot.dof_label(j) for j in (0, nv - 1)] == [f"joint 0 ({robot.joint_of_dof(0)})",
+                                                          f"joint {nv - 1} ({robot.joint_of_dof(nv - 1)})"]
+    assert robot.dof_label(0) == "joint 0 (joint1)"

@@ -85,8 +85,9 @@ def test_the_kernel_cache_is_keyed_by_the_kernels_sources_only():
                 if re.search(r"^@(inline_)?kernel", p.read_text(), re.M)}
     assert defining and defining <= sources
     assert {"ftpf/model/dynamics.py", "ftpf/errors.py", "ftpf/_kernels/jit.py"} <= sources
-    for outside in ("ftpf/cli.py", "ftpf/analysis/plots.py", "ftpf/visualization.py", "ftpf/analysis/report.py",
-                    "ftpf/campaign/runner.py", "ftpf/__init__.py"):
+    for outside in ("ftpf/cli.py", "ftpf/analysis/plots.py", "ftpf/analysis/report.py",
+                    "ftpf/campaign/runner.py", "ftpf/__init__.py",
+                    *(p.relative_to(REPO).as_posix() for p in (REPO / "ftpf" / "viz").glob("*.py"))):
         assert outside not in sources
 
 

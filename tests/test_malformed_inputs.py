@@ -696,7 +696,7 @@ def _export(tmp, path, **kw):
 
 
 def _export_to(target, result=None, **kw):
-    from ftpf.visualization import export_html
+    from ftpf.viz import export_html
 
     export_html(_result() if result is None else result, target, **kw)
 

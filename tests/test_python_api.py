@@ -106,7 +106,7 @@ def test_an_unknown_joint_name_in_a_file_lists_the_joints():
 
 
 def test_a_run_saved_in_one_folder_is_viewed_and_rerun_from_another(tmp_path, monkeypatch, capsys):
-    from ftpf import visualization
+    from ftpf import viz
 
     here, there = tmp_path / "made", tmp_path / "elsewhere"
     here.mkdir(), there.mkdir()
@@ -120,17 +120,19 @@ def test_a_run_saved_in_one_folder_is_viewed_and_rerun_from_another(tmp_path, mo
     saved = first.save(here / "wall.npz")
     (here / "arm.urdf").rename(here / "moved.urdf")  # the robot's file is gone
     loaded = ftpf.Result.load(saved)
-    again = ftpf.simulate(loaded.run_scenario())
+    again = ftpf.simulate(ftpf.scenario.from_result(loaded))
     for name in ARRAY_NAMES:
         np.testing.assert_array_equal(getattr(again, name), getattr(first, name), err_msg=name)
-    scene = visualization.build_scene(loaded)
+    scene = viz.build_scene(loaded)
     assert scene.surface.kind == "plane"
     assert main(["run", str(saved), "--out", str(there / "out"), "-q"]) == 0
     assert (there / "out" / "adp-corrected.npz").is_file()
     capsys.readouterr()
 
 
-def test_e_q_is_on_the_manifold_when_nq_differs_from_nv():
+def test_e_q_is_on_the_manifold_when_nq_differs_from_nv(tmp_path):
+    """The run stores its error on the manifold (the Result has no model), and the file keeps
+    it; a result without it says how to get it."""
     from .test_example_robot_data import hold_scenario
 
     result = ftpf.simulate(hold_scenario("double_pendulum_continuous", duration=0.1))
@@ -139,6 +141,11 @@ def test_e_q_is_on_the_manifold_when_nq_differs_from_nv():
     expected = np.array([pin.difference(model, qd, q) for qd, q in zip(result.q_d, result.q)])
     np.testing.assert_allclose(result.e_q, expected, atol=1e-15)
     assert np.max(np.abs(result.e_q)) > 0
+    loaded = ftpf.Result.load(result.save(tmp_path / "run.npz"))
+    np.testing.assert_array_equal(loaded.e_q, result.e_q)
+    loaded.e_q_manifold = None
+    with pytest.raises(ftpf.errors.DimensionError, match="nq != nv.*run it again"):
+        loaded.e_q
 
 
 def test_result_plot_gives_a_figure_or_a_png(tmp_path):

@@ -20,7 +20,7 @@ psutil = pytest.importorskip("psutil")  # a dependency of dask.distributed
 pytest.importorskip("dask.distributed")
 pytest.importorskip("meshcat")
 
-from ftpf import visualization as V  # noqa: E402
+from ftpf import viz as V  # noqa: E402
 from ftpf.campaign import read_table, runner  # noqa: E402
 
 LOOPBACK = {"127.0.0.1", "::1"}

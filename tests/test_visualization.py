@@ -34,7 +34,9 @@ from .test_closed_loop import _hold_scenario
 meshcat = pytest.importorskip("meshcat")
 umsgpack = pytest.importorskip("umsgpack")
 
-from ftpf import visualization as V  # noqa: E402
+from ftpf import viz as V  # noqa: E402
+from ftpf.viz import scene as viz_scene  # noqa: E402
+from ftpf.viz import server as viz_server  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +108,7 @@ def test_the_drawn_slab_face_passes_through_the_tool(wall_result):
     T = _last_transform(scene.vis.window.commands, "/meshcat/environment/surface")
     face = T[:3, 3] - s.normal * (0.04 * scene.size / 2)  # the slab's centre is half its thickness in
     assert s.normal @ face == pytest.approx(s.offset, abs=1e-9)
-    tool0 = V._tool_positions(scene.robot, wall_result.q_d[:1], scene.tool_id)[0]
+    tool0 = viz_scene._tool_positions(scene.robot, wall_result.q_d[:1], scene.tool_id)[0]
     assert s.normal @ tool0 == pytest.approx(s.offset, abs=1e-6)
 
 
@@ -171,7 +173,7 @@ def test_the_html_holds_a_readout_of_t_force_and_fault(paper_a_result, tmp_path)
               for a in anim["animations"]}
     tracks = {p: k for p, k in tracks.items() if k}
     clock = json.loads(re.search(r"var ftpfClock = (\{.*?\});", html).group(1))
-    frames = V._indices(result, 20.0, 1.0, None)
+    frames = viz_scene._indices(result, 20.0, 1.0, None)
     assert clock["times"] == [round(float(result.t[k]), 6) for k in frames]
     for i in (0, 7, len(frames) - 1):
         k = frames[i]
@@ -184,6 +186,15 @@ def test_the_html_holds_a_readout_of_t_force_and_fault(paper_a_result, tmp_path)
         assert _value_at(tracks[f"{V.READOUT}/fault/1"], i) == faulty_now  # fault/1: joint2 active
         assert _value_at(tracks[f"{V.READOUT}/fault/0"], i) == (not faulty_now)  # fault/0: none
         assert _value_at(tracks["/meshcat/faults/joint1"], i) == faulty_now  # the marker too
+
+
+def test_the_readout_names_a_faulty_joint_by_index_and_model_name(paper_a_result):
+    """A kit's joints are named from 1 and every index is 0-based: the readout says both, so
+    "fault: joint1" never stands beside the marker of joint 0."""
+    result, _ = paper_a_result
+    scene = V.build_scene(result)
+    texts = {node: text for node, text, _, _ in scene.readout.images if node.startswith("fault/")}
+    assert sorted(texts.values()) == ["fault: joint 1 (joint2)", "fault: none"], texts
 
 
 def test_html_is_self_contained_and_holds_the_frames(paper_a_result, tmp_path):
@@ -331,7 +342,7 @@ def test_no_server_is_one_line_and_exit_1(paper_a_result, monkeypatch, capsys):
     def refuse(host):
         raise OSError("address in use")
 
-    monkeypatch.setattr(V, "_launch_server", refuse)
+    monkeypatch.setattr(viz_server, "_launch_server", refuse)
     assert main(["view", str(path)]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "could not start" in err and err.count("\n") == 1
@@ -413,7 +424,7 @@ def test_the_tool_is_drawn_on_the_surface_in_a_browser(wall_result, tmp_path, mo
     env = wall_result.scenario["environment"]
     robot = robot_from_spec(scenario_from_dict(wall_result.scenario).robot)
     raw = Plane(robot, normal=env["normal"], offset=env["offset"])
-    monkeypatch.setattr(V, "environment_constraint", lambda scenario: raw)
+    monkeypatch.setattr(viz_scene, "environment_constraint", lambda scenario: raw)  # where build_scene looks it up
     wrong = V.export_html(wall_result, tmp_path / "raw.html", at=0.2)
     gap, radius = _tool_to_surface(_screenshot(wrong, tmp_path))
     assert gap > radius + 15, "the negative control (the raw offset) passed the check"

@@ -38,177 +38,28 @@ from .._kernels.linalg import cholesky_to, mtv_to, mv_to, solve_lower_to
 from ..errors import ScenarioError
 from ..model.dynamics import effort_limit, symmetric_from_upper
 from ..plant.constraints import constraint_inertia, project_tangent
-from ..settings.fields import Checked, choice, internal, nonnegative, numbers, positive
 from . import critic as critic_mod
 from . import fusion as fusion_mod
 from . import identifier as identifier_mod
 from . import observer as observer_mod
 from . import regressor as regressor_mod
+from .config import (  # noqa: F401 - this module's API
+    GAIN_SCALINGS,
+    MODES,
+    MOTION_FF,
+    ADPParams,
+    ADPSwitches,
+    switches_for_mode,
+)
 from .fusion import FusionParams
 from .identifier import IdentifierParams
 from .observer import ObserverParams, ObserverWork
-from .regressor import RegressorConstants, RegressorData, RegressorParams
+from .regressor import RegressorConstants, RegressorData
 
 __all__ = ["ADPSwitches", "ADPParams", "GAIN_SCALINGS", "ControllerData", "ADPController", "MODES", "switches_for_mode",
            "ADPConstants", "ADPState", "ADPInputs", "ADPWork", "law"]
 
 
-@dataclass(frozen=True)
-class ADPSwitches:
-    """The corrections of docs/corrections.md, one switch each (values of the ``corrected`` mode first).
-
-    Attributes
-    ----------
-    contact_sign : str
-        docs/corrections.md#contact-sign: ``"physical"`` (e_tau = J^T(f_c - f_d), f_c = -lambda) or ``"literal"``.
-    observer_gain : str
-        docs/corrections.md#observer-gain: ``"inertia"`` (Gamma_F = gamma_F M M^T) or ``"paper"`` (alpha_F I).
-    g_hat : str
-        docs/corrections.md#g-hat: ``"frozen"``, ``"projected"`` or ``"adapt"`` (the paper's (23)).
-    force_integral : str
-        docs/corrections.md#force-integral: ``"scalar"`` (J^T int(f_c - f_d)) or ``"joint"`` (int e_tau).
-    critic_band : bool
-        docs/corrections.md#critic-band: keep eig P(W_K) in [p_min, p_max].
-    observer_model : str
-        docs/corrections.md#observer-model (not a correction of the corrected mode): ``"rigid"`` or ``"nn"``.
-    fault_ff : bool
-        Not in the paper: compensate the estimated fault, u += F_hat (docs/corrections.md#control-law);
-        with ``motion_ff = "learned"`` the isolated estimate F_hat - H[Y] delta (the model error
-        is then in the feedforward). The compensation of each joint is clipped at the model's
-        effort limit: no actuator fault takes more torque than the actuator gives, and a seized
-        joint, whose whole torque the observer reads as a fault, would otherwise wind it up.
-
-    The switches of the ``ftc`` mode (docs/ftc.md), each off in the paper and corrected modes:
-
-    motion_ff : str
-        ``"none"``, ``"nominal"`` (u += the inverse dynamics of the controller's nominal model at
-        (q, v, a_d)) or ``"learned"`` (the same with each body's parameters scaled by the model-error
-        identifier's 1 + delta_i).
-    contact_ff : bool
-        u += J_Phi^T f_d, the torque that holds the desired contact force.
-    fresh_force : bool
-        Update the force integral with this tick's force sample before the torque (the paper's
-        explicit Euler uses it one tick later).
-    critic_cost : str
-        ``"paper"`` (34) or ``"feedback"``: the cost on the feedback torque alone,
-        e_K = Q |m|^2 + R |u_fb|^2 + W^T grad_sigma(m) k_deq g_hat u_fb, with a normalised
-        gradient, whose residual vanishes at P(W*) = 2 sqrt(Q R) / k_deq I (docs/ftc.md#critic).
-    model_error : str
-        ``"none"`` or ``"regressor"``: the identifier of ``ftpf.control.regressor`` (the model error fitted
-        before the fault, frozen at detection; the fault estimate isolated from it).
-    feedback_projection : bool
-        Project the motion part of the feedback with P_c = I - J^T Lam J M_hat^-1, so that it
-        does not act on the contact force (measurement noise on q, v then stays out of f_c).
-    observer_velocity : bool
-        The motion feedback reads the observer's velocity x2 (its one-tick prediction from the
-        model and the last measurement: a model-based filter of the measured v) instead of v:
-        less velocity noise into the contact force, but x2 lags a fault step (off in ftc;
-        docs/ftc.md#the-force-loop-and-measurement-noise).
-    """
-
-    contact_sign: str = "physical"
-    observer_gain: str = "inertia"
-    g_hat: str = "frozen"
-    force_integral: str = "scalar"
-    critic_band: bool = True
-    observer_model: str = "rigid"
-    fault_ff: bool = False
-    motion_ff: str = "none"
-    contact_ff: bool = False
-    fresh_force: bool = False
-    critic_cost: str = "paper"
-    model_error: str = "none"
-    feedback_projection: bool = False
-    observer_velocity: bool = False
-
-    def __post_init__(self):
-        for name, allowed in (("motion_ff", MOTION_FF), ("critic_cost", CRITIC_COSTS), ("model_error", MODEL_ERRORS)):
-            if getattr(self, name) not in allowed:
-                raise ScenarioError(f"switch {name} = {getattr(self, name)!r}", where="controller.switches",
-                                    hint=f"use one of {allowed}")
-        if self.motion_ff == "learned" and self.model_error != "regressor":
-            raise ScenarioError("switch motion_ff = 'learned' without model_error = 'regressor'",
-                                where="controller.switches", hint="the learned feedforward is the identifier's model")
-
-
-MOTION_FF = ("none", "nominal", "learned")
-CRITIC_COSTS = ("paper", "feedback")
-MODEL_ERRORS = ("none", "regressor")
-
-
-MODES = {
-    "corrected": ADPSwitches(),
-    "paper": ADPSwitches(contact_sign="literal", observer_gain="paper", g_hat="adapt",
-                         force_integral="joint", critic_band=False),
-    "ftc": ADPSwitches(g_hat="unit", fault_ff=True, motion_ff="learned", contact_ff=True, fresh_force=True,
-                       critic_cost="feedback", model_error="regressor", feedback_projection=True),
-}
-
-
-def switches_for_mode(mode: str, **overrides) -> ADPSwitches:
-    """The switches of ``mode`` with any of them overridden by keyword."""
-    if mode not in MODES:
-        raise ScenarioError(f"unknown mode '{mode}'", where="controller", hint=f"use one of {sorted(MODES)}")
-    try:
-        return replace(MODES[mode], **overrides)
-    except TypeError:
-        allowed = sorted(ADPSwitches.__dataclass_fields__)
-        raise ScenarioError(f"unknown switch in {sorted(overrides)}", where="controller",
-                            hint=f"switches are {allowed}") from None
-
-
-#: How a controller's gains meet the robot's inertia: as joint torques, or through M_hat(q) / m_ref.
-GAIN_SCALINGS = ("none", "inertia")
-
-
-@dataclass(frozen=True)
-class ADPParams(Checked):
-    """Gains of the ADP controller: the scenario's ``[controller.adp]`` (Table 1 values,
-    configuration A's fusion gains). The observer's, the critic's and the identifier's defaults
-    are written once, in their own params (:class:`~ftpf.control.observer.ObserverParams`,
-    :class:`~ftpf.control.critic.CriticParams`, :class:`~ftpf.control.identifier.IdentifierParams`); the ftc
-    mode replaces some with ``[controller.ftc]`` (:class:`~ftpf.scenario.FtcSpec`).
-
-    ``gain_scaling = "inertia"`` (docs/corrections.md#inertia-scaling): the law, the critic and
-    the identifier work in coordinates z with ``dq = L^-T dz``, ``L L^T = M_hat(q) / m_ref``,
-    in which every direction has the inertia ``m_ref``; the torque is ``u = L u_z``. Without
-    it the paper's joint-independent gains make light distal links (wrist rolls, 1e-4 kg·m^2)
-    far too stiff for a 1 kHz loop; the naive mapping ``u = M_hat u / m_ref`` is not passive
-    (M_hat P(W) is not symmetric) and diverges on a 3-joint arm. ``regressor`` (the ftc mode's
-    model-error identifier) and ``switches`` (the mode's) are set by the scenario builder.
-    """
-
-    # fusion gains: a scalar, or one value per joint (configuration B: 0.95, 3.34, 1.45)
-    k_deq: float = positive(1.1, vector=True)  # s (velocity weight in m_a)
-    k_eq: float = positive(6.4, vector=True)  # 1 (position weight in m_a)
-    k_tau: float = nonnegative(4.1, vector=True)  # force-integral weight in m_a
-    Q: float = positive(critic_mod.CriticParams.Q)  # cost weight on |m_a|^2
-    R: float = positive(critic_mod.CriticParams.R)  # cost weight on |u|^2, 1/(N·m)^2
-    rho: float = nonnegative(critic_mod.CriticParams.rho)  # cost weight on |F_hat|^2, 1/(N·m)^2
-    alpha_K: float = nonnegative(critic_mod.CriticParams.alpha_K)  # critic learning rate
-    W0: tuple = numbers(())  # initial critic weights, n(n+1)/2 values; () = the rule of
-                             # ftpf.control.critic.initial_weights ([20, 25, 30] for n = 2)
-    p_min: float = positive(critic_mod.CriticParams.p_min)  # eigenvalue band of P(W_K) (critic_band)
-    p_max: float = positive(critic_mod.CriticParams.p_max)  # the band's upper edge
-    critic_eps: float = positive(critic_mod.CriticParams.eps)  # regularisation of the feedback-cost
-                             # gradient dW/dt = -alpha_K e_K h / (h^T h + critic_eps |m|^4)
-    alpha1: float = positive(ObserverParams.alpha1)  # 1/s, observer gain on q
-    alpha2: float = positive(ObserverParams.alpha2)  # 1/s, observer gain on v
-    alpha_F: float = nonnegative(ObserverParams.alpha_F)  # paper's fault adaptation gain
-    gamma_F: float = positive(ObserverParams.gamma_F)  # 1/s^2, inertia-scaled fault adaptation gain
-                             # (docs/corrections.md#observer-gain)
-    centres: tuple = numbers(IdentifierParams.centres)  # rad, RBF centres
-    width: float = positive(IdentifierParams.width)  # rad, RBF width b
-    alpha_f: float = nonnegative(IdentifierParams.alpha_f)  # RBF f learning rate
-    alpha_g: float = nonnegative(IdentifierParams.alpha_g)  # RBF g learning rate
-    g_min: float = positive(IdentifierParams.g_min)  # band of g_hat for g_hat = "projected"
-    g_max: float = positive(IdentifierParams.g_max)  # the band's upper edge
-    gain_scaling: str = choice("none", GAIN_SCALINGS)  # none | inertia: the law in inertia-normalised
-                             # coordinates (docs/corrections.md#inertia-scaling)
-    m_ref: float = positive(1.0 / 3.0)  # kg·m^2, the inertia whose loop gain the paper's gains set (the
-                             # distal joint of the paper's arm, the lightest its gains handle at 1 kHz)
-    regressor: RegressorParams = internal(default_factory=RegressorParams)
-    switches: ADPSwitches = internal(default_factory=ADPSwitches)
 
 
 class ADPConstants(NamedTuple):

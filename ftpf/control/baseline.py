@@ -20,7 +20,6 @@ It follows the controller protocol of :mod:`ftpf.control.adp`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -30,28 +29,11 @@ from .._kernels.jit import kernel
 from .._kernels.linalg import mv_to
 from ..model.dynamics import symmetric_from_upper
 from ..plant.constraints import constraint_inertia, project_tangent
-from ..settings.fields import Checked, choice, nonnegative, positive
-from .adp import GAIN_SCALINGS, ControllerData
+from .adp import ControllerData
+from .config import BaselineParams  # noqa: F401 - this module's API
 
 __all__ = ["BaselineParams", "BaselineData", "BaselineConstants", "BaselineInputs", "BaselineWork",
            "RobustHybridController", "law"]
-
-
-@dataclass(frozen=True)
-class BaselineParams(Checked):
-    """Gains of the robust hybrid baseline: the scenario's ``[controller.baseline]`` (tuned on
-    the paper's 1 kg arm; docs/corrections.md#baseline). ``gain_scaling = "none"``: K_s and k_r
-    are joint torques; ``"inertia"``: the feedback is mapped through ``M_hat(q) / m_ref``, so
-    light distal joints (a wrist of 0.01 kg·m^2) are not driven far beyond what a 1 kHz loop
-    can hold."""
-
-    Lambda: float = positive(10.0)  # 1/s, sliding-surface slope
-    K_s: float = nonnegative(20.0)  # N·m·s/rad, linear gain on s
-    k_r: float = nonnegative(8.0)  # N·m, robust (sliding) gain (Table 1's epsilon_1 = 8)
-    phi: float = positive(0.05)  # rad/s, boundary layer of sat(s / phi)
-    k_i: float = nonnegative(50.0)  # 1/s, force-integral gain
-    gain_scaling: str = choice("none", GAIN_SCALINGS)  # none | inertia: feedback through M_hat(q) / m_ref
-    m_ref: float = positive(1.0)  # kg·m^2, the joint inertia K_s and k_r were tuned for
 
 
 class BaselineConstants(NamedTuple):

@@ -14,7 +14,6 @@ the compiled loop call the same code).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -22,8 +21,8 @@ import numpy as np
 
 from .._kernels.jit import kernel
 from .._kernels.linalg import cholesky_to, copy_matrix_to, copy_to, dot, eigh_to
-from ..errors import DimensionError
 from ..settings.shapes import as_vector
+from .config import CriticParams  # noqa: F401 - this module's API
 
 __all__ = ["basis_size", "basis_pairs", "P_of_W", "W_of_P", "initial_weights", "CriticParams", "CriticData",
            "CriticConstants", "CriticWork", "p_of_w", "hjb_residual", "update", "PAPER_W0"]
@@ -140,63 +139,6 @@ class CriticWork(NamedTuple):
     def create(cls, n: int) -> "CriticWork":
         N = basis_size(n)
         return cls(*(np.zeros(N) for _ in range(3)), *(np.zeros((n, n)) for _ in range(5)), np.zeros(n))
-
-
-@dataclass(frozen=True)
-class CriticParams:
-    """Constants of the critic (Table 1 values as defaults).
-
-    Attributes
-    ----------
-    n : int
-        Number of joints (size of m_a).
-    Q, R : float
-        Weights of m_a^T Q m_a and u^T R u in the cost (3), times the identity (1/unit^2).
-    rho : float
-        Weight of the fault estimate |F_hat|^2 in the cost.
-    alpha_K : float
-        Learning rate of (35).
-    W0 : tuple of float
-        Initial weights, length n(n+1)/2 (see :func:`initial_weights`).
-    projection : bool
-        Keep the eigenvalues of P(W) in [p_min, p_max] by zeroing the update that would push
-        them out.
-    p_min, p_max : float
-        The eigenvalue band.
-    normalised : bool
-        The normalised gradient dW/dt = -alpha_K e_K h / (h^T h + eps |m|^4) instead of (35)'s
-        -alpha_K e_K h. e_K and h are both quadratic in m when dm/dt is linear in it (the
-        feedback cost), so the rate is the same for a tiny m as for a large one: alpha_K in 1/s.
-    eps : float
-        Its regularisation (dimensionless; it bounds the step where h vanishes for m != 0).
-    """
-
-    n: int
-    Q: float = 0.19
-    R: float = 0.34
-    rho: float = 0.02
-    alpha_K: float = 0.027
-    W0: tuple = field(default=())
-    projection: bool = False
-    p_min: float = 11.5
-    p_max: float = 200.0
-    normalised: bool = False
-    eps: float = 1e-3
-
-    def __post_init__(self):
-        if self.n < 1:
-            raise DimensionError(f"n = {self.n} joints", where="CriticParams", hint="n >= 1")
-        W0 = initial_weights(self.n, self.W0 if len(self.W0) else None)
-        object.__setattr__(self, "W0", tuple(float(w) for w in W0))
-
-    def create_data(self) -> CriticData:
-        return CriticData(W=np.array(self.W0), V=np.eye(self.n), w=np.zeros(self.n),
-                          W_eig=np.full(len(self.W0), np.nan))
-
-    def constants(self) -> CriticConstants:
-        return CriticConstants(float(self.Q), float(self.R), float(self.rho), float(self.alpha_K),
-                               bool(self.projection), float(self.p_min), float(self.p_max), bool(self.normalised),
-                               float(self.eps))
 
 
 @kernel

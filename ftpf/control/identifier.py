@@ -17,19 +17,16 @@ On a robot with nq != nv (continuous joints) the input is the tangent vector
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
 
 from .._kernels.jit import kernel
-from ..errors import ScenarioError
+from .config import G_MODES, IdentifierParams  # noqa: F401 - this module's API
 
 __all__ = ["IdentifierParams", "IdentifierData", "IdentifierConstants", "GMode", "G_MODES", "activations",
            "estimates", "update"]
-
-G_MODES = ("adapt", "frozen", "projected", "unit")
 
 
 class GMode(IntEnum):
@@ -58,58 +55,6 @@ class IdentifierData(NamedTuple):
 
     Wf: np.ndarray
     Wg: np.ndarray
-
-
-@dataclass(frozen=True)
-class IdentifierParams:
-    """Constants of the RBF nets.
-
-    Attributes
-    ----------
-    nv : int
-    centres : tuple of float
-        RBF centres c_j, rad (default [-1, 0, 1]).
-    width : float
-        b, rad (Table 1: 1.5).
-    alpha_f, alpha_g : float
-        Learning rates of (22) and (23) (Table 1: 0.48, 2.3).
-    g_mode : str
-        ``"adapt"``, ``"frozen"`` or ``"projected"``.
-    g_min, g_max : float
-        The band of g_hat_i for ``"projected"``.
-    W0 : float
-        Initial value of every weight (Table 1: 1).
-    """
-
-    nv: int
-    centres: tuple = (-1.0, 0.0, 1.0)
-    width: float = 1.5
-    alpha_f: float = 0.48
-    alpha_g: float = 2.3
-    g_mode: str = "adapt"
-    g_min: float = 0.5
-    g_max: float = 10.0
-    W0: float = 1.0
-
-    def __post_init__(self):
-        if self.g_mode not in G_MODES:
-            raise ScenarioError(f"g_mode '{self.g_mode}'", where="identifier", hint=f"use one of {G_MODES}")
-        c = np.asarray(self.centres, dtype=float)
-        if c.ndim != 1 or c.size < 1 or not np.all(np.isfinite(c)):
-            raise ScenarioError(f"centres {self.centres!r} must be a non-empty list of finite angles",
-                                where="identifier", hint="e.g. [-1, 0, 1] rad")
-        if not (self.width > 0 and np.isfinite(self.width)):
-            raise ScenarioError(f"width {self.width} must be > 0", where="identifier", hint="rad")
-        object.__setattr__(self, "centres", tuple(float(x) for x in c))
-
-    def create_data(self) -> IdentifierData:
-        shape = (self.nv, len(self.centres))
-        return IdentifierData(Wf=np.full(shape, self.W0), Wg=np.full(shape, self.W0))
-
-    def constants(self) -> IdentifierConstants:
-        return IdentifierConstants(np.array(self.centres), float(self.width), float(self.alpha_f),
-                                   float(self.alpha_g), int(GMode[self.g_mode.upper()]), float(self.g_min),
-                                   float(self.g_max))
 
 
 @kernel

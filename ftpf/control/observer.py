@@ -22,20 +22,16 @@ integrates on the configuration manifold (``x1 <- x1 + dt dx1``, ``pin.integrate
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from .._kernels.jit import kernel
 from .._kernels.linalg import chol_solve_to, cholesky_to, mv_to
-from ..errors import ScenarioError
+from .config import OBSERVER_GAINS, OBSERVER_MODELS, ObserverParams  # noqa: F401 - this module's API
 
 __all__ = ["ObserverParams", "ObserverData", "ObserverConstants", "ObserverWork", "OBSERVER_GAINS",
            "OBSERVER_MODELS", "update"]
-
-OBSERVER_GAINS = ("paper", "inertia")
-OBSERVER_MODELS = ("rigid", "nn")
 
 
 class ObserverConstants(NamedTuple):
@@ -71,48 +67,6 @@ class ObserverWork(NamedTuple):
     @classmethod
     def create(cls, nv: int) -> "ObserverWork":
         return cls(*(np.zeros(nv) for _ in range(6)), np.zeros((nv, nv)))
-
-
-@dataclass(frozen=True)
-class ObserverParams:
-    """Gains of the observer (Table 1 defaults; gamma_F = 56 ~ alpha2^2 / 4).
-
-    Attributes
-    ----------
-    alpha1, alpha2 : float
-        Luenberger gains on q and v, 1/s.
-    gain : str
-        ``"paper"`` (Gamma_F = alpha_F I) or ``"inertia"`` (Gamma_F = gamma_F M M^T).
-    alpha_F : float
-        The paper's adaptation gain.
-    gamma_F : float
-        The inertia-scaled gain, 1/s^2.
-    model : str
-        ``"rigid"`` or ``"nn"``.
-    """
-
-    alpha1: float = 18.0
-    alpha2: float = 15.0
-    gain: str = "inertia"
-    alpha_F: float = 0.05
-    gamma_F: float = 56.0
-    model: str = "rigid"
-
-    def __post_init__(self):
-        if self.gain not in OBSERVER_GAINS:
-            raise ScenarioError(f"observer gain '{self.gain}'", where="observer",
-                                hint=f"use one of {OBSERVER_GAINS}")
-        if self.model not in OBSERVER_MODELS:
-            raise ScenarioError(f"observer model '{self.model}'", where="observer",
-                                hint=f"use one of {OBSERVER_MODELS}")
-
-    def create_data(self, q0: np.ndarray, v0: np.ndarray) -> ObserverData:
-        return ObserverData(x1=np.array(q0, dtype=float), x2=np.array(v0, dtype=float),
-                            F_hat=np.zeros(len(v0)))
-
-    def constants(self) -> ObserverConstants:
-        return ObserverConstants(float(self.alpha1), float(self.alpha2), float(self.alpha_F),
-                                 float(self.gamma_F), self.gain == "inertia", self.model == "rigid")
 
 
 @kernel

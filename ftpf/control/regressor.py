@@ -47,14 +47,13 @@ feedforward the absorbed part is compensated by the feedforward instead. ``detec
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from .._kernels.jit import kernel
-from ..errors import ScenarioError
+from .config import RegressorParams  # noqa: F401 - this module's API
 
 __all__ = ["RegressorParams", "RegressorConstants", "RegressorData", "body_torques", "update"]
 
@@ -82,51 +81,6 @@ class RegressorData(NamedTuple):
     HY: np.ndarray
     clock: np.ndarray
     F_fault: np.ndarray
-
-
-@dataclass(frozen=True)
-class RegressorParams:
-    """Settings of the identifier (see the module docstring).
-
-    Attributes
-    ----------
-    enabled : bool
-    t_start, t_warmup : float
-        s: the fit starts at t_start (the start-up transient left out); detection is armed
-        from t_warmup (the fit has converged).
-    threshold : float
-        N·m: a residual above it is a fault.
-    p0 : float
-        Prior variance of each scale delta_i (1: a 100 % standard deviation).
-    alpha2, gamma_F : float
-        The observer's gains, which set H.
-    """
-
-    enabled: bool = True
-    t_start: float = 0.5
-    t_warmup: float = 3.0
-    threshold: float = 0.25
-    p0: float = 1.0
-    alpha2: float = 60.0
-    gamma_F: float = 900.0
-
-    def __post_init__(self):
-        for name in ("t_start", "t_warmup", "threshold", "p0", "alpha2", "gamma_F"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ScenarioError(f"{name} = {value!r} must be finite and >= 0", where="model-error identifier",
-                                    hint="times in s, the threshold in N·m, p0 a variance")
-        if self.t_warmup < self.t_start:
-            raise ScenarioError(f"t_warmup = {self.t_warmup} s is before t_start = {self.t_start} s",
-                                where="model-error identifier", hint="the fit starts, then detection is armed")
-
-    def create_data(self, nv: int) -> RegressorData:
-        return RegressorData(np.zeros(nv), self.p0 * np.eye(nv), np.zeros((nv, nv)), np.zeros((nv, nv)),
-                             np.array([0.0, np.nan]), np.zeros(nv))
-
-    def constants(self) -> RegressorConstants:
-        return RegressorConstants(bool(self.enabled), float(self.t_start), float(self.t_warmup), float(self.threshold),
-                                  float(self.p0), float(self.alpha2), float(self.gamma_F))
 
 
 def body_torques(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:

@@ -15,7 +15,7 @@ import pinocchio as pin
 from ..errors import ScenarioError
 from ..settings.shapes import as_vector
 
-__all__ = ["effort_limit", "nominal_model", "symmetric_from_upper", "mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "drift", "input_matrix",
+__all__ = ["effort_limit", "joint_stop_limits", "UNBOUNDED", "manifold_error", "nominal_model", "symmetric_from_upper", "mass_matrix", "coriolis_matrix", "gravity", "nonlinear_effects", "drift", "input_matrix",
            "kinetic_energy"]
 
 
@@ -98,3 +98,38 @@ def effort_limit(model: pin.Model) -> np.ndarray:
     lim = np.asarray(model.effortLimit, dtype=float).reshape(-1).copy()
     lim[~((lim > 0) & (lim < NO_EFFORT_LIMIT))] = np.inf
     return lim
+
+
+#: a limit beyond this (rad) is no limit (URDF continuous joints, Pinocchio's +-max float)
+UNBOUNDED = 1e10
+
+
+def joint_stop_limits(robot, on: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lower, upper, iq), each (nv,): the position limits (rad or m) of each 1-DoF joint
+    (nq = nv) of the robot's model, -inf / +inf where there is none (beyond 1e10, a joint of
+    several coordinates, or every joint unless ``on``), and the joint's q index (-1 for a
+    joint of several coordinates)."""
+    model = robot.model
+    lower, upper = np.full(robot.nv, -np.inf), np.full(robot.nv, np.inf)
+    iq = np.full(robot.nv, -1, dtype=np.int64)
+    for jm in model.joints[1:]:
+        if jm.nq != jm.nv:
+            continue
+        for c in range(jm.nv):
+            i = jm.idx_q + c
+            iq[jm.idx_v + c] = i
+            lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+            if on and np.isfinite(lo) and abs(lo) < UNBOUNDED:
+                lower[jm.idx_v + c] = lo
+            if on and np.isfinite(hi) and abs(hi) < UNBOUNDED:
+                upper[jm.idx_v + c] = hi
+    return lower, upper, iq
+
+
+def manifold_error(model: pin.Model, q_d: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(T, nv) the joint error q - q_d on the configuration manifold, ``pin.difference(model,
+    q_d, q)`` per sample of the (T, nq) arrays (the plain difference when nq = nv)."""
+    q, q_d = np.atleast_2d(q), np.atleast_2d(q_d)
+    if model.nq == model.nv:
+        return q - q_d
+    return np.array([pin.difference(model, a, b) for a, b in zip(q_d, q)]).reshape(len(q), model.nv)

@@ -44,7 +44,7 @@ _TOOL_NAME_HINTS = ("tcp", "tool0", "tool", "end_effector", "ee_link")
 #: base, and the SO-ARM100/101 are clamped to a table): ftpf builds them from the same URDF with
 #: a fixed base, so that nq = nv = 6 are the arm's joints.
 _EXAMPLE_FIXED_BASE = frozenset({"so100", "so101"})
-#: Position limit Pinocchio gives a joint without one (validity.UNBOUNDED reads it as none).
+#: Position limit Pinocchio gives a joint without one (:data:`ftpf.model.dynamics.UNBOUNDED` reads it as none).
 _NO_LIMIT = float(np.finfo(float).max)
 
 
@@ -251,12 +251,12 @@ class Robot:
             eig = np.linalg.eigvalsh(M)
             if not np.all(np.isfinite(eig)) or eig[0] <= MASS_MATRIX_RCOND * max(eig[-1], 0.0):
                 null_dir = np.linalg.eigh(M)[1][:, 0]
-                worst = sorted({self.joint_of_dof(int(i)) for i in np.argsort(-np.abs(null_dir))[:2]})
+                worst = ", ".join(self.dof_label(i) for i in sorted(int(i) for i in np.argsort(-np.abs(null_dir))[:2]))
                 raise ModelError(
                     f"mass matrix is singular at q = {np.array2string(q, precision=3)} "
                     f"(eigenvalues {np.array2string(eig, precision=3)})",
                     where=(f"{self.source}, " if self.source else "") + f"robot '{self.name}'",
-                    hint=f"joints {worst} move no inertia in some direction: coaxial joints with only "
+                    hint=f"{worst} move no inertia in some direction: coaxial joints with only "
                          "massless modules between them (put a link module between them), or a "
                          "joint that only turns mass lying on its axis")
 
@@ -267,6 +267,11 @@ class Robot:
             if jm.idx_v <= i < jm.idx_v + jm.nv:
                 return self.model.names[j]
         raise IndexError(f"velocity index {i} out of range 0..{self.nv - 1}")
+
+    def dof_label(self, i: int) -> str:
+        """Velocity index ``i`` as readouts and messages show it: the 0-based index and the
+        model's joint name, ``"joint 0 (joint1)"`` (a kit's joints are named from 1)."""
+        return f"joint {i} ({self.joint_of_dof(i)})"
 
     @property
     def dof_names(self) -> list[str]:

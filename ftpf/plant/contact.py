@@ -54,6 +54,7 @@ from typing import NamedTuple
 
 from .._kernels.jit import kernel
 from .._kernels.linalg import chol_solve_to, cholesky_to, dot
+from .config import COMPLIANCES, CONTACTS  # noqa: F401 - this module's API
 
 __all__ = ["ContactKind", "ContactLaw", "CONTACTS", "COMPLIANCES", "BOUNCE_VELOCITY", "EVENT_KINDS",
            "MAX_EVENTS", "contact_law", "compliant_force", "restitution_at", "velocity_jump", "contact_summary"]
@@ -65,8 +66,6 @@ class ContactKind(IntEnum):
     COMPLIANT = 2
 
 
-CONTACTS = ("bilateral", "unilateral", "compliant")
-COMPLIANCES = ("linear", "hunt_crossley")
 #: m/s (unit of Phi per s, rad/s for a joint stop): an impact approaching slower than this is
 #: plastic, so that a bouncing tool comes to rest in finitely many impacts (a discrete plant
 #: cannot resolve bounces slower than what the push adds in a step, |a_n| h: 0.05 m/s covers

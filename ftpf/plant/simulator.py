@@ -36,9 +36,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConstraintError, SimulationError
-from ..model.dynamics import mass_matrix
-from ..run.violations import joint_stop_limits
+from ..model.dynamics import joint_stop_limits, mass_matrix
 from ..settings.shapes import as_vector
+from .config import INTEGRATORS, SimulatorParams  # noqa: F401 - this module's API
 from .constraints import (
     Constraint,
     ConstraintStack,
@@ -47,8 +47,6 @@ from .constraints import (
     JointStop,
 )
 from .contact import (
-    COMPLIANCES,
-    CONTACTS,
     ContactKind,
     compliant_force,
     contact_law,
@@ -62,101 +60,8 @@ __all__ = ["SimulatorParams", "StepRecord", "Simulator", "INTEGRATORS"]
 
 log = logging.getLogger(__name__)
 
-INTEGRATORS = ("rk4", "euler")
 #: |Phi(q0)| above this at reset is an inconsistent initial state (m or rad).
 INITIAL_PHI_TOL = 1e-6
-
-
-@dataclass(frozen=True)
-class SimulatorParams:
-    """Settings of the plant integration.
-
-    Attributes
-    ----------
-    dt : float
-        Plant step, s.
-    integrator : str
-        ``"rk4"`` (classical Runge-Kutta on the configuration manifold) or ``"euler"``
-        (semi-implicit: v first, then q with the new v).
-    baumgarte_alpha, baumgarte_beta : float
-        Constraint stabilisation gains, 1/s: Phi'' + 2 alpha Phi' + beta^2 Phi = 0.
-    rank_tol : float
-        J_Phi is rank deficient (Assumption 2 broken) when its smallest singular value is below
-        ``rank_tol * max(1, largest)``.
-    gravity : tuple of 3 floats or None
-        Override of the model's gravity, m/s^2 (None keeps the URDF/Pinocchio default).
-    effort_limit : tuple
-        N·m per joint: the actuators saturate the commanded torque at +-effort_limit before
-        the fault acts (empty: no saturation).
-    viscous_friction, coulomb_friction : float or tuple
-        Joint friction b (N·m·s/rad) and F_c (N·m), a scalar or one per joint (0: none), with
-        ``friction_velocity`` v_s (rad/s) the scale of the smooth Coulomb term
-        (:mod:`ftpf.plant.friction`).
-    contact : str
-        The environment's contact model (:mod:`ftpf.plant.contact`): ``"bilateral"`` (the paper's
-        rigid constraint), ``"unilateral"`` (rigid, complementary, impacts with
-        ``restitution`` in [0, 1]) or ``"compliant"`` (``compliance`` ``"linear"``: k delta +
-        d delta_dot with ``stiffness`` k N/m and ``damping`` d N·s/m; ``"hunt_crossley"``: k
-        delta (1 + c delta_dot) with ``dissipation`` c s/m).
-    joint_stops : bool
-        The model's position limits as hard stops (the unilateral law, impacts with
-        ``stop_restitution``; :mod:`ftpf.plant.contact`).
-    """
-
-    dt: float = 1e-3
-    integrator: str = "rk4"
-    baumgarte_alpha: float = 20.0
-    baumgarte_beta: float = 20.0
-    rank_tol: float = 1e-9
-    gravity: tuple | None = None
-    effort_limit: tuple = ()
-    viscous_friction: float | tuple = 0.0
-    coulomb_friction: float | tuple = 0.0
-    friction_velocity: float = 0.01
-    contact: str = "bilateral"
-    compliance: str = "linear"
-    stiffness: float = 1e5
-    damping: float = 100.0
-    dissipation: float = 1.0
-    restitution: float = 0.0
-    joint_stops: bool = False
-    stop_restitution: float = 0.0
-
-    def __post_init__(self):
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            raise SimulationError(f"dt = {self.dt} s must be finite and > 0", where="SimulatorParams",
-                                  hint="e.g. 1e-3")
-        if self.integrator not in INTEGRATORS:
-            raise SimulationError(f"unknown integrator '{self.integrator}'", where="SimulatorParams",
-                                  hint=f"use one of {INTEGRATORS}")
-        for name in ("baumgarte_alpha", "baumgarte_beta", "rank_tol"):
-            val = getattr(self, name)
-            if not (np.isfinite(val) and val >= 0):
-                raise SimulationError(f"{name} = {val} must be finite and >= 0", where="SimulatorParams",
-                                      hint="Baumgarte gains are rates in 1/s")
-        for name in ("viscous_friction", "coulomb_friction"):
-            val = np.asarray(getattr(self, name), dtype=float)
-            if not (np.all(np.isfinite(val)) and np.all(val >= 0)):
-                raise SimulationError(f"{name} = {getattr(self, name)} must be finite and >= 0", where="SimulatorParams",
-                                      hint="N·m·s/rad (viscous) or N·m (Coulomb), a scalar or one per joint")
-        if not (np.isfinite(self.friction_velocity) and self.friction_velocity > 0):
-            raise SimulationError(f"friction_velocity = {self.friction_velocity} rad/s must be finite and > 0",
-                                  where="SimulatorParams", hint="e.g. 0.01")
-        for name, allowed in (("contact", CONTACTS), ("compliance", COMPLIANCES)):
-            if getattr(self, name) not in allowed:
-                raise SimulationError(f"unknown {name} '{getattr(self, name)}'", where="SimulatorParams",
-                                      hint=f"use one of {allowed}")
-        for name, lo, hi, unit in (("stiffness", 0.0, np.inf, "N/m"), ("damping", 0.0, np.inf, "N·s/m"),
-                                   ("dissipation", 0.0, np.inf, "s/m"), ("restitution", 0.0, 1.0, ""),
-                                   ("stop_restitution", 0.0, 1.0, "")):
-            val = getattr(self, name)
-            if not (np.isfinite(val) and lo <= val <= hi and (name != "stiffness" or val > 0)):
-                raise SimulationError(f"{name} = {val} {unit} is out of range", where="SimulatorParams",
-                                      hint="stiffness > 0, damping and dissipation >= 0, restitution in [0, 1]")
-        lim = np.asarray(self.effort_limit, dtype=float)
-        if lim.size and not np.all(lim > 0):
-            raise SimulationError(f"effort_limit = {self.effort_limit} must be > 0 N·m for every joint",
-                                  where="SimulatorParams", hint="leave it empty for no saturation")
 
 
 @dataclass(frozen=True)

@@ -13,11 +13,18 @@ import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import ScenarioError
+from ..plant.config import SimulatorParams
 from ..scenario.schema import ENVIRONMENTS, EnvironmentSpec, RobotSpec, Scenario
+
+if TYPE_CHECKING:  # the implementations are imported when a scenario is built
+    from ..control.protocol import Controller
+    from ..model.robot import Robot
+    from ..plant.faults import FaultSet
 from .digital import CHUNK
 
 __all__ = ["build", "build_environment", "Built", "robot_from_spec", "posture_configuration", "ENVIRONMENTS"]
@@ -28,12 +35,12 @@ __all__ = ["build", "build_environment", "Built", "robot_from_spec", "posture_co
 class Built:
     """The objects of one run, made from a scenario."""
 
-    robot: object
-    constraint: object
-    reference: object
-    faults: object
-    controller: object
-    sim_params: object
+    robot: Robot
+    constraint: object  # a constraint of ftpf.plant.constraints (its rows Phi, J_Phi)
+    reference: object  # a reference of ftpf.control.references (q_d, v_d, a_d, f_d of t)
+    faults: FaultSet
+    controller: Controller
+    sim_params: SimulatorParams
     q0: np.ndarray
     v0: np.ndarray
     noise: object = None  # ftpf.run.noise.MeasurementNoise, or None without measurement noise
@@ -363,13 +370,44 @@ def build_environment(scenario: Scenario):
     return robot, _constraint(env, robot, frame, tool_at_q0)
 
 
+def _adp(cs, robot, constraint):
+    """The ADP controller of ``[controller]`` (its mode's switches; the ftc mode's own gains in
+    place of ``[controller.adp]``'s) on the controller's ``robot``."""
+    from ..control.adp import ADPController, switches_for_mode
+    from ..control.config import RegressorParams
+
+    a = cs.adp
+    for name in ("k_deq", "k_eq", "k_tau"):
+        value = getattr(a, name)
+        if isinstance(value, tuple) and len(value) != robot.nv:
+            raise ScenarioError(f"controller.adp.{name} has {len(value)} values, the robot has "
+                                f"nv = {robot.nv} joints", where="scenario [controller.adp]",
+                                hint="give a scalar or one value per joint")
+    if cs.mode == "ftc":
+        f = cs.ftc
+        a = dataclasses.replace(a, Q=f.Q, R=f.R, k_tau=f.k_tau, alpha_K=f.alpha_K, critic_eps=f.critic_eps,
+                                p_max=f.p_max, alpha2=f.alpha2, gamma_F=f.gamma_F,
+                                regressor=RegressorParams(t_start=f.t_start, t_warmup=f.t_warmup,
+                                                          threshold=f.threshold, p0=f.p0))
+    sw = switches_for_mode(cs.mode, **dict(cs.switches))
+    return ADPController(robot, constraint, dataclasses.replace(a, switches=sw))
+
+
+def _baseline(cs, robot, constraint):
+    """The robust hybrid baseline of ``[controller.baseline]`` on the controller's ``robot``."""
+    from ..control.baseline import RobustHybridController
+
+    return RobustHybridController(robot, constraint, cs.baseline)
+
+
+#: controller kind (``controller.kind``) -> its maker (controller spec, the controller's robot
+#: model, the environment) -> a :class:`~ftpf.control.protocol.Controller`
+CONTROLLERS = {"adp": _adp, "baseline": _baseline}
+
+
 def build(scenario: Scenario) -> Built:
     """Make the robot, environment, reference, faults, controller and plant settings."""
-    from ..control.adp import ADPController, switches_for_mode
-    from ..control.baseline import RobustHybridController
-    from ..control.regressor import RegressorParams
     from ..plant.faults import FaultSet
-    from ..plant.simulator import SimulatorParams
 
     _check_settings(scenario)
     robot, constraint = build_environment(scenario)
@@ -380,27 +418,11 @@ def build(scenario: Scenario) -> Built:
     cs = scenario.controller
     sim = scenario.simulation
     model_robot = _controller_model(scenario, robot)
-    if cs.kind == "adp":
-        a = cs.adp
-        for name in ("k_deq", "k_eq", "k_tau"):
-            value = getattr(a, name)
-            if isinstance(value, tuple) and len(value) != robot.nv:
-                raise ScenarioError(f"controller.adp.{name} has {len(value)} values, the robot has "
-                                    f"nv = {robot.nv} joints", where="scenario [controller.adp]",
-                                    hint="give a scalar or one value per joint")
-        if cs.mode == "ftc":  # the ftc mode's own gains in place of [controller.adp]'s
-            f = cs.ftc
-            a = dataclasses.replace(a, Q=f.Q, R=f.R, k_tau=f.k_tau, alpha_K=f.alpha_K, critic_eps=f.critic_eps,
-                                    p_max=f.p_max, alpha2=f.alpha2, gamma_F=f.gamma_F,
-                                    regressor=RegressorParams(t_start=f.t_start, t_warmup=f.t_warmup,
-                                                              threshold=f.threshold, p0=f.p0))
-        sw = switches_for_mode(cs.mode, **dict(cs.switches))
-        controller = ADPController(model_robot, constraint, dataclasses.replace(a, switches=sw))
-    elif cs.kind == "baseline":
-        controller = RobustHybridController(model_robot, constraint, cs.baseline)
-    else:
+    make = CONTROLLERS.get(cs.kind)
+    if make is None:
         raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
-                            hint="use 'adp' or 'baseline'")
+                            hint=f"use one of {sorted(CONTROLLERS)}")
+    controller = make(cs, model_robot, constraint)
     from .violations import effort_limit
 
     for name in ("viscous_friction", "coulomb_friction"):

@@ -4,7 +4,7 @@ real arm would not.
 * **Joint limits.** The plant does not enforce the model's position limits (Panda's, say).
   A run whose q leaves them is flagged.
 * **Actuator effort limits.** The commanded torque beyond the model's effort limits (URDF
-  ``effort``; 0 or above :data:`UNBOUNDED` is no limit). With ``"saturate"`` the plant
+  ``effort``; 0 or above :data:`~ftpf.model.dynamics.NO_EFFORT_LIMIT` is no limit). With ``"saturate"`` the plant
   applies the clipped torque (``SimulatorParams.effort_limit``, before the fault acts) and the
   message says how often it did.
 * **Tensile contact.** The contact is bilateral: the plant holds the tool on the surface
@@ -30,39 +30,13 @@ from dataclasses import replace
 import numpy as np
 
 from ..errors import ScenarioError
-from ..model.dynamics import effort_limit  # noqa: F401 - part of this module's API
+from ..model.dynamics import UNBOUNDED, effort_limit  # noqa: F401 - part of this module's API
 from ..results import ARRAY_NAMES
 
 __all__ = ["POLICIES", "check_policies", "effort_limit", "joint_limit_violation", "effort_violation",
            "tensile_contact", "apply"]
 
 POLICIES = ("note", "stop", "ignore")
-#: a limit beyond this (rad) is no limit (URDF continuous joints, Pinocchio's +-max float)
-UNBOUNDED = 1e10
-
-
-def joint_stop_limits(robot, on: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(lower, upper, iq), each (nv,): the position limits (rad or m) of each 1-DoF joint
-    (nq = nv) of the robot's model, -inf / +inf where there is none (beyond 1e10, a joint of
-    several coordinates, or every joint unless ``on``), and the joint's q index (-1 for a
-    joint of several coordinates)."""
-    model = robot.model
-    lower, upper = np.full(robot.nv, -np.inf), np.full(robot.nv, np.inf)
-    iq = np.full(robot.nv, -1, dtype=np.int64)
-    for jm in model.joints[1:]:
-        if jm.nq != jm.nv:
-            continue
-        for c in range(jm.nv):
-            i = jm.idx_q + c
-            iq[jm.idx_v + c] = i
-            lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
-            if on and np.isfinite(lo) and abs(lo) < UNBOUNDED:
-                lower[jm.idx_v + c] = lo
-            if on and np.isfinite(hi) and abs(hi) < UNBOUNDED:
-                upper[jm.idx_v + c] = hi
-    return lower, upper, iq
-
-
 def check_policies(spec) -> None:
     """Raise :class:`ScenarioError` unless the policies of ``spec`` (a SimulationSpec) are known."""
     for name in ("joint_limits", "effort_limits", "tensile_contact"):
@@ -93,7 +67,7 @@ def effort_violation(t: np.ndarray, tau: np.ndarray, limit: np.ndarray, saturate
 
 def joint_limit_violation(t: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.ndarray):
     """(first tick, what happened there, a summary of the run) where q (T, nq) at times t
-    leaves [lower, upper]; None if it never does. Bounds beyond :data:`UNBOUNDED` are no limit."""
+    leaves [lower, upper]; None if it never does. Bounds beyond :data:`~ftpf.model.dynamics.UNBOUNDED` are no limit."""
     bounded = np.isfinite(lower) & np.isfinite(upper) & (np.abs(lower) < UNBOUNDED) & (np.abs(upper) < UNBOUNDED)
     if q.size == 0 or not bounded.any():
         return None

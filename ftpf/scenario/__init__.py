@@ -27,6 +27,7 @@ from .schema import (
                      RobotSpec,
                      Scenario,
                      SimulationSpec,
+                     from_result,
                      load_scenario,
                      paper_scenario,
                      parse_override,
@@ -41,4 +42,4 @@ __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpe
            "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "paper_scenario",
            "with_overrides", "load_scenario", "resolve_scenario_path",
-           "shipped_scenarios", "parse_override"]
+           "shipped_scenarios", "parse_override", "from_result"]

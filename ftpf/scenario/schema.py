@@ -21,12 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.adp import ADPParams
-from ..control.baseline import BaselineParams
-from ..control.regressor import RegressorParams
+from .._io import atomic_write, cache_home
+from ..control.config import ADPParams, BaselineParams, RegressorParams
 from ..errors import ScenarioError
-from ..plant.contact import COMPLIANCES, CONTACTS
-from ..plant.simulator import INTEGRATORS, SimulatorParams
+from ..plant.config import COMPLIANCES, CONTACTS, INTEGRATORS, SimulatorParams
 from ..settings.fields import (
     Checked,
     check_value,
@@ -53,6 +51,10 @@ __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpe
 ENVIRONMENTS = ("paper_a", "paper_b", "paper_b_literal", "plane", "sphere", "cylinder")
 REFERENCES = ("paper_a", "paper_b", "hold", "line", "circle")
 MODELS = ("nominal", "exact")
+
+
+#: the controller kinds (``controller.kind``): each is made by ftpf.run.build.CONTROLLERS
+CONTROLLER_KINDS = ("adp", "baseline")
 
 
 @dataclass(frozen=True)
@@ -165,7 +167,7 @@ class ControllerSpec(Checked):
     gives +e, -e, ... alternating over the links; ``noise.mass_error`` adds a seeded random
     part). The plant's exact model is the named idealisation ``model = "exact"``."""
 
-    kind: str = choice("adp", ("adp", "baseline"))  # adp | baseline
+    kind: str = choice("adp", CONTROLLER_KINDS)  # adp | baseline
     mode: str = choice("corrected", ("paper", "corrected", "ftc"))  # paper | corrected | ftc (ADP only)
     model: str = choice("nominal", MODELS)  # nominal | exact: the controller's robot model
     model_mass_error: float = setting(0.2, gt=-1.0, vector=True)  # relative link-mass error
@@ -440,3 +442,22 @@ def paper_scenario(config: str = "a", *, controller: str = "adp", mode: str = "c
                                   adp=ADPParams(k_deq=k_deq, k_eq=k_eq, k_tau=k_tau,
                                               W0=(20.0, 25.0, 30.0))),
         simulation=SimulationSpec(duration=duration))
+
+
+def from_result(result) -> Scenario:
+    """The :class:`Scenario` of a finished run (a :class:`~ftpf.results.Result`), to replay or
+    re-run it from any folder: the saved (resolved) scenario, its robot the URDF the run used
+    when the result holds it (``result.robot_urdf``, written once into ftpf's cache folder),
+    else the shipped or example-robot-data model it names."""
+    import hashlib
+
+    scenario = scenario_from_dict(result.scenario)
+    if not result.robot_urdf:
+        return scenario
+    text = result.robot_urdf
+    path = cache_home() / "robots" / f"{hashlib.sha256(text.encode()).hexdigest()[:20]}.urdf"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, lambda fh: fh.write(text.encode()))
+    spec = scenario.robot
+    return dataclasses.replace(scenario, robot=RobotSpec(urdf=str(path), tool_frame=spec.tool_frame, lock=spec.lock))
