@@ -10,6 +10,8 @@ import re
 import socket
 import sys
 
+from .errors import CampaignError
+
 #: Where every server ftpf starts listens unless an option says otherwise: this machine only.
 LOOPBACK = "127.0.0.1"
 
@@ -52,7 +54,6 @@ def warn_reachable(server: str, address: str) -> None:
 def dashboard_address(text: str) -> tuple[str, bool]:
     """(HOST:PORT for Dask, loopback) of ``--dashboard-address``: HOST:PORT, HOST (a free port),
     PORT or :PORT (on 127.0.0.1: unlike Dask, where a missing host means every interface)."""
-    from .errors import CampaignError
 
     text = text.strip()
     if text.isdigit():

@@ -2,6 +2,8 @@
 
 Each sub-command parses its arguments, calls one library function and prints; every
 :class:`~ftpf.errors.FtpfError` becomes a one-line ``error: ...`` message and exit code 1.
+Each sub-command imports the library it runs inside its function, so that ``ftpf --help`` and
+the parsing of a wrong flag load neither numpy nor the kernels (0.1 s).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from pathlib import Path
 
 from . import _net
 from ._io import output_folder
-from .errors import FtpfError
+from .errors import FtpfError, VisualizationError
 
 __all__ = ["main", "build_parser", "load_robot"]
 
@@ -98,7 +100,6 @@ def _paper_config(scenario) -> str:
 
 def _cmd_run(args) -> int:
     from .analysis.report import console_table, write_report
-    from .errors import VisualizationError
     from .scenario import load_scenario, parse_override
 
     if args.host is not None and not args.view:
@@ -178,7 +179,6 @@ def _simulate_plan(args, base, plan, out, results: dict, vis) -> None:
 
 def _cmd_view(args) -> int:
     from . import viz as viewer
-    from .errors import VisualizationError
     from .results import Result
 
     if args.host is not None and args.html:

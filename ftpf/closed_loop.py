@@ -28,6 +28,7 @@ from .run.build import build, note_surprises
 from .run.digital import ControlGrid, delayed_tick, divergence
 from .run.log import log_sizes, new_log, run_result
 from .scenario import Scenario
+from .scenario.compose import compose
 from .scenario.schema import absolute_paths, is_robot_file
 
 __all__ = ["simulate"]
@@ -72,8 +73,6 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
     parts = dict(robot=robot, environment=environment, reference=reference, faults=faults, controller=controller,
                  noise=noise, filter=filter, name=name)
     if simulation or any(v is not None for v in parts.values()):
-        from .scenario.compose import compose
-
         scenario = compose(scenario, **parts, **simulation)
     if progress is True:
         return _with_bar(scenario or Scenario(), monitor)
@@ -85,12 +84,14 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
     note_surprises(scenario)
     sim_spec = scenario.simulation
     if _use_compiled(scenario, built):
+        # deferred: each backend loads (its kernels, or MuJoCo) only when a run takes it
         from .compiled.backend import simulate_compiled
 
         result = simulate_compiled(scenario, built, progress=progress, monitor=monitor)
         return _finish(result, scenario, built)
     robot, controller, ref = built.robot, built.controller, built.reference
     if sim_spec.engine == "mujoco":
+        # deferred: each backend loads (its kernels, or MuJoCo) only when a run takes it
         from .plant.mujoco_engine import MujocoSimulator
 
         sim = MujocoSimulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
@@ -191,6 +192,7 @@ def _use_compiled(scenario: Scenario, built) -> bool:
                                 hint="set simulation.backend = 'auto' or 'python'")
         return False
     try:
+        # deferred: each backend loads (its kernels, or MuJoCo) only when a run takes it
         from .compiled.backend import unsupported
     except ImportError as exc:
         if choice == "compiled":

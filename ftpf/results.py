@@ -100,6 +100,7 @@ class Result:
         """The one-page overview of this run (joint and force errors, the fault and its
         estimate, the faulty joint's torque): saved as a PNG at ``path`` (returned), or the
         matplotlib Figure without one."""
+        # deferred: matplotlib and the figures load when a plot is asked for (the one import up a layer)
         from .analysis.plots import overview_figure
 
         name = title or self.scenario.get("name", "")

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._io import atomic_write_text
+from ..scenario import scenario_from_dict, scenario_to_dict
 from .spec import (
     METRIC_COLUMNS,
     CampaignSpec,
@@ -62,8 +63,8 @@ def execute(task: dict) -> dict:
     own failures: a diverged run has status ``diverged``, an exception status ``error``)."""
     import logging
 
+    # deferred: the kernels load in the workers that run, not in the driver
     from ..closed_loop import simulate
-    from ..scenario import scenario_from_dict
 
     # a diverged run is a row with its message; the loop's warning would only repeat it
     logging.getLogger("ftpf.closed_loop").setLevel(logging.ERROR)
@@ -384,7 +385,6 @@ class _Progress:
 def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, dashboard_address, mode, retries):
     from dask.distributed import as_completed
 
-    from ..scenario import scenario_to_dict
 
     cells = {}
     tasks = []

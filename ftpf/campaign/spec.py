@@ -40,6 +40,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CampaignError, FtpfError
+from ..scenario import (
+    load_scenario,
+    scenario_from_dict,
+    scenario_to_dict,
+    with_overrides,
+)
 
 __all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict", "expand", "validate",
            "scenario_of", "label", "METRIC_COLUMNS", "METRIC_UNITS", "TOP_KEYS", "REPORT_KEYS", "SAMPLING"]
@@ -314,12 +320,6 @@ def _base_path(name: str, source: str) -> str:
 
 def scenario_of(run: Run, source: str = ""):
     """The resolved :class:`~ftpf.scenario.Scenario` of a run."""
-    from ..scenario import (
-        load_scenario,
-        scenario_from_dict,
-        scenario_to_dict,
-        with_overrides,
-    )
 
     over = dict(run.overrides)
     scenario = load_scenario(_base_path(over.pop("scenario"), source))
@@ -360,8 +360,8 @@ def validate(campaign: CampaignSpec, runs: list[Run]) -> None:
     CampaignError
         Naming the run's axis values and the field that is wrong.
     """
+    # deferred: checking a campaign builds its runs only when asked to
     from ..run.build import build
-    from ..scenario import with_overrides
 
     checked = set()
     for run in runs:

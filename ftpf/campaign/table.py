@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write, atomic_write_text
+from ..analysis.metrics import fault_estimate_error, summary
 from .spec import METRIC_COLUMNS, CampaignSpec, Run, _fail, label
 
 __all__ = ["TABLE", "NPZ", "ROW_COLUMNS", "TAIL_COLUMNS", "TEXT_COLUMNS", "NUMBER_COLUMNS", "read_table",
@@ -53,8 +54,6 @@ def _period(result) -> float:
 
 
 def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
-    from ..analysis.metrics import fault_estimate_error, summary
-
     onsets = [float(f.get("onset", 0.0)) for f in scenario.faults]
     onset = min(onsets) if onsets else None
     if onset is None:

@@ -38,6 +38,7 @@ from .plant_terms import Status, contact_event, contact_state, lock_state, stop_
 
 def unsupported(scenario, built) -> str:
     """Why the compiled loop cannot run this scenario ('' when it can)."""
+    # deferred: the Python controllers and plant are needed only for their types and messages
     from ..control.adp import ADPController
     from ..control.baseline import RobustHybridController
 
@@ -60,6 +61,7 @@ def unsupported(scenario, built) -> str:
 def _message(status, t_tick, t_stage, value, q, u, v, spec) -> str:
     """The Python loop's message for the kernel's status, from the same builders (q, u, v: the
     last logged tick)."""
+    # deferred: the Python controllers and plant are needed only for their types and messages
     from ..plant.simulator import (
         nonfinite_acceleration_error,
         nonfinite_state_error,

@@ -204,7 +204,7 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
     ``plant.effort`` saturates the commanded torque before the fault and the plant, as
     ``Simulator.saturate``; ``work`` is :func:`loop_work`'s. The one entry of the loop from
     Python: every argument is of the same type for every scenario the loop runs, so numba
-    compiles it once (``tests/test_compiled.py`` checks it)."""
+    compiles it once (``tests/compiled/test_compiled.py`` checks it)."""
     # Each record is read into its parts once, here: numba keeps every variable in a stack
     # slot and loads the whole of it at each use, and LLVM's SROA splits each such load into
     # its scalars; loads of the plant's or the controller's record in the tick loop cost tens

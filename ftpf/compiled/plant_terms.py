@@ -1,7 +1,7 @@
 """The compiled plant: the constraint stack (the environment's row and the held locks), the
 actuator faults and the constrained forward dynamics (KKT + Baumgarte) of ``ftpf.plant.simulator``,
 on the chain kernels of :mod:`ftpf.model.chain` (checked against the Python plant run for
-run by ``tests/test_compiled.py``).
+run by ``tests/compiled/test_compiled.py``).
 
 Records: :class:`LockState` (the joint locks), :class:`ContactState` (the unilateral or
 compliant contact) and :class:`PlantData` (work arrays, allocated once per run). The environment's equations are ``ftpf.plant.constraints``' kernels over its

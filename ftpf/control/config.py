@@ -68,17 +68,15 @@ class ObserverParams:
                                 hint=f"use one of {OBSERVER_MODELS}")
 
     def create_data(self, q0: np.ndarray, v0: np.ndarray) -> ObserverData:
-        from .observer import (
-            ObserverData,  # the implementation (numba kernels): loaded when a controller is built, not with the settings
-        )
+        # deferred: the implementation (numba kernels) loads when a controller is built
+        from .observer import ObserverData
 
         return ObserverData(x1=np.array(q0, dtype=float), x2=np.array(v0, dtype=float),
                             F_hat=np.zeros(len(v0)))
 
     def constants(self) -> ObserverConstants:
-        from .observer import (
-            ObserverConstants,  # the implementation (numba kernels): loaded when a controller is built, not with the settings
-        )
+        # deferred: the implementation (numba kernels) loads when a controller is built
+        from .observer import ObserverConstants
 
         return ObserverConstants(float(self.alpha1), float(self.alpha2), float(self.alpha_F),
                                  float(self.gamma_F), self.gain == "inertia", self.model == "rigid")
@@ -126,9 +124,8 @@ class CriticParams:
     eps: float = 1e-3
 
     def __post_init__(self):
-        from .critic import (
-            initial_weights,  # the implementation (numba kernels): loaded when a controller is built, not with the settings
-        )
+        # deferred: the implementation (numba kernels) loads when a controller is built
+        from .critic import initial_weights
 
         if self.n < 1:
             raise DimensionError(f"n = {self.n} joints", where="CriticParams", hint="n >= 1")
@@ -136,17 +133,15 @@ class CriticParams:
         object.__setattr__(self, "W0", tuple(float(w) for w in W0))
 
     def create_data(self) -> CriticData:
-        from .critic import (
-            CriticData,  # the implementation (numba kernels): loaded when a controller is built, not with the settings
-        )
+        # deferred: the implementation (numba kernels) loads when a controller is built
+        from .critic import CriticData
 
         return CriticData(W=np.array(self.W0), V=np.eye(self.n), w=np.zeros(self.n),
                           W_eig=np.full(len(self.W0), np.nan))
 
     def constants(self) -> CriticConstants:
-        from .critic import (
-            CriticConstants,  # the implementation (numba kernels): loaded when a controller is built, not with the settings
-        )
+        # deferred: the implementation (numba kernels) loads when a controller is built
+        from .critic import CriticConstants
 
         return CriticConstants(float(self.Q), float(self.R), float(self.rho), float(self.alpha_K),
                                bool(self.projection), float(self.p_min), float(self.p_max), bool(self.normalised),
@@ -198,18 +193,15 @@ class IdentifierParams:
         object.__setattr__(self, "centres", tuple(float(x) for x in c))
 
     def create_data(self) -> IdentifierData:
-        from .identifier import (
-            IdentifierData,  # the implementation (numba kernels): loaded when a controller is built, not with the settings
-        )
+        # deferred: the implementation (numba kernels) loads when a controller is built
+        from .identifier import IdentifierData
 
         shape = (self.nv, len(self.centres))
         return IdentifierData(Wf=np.full(shape, self.W0), Wg=np.full(shape, self.W0))
 
     def constants(self) -> IdentifierConstants:
-        from .identifier import (  # the implementation (numba kernels): loaded when a controller is built, not with the settings
-            GMode,
-            IdentifierConstants,
-        )
+        # deferred: the implementation (numba kernels) loads when a controller is built
+        from .identifier import GMode, IdentifierConstants
 
         return IdentifierConstants(np.array(self.centres), float(self.width), float(self.alpha_f),
                                    float(self.alpha_g), int(GMode[self.g_mode.upper()]), float(self.g_min),
@@ -253,17 +245,15 @@ class RegressorParams:
                                 where="model-error identifier", hint="the fit starts, then detection is armed")
 
     def create_data(self, nv: int) -> RegressorData:
-        from .regressor import (
-            RegressorData,  # the implementation (numba kernels): loaded when a controller is built, not with the settings
-        )
+        # deferred: the implementation (numba kernels) loads when a controller is built
+        from .regressor import RegressorData
 
         return RegressorData(np.zeros(nv), self.p0 * np.eye(nv), np.zeros((nv, nv)), np.zeros((nv, nv)),
                              np.array([0.0, np.nan]), np.zeros(nv))
 
     def constants(self) -> RegressorConstants:
-        from .regressor import (
-            RegressorConstants,  # the implementation (numba kernels): loaded when a controller is built, not with the settings
-        )
+        # deferred: the implementation (numba kernels) loads when a controller is built
+        from .regressor import RegressorConstants
 
         return RegressorConstants(bool(self.enabled), float(self.t_start), float(self.t_warmup), float(self.threshold),
                                   float(self.p0), float(self.alpha2), float(self.gamma_F))

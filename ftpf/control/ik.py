@@ -2,7 +2,7 @@
 one numba kernel for chains with nq == nv (revolute and prismatic joints; the reference checks
 it): the same projected Gauss-Newton steps, warm start, stopping rule and differential
 kinematics as the Python path, with the pseudo-inverse from a one-sided Jacobi SVD of the
-3 x n task Jacobian instead of LAPACK's. ``tests/test_compiled.py``
+3 x n task Jacobian instead of LAPACK's. ``tests/compiled/test_compiled.py``
 checks that both give the same reference.
 """
 

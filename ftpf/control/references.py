@@ -223,6 +223,7 @@ def _unreachable_error(target, t: float, dist: float, max_iter: int) -> Scenario
 def _compiled_ik_unsupported(robot) -> str:
     """Why the compiled IK cannot solve for ``robot`` ('' when it can)."""
     try:
+        # deferred: the compiled IK loads its kernels only for a task-space reference
         from ..model.chain import unsupported_joint
     except ImportError as exc:  # numba missing
         return f"numba is not installed ({exc})"
@@ -299,6 +300,7 @@ class TaskSpaceReference(Reference):
         self._derivatives(len(self._q) - 1, *jac[-1])
 
     def _solve_compiled(self, null_gain, max_iter):
+        # deferred: the compiled IK loads its kernels only for a task-space reference
         from ..model.chain import chain_arrays, chain_data
         from .ik import OK, SINGULAR, solve_path
 

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write
+from .._io import atomic_write, cache_home
 from ..errors import AssemblyError, FtpfError, ModelError
-from .kit import ModuleKit, load_kit
+from .kit import ModuleKit, default_robots_dir, load_kit
 from .robot import Robot
 
 __all__ = ["assemble", "load_assembly", "assembly_urdf", "ModuleUse", "resolve_assembly_path"]
@@ -141,7 +141,6 @@ def _cache_path(name: str, uses, specs) -> Path | None:
     chain skips it. None when there is no cache folder."""
     from importlib.metadata import PackageNotFoundError, version
 
-    from .._io import cache_home
 
     digest = hashlib.sha1(name.encode())
     try:
@@ -218,7 +217,6 @@ def assemble(chain, *, name: str = "assembly", module_dirs=(), source: str | Non
 def resolve_assembly_path(path_or_name) -> Path:
     """A path to an assembly file; a bare name (``"paper_a"``) resolves to the shipped
     ``robots/assemblies/<name>.toml``."""
-    from .kit import default_robots_dir
 
     path = Path(path_or_name)
     if os.path.isfile(path):  # never raises (a name too long for the file system is no file)

@@ -29,7 +29,7 @@ bodies, q has ``model.nq`` entries (joint i's from ``model.idx_q[i]``) and v, a 
 :func:`mass_matrix`, :func:`rnea`, :func:`mass_and_bias` and :func:`point_kinematics` are
 allocating conveniences over them (for tests and one-off calls).
 
-Each is tested against Pinocchio (``tests/test_chain.py``).
+Each is tested against Pinocchio (``tests/model/test_chain.py``).
 """
 
 from __future__ import annotations

@@ -17,15 +17,26 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..control.config import RegressorParams
+from ..control.references import (
+    CirclePath,
+    HoldReference,
+    LinePath,
+    PaperReferenceA,
+    PaperReferenceB,
+    TaskSpaceReference,
+    consistent_initial_state,
+    project_onto_constraint,
+)
 from ..errors import ScenarioError
 from ..plant.config import SimulatorParams
-from ..scenario.schema import ENVIRONMENTS, EnvironmentSpec, RobotSpec, Scenario
+from ..scenario.schema import ENVIRONMENTS, MODELS, EnvironmentSpec, RobotSpec, Scenario
+from .digital import CHUNK
 
 if TYPE_CHECKING:  # the implementations are imported when a scenario is built
     from ..control.protocol import Controller
     from ..model.robot import Robot
     from ..plant.faults import FaultSet
-from .digital import CHUNK
 
 __all__ = ["build", "build_environment", "Built", "robot_from_spec", "posture_configuration", "ENVIRONMENTS"]
 
@@ -60,6 +71,7 @@ def robot_from_spec(spec: RobotSpec):
 
 @functools.lru_cache(maxsize=16)
 def _cached_robot(spec: RobotSpec, stamps):
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from ..model.assembly import load_assembly
     from ..model.robot import Robot
 
@@ -92,6 +104,7 @@ def _tool_position(robot, q, frame) -> np.ndarray:
 
 
 def _constraint(spec: EnvironmentSpec, robot, frame, tool_at_q0=None):
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from ..plant import constraints as c
 
     if spec.kind == "paper_a":
@@ -113,12 +126,6 @@ def _constraint(spec: EnvironmentSpec, robot, frame, tool_at_q0=None):
 
 
 def _reference(scenario: Scenario, robot, constraint, data):
-    from ..control.references import (
-        PaperReferenceA,
-        PaperReferenceB,
-        consistent_initial_state,
-    )
-
     spec, env = scenario.reference, scenario.environment
     if spec.kind == "paper_a":
         ref = PaperReferenceA(robot.nv, f_d=spec.f_d,
@@ -133,13 +140,6 @@ def _reference(scenario: Scenario, robot, constraint, data):
             q[1] = ref.elbow_from(q[0])[0]
             return q
     elif spec.kind in ("line", "circle"):
-        from ..control.references import (
-            CirclePath,
-            LinePath,
-            TaskSpaceReference,
-            project_onto_constraint,
-        )
-
         posture = posture_configuration(robot, spec.q0)
         frame = scenario.robot.tool_frame or None
         centre = _tool_position(robot, posture, frame) + np.asarray(spec.path_offset, dtype=float)
@@ -152,8 +152,6 @@ def _reference(scenario: Scenario, robot, constraint, data):
         def solve(q):
             return project_onto_constraint(constraint, data, robot.model, q)
     elif spec.kind == "hold":
-        from ..control.references import HoldReference, project_onto_constraint
-
         q_d = project_onto_constraint(constraint, data, robot.model, posture_configuration(robot, spec.q0))
         ref = HoldReference(q_d, robot.nv, f_d=spec.f_d, k=constraint.k)
 
@@ -163,6 +161,7 @@ def _reference(scenario: Scenario, robot, constraint, data):
         raise ScenarioError(f"unknown reference kind '{spec.kind}'", where="scenario [reference]",
                             hint="use paper_a, paper_b, hold, line or circle")
     joint = robot.dof_index(spec.offset_joint, key="reference.offset_joint", error=ScenarioError)
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from .noise import initial_offset
 
     offset = spec.initial_offset + initial_offset(scenario.noise.initial_offset, scenario.simulation.seed)
@@ -327,9 +326,9 @@ def _controller_model(scenario: Scenario, robot):
     :class:`~ftpf.scenario.ControllerSpec`): the plant's with the link masses off by
     ``controller.model_mass_error`` (plus the seeded ``noise.mass_error``), or the plant's own
     with ``controller.model = "exact"``."""
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from ..model.dynamics import nominal_model
     from ..model.robot import Robot
-    from ..scenario.schema import MODELS
     from .noise import mass_errors
 
     cs = scenario.controller
@@ -373,8 +372,8 @@ def build_environment(scenario: Scenario):
 def _adp(cs, robot, constraint):
     """The ADP controller of ``[controller]`` (its mode's switches; the ftc mode's own gains in
     place of ``[controller.adp]``'s) on the controller's ``robot``."""
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from ..control.adp import ADPController, switches_for_mode
-    from ..control.config import RegressorParams
 
     a = cs.adp
     for name in ("k_deq", "k_eq", "k_tau"):
@@ -395,6 +394,7 @@ def _adp(cs, robot, constraint):
 
 def _baseline(cs, robot, constraint):
     """The robust hybrid baseline of ``[controller.baseline]`` on the controller's ``robot``."""
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from ..control.baseline import RobustHybridController
 
     return RobustHybridController(robot, constraint, cs.baseline)
@@ -407,6 +407,7 @@ CONTROLLERS = {"adp": _adp, "baseline": _baseline}
 
 def build(scenario: Scenario) -> Built:
     """Make the robot, environment, reference, faults, controller and plant settings."""
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from ..plant.faults import FaultSet
 
     _check_settings(scenario)
@@ -423,6 +424,7 @@ def build(scenario: Scenario) -> Built:
         raise ScenarioError(f"unknown controller kind '{cs.kind}'", where="scenario [controller]",
                             hint=f"use one of {sorted(CONTROLLERS)}")
     controller = make(cs, model_robot, constraint)
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from .violations import effort_limit
 
     for name in ("viscous_friction", "coulomb_friction"):
@@ -440,6 +442,7 @@ def build(scenario: Scenario) -> Built:
                                  effort_limit=tuple(effort_limit(robot.model)) if sim.effort_limits == "saturate"
                                  else (), viscous_friction=sim.viscous_friction,
                                  coulomb_friction=sim.coulomb_friction, friction_velocity=sim.friction_velocity)
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from .filtering import FilterParams
     from .noise import MeasurementNoise
 

@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from ..errors import ScenarioError
+from ..model.kit import default_robots_dir
 from .schema import (
     ControllerSpec,
     EnvironmentSpec,
@@ -73,6 +74,7 @@ def _robot(robot) -> RobotSpec:
     """The RobotSpec of a Robot object (by its source), a RobotSpec, a mapping, or a name or
     path: ``*.urdf`` a URDF file, ``*.toml`` an assembly file, a shipped assembly name, else an
     example-robot-data name."""
+    # deferred: the configuration imports no implementation; objects in need Pinocchio
     from ..model.robot import Robot
 
     if isinstance(robot, (RobotSpec, Mapping)):
@@ -106,8 +108,6 @@ def _robot(robot) -> RobotSpec:
 
 
 def _assemblies_dir() -> Path:
-    from ..model.kit import default_robots_dir
-
     return (default_robots_dir() / "assemblies").resolve()
 
 
@@ -117,6 +117,7 @@ def _shipped_assemblies() -> set[str]:
 
 def _environment(env) -> tuple[EnvironmentSpec, str]:
     """(EnvironmentSpec, tool frame or '') of a constraint object or an EnvironmentSpec."""
+    # deferred: the configuration imports no implementation; objects in need Pinocchio
     from ..plant import constraints as c
 
     if isinstance(env, (EnvironmentSpec, Mapping)):
@@ -143,6 +144,7 @@ def _environment(env) -> tuple[EnvironmentSpec, str]:
 
 
 def _faults(faults) -> tuple:
+    # deferred: the configuration imports no implementation; objects in need Pinocchio
     from ..plant.faults import FaultSpec
 
     out = []

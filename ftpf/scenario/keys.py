@@ -20,6 +20,7 @@ import textwrap
 import tokenize
 from dataclasses import dataclass
 
+from ..errors import ScenarioError
 from ..settings.fields import is_internal
 from .schema import Scenario
 
@@ -137,7 +138,6 @@ def _cell(text: str) -> str:
 def keys_markdown(section: str = "") -> str:
     """The page ``docs/scenario-keys.md`` (with ``section``: only the sections whose dotted name
     starts with it, e.g. ``"controller.adp"``; ``"top"`` is the top level)."""
-    from ..errors import ScenarioError
 
     sections = [s for s in scenario_keys() if (s[0] or "top").startswith(section)]
     if not sections:

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..results import Result
+from ..scenario import scenario_to_dict
 from .scene import build_scene, set_state
 
 
@@ -16,9 +18,7 @@ class LiveView:
 
     def __init__(self, vis, scenario, *, rate: float = 30.0):
         # deferred: the run layer loads only when a live view is made
-        from ..results import Result
         from ..run.build import build
-        from ..scenario import scenario_to_dict
 
         built = build(scenario)
         nv, k = built.robot.nv, built.constraint.k

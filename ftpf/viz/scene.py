@@ -41,6 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import FtpfError, VisualizationError
+from ..scenario import from_result
 from .base import _ON_TOP, RecordingWindow, _kinds, _meshcat, _translate
 from .camera import _camera_distance, _planar_axis, _set_camera, _view_direction
 from .readout import READOUT, _Readout
@@ -125,8 +126,8 @@ def build_scene(result, vis=None, *, constraint=None) -> Scene:
     # deferred: pinocchio.visualize imports meshcat; the builder loads only when a scene is built
     from pinocchio.visualize import MeshcatVisualizer
 
+    # deferred: rebuilding the run's robot loads the builder only when a scene is made
     from ..run.build import robot_from_spec
-    from ..scenario import from_result
 
     if len(result) == 0:
         raise VisualizationError("the run has no samples", where="scene", hint="run it again")

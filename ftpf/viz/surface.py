@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import VisualizationError
+from ..scenario import Scenario, scenario_from_dict
 from .base import _meshcat
 
 
@@ -25,7 +26,6 @@ def environment_constraint(scenario):
     resolves as it did)."""
     # deferred: the builder and the scenario schema load only when a scene is built
     from ..run.build import build_environment
-    from ..scenario import Scenario, scenario_from_dict
 
     return build_environment(scenario if isinstance(scenario, Scenario) else scenario_from_dict(scenario))[1]
 

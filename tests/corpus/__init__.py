@@ -1,6 +1,6 @@
-"""Shared pieces of the reliability corpus (tests/test_malformed_inputs.py, test_fuzz_scenarios.py,
-test_kills.py): a small TOML writer for the files the tests make, and a valid two-joint URDF that
-each malformed-URDF case breaks in one place.
+"""Shared pieces of the reliability corpus (tests/test_malformed_inputs.py,
+tests/scenario/test_fuzz.py, tests/run/test_kills.py): a small TOML writer for the files the tests
+make, and a valid two-joint URDF that each malformed-URDF case breaks in one place.
 
 The TOML writer covers what the corpus writes: strings, booleans, integers, floats (``nan``,
 ``inf``), dates, lists and tables (nested tables as ``[a.b]`` sections, tables inside lists as

@@ -1,5 +1,5 @@
 """The ADP controller, law (40) composing the fusion, observer, identifier and critic, in
-numpy and Pinocchio: the oracle of tests/test_kernels.py. Its settings are ftpf's own (the
+numpy and Pinocchio: the oracle of tests/control/test_laws.py. Its settings are ftpf's own (the
 component Params that ftpf.control.adp.ADPController builds from ADPParams)."""
 
 from __future__ import annotations

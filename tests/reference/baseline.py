@@ -1,4 +1,4 @@
-"""The robust hybrid baseline in numpy and Pinocchio: the oracle of tests/test_kernels.py,
+"""The robust hybrid baseline in numpy and Pinocchio: the oracle of tests/control/test_laws.py,
 over the settings of ftpf.control.baseline.BaselineParams and its nominal model."""
 
 from __future__ import annotations

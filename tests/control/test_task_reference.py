@@ -12,7 +12,7 @@ from ftpf.control.references import CirclePath, LinePath, TaskSpaceReference
 from ftpf.errors import ScenarioError
 from ftpf.plant.constraints import Plane
 
-from .conftest import random_chain
+from ..conftest import random_chain
 
 #: The bound for Phi(q_d), J v_d and J a_d + Jdot v_d; measured ~1e-15 (round-off).
 CONSISTENCY_TOL = 1e-8

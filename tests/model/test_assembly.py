@@ -11,7 +11,7 @@ import ftpf
 from ftpf.errors import AssemblyError, ModelError
 from ftpf.model.properties import mass_matrix
 
-from .conftest import ASSEMBLIES
+from ..conftest import ASSEMBLIES
 
 PAPER_CHAIN = ["base", "joint_z", "link_1m", "joint_z", "link_1m", "tool"]
 

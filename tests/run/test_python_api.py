@@ -133,7 +133,7 @@ def test_a_run_saved_in_one_folder_is_viewed_and_rerun_from_another(tmp_path, mo
 def test_e_q_is_on_the_manifold_when_nq_differs_from_nv(tmp_path):
     """The run stores its error on the manifold (the Result has no model), and the file keeps
     it; a result without it says how to get it."""
-    from .test_example_robot_data import hold_scenario
+    from ..model.test_example_robot_data import hold_scenario
 
     result = ftpf.simulate(hold_scenario("double_pendulum_continuous", duration=0.1))
     assert result.q.shape[1] == 4 and result.v.shape[1] == 2

@@ -17,7 +17,7 @@ from ftpf.control.critic import (
     update,
 )
 
-from .reference.critic import grad_sigma, sigma
+from ..reference.critic import grad_sigma, sigma
 
 FD_H = 1e-6
 #: sigma is quadratic, so the central difference is exact up to round-off eps |m| / h.

@@ -96,7 +96,7 @@ def test_q0_is_one_angle_per_joint_or_a_unit_configuration():
 
     from ftpf.run.build import posture_configuration
 
-    from .test_validation import urdf
+    from ..model.test_validation import urdf
 
     robot = ftpf.Robot.from_urdf_string(urdf().replace('name="j2" type="revolute"', 'name="j2" type="continuous"'))
     assert (robot.nq, robot.nv) == (3, 2)

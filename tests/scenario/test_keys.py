@@ -12,7 +12,7 @@ from ftpf.errors import ScenarioError
 from ftpf.scenario import Scenario, scenario_from_dict
 from ftpf.scenario.keys import keys_markdown, scenario_keys
 
-PAGE = Path(__file__).resolve().parents[1] / "docs" / "scenario-keys.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "scenario-keys.md"
 
 
 def _leaves(cls, prefix=""):

@@ -13,7 +13,7 @@ from ftpf.model.dynamics import kinetic_energy
 from ftpf.plant.friction import friction_power, friction_table, friction_torque
 from ftpf.scenario import with_overrides
 
-from .test_compiled import _assert_same, _both
+from ..compiled.test_compiled import _assert_same, _both
 
 
 def test_the_torque_is_viscous_plus_smooth_coulomb():

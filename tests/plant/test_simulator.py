@@ -27,7 +27,7 @@ from ftpf.plant.faults import (
 )
 from ftpf.plant.simulator import Simulator, SimulatorParams
 
-from .conftest import random_chain
+from ..conftest import random_chain
 
 #: KKT residuals hold to round-off of a small dense solve.
 KKT_TOL = 1e-9

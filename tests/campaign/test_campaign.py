@@ -29,7 +29,7 @@ from ftpf.campaign.report import summarize, write_report
 from ftpf.cli import main
 from ftpf.errors import CampaignError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 SMALL = """
 name = "small"

@@ -19,9 +19,9 @@ from ftpf.control.regressor import RegressorParams
 from ftpf.model.dynamics import nominal_model
 from ftpf.plant.constraints import ConstraintStack, Plane
 
-from .conftest import random_chain
-from .reference import adp as ref_adp
-from .reference import baseline as ref_baseline
+from ..conftest import random_chain
+from ..reference import adp as ref_adp
+from ..reference import baseline as ref_baseline
 
 #: The kernels and the references differ only in the order of floating-point sums (loops
 #: against BLAS and LAPACK) and in the eigen- and Cholesky solvers: a few ulps of each

@@ -21,7 +21,7 @@ from ftpf.plant.contact import BOUNCE_VELOCITY, compliant_force, contact_law
 from ftpf.run.build import build
 from ftpf.scenario import with_overrides
 
-from .test_compiled import _assert_same, _both
+from ..compiled.test_compiled import _assert_same, _both
 
 ROBOTS = ["paper-b", "planar-3-wall"]  # a joint-space Phi on 2 joints, a plane on 3
 

@@ -29,7 +29,7 @@ from ftpf.scenario import (
     with_overrides,
 )
 
-from .test_closed_loop import _hold_scenario
+from ..run.test_closed_loop import _hold_scenario
 
 meshcat = pytest.importorskip("meshcat")
 umsgpack = pytest.importorskip("umsgpack")

@@ -177,7 +177,7 @@ def test_every_shipped_scenario_and_example_takes_the_compiled_loop():
 
     from ftpf.campaign.spec import expand, load_campaign, scenario_of
 
-    campaigns = sorted((Path(__file__).parents[1] / "examples" / "campaigns").glob("*.toml"))
+    campaigns = sorted((Path(__file__).parents[2] / "examples" / "campaigns").glob("*.toml"))
     assert campaigns
     for path in campaigns:
         for run in expand(load_campaign(path)):

@@ -31,7 +31,7 @@ from ftpf.errors import FtpfError
 from ftpf.run.build import build
 from ftpf.scenario import Scenario, load_scenario, with_overrides
 
-from .corpus import dumps
+from ..corpus import dumps
 
 BASE = {"name": "fuzz", "simulation": {"duration": 0.01}}
 

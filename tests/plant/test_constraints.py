@@ -18,7 +18,7 @@ from ftpf.plant.constraints import (
     paper_constraint_b,
 )
 
-from .conftest import random_chain
+from ..conftest import random_chain
 
 #: Central differences with step FD_H: truncation ~h^2 |Phi'''| ~ 1e-12, round-off ~eps/h ~ 1e-10.
 FD_H = 1e-6

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 import ftpf
 from ftpf.model.properties import check_dynamics
 
-from .conftest import random_chain
+from ..conftest import random_chain
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -33,7 +33,7 @@ from ftpf.model.chain import (
     unsupported_joint,
 )
 
-from .conftest import random_chain
+from ..conftest import random_chain
 
 # M, the tool point's position, Jacobian and velocity: a few products of O(1) lengths,
 # masses and inertias per entry, summed over at most 7 bodies: round-off is ~1e-14.
