@@ -48,12 +48,14 @@ nav:
       - Campaigns: campaigns.md
       - Contact, stops, friction, delay: contact.md
       - Viewing runs: viewer.md
+      - On a real robot: realtime.md
   - API reference:
       - Running: api/running.md
       - Scenarios: api/scenario.md
       - Robots and dynamics: api/robots.md
       - Environments and faults: api/environment.md
       - Controllers: api/controllers.md
+      - Real-time controller: api/realtime.md
       - Campaigns: api/campaign.md
       - Viewer and figures: api/viewer.md
       - Errors: api/errors.md

@@ -253,6 +253,22 @@ def _cmd_keys(args) -> int:
     return 0
 
 
+def _cmd_bench_rt(args) -> int:
+    from . import rt
+    from .scenario import load_scenario, parse_override
+
+    scenario = load_scenario(args.scenario, dict(parse_override(text) for text in args.set))
+    rows = rt.bench(scenario, calls=args.calls)
+    print(f"ftpf.rt.Controller.update, {scenario.name} ({scenario.controller.kind}, {scenario.controller.mode}), "
+          f"{args.calls} calls fed a closed-loop run's measurements")
+    print("| gc | p50 µs | p99 µs | p99.9 µs | max µs | overruns | bytes allocated |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        print(f"| {r['gc']} | {r['p50_us']:.1f} | {r['p99_us']:.1f} | {r['p999_us']:.1f} | {r['max_us']:.1f} | "
+              f"{r['overruns']} | {r['allocated_bytes']} |")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ftpf",
@@ -275,6 +291,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("section", nargs="?", default="",
                    help="only the sections whose dotted name starts with this, e.g. controller.adp")
     p.set_defaults(func=_cmd_keys)
+
+    p = sub.add_parser("bench-rt", help="time the real-time controller's update (p50, p99, p99.9, max)",
+                       description="Time ftpf.rt.Controller.update over --calls updates fed the measurements of "
+                                   "a closed-loop run of the scenario, with the garbage collector off during the "
+                                   "loop and on, and print p50, p99, p99.9 and max (µs), the overruns of the "
+                                   "control period and the bytes still allocated after a warm-up (tracemalloc).")
+    p.add_argument("scenario", help="scenario file or shipped name (paper-a, paper-b, panda-table-line, ...)")
+    p.add_argument("--calls", type=_positive_int, default=100_000, help="updates to time (default 100000)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field by dotted key, e.g. --set controller.mode=ftc (repeatable)")
+    p.set_defaults(func=_cmd_bench_rt)
 
     p = sub.add_parser("check", help="validate a robot and check its dynamics properties",
                        description="Validate a robot (URDF file, assembly file or example:NAME) and "

@@ -28,7 +28,10 @@ _WARM = (
     "import ftpf\n"
     "for kind in ('adp', 'baseline'):\n"
     "    ftpf.simulate(ftpf.load_scenario('planar-4-wall', {'simulation.duration': 0.01, "
-    "'simulation.backend': 'python', 'controller.kind': kind, 'controller.mode': 'ftc'}))",
+    "'simulation.backend': 'python', 'controller.kind': kind, 'controller.mode': 'ftc'}))\n"
+    "import numpy as np, ftpf.rt\n"  # the real-time controller's two entries
+    "c = ftpf.rt.Controller.from_scenario(ftpf.load_scenario('paper-a', {'simulation.duration': 0.01}))\n"
+    "c.activate(np.zeros(c.nq), np.zeros(c.nv)); c.update(0.0, np.zeros(c.nq), np.zeros(c.nv), np.zeros(c.k), np.zeros(c.nv))",
 )
 
 

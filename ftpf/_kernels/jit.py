@@ -216,10 +216,15 @@ class Kernel(CPUDispatcher):
         return self.from_python()(*args, **kwargs)
 
 
-def entry(func):
+def entry(func=None, *, refcount=False):
     """Decorate a kernel that Python calls (the loop's entry): compiled with the CPython
-    wrapper, without reference counting, cached."""
-    return njit(cache=True, **_OPTIONS)(func)
+    wrapper, without reference counting, cached. ``refcount``: with numba's reference counting,
+    for an entry that takes a ``numba.experimental.structref`` (the real-time controller's
+    state travels as one, so that a call unboxes one pointer instead of every array)."""
+    if func is None:
+        return lambda f: entry(f, refcount=refcount)
+    options = {"error_model": "numpy"} if refcount else _OPTIONS
+    return njit(cache=True, **options)(func)
 
 
 def kernel(func=None, *, inline=False):

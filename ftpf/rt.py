@@ -1,0 +1,307 @@
+"""The controller on a real robot: a real-time step with a lifecycle and a safety layer.
+
+::
+
+    ctrl = ftpf.rt.Controller.from_scenario(scenario)    # configure: every allocation is here
+    ctrl.activate(q0, v0, t0=0.0)                         # resets every state
+    status = ctrl.update(t, q, v, f_c, out=tau)           # fills tau (nv,) in place; a Status
+    ctrl.set_reference(q_d, v_d, a_d, f_d)                # optional: an external reference
+    ctrl.fault_estimate, ctrl.stats, ctrl.deactivate()
+
+The tick is the closed loop's own controller step, compiled (:mod:`ftpf.compiled.rt_terms`):
+the same law and the same model terms as ``ftpf.simulate``'s compiled backend, so that fed the
+measurements a run logged, ``update`` gives that run's torques (tests/run/test_rt.py). It
+allocates nothing after :meth:`Controller.activate`; the shapes and dtypes of its arrays are
+checked at the first call.
+
+The safety layer (:class:`Safety`, on by default, each part a setting): saturation at the
+model's effort limits, a torque-rate limit (libfranka's 1,000 N·m/s), a guard against NaN,
+Inf or out-of-range measurements that holds the last safe torque or damps, and a watchdog
+that counts the updates that took longer than the control period and the calls that came
+late. :attr:`Controller.stats` gives the update's time as p50 / p99 / p99.9 / max, not a mean.
+
+What it leaves to the caller: the measurement filter and delay of a scenario (a real sensor
+has its own), and the real-time loop itself (a thread or process at the control rate, its
+garbage collector off: ``gc.disable()`` around the loop, as ``ftpf bench-rt`` measures).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .compiled.backend import pack, unsupported
+from .compiled.controller_terms import ADP, record
+from .compiled.loop import Reference
+from .compiled.rt_terms import (
+    CALLS,
+    LATE,
+    OVERRUNS,
+    PERIOD_NS,
+    STATUS_MESSAGES,
+    STATUSES,
+    RTSafety,
+    RTState,
+    Status,
+    make_box,
+    rt_update,
+)
+from .errors import DimensionError, ScenarioError, SimulationError
+from .model.dynamics import effort_limit
+from .run.build import build
+from .scenario import Scenario
+from .settings.fields import Checked, choice, nonnegative
+
+__all__ = ["Controller", "Safety", "Status", "STATUS_MESSAGES"]
+
+#: update times kept for the statistics (a ring buffer; 100 s at 1 kHz)
+TIMES_KEPT = 100_000
+
+
+@dataclass(frozen=True)
+class Safety(Checked):
+    """The safety layer of :class:`Controller` (0 turns a bound off)."""
+
+    saturate: bool = True  # clip the torque at the model's effort limits (URDF effort)
+    rate_limit: float = nonnegative(1000.0)  # N·m/s, the torque-rate limit (libfranka's); 0: none
+    bad_input: str = choice("hold", ("hold", "damp"))  # on NaN/Inf or out-of-range input: hold the
+                             # last safe torque, or damp with -damping v_last
+    damping: float = nonnegative(2.0)  # N·m·s/rad, of the damping fallback
+    v_max: float = nonnegative(50.0)  # rad/s, a larger |v| is out of range; 0: no bound
+    f_max: float = nonnegative(1e4)  # N, a larger |f_c| is out of range; 0: no bound
+    period: float = nonnegative(0.0)  # s, the control period; 0: the scenario's 1 / control_rate
+
+    @classmethod
+    def off(cls) -> "Safety":
+        """No saturation, no rate limit, no range bounds (NaN and Inf are still caught)."""
+        return cls(saturate=False, rate_limit=0.0, v_max=0.0, f_max=0.0)
+
+
+def _bound(x: float) -> float:
+    return float(x) if x > 0 else np.inf
+
+
+class Controller:
+    """A position-force controller of ftpf for a real-time loop (see the module docstring).
+    Made by :meth:`from_scenario`: the scenario's robot model (the controller's nominal one,
+    the fair protocol's), environment, reference and controller."""
+
+    def __init__(self, scenario: Scenario, built, packed, safety: Safety):
+        self.scenario, self.safety = scenario, safety
+        self._built, self._packed = built, packed
+        robot = built.robot
+        self.nq, self.nv, self.k = robot.nq, robot.nv, built.constraint.k
+        self.period = safety.period or 1.0 / scenario.simulation.control_rate
+        grid = packed.grid
+        self._grid = Reference(*(np.ascontiguousarray(a, dtype=float)
+                                 for a in built.reference.grid(np.arange(grid.n_ticks + 1) * grid.Tc)))
+        self._ext = Reference(np.zeros((1, self.nq)), np.zeros((1, self.nv)), np.zeros((1, self.nv)),
+                              np.zeros((1, self.k)))
+        self._limit = effort_limit(built.controller.model) if safety.saturate else np.full(self.nv, np.inf)
+        self._kernel_safety = RTSafety(float(self.period), _bound(safety.rate_limit), _bound(safety.v_max),
+                                       _bound(safety.f_max), float(safety.damping), safety.bad_input == "damp")
+        self._box = None
+        self._state = None
+        self._checked = False
+        self._external = False  # set_reference's, kept across activate
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, *, safety: Safety | None = None) -> "Controller":
+        """Configure the controller of ``scenario`` (a :class:`~ftpf.scenario.Scenario`): its
+        robot, environment, reference and controller, on the compiled kernels. Raises
+        :class:`~ftpf.errors.ScenarioError` for a scenario the compiled controller does not take."""
+        if not isinstance(scenario, Scenario):
+            raise ScenarioError(f"a {type(scenario).__name__} is not a scenario", where="ftpf.rt.Controller.from_scenario",
+                                hint="pass ftpf.load_scenario(...) or ftpf.Scenario(...)")
+        built = build(scenario)
+        reason = unsupported(scenario, built)
+        if not reason and built.constraint.k != 1:
+            reason = f"the environment has {built.constraint.k} rows (one is supported)"
+        if reason:
+            raise ScenarioError(f"the real-time controller runs on the compiled kernels, and {reason}",
+                                where=f"ftpf.rt.Controller.from_scenario('{scenario.name}')",
+                                hint="see docs/realtime.md for what it supports")
+        return cls(scenario, built, pack(scenario, built), safety or Safety())
+
+    # ---------------------------------------------------------------- lifecycle
+    def activate(self, q0, v0, *, t0: float = 0.0) -> None:
+        """Reset every state at the measured (q0 (nq,), v0 (nv,)) at time ``t0`` (s): the
+        controller's (observer, identifier, critic, force integral), the safety layer's (the
+        last torque is zero) and the statistics. The reference grid starts at ``t0``."""
+        q0 = self._vector(q0, self.nq, "q0", "activate")
+        v0 = self._vector(v0, self.nv, "v0", "activate")
+        ctrl = record(self._built.controller, q0, v0)
+        watchdog = np.zeros(5, dtype=np.int64)
+        watchdog[PERIOD_NS] = int(self.period * 1e9)
+        self._state = RTState(np.zeros(self.nv), v0.copy(), np.array([float(t0), float(t0)]), np.zeros(1, dtype=np.int64),
+                              np.array([self._external]), np.zeros(len(Status), dtype=np.int64), np.zeros(TIMES_KEPT),
+                              watchdog)
+        self._took = -1
+        P = self._packed
+        self._box = make_box(ctrl, P.cmodel, P.plant.env, P.work.terms, np.zeros(self.nv), self._grid, self._ext,
+                             self._limit, self._kernel_safety, self._state)
+        self._ctrl_record = ctrl
+        if not rt_update.signatures:  # load the kernel from numba's cache now, not in the first update
+            f64 = np.zeros(0)
+            rt_update.compile((numba.typeof(self._box), numba.float64, numba.typeof(f64), numba.typeof(f64),
+                               numba.typeof(f64), numba.typeof(f64), numba.int64, numba.int64))
+
+    def deactivate(self) -> None:
+        """Stop: :meth:`update` raises until the next :meth:`activate`."""
+        self._box = None
+
+    @property
+    def active(self) -> bool:
+        return self._box is not None
+
+    # ---------------------------------------------------------------- the tick
+    def update(self, t: float, q, v, f_c, out) -> Status:
+        """One control tick at time ``t`` (s) from the measured q (nq,), v (nv,), f_c (k,):
+        the torque into ``out`` (nv,), float64 arrays. Returns a :class:`Status`. Allocates
+        nothing; the arrays' shapes and dtypes are checked at the first call."""
+        box = self._box
+        if box is None:
+            raise SimulationError("update before activate", where="ftpf.rt.Controller.update",
+                                  hint="call ctrl.activate(q0, v0) first (and again after deactivate)")
+        if not self._checked:
+            self._check(t, q, v, f_c, out)
+        start = time.perf_counter_ns()
+        status = rt_update(box, t, q, v, f_c, out, start, self._took)  # the kernel keeps the watchdog's counts
+        self._took = time.perf_counter_ns() - start
+        return STATUSES[status]
+
+    def set_reference(self, q_d, v_d, a_d, f_d) -> None:
+        """Track q_d (nq,), v_d, a_d (nv,) and f_d (k,) from now on instead of the scenario's
+        reference (until :meth:`clear_reference`)."""
+        for a, b, n, name in ((self._ext.q_d[0], q_d, self.nq, "q_d"), (self._ext.v_d[0], v_d, self.nv, "v_d"),
+                              (self._ext.a_d[0], a_d, self.nv, "a_d"), (self._ext.f_d[0], f_d, self.k, "f_d")):
+            a[:] = self._vector(b, n, name, "set_reference")
+        self._external = True
+        if self._state is not None:
+            self._state.external[0] = True
+
+    def clear_reference(self) -> None:
+        """Track the scenario's reference again."""
+        self._external = False
+        if self._state is not None:
+            self._state.external[0] = False
+
+    # ---------------------------------------------------------------- readouts
+    @property
+    def fault_estimate(self) -> np.ndarray:
+        """(nv,) N·m, the observer's estimate of the actuator fault F_a (NaN for the baseline)."""
+        if self._box is None or self._ctrl_record.kind != ADP:
+            return np.full(self.nv, np.nan)
+        return self._ctrl_record.adp.data.observer.F_hat.copy()
+
+    @property
+    def stats(self) -> dict:
+        """The update's time (µs: p50, p99, p99.9, max over the last :data:`TIMES_KEPT`
+        updates), the watchdog's counts (updates longer than the period, late calls) and how
+        often each status came, with its message."""
+        if self._state is None:
+            wd, times = np.zeros(5, dtype=np.int64), np.zeros(0)
+        else:
+            wd = self._state.watchdog
+            times = self._state.times.copy()
+            if wd[CALLS] and self._took >= 0:  # the last call's time, which the next call would keep
+                times[(wd[CALLS] - 1) % TIMES_KEPT] = self._took
+            times = times[:int(min(wd[CALLS], TIMES_KEPT))] / 1e3
+        n = times.shape[0]
+        p = np.percentile(times, [50, 99, 99.9]) if n else np.full(3, np.nan)
+        counts = self._state.counts if self._state is not None else np.zeros(len(Status), dtype=np.int64)
+        return {"calls": int(wd[CALLS]), "p50_us": float(p[0]), "p99_us": float(p[1]), "p999_us": float(p[2]),
+                "max_us": float(times.max()) if n else float("nan"), "period_us": self.period * 1e6,
+                "overruns": int(wd[OVERRUNS]), "late_calls": int(wd[LATE]),
+                "statuses": {s.name: {"count": int(counts[s]), "message": STATUS_MESSAGES[s]} for s in Status}}
+
+    # ---------------------------------------------------------------- checks
+    def _vector(self, x, n: int, name: str, where: str) -> np.ndarray:
+        try:
+            a = np.asarray(x, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise DimensionError(f"{name} is not an array of numbers", where=f"ftpf.rt.Controller.{where}",
+                                 hint=f"give {n} floats") from None
+        if a.shape != (n,):
+            raise DimensionError(f"{name} has {a.size} values, expected {n}", where=f"ftpf.rt.Controller.{where}",
+                                 hint=f"the robot has nq = {self.nq}, nv = {self.nv}, k = {self.k}")
+        if not np.all(np.isfinite(a)):
+            raise DimensionError(f"{name} is not finite: {a}", where=f"ftpf.rt.Controller.{where}",
+                                 hint="the initial state and the reference must be finite")
+        return a
+
+    def _check(self, t, q, v, f_c, out) -> None:
+        """The first update's arrays: float64, C-contiguous, of the robot's sizes (the kernel is
+        compiled for these; another dtype would compile it again inside the loop)."""
+        if not isinstance(t, (float, int, np.floating, np.integer)) or isinstance(t, bool):
+            raise DimensionError(f"t is a {type(t).__name__}, expected a float (s)", where="ftpf.rt.Controller.update",
+                                 hint="the time of the measurement, s")
+        for a, n, name in ((q, self.nq, "q"), (v, self.nv, "v"), (f_c, self.k, "f_c"), (out, self.nv, "out")):
+            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.shape != (n,) or not a.flags.c_contiguous:
+                got = (f"{a.dtype} array of shape {a.shape}" if isinstance(a, np.ndarray) else type(a).__name__)
+                raise DimensionError(f"{name} is a {got}, expected a C-contiguous float64 array of shape ({n},)",
+                                     where="ftpf.rt.Controller.update",
+                                     hint="allocate the arrays once, before the loop: np.zeros(n) (and copy into them)")
+        if not out.flags.writeable:
+            raise DimensionError("out is read-only", where="ftpf.rt.Controller.update", hint="pass a writable array")
+        self._checked = True
+
+
+def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = None) -> list[dict]:
+    """Time :meth:`Controller.update` over ``calls`` updates fed the measurements of a closed
+    loop run of ``scenario`` (``calls`` control periods of it, compiled): once with the garbage
+    collector off during the loop (how a real-time loop runs) and once with it on. Each row:
+    ``gc``, the update's p50 / p99 / p99.9 / max (µs), the overruns of the period and the
+    bytes the updates leave allocated (tracemalloc, in a pass of its own after a warm-up of a
+    tenth of the calls; negative when they freed more than they kept)."""
+    import dataclasses
+    import gc
+    import tracemalloc
+
+    from .closed_loop import simulate
+
+    ctrl = Controller.from_scenario(scenario, safety=safety)
+    duration = calls * ctrl.period
+    run = simulate(dataclasses.replace(scenario, simulation=dataclasses.replace(
+        scenario.simulation, duration=duration, log_every=1, raise_on_failure=False)))
+    n = len(run)
+    rows_q, rows_v, rows_f = (np.ascontiguousarray(a) for a in (run.q, run.v, run.f_c))
+    states = [(rows_q[i], rows_v[i], rows_f[i]) for i in range(n)]  # views made before the loop
+    times = [float(i * ctrl.period) for i in range(calls)]
+    out = np.zeros(ctrl.nv)
+
+    def loop(first: int, last: int):
+        for i in range(first, last):
+            q, v, f = states[i % n]
+            ctrl.update(times[i], q, v, f, out)
+
+    rows = []
+    was = gc.isenabled()
+    for gc_on in (False, True):
+        ctrl.activate(run.q[0], run.v[0])
+        (gc.enable if gc_on else gc.disable)()
+        try:
+            loop(0, calls)
+        finally:
+            (gc.enable if was else gc.disable)()
+        st = ctrl.stats
+        rows.append({"gc": "on" if gc_on else "off", "calls": calls, "p50_us": st["p50_us"], "p99_us": st["p99_us"],
+                     "p999_us": st["p999_us"], "max_us": st["max_us"], "overruns": st["overruns"], "run_ticks": n})
+    # the allocations apart (tracemalloc slows every allocation the timing would count):
+    # after a warm-up of a tenth of the calls, what the rest leave allocated
+    ctrl.activate(run.q[0], run.v[0])
+    tracemalloc.start()
+    try:
+        warm = max(1, calls // 10)
+        loop(0, warm)
+        before = tracemalloc.get_traced_memory()[0]
+        loop(warm, calls)
+        allocated = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    for row in rows:
+        row["allocated_bytes"] = int(allocated)
+    return rows
