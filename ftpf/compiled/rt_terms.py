@@ -34,10 +34,11 @@ class Status(IntEnum):
     DAMPED = 3  # bad input: a damping torque -D v_last instead, the controller not stepped
     STALE = 4  # the time did not advance: the last torque held, the controller not stepped
     NONFINITE_TORQUE = 5  # the controller's torque was not finite: the last safe torque held
+    BAD_SHAPE = 6  # an array had another size than at the first call: nothing written, nothing stepped
 
 
 #: the statuses as the kernel returns them (plain ints)
-_OK, _LIMITED, _HELD, _DAMPED, _STALE, _NONFINITE_TORQUE = (int(s) for s in Status)
+_OK, _LIMITED, _HELD, _DAMPED, _STALE, _NONFINITE_TORQUE, _BAD_SHAPE = (int(s) for s in Status)
 
 #: status code -> Status member (update returns the member: a lookup, no allocation)
 STATUSES = tuple(Status)
@@ -49,6 +50,7 @@ STATUS_MESSAGES = {
     Status.DAMPED: "a measurement was NaN, Inf or out of range: a damping torque is applied",
     Status.STALE: "the time did not advance since the last update: the last torque is held",
     Status.NONFINITE_TORQUE: "the controller's torque was not finite: the last safe torque is held",
+    Status.BAD_SHAPE: "an array had another size than the robot's: nothing was written, the controller not stepped",
 }
 
 
@@ -114,6 +116,10 @@ def rt_update(box, t, q, v, f_c, out, start, took):
     The watchdog: ``start`` (ns) is this call's start, ``took`` (ns) the previous call's time
     (-1: none), kept in the ring buffer and counted against the period."""
     sf, st = box.safety, box.state
+    if (q.shape[0] != box.grid.q_d.shape[1] or v.shape[0] != box.limit.shape[0] or f_c.shape[0] != box.grid.f_d.shape[1]
+            or out.shape[0] != box.limit.shape[0]):  # the kernel does not check its indices: never read past an array
+        st.counts[_BAD_SHAPE] += 1
+        return _BAD_SHAPE
     wd = st.watchdog
     if took >= 0:
         st.times[(wd[CALLS] - 1) % st.times.shape[0]] = took

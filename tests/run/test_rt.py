@@ -121,6 +121,9 @@ def test_wrong_use_is_a_clear_error():
     with pytest.raises(DimensionError, match="f_c is a list"):
         ctrl.update(0.0, q, v, [0.0], out)
     assert ctrl.update(0.0, q, v, f, out) in (rt.Status.OK, rt.Status.LIMITED)
+    before = out.copy()
+    assert ctrl.update(0.001, np.zeros(5), v, f, out) == rt.Status.BAD_SHAPE  # after the first call's check
+    np.testing.assert_array_equal(out, before)
     ctrl.deactivate()
     with pytest.raises(SimulationError, match="update before activate"):
         ctrl.update(0.001, q, v, f, out)
