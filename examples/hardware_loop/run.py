@@ -79,13 +79,13 @@ def robot(args) -> int:
     start = time.perf_counter() + 0.1
     for i in range(n):
         deadline = start + i * Tc
-        while time.perf_counter() < deadline:  # the period's start, to the microsecond
+        while not args.lockstep and time.perf_counter() < deadline:  # the period's start, to the microsecond
             pass
         HEADER.pack_into(state, 0, i)
         values[0] = i * Tc
         values[1:1 + nq], values[1 + nq:1 + nq + nv], values[1 + nq + nv:] = rec.q, rec.v, rec.f_c
         sock.sendto(state, peer)
-        got, reply_by = False, deadline + REPLY_BY * Tc
+        got, reply_by = False, np.inf if args.lockstep else deadline + REPLY_BY * Tc
         while not got and time.perf_counter() < reply_by:  # poll: waking from a sleep costs a VM ~0.5 ms
             try:
                 sock.recv_into(reply, 0, socket.MSG_DONTWAIT)
@@ -100,7 +100,7 @@ def robot(args) -> int:
             missing += 1  # hold the last torque, as a drive does
         log["q"][i], log["v"][i], log["f_c"][i], log["tau"][i] = rec.q, rec.v, rec.f_c, u
         rec = sim.hold(u, Tc, substeps)
-        if time.perf_counter() > deadline + Tc:
+        if not args.lockstep and time.perf_counter() > deadline + Tc:
             late_deadlines += 1
     gc.enable()
     HEADER.pack_into(state, 0, STOP)
@@ -119,7 +119,7 @@ def controller(args) -> int:
     from ftpf import rt
 
     scenario = _scenario(args)
-    ctrl = rt.Controller.from_scenario(scenario)
+    ctrl = rt.Controller.from_scenario(scenario, safety=rt.Safety.off() if args.no_safety else None)
     nq, nv, k = ctrl.nq, ctrl.nv, ctrl.k
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.connect(("127.0.0.1", args.port))
@@ -163,6 +163,9 @@ def main(argv=None) -> int:
     parser.add_argument("--scenario", default="paper-b", help="a scenario file or shipped name (default paper-b)")
     parser.add_argument("--duration", type=float, default=20.0, help="simulated (and wall) time, s")
     parser.add_argument("--onset", type=float, default=None, help="the faults' onset, s (default: half the run)")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="no clock: the robot waits for every torque (checks the exchange, not the timing)")
+    parser.add_argument("--no-safety", action="store_true", help="the controller without its safety layer")
     parser.add_argument("--role", choices=["robot", "controller"], help=argparse.SUPPRESS)
     parser.add_argument("--port", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--log", default="hardware_loop.npz", help="where the robot's log goes (npz)")
@@ -173,6 +176,7 @@ def main(argv=None) -> int:
         return controller(args)
     me = [sys.executable, str(Path(__file__).resolve()), "--scenario", args.scenario, "--duration", str(args.duration),
           "--log", str(Path(args.log).resolve())] + ([] if args.onset is None else ["--onset", str(args.onset)])
+    me += ["--lockstep"] * args.lockstep + ["--no-safety"] * args.no_safety
     bot = subprocess.Popen(me + ["--role", "robot"], stdout=subprocess.PIPE, text=True)
     port = int(bot.stdout.readline())
     ctl = subprocess.Popen(me + ["--role", "controller", "--port", str(port)], stdout=subprocess.PIPE, text=True)
@@ -202,7 +206,8 @@ def main(argv=None) -> int:
     print("|---|---:|---:|---:|")
     for name, a, b in (("max |q - q_d| [rad]", real[0], ref[0]), ("max |f_c - f_d| [N]", real[1], ref[1])):
         print(f"| {name} | {a:.3g} | {b:.3g} | {a / b if b else float('inf'):.2f} |")
-    summary = {"robot": robot_stats, "controller": ctrl_stats, "errors": {"real": real, "offline": ref}}
+    summary = {"robot": robot_stats, "controller": ctrl_stats, "errors": {"real": real, "offline": ref},
+               "max_q_difference": float(np.max(np.abs(log["q"][:n] - offline.q[:n])))}
     Path(args.log).with_suffix(".json").write_text(json.dumps(summary, indent=1))
     return 0
 
