@@ -32,6 +32,20 @@ def _refused(path: Path, exc: OSError, what: str) -> OutputError:
     return OutputError(f"cannot write this {what} ({reason})", where=str(path), hint=hint)
 
 
+def read_toml(path, error: type) -> dict:
+    """The table of the TOML file at ``path``; an ``error`` (an :mod:`ftpf.errors` class) naming
+    the file when it is not valid TOML or not UTF-8 text."""
+    import tomllib
+
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"not valid TOML ({exc})", where=str(path), hint="check the syntax") from None
+    except UnicodeDecodeError as exc:
+        raise error(f"not a text file in UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})",
+                    where=str(path), hint="TOML files are UTF-8 text") from None
+
+
 def cache_home() -> Path:
     """ftpf's cache folder: ``$XDG_CACHE_HOME/ftpf`` (default ``~/.cache/ftpf``): the compiled
     kernels (unless ``$NUMBA_CACHE_DIR``) and the robots of saved runs."""

@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import read_toml
 from ..errors import CampaignError, FtpfError
 from ..scenario import (
     load_scenario,
@@ -238,20 +239,11 @@ def campaign_from_dict(data: dict, source: str = "campaign") -> CampaignSpec:
 def load_campaign(path) -> CampaignSpec:
     """Read a campaign TOML file; a relative ``base`` or ``scenario`` value is looked up
     beside the file first, then among the shipped scenarios."""
-    import tomllib
-
     path = Path(path)
     if not os.path.isfile(path):  # never raises (a name too long for the file system is no file)
         _fail("campaign file not found", str(path), "give the path to a campaign .toml "
               "(examples/campaigns/ has the shipped ones)")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        _fail(f"not valid TOML ({exc})", str(path), "check the syntax")
-    except UnicodeDecodeError as exc:
-        _fail(f"not a text file in UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})", str(path),
-              "TOML files are UTF-8 text")
-    return campaign_from_dict(data, source=str(path))
+    return campaign_from_dict(read_toml(path, CampaignError), source=str(path))
 
 
 # ---------------------------------------------------------------------------- runs

@@ -11,13 +11,12 @@ from __future__ import annotations
 import copy
 import hashlib
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write, cache_home
+from .._io import atomic_write, cache_home, read_toml
 from ..errors import AssemblyError, FtpfError, ModelError
 from .kit import ModuleKit, default_robots_dir, load_kit
 from .robot import Robot
@@ -233,13 +232,7 @@ def load_assembly(path_or_name) -> Robot:
     """Load an assembly file (TOML: ``name``, ``description``, ``modules``, optional
     ``module_dirs`` relative to the file) and assemble it."""
     path = resolve_assembly_path(path_or_name)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise AssemblyError(f"not valid TOML ({exc})", where=str(path), hint="check the syntax") from None
-    except UnicodeDecodeError as exc:
-        raise AssemblyError(f"not a text file in UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})",
-                            where=str(path), hint="TOML files are UTF-8 text") from None
+    data = read_toml(path, AssemblyError)
     unknown = set(data) - _ASSEMBLY_KEYS
     if unknown:
         raise AssemblyError(f"unknown keys {sorted(unknown)}", where=str(path),

@@ -10,11 +10,11 @@ on frame, and both must have the same type. ``robots/README.md`` states the conv
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from .._io import read_toml
 from ..errors import AssemblyError, ModelError
 from .urdf_checks import validate_urdf
 
@@ -90,13 +90,7 @@ def _read_catalog(folder: Path) -> dict:
     if not os.path.isfile(catalog):  # never raises (a name too long is no file)
         raise ModelError("no modules.toml catalogue", where=str(folder),
                          hint="a module folder lists its modules in modules.toml (see robots/README.md)")
-    try:
-        entries = tomllib.loads(catalog.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"not valid TOML ({exc})", where=str(catalog), hint="check the syntax") from None
-    except UnicodeDecodeError as exc:
-        raise ModelError(f"not a text file in UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})",
-                         where=str(catalog), hint="TOML files are UTF-8 text") from None
+    entries = read_toml(catalog, ModelError)
     out = {}
     for name, entry in entries.items():
         where = f"{catalog}, [{name}]"

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write, cache_home
+from .._io import atomic_write, cache_home, read_toml
 from ..control.config import ADPParams, BaselineParams, RegressorParams
 from ..errors import ScenarioError
 from ..plant.config import COMPLIANCES, CONTACTS, INTEGRATORS, SimulatorParams
@@ -394,16 +394,8 @@ def load_scenario(name_or_path="paper-a", overrides: dict | None = None) -> Scen
     """Read a scenario file (TOML) or a shipped name, then apply dotted-key overrides. Robot
     files named in the file resolve against the file's folder (:func:`absolute_paths`); those
     given in ``overrides`` against the working directory."""
-    import tomllib
-
     path = resolve_scenario_path(name_or_path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"not valid TOML ({exc})", where=str(path), hint="check the syntax") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"not a text file in UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})",
-                            where=str(path), hint="TOML files are UTF-8 text") from None
+    data = read_toml(path, ScenarioError)
     try:
         scenario = scenario_from_dict(data)
     except ScenarioError as exc:
