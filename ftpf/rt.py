@@ -52,8 +52,9 @@ from .compiled.rt_terms import (
 from .errors import DimensionError, ScenarioError, SimulationError
 from .model.dynamics import effort_limit
 from .run.build import build
-from .scenario import Scenario
+from .scenario import Scenario, with_overrides
 from .settings.fields import Checked, choice, nonnegative
+from .settings.shapes import as_vector
 
 __all__ = ["Controller", "Safety", "Status", "STATUS_MESSAGES"]
 
@@ -95,9 +96,7 @@ class Controller:
         robot = built.robot
         self.nq, self.nv, self.k = robot.nq, robot.nv, built.constraint.k
         self.period = safety.period or 1.0 / scenario.simulation.control_rate
-        grid = packed.grid
-        self._grid = Reference(*(np.ascontiguousarray(a, dtype=float)
-                                 for a in built.reference.grid(np.arange(grid.n_ticks + 1) * grid.Tc)))
+        self._grid = packed.references(0, packed.grid.n_ticks + 1)  # the closed loop's reference grid
         self._ext = Reference(np.zeros((1, self.nq)), np.zeros((1, self.nv)), np.zeros((1, self.nv)),
                               np.zeros((1, self.k)))
         self._limit = effort_limit(built.controller.model) if safety.saturate else np.full(self.nv, np.inf)
@@ -221,17 +220,11 @@ class Controller:
     # ---------------------------------------------------------------- checks
     def _vector(self, x, n: int, name: str, where: str) -> np.ndarray:
         try:
-            a = np.asarray(x, dtype=float).reshape(-1)
+            a = np.asarray(x, dtype=float)
         except (TypeError, ValueError):
             raise DimensionError(f"{name} is not an array of numbers", where=f"ftpf.rt.Controller.{where}",
                                  hint=f"give {n} floats") from None
-        if a.shape != (n,):
-            raise DimensionError(f"{name} has {a.size} values, expected {n}", where=f"ftpf.rt.Controller.{where}",
-                                 hint=f"the robot has nq = {self.nq}, nv = {self.nv}, k = {self.k}")
-        if not np.all(np.isfinite(a)):
-            raise DimensionError(f"{name} is not finite: {a}", where=f"ftpf.rt.Controller.{where}",
-                                 hint="the initial state and the reference must be finite")
-        return a
+        return as_vector(a, n, name, where=f"ftpf.rt.Controller.{where}")
 
     def _check(self, t, q, v, f_c, out) -> None:
         """The first update's arrays: float64, C-contiguous, of the robot's sizes (the kernel is
@@ -257,7 +250,6 @@ def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = N
     ``gc``, the update's p50 / p99 / p99.9 / max (µs), the overruns of the period and the
     bytes the updates leave allocated (tracemalloc, in a pass of its own after a warm-up of a
     tenth of the calls; negative when they freed more than they kept)."""
-    import dataclasses
     import gc
     import tracemalloc
 
@@ -265,8 +257,8 @@ def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = N
 
     ctrl = Controller.from_scenario(scenario, safety=safety)
     duration = calls * ctrl.period
-    run = simulate(dataclasses.replace(scenario, simulation=dataclasses.replace(
-        scenario.simulation, duration=duration, log_every=1, raise_on_failure=False)))
+    run = simulate(with_overrides(scenario, {"simulation.duration": duration, "simulation.log_every": 1,
+                                             "simulation.raise_on_failure": False}))
     n = len(run)
     rows_q, rows_v, rows_f = (np.ascontiguousarray(a) for a in (run.q, run.v, run.f_c))
     states = [(rows_q[i], rows_v[i], rows_f[i]) for i in range(n)]  # views made before the loop

@@ -96,11 +96,15 @@ class Packed:
     reference: object                   # ftpf.control.references.Reference
     noise: object                       # ftpf.run.noise.MeasurementNoise or None
 
+    def references(self, i0: int, i1: int) -> Reference:
+        """The reference on ticks i0 .. i1 - 1, time first."""
+        return Reference(*(np.ascontiguousarray(a, dtype=float)
+                           for a in self.reference.grid(np.arange(i0, i1) * self.grid.Tc)))
+
     def chunk(self, i0: int, i1: int) -> tuple[Reference, Measurement]:
         """The reference on ticks i0 .. i1 - 1 and the measurement record with their noise
         (drawn from the run's stream in tick order, as the Python loop draws it)."""
-        refs = Reference(*(np.ascontiguousarray(a, dtype=float)
-                           for a in self.reference.grid(np.arange(i0, i1) * self.grid.Tc)))
+        refs = self.references(i0, i1)
         if self.noise is None:
             return refs, self.meas
         nz = self.noise

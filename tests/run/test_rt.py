@@ -111,7 +111,7 @@ def test_wrong_use_is_a_clear_error():
     q, v, f, out = np.zeros(2), np.zeros(2), np.zeros(1), np.zeros(2)
     with pytest.raises(SimulationError, match="update before activate"):
         ctrl.update(0.0, q, v, f, out)
-    with pytest.raises(DimensionError, match="q0 has 3 values, expected 2"):
+    with pytest.raises(DimensionError, match=r"q0 has shape \(3,\), expected \(2,\)"):
         ctrl.activate(np.zeros(3), v)
     ctrl.activate(q, v)
     with pytest.raises(DimensionError, match="v is a float32 array"):
