@@ -153,6 +153,11 @@ class Controller:
         self._box = None
 
     @property
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q0 (nq,), v0 (nv,)): the scenario's initial state, where its reference starts (copies)."""
+        return self._built.q0.copy(), self._built.v0.copy()
+
+    @property
     def active(self) -> bool:
         return self._box is not None
 

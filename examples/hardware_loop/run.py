@@ -128,12 +128,12 @@ def controller(args) -> int:
     q, v, f_c = values[1:1 + nq], values[1 + nq:1 + nq + nv], values[1 + nq + nv:]
     reply = bytearray(HEADER.size + 8 * nv)
     tau = np.frombuffer(reply, dtype=np.float64, offset=HEADER.size)
-    built = ctrl._built  # the scenario's initial state, where the robot starts
-    ctrl.activate(built.q0, built.v0)
-    q0, v0, f0 = built.q0.copy(), built.v0.copy(), np.zeros(k)
+    q0, v0 = ctrl.initial_state  # where the robot starts
+    f0 = np.zeros(k)
+    ctrl.activate(q0, v0)
     for i in range(WARM_UP):  # every kernel loaded and run once before the clock starts
         ctrl.update(i * ctrl.period, q0, v0, f0, tau)
-    ctrl.activate(built.q0, built.v0)
+    ctrl.activate(q0, v0)
     sock.send(reply)  # hello: the robot's clock starts
     gc.disable()
     while True:

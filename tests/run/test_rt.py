@@ -182,6 +182,9 @@ def test_the_fault_estimate_and_the_stats():
     for i in range(len(run)):
         ctrl.update(float(run.t[i]), run.q[i].copy(), run.v[i].copy(), run.f_c[i].copy(), out)
     np.testing.assert_allclose(ctrl.fault_estimate, run.fault_hat[-1], atol=1e-12)
+    q0, v0 = ctrl.initial_state  # where the run started
+    np.testing.assert_array_equal(q0, run.q[0])
+    np.testing.assert_array_equal(v0, run.v[0])
     st = ctrl.stats
     assert st["calls"] == len(run) and 0 < st["p50_us"] <= st["p99_us"] <= st["p999_us"] <= st["max_us"]
     assert set(st["statuses"]) == {s.name for s in rt.Status}
