@@ -158,7 +158,8 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
             monitor(t, rec.q, rec.f_c, log_["fault"][row])
     wall = time.perf_counter() - t_wall
     result = run_result(scenario, sim.params, log_, grid.log_row(i - 1) + 1 if i else 0, success=success,
-                        message=message, notes=sim.notes, events=sim.contact_events, wall_time=wall,
+                        message=message, notes=sim.notes, events=sim.contact_events,
+                        counts=getattr(sim, "contact_counts", None), wall_time=wall,
                         timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant, "ticks": i},
                         identified=_identified(controller, data.state))
     return _finish(result, scenario, built)

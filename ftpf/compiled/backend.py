@@ -33,7 +33,8 @@ from .loop import (
     run,
     time_controller,
 )
-from .plant_terms import Status, contact_event, contact_state, lock_state, stop_state
+from ..plant.events import lock_state, stop_state
+from .plant_terms import Status
 
 
 def unsupported(scenario, built) -> str:
@@ -129,9 +130,7 @@ def pack(scenario, built) -> Packed:
                             float(p.baumgarte_alpha), float(p.baumgarte_beta), float(p.rank_tol),
                             float(spec.max_torque), float(spec.max_velocity))
     env = built.constraint.record
-    contact = contact_state(int(sim._in_contact))  # after the reset's separation test
-    for t, kind, impulse, joint in sim.contact_events:
-        contact_event(contact, EVENT_KINDS.index(kind), t, impulse, joint)
+    contact = sim.contact_state  # after the reset's separation test (the same record, ftpf.plant.events)
     lower, upper, _ = sim.stop_limits
     plant = Plant(chain_arrays(sim.model, frame), env, built.faults.table,
                   np.array(p.effort_limit, dtype=float), lock_state(nv), sim.friction, sim.contact, contact,

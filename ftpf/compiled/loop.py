@@ -17,8 +17,9 @@ import numpy as np
 
 from .._kernels.jit import entry, kernel
 from .._kernels.linalg import copy_to
-from ..model.chain import difference, integrate
+from ..model.chain import chain_data, difference, integrate
 from ..plant.contact import ContactKind
+from ..plant.events import plant_data, release_tensile
 from ..plant.faults import FaultKind, fault_torque
 from ..plant.integrators import euler_increment, rk4_increment, rk4_stage
 from ..run.digital import delayed_tick
@@ -27,10 +28,8 @@ from .controller_terms import ADP, controller_step, terms_work
 from .plant_terms import (
     Status,
     contact_after_step,
-    plant_data,
     plant_solve,
     plant_terms,
-    release_tensile,
     update_locks,
 )
 
@@ -52,10 +51,10 @@ class LoopSettings(NamedTuple):
 class Plant(NamedTuple):
     """The plant: the true robot's chain model, the environment, the faults, the actuators'
     effort limits (N·m per joint; empty: none), the state of the joint locks
-    (:class:`~ftpf.compiled.plant_terms.LockState`, changed in place), the joints' friction
+    (:class:`~ftpf.plant.events.LockState`, changed in place), the joints' friction
     (:func:`ftpf.plant.friction.friction_table`; (0, n): none), the contact model
-    (:class:`ftpf.plant.contact.ContactLaw`) and its state (:class:`~ftpf.compiled.plant_terms.ContactState`,
-    changed in place), and the joint stops (:class:`~ftpf.compiled.plant_terms.StopState`, changed in
+    (:class:`ftpf.plant.contact.ContactLaw`) and its state (:class:`~ftpf.plant.events.ContactState`,
+    changed in place), and the joint stops (:class:`~ftpf.plant.events.StopState`, changed in
     place)."""
 
     model: tuple
@@ -165,10 +164,12 @@ def _delay(i, meas, q_m, v_m, f_m):
 
 
 class LoopWork(NamedTuple):
-    """The loop's work arrays, allocated once per run (:func:`loop_work`): the plant's, the
-    controller's model terms', configurations (4, nq), vectors (6, nv), forces (2, 1), and
-    the RK4 stages' velocities and accelerations (4, nv) each (row 0: the step's start)."""
+    """The loop's work arrays, allocated once per run (:func:`loop_work`): the plant's chain
+    data and evaluation arrays, the controller's model terms', configurations (4, nq),
+    vectors (6, nv), forces (2, 1), and the RK4 stages' velocities and accelerations (4, nv)
+    each (row 0: the step's start)."""
 
+    chain: tuple
     plant: tuple
     terms: tuple
     qbuf: np.ndarray
@@ -182,8 +183,8 @@ def loop_work(plant, cmodel_pin) -> LoopWork:
     """The work arrays of :func:`run` (allocated in Python, once per run), for the plant's
     chain model and the controller's ``pin.Model``."""
     n, nq = plant.model.parent.shape[0], plant.model.nq
-    return LoopWork(plant_data(n), terms_work(cmodel_pin), np.zeros((4, nq)), np.zeros((6, n)), np.zeros((2, 1)),
-                    np.zeros((4, n)), np.zeros((4, n)))
+    return LoopWork(chain_data(n), plant_data(n), terms_work(cmodel_pin), np.zeros((4, nq)), np.zeros((6, n)),
+                    np.zeros((2, 1)), np.zeros((4, n)), np.zeros((4, n)))
 
 
 #: the evaluations of the plant in a step (:func:`run`): at its start, the RK4 stages 1-3, at its end
@@ -216,7 +217,7 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
     F_fault, W_K = ctrl.adp.data.regressor.F_fault, ctrl.adp.data.critic.W  # what is logged of the ADP law
     noise, filtered, delayed = meas.noise, meas.a.shape[0] > 0, meas.d_q.shape[0] > 1
     n, nq = model.parent.shape[0], model.nq
-    pd, tw = work.plant, work.terms
+    cd, pd, tw = work.chain, work.plant, work.terms
     qbuf, buf, vel, acc = work.qbuf, work.buf, work.vel, work.acc
     q, q_m, qs, q0 = qbuf[0], qbuf[1], qbuf[2], qbuf[3]
     v_m, u, u_app, v_new, dv, dq = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5]  # u_app: u saturated
@@ -237,7 +238,7 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
     releasing = law.kind == ContactKind.UNILATERAL or _any_finite(stops.lower, stops.upper)
     impacting = law.kind != ContactKind.BILATERAL or _any_finite(stops.lower, stops.upper)
     if locking:
-        update_locks(tp, q, v, model, pd, env, faults, locks, stops, rank_tol, law, contact)  # as Simulator.reset
+        update_locks(tp, q, v, model, cd, pd, env, faults, locks, stops, rank_tol, law, contact)  # as Simulator.reset
     fresh = False  # the terms at (q, v) of the last step's end serve the next step's start
     for i in range(i0, i1):
         t = i * Tc
@@ -281,7 +282,7 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
             return i + 1, Status.OK, t, 0.0
         for _s in range(substeps):
             ts = tp
-            if locking and update_locks(ts, q, v, model, pd, env, faults, locks, stops, rank_tol, law, contact):
+            if locking and update_locks(ts, q, v, model, cd, pd, env, faults, locks, stops, rank_tol, law, contact):
                 fresh = False
             # The plant step as its evaluations, each at (qe, ve, te) into a_out, in one loop
             # with one call of plant_terms and plant_solve (inlined here once, not at each of
@@ -292,7 +293,7 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
             qe, ve, te, a_out = q, v, ts, a1
             while True:
                 if not fresh:
-                    terms = plant_terms(qe, ve, model, pd, env, locks, stops, alpha, beta, rank_tol, friction, law,
+                    terms = plant_terms(qe, ve, model, cd, pd, env, locks, stops, alpha, beta, rank_tol, friction, law,
                                         contact)
                 fresh = False
                 if stage == END and not checked:
@@ -300,10 +301,11 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
                     if impacting and terms.status == Status.OK and contact_after_step(
                             tp, q, v, model, pd, terms, law, contact, locks, stops, rank_tol, phi0, q0):
                         continue  # v or the rows changed: the end again
-                lam, st = plant_solve(pd, terms, te, u_app, faults, a_out)
+                lam, st = plant_solve(cd, pd, terms, te, u_app, faults, a_out)
                 if stage == START and st == Status.OK and releasing and not released:
                     released = True
-                    if release_tensile(lam, ts, pd, terms, law, contact, locks, stops):
+                    first = 1 + locks.count[0] - terms.r0  # the first stop's multiplier in pd.lam
+                    if release_tensile(-lam, pd.lam[first:first + stops.count[0]], ts, law, contact, stops):
                         continue  # a row went: the start again
                 if st != Status.OK:
                     return i + 1, st, te, terms.smin

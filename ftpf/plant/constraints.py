@@ -10,8 +10,8 @@ Two families:
   ``LOCAL_WORLD_ALIGNED``: :class:`Plane` (n.p - d), :class:`Sphere`, :class:`Cylinder`. Their
   ``Jdot v`` comes from the frame's classical acceleration at zero joint acceleration.
 
-:class:`ConstraintStack` stacks k >= 1 of them; :class:`JointLock` holds one joint (used for
-lock faults). Every constraint is constant once built and is evaluated as
+:class:`ConstraintStack` stacks k >= 1 of them (the plant's own rows, a held lock's and a
+joint stop's, are :mod:`ftpf.plant.events`'). Every constraint is constant once built and is evaluated as
 ``constraint.evaluate(data, q, v) -> ConstraintValue`` on a caller-owned ``pin.Data``.
 
 The sign convention (docs/corrections.md#contact-sign): with the KKT multiplier lambda of
@@ -34,7 +34,7 @@ from ..errors import ConstraintError
 from ..settings.shapes import as_vector
 
 __all__ = ["ConstraintValue", "Constraint", "JointSpaceConstraint", "paper_constraint_a",
-           "paper_constraint_b", "Plane", "Sphere", "Cylinder", "ConstraintStack", "JointLock", "JointStop",
+           "paper_constraint_b", "Plane", "Sphere", "Cylinder", "ConstraintStack",
            "ConstraintKind", "ConstraintModel", "joint_space_row", "surface_row", "constraint_inertia",
            "project_tangent"]
 
@@ -387,53 +387,6 @@ class Cylinder(_RadialConstraint):
         a = _unit(axis, "cylinder axis", f"cylinder constraint on '{robot.name}'")
         super().__init__(robot, frame, "cylinder", point, radius, form, np.eye(3) - np.outer(a, a))
         self.axis = a
-
-
-class JointLock(Constraint):
-    """Phi = q_j - q_lock: joint j held at q_lock (1-dof joints with nq == nv at that joint)."""
-
-    k = 1
-
-    def __init__(self, robot, joint: int, position: float):
-        self.nq, self.nv = robot.nq, robot.nv
-        if not 0 <= joint < robot.nv:
-            raise ConstraintError(f"joint {joint} out of range 0..{robot.nv - 1}", where="joint lock",
-                                  hint="give a 0-based velocity index")
-        jid = robot.model.getJointId(robot.joint_of_dof(joint))
-        jm = robot.model.joints[jid]
-        if jm.nq != jm.nv:
-            raise ConstraintError(f"joint '{robot.model.names[jid]}' has nq = {jm.nq} != nv = {jm.nv}",
-                                  where="joint lock", hint="only joints with one angle can be locked")
-        self.joint, self.iq = joint, jm.idx_q + (joint - jm.idx_v)
-        self.position = float(position)
-        self.name = f"lock[{joint}]"
-        self._J = np.zeros((1, self.nv))
-        self._J[0, joint] = 1.0
-
-    @classmethod
-    def holding(cls, robot, joint: int, q) -> "JointLock":
-        """A lock of ``joint`` at its position in configuration ``q``."""
-        lock = cls(robot, joint, 0.0)
-        lock.position = float(np.asarray(q)[lock.iq])
-        return lock
-
-    def calc(self, data, q, v) -> ConstraintValue:
-        return ConstraintValue(np.array([q[self.iq] - self.position]), self._J.copy(), np.zeros(1))
-
-
-class JointStop(JointLock):
-    """Phi = side (q_j - limit): joint j resting on its upper (side = +1) or lower (side = -1)
-    position limit, the stop's side where Phi > 0 (the sign convention of the environment:
-    the joint pushes on the stop with f = -lambda >= 0; ftpf.plant.contact)."""
-
-    def __init__(self, robot, joint: int, limit: float, side: int):
-        super().__init__(robot, joint, limit)
-        self.side = 1.0 if side > 0 else -1.0
-        self.name = f"stop[{joint}{'+' if side > 0 else '-'}]"
-        self._J[0, joint] = self.side
-
-    def calc(self, data, q, v) -> ConstraintValue:
-        return ConstraintValue(np.array([self.side * (q[self.iq] - self.position)]), self._J.copy(), np.zeros(1))
 
 
 class ConstraintStack(Constraint):

@@ -24,35 +24,43 @@ singular, and the load on the joint is carried by the constraint that already ho
 is listed in :attr:`Simulator.redundant_locks`, said in :attr:`Simulator.notes` (which the
 closed loop appends to the run's message) and logged. A release tests the remaining
 redundant locks again.
+
+The event laws (locks, tensile release, impacts, joint stops) are :mod:`ftpf.plant.events`'
+kernels, over the same records as the compiled loop's; this module gives them Pinocchio's M
+and environment rows.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from .._kernels.linalg import cholesky_to
 from ..errors import ConstraintError, SimulationError
 from ..model.dynamics import joint_stop_limits, mass_matrix
 from ..settings.shapes import as_vector
 from .config import INTEGRATORS, SimulatorParams  # noqa: F401 - this module's API
-from .constraints import (
-    Constraint,
-    ConstraintStack,
-    ConstraintValue,
-    JointLock,
-    JointStop,
+from .constraints import Constraint, ConstraintValue
+from .contact import EVENT_KINDS, ContactKind, compliant_force, contact_law
+from .events import (
+    add_locks,
+    apply_impacts,
+    contact_state,
+    env_row,
+    impact_candidates,
+    joint_rows,
+    lock_demand,
+    lock_state,
+    plant_data,
+    project_velocity,
+    rank_ok,
+    release_tensile,
+    stop_state,
 )
-from .contact import (
-    ContactKind,
-    compliant_force,
-    contact_law,
-    restitution_at,
-    velocity_jump,
-)
+from .faults import FaultKind
 from .friction import friction_table, friction_torque
 from .integrators import baumgarte_rows, euler_increment, rk4_increment, rk4_stage
 
@@ -62,6 +70,9 @@ log = logging.getLogger(__name__)
 
 #: |Phi(q0)| above this at reset is an inconsistent initial state (m or rad).
 INITIAL_PHI_TOL = 1e-6
+#: the contact events a Simulator lists (all are counted; a run's result lists the first
+#: ftpf.plant.contact.MAX_EVENTS)
+EVENT_CAPACITY = 4096
 
 
 @dataclass(frozen=True)
@@ -89,7 +100,6 @@ class StepRecord:
 class _Eval:
     a: np.ndarray
     lam: np.ndarray       # the multipliers of the KKT rows
-    cval: ConstraintValue | None
     tau: np.ndarray
     fault: np.ndarray
     f_c: np.ndarray       # the environment's measured force (k,)
@@ -171,27 +181,58 @@ class Simulator:
         if self.contact.kind != ContactKind.BILATERAL and (constraint is None or constraint.k != 1):
             raise ConstraintError(f"the {p.contact} contact model needs a scalar environment (one row of Phi)",
                                   where="Simulator", hint="contact = 'bilateral' for free motion or several rows")
-        self._in_contact = True
         #: the joint stops' limits (nv,) each, -inf / +inf where none (all without joint_stops)
         #: and each joint's q index (-1: a joint of several coordinates)
         self.stop_limits = joint_stop_limits(robot, p.joint_stops)
-        self._stop_joints = np.flatnonzero(np.isfinite(self.stop_limits[0]) | np.isfinite(self.stop_limits[1]))
-        self._stops: dict[int, JointStop] = {}
-        self._blocked_stops: set[int] = set()
-        #: what happened to the contact and the stops, in time order: (t, kind, impulse, joint)
-        #: with kind one of ftpf.plant.contact.EVENT_KINDS (impulse: what the robot exerted, N·s or
-        #: N·m·s; joint -1 for the surface)
-        self.contact_events: list[tuple[float, str, float, int]] = []
-        self._locks: dict[int, JointLock] = {}
-        #: joints whose lock is active but adds no row (see the module docstring)
-        self.redundant_locks: set[int] = set()
-        #: what happened to the constraint set that a user should read (redundant locks)
-        self.notes: list[str] = []
+        self._idx_q = self.stop_limits[2]
         self._k_env = constraint.k if constraint is not None else 0
-        self._set_active()
+        self._faults = faults.table if faults is not None else None
+        for j in (self._faults.joint[self._faults.kind == FaultKind.LOCK] if faults is not None else ()):
+            if self._idx_q[j] < 0:
+                name = robot.model.names[robot.model.getJointId(robot.joint_of_dof(int(j)))]
+                raise ConstraintError(f"joint '{name}' (velocity index {j}) has several coordinates",
+                                      where="a lock fault", hint="only joints with one angle can be locked")
+        #: the work arrays of an evaluation and the records of the event laws (ftpf.plant.events)
+        self._pd = plant_data(self.nv, self._k_env)
+        self._new_records()
         self.t = 0.0
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.nv)
+
+    def _new_records(self) -> None:
+        lower, upper, _ = self.stop_limits
+        self._locks = lock_state(self.nv)
+        self._stops = stop_state(lower, upper, self.params.stop_restitution)
+        self.contact_state = contact_state(True, EVENT_CAPACITY)
+        self._impacting = self.contact.kind != ContactKind.BILATERAL or bool(
+            np.isfinite(lower).any() or np.isfinite(upper).any())
+
+    @property
+    def contact_events(self) -> list[tuple[float, str, float, int]]:
+        """What happened to the contact and the stops, in time order: (t, kind, impulse,
+        joint) with kind one of ftpf.plant.contact.EVENT_KINDS (impulse: what the robot
+        exerted, N·s or N·m·s; joint -1 for the surface); the first :data:`EVENT_CAPACITY`."""
+        c = self.contact_state
+        return [(float(c.event_t[e]), EVENT_KINDS[c.event_kind[e]], float(c.event_impulse[e]), int(c.event_joint[e]))
+                for e in range(min(int(c.count[2]), c.event_t.shape[0]))]
+
+    @property
+    def contact_counts(self) -> tuple[int, int, int, float]:
+        """(separations, impacts of the surface, stop impacts, the surface's total impulse)."""
+        c = self.contact_state
+        return int(c.count[0]), int(c.count[1]), int(c.count[3]), float(c.impulse[0])
+
+    @property
+    def redundant_locks(self) -> set[int]:
+        """The joints whose lock is active but adds no row (see the module docstring)."""
+        return set(np.flatnonzero(self._locks.redundant).tolist())
+
+    @property
+    def notes(self) -> list[str]:
+        """What happened to the constraint set that a user should read (redundant locks)."""
+        locks = self._locks
+        return [redundant_lock_note(int(j), float(t))
+                for j, t in zip(locks.event_joint[:locks.count[1]], locks.event_t[:locks.count[1]])]
 
     # ------------------------------------------------------------------ state
     def reset(self, q, v, *, t: float = 0.0, u=None) -> StepRecord:
@@ -204,16 +245,9 @@ class Simulator:
         if not np.isfinite(t):
             raise SimulationError(f"t = {t} is not finite", where="Simulator.reset", hint="start at 0")
         self.t = float(t)
-        self._locks.clear()
-        self.redundant_locks = set()
-        self.notes = []
-        self._in_contact = True
-        self.contact_events = []
-        self._stops.clear()
-        self._blocked_stops = set()
-        self._set_active()
+        self._new_records()
         lower, upper, iq = self.stop_limits
-        for j in self._stop_joints:
+        for j in np.flatnonzero(np.isfinite(lower) | np.isfinite(upper)):
             if not lower[j] - INITIAL_PHI_TOL <= self.q[iq[j]] <= upper[j] + INITIAL_PHI_TOL:
                 raise SimulationError(f"joint {j} starts at q = {self.q[iq[j]]:.6g}, outside its stops "
                                       f"[{lower[j]:.6g}, {upper[j]:.6g}]", where="Simulator.reset",
@@ -235,199 +269,114 @@ class Simulator:
         ``params.effort_limit`` (u itself without limits)."""
         return u if self._limit is None else np.clip(u, -self._limit, self._limit)
 
+    def _env_rows(self, q: np.ndarray, v: np.ndarray) -> ConstraintValue | None:
+        """The environment at (q, v) (None for free motion), its rows into the first k_env of
+        the evaluation's rows."""
+        if self.constraint is None:
+            return None
+        env = self.constraint.calc(self.data, q, v)
+        self._pd.J[:self._k_env] = env.J
+        return env
+
+    def _joint_rows(self, q: np.ndarray, v: np.ndarray) -> int:
+        """The held locks' and the stops' rows after the environment's; returns k, the rows."""
+        if self._locks.count[0] == 0 and self._stops.count[0] == 0:
+            return self._k_env
+        p = self.params
+        return joint_rows(q, v, self._idx_q, self._pd, self._locks, self._stops, self._k_env, p.baumgarte_alpha,
+                          p.baumgarte_beta)
+
+    def _r0(self) -> int:
+        """The first KKT row (ftpf.plant.events.env_row)."""
+        return env_row(self.contact, self.contact_state, self._k_env)
+
+    def _factor_mass(self, q: np.ndarray) -> None:
+        """The Cholesky factor of M(q) into the evaluation's L (what the event laws solve with)."""
+        cholesky_to(mass_matrix(self.model, self.data, q), self._pd.L)
+
     def _evaluate(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> _Eval:
         u = self.saturate(u)
         fault = self.faults.torque(t, u) if self.faults is not None else np.zeros(self.nv)
         tau = u - fault
         drive = tau - friction_torque(v, self.friction, np.empty(self.nv)) if self.friction.shape[0] else tau
-        k, env = self._k_env, None
-        if self.contact.kind != ContactKind.BILATERAL:  # the environment's row is not (or not always) a KKT row
-            env = self.constraint.calc(self.data, q, v)
-            phi_env = np.array(env.phi[:1], dtype=float)
-            f_env = np.zeros(1)
+        pd, k_env, p = self._pd, self._k_env, self.params
+        env = self._env_rows(q, v)
+        if env is not None:
+            baumgarte_rows(np.ascontiguousarray(env.Jdot_v, dtype=float), env.J @ v,
+                           np.ascontiguousarray(env.phi, dtype=float), p.baumgarte_alpha, p.baumgarte_beta,
+                           pd.gamma[:k_env])
+        k, r0 = self._joint_rows(q, v), self._r0()
+        if r0 > 0:  # the environment's row is not a KKT row (compliant; unilateral in flight)
+            phi_env, f_env = np.array(env.phi[:1], dtype=float), np.zeros(1)
             if self.contact.kind == ContactKind.COMPLIANT:
                 f_env[0] = compliant_force(self.contact, phi_env[0], float(env.J[0] @ v))
                 drive = drive - env.J[0] * f_env[0]
-        c = self._active
-        if c is None:
+        if k == r0:
             a = pin.aba(self.model, self.data, q, v, drive).copy()
-            lam, cval = np.zeros(0), None
+            lam = np.zeros(0)
         else:
-            cval = c.calc(self.data, q, v)
-            self._check_rank(cval.J, t, q)
-            p = self.params
-            gamma = np.empty(len(cval.phi))
-            baumgarte_rows(np.ascontiguousarray(cval.Jdot_v, dtype=float), cval.J @ v,
-                           np.ascontiguousarray(cval.phi, dtype=float), p.baumgarte_alpha, p.baumgarte_beta, gamma)
-            a = pin.forwardDynamics(self.model, self.data, q, v, drive, cval.J, gamma).copy()
+            ok, smin = rank_ok(pd, r0, k, p.rank_tol)
+            if not ok:
+                raise rank_loss_error(smin, t, q)
+            a = pin.forwardDynamics(self.model, self.data, q, v, drive, pd.J[r0:k], pd.gamma[r0:k]).copy()
             lam = self.data.lambda_c.copy()
         if not np.isfinite(a.sum() + lam.sum()):  # one reduction: NaN and Inf propagate
             raise nonfinite_acceleration_error(t, q)
-        if env is None or self._env_in_kkt():
-            f_c, phi = -lam[:k], (cval.phi[:k].copy() if cval is not None else np.zeros(0))
+        if r0 == 0:
+            f_c, phi = -lam[:k_env], (np.array(env.phi[:k_env], dtype=float) if env is not None else np.zeros(0))
         else:
             f_c, phi = f_env, phi_env
-        return _Eval(a, lam, cval, tau, fault, f_c, phi)
+        return _Eval(a, lam, tau, fault, f_c, phi)
 
-    def _full_rank(self, J: np.ndarray) -> tuple[bool, float]:
-        """(J has full row rank by ``rank_tol``, its smallest singular value)."""
-        if J.shape[0] == 1:
-            smin = smax = math.sqrt(float(J[0] @ J[0]))
-        else:
-            s = np.linalg.svd(J, compute_uv=False)
-            smin, smax = float(s[-1]), float(s[0])
-        return bool(np.isfinite(smin) and smin >= self.params.rank_tol * max(1.0, smax)), smin
-
-    def _check_rank(self, J: np.ndarray, t: float, q: np.ndarray) -> None:
-        ok, smin = self._full_rank(J)
-        if not ok:
-            raise rank_loss_error(smin, t, q)
-
-    # ------------------------------------------------------------------ locks
+    # ------------------------------------------------------------------ events (ftpf.plant.events)
     def _update_locks(self) -> None:
-        if self.faults is None:
+        if self._faults is None or not lock_demand(self.t, self._faults, self._locks, self._pd.want):
             return
-        mask = self.faults.locked(self.t)
-        want = set(np.flatnonzero(mask).tolist())
-        have = set(self._locks) | self.redundant_locks
-        if want == have:
-            return
-        if have - want:  # a release: the redundant locks are tested again against what remains
-            for j in have - want:
-                self._locks.pop(j, None)
-            self.redundant_locks = set()
-            self._set_active()
-            have = set(self._locks)
-        added = False
-        for j in sorted(want - have):
-            lock = JointLock.holding(self.robot, j, self.q)
-            rows = [lock.calc(self.data, self.q, self.v).J]
-            if self._active is not None:
-                rows.insert(0, self._active.calc(self.data, self.q, self.v).J)
-            if self._full_rank(np.vstack(rows))[0]:
-                self._locks[j] = lock
-                self._set_active()
-                added = True
-            else:
-                self.redundant_locks.add(j)
-                note = redundant_lock_note(j, self.t)
-                self.notes.append(note)
-                log.info(note)
+        found = int(self._locks.count[1])
+        r0 = self._r0()
+        self._env_rows(self.q, self.v)
+        added = add_locks(self.t, self.q, self.v, self._idx_q, self._pd, self._locks, self._stops, self._k_env, r0,
+                          self.params.rank_tol)
+        for note in self.notes[found:]:
+            log.info(note)
         if added:
-            self.v = self._project_velocity(self.q, self.v)
+            self._factor_mass(self.q)
+            self.v = self.v.copy()
+            project_velocity(self.q, self.v, self._idx_q, self._pd, self._locks, self._stops, self._k_env, r0)
 
-    def _env_in_kkt(self) -> bool:
-        """Whether the environment's row is a KKT row: always for the bilateral model, while
-        in contact for the unilateral one, never for the compliant one."""
-        kind = self.contact.kind
-        return kind == ContactKind.BILATERAL or (kind == ContactKind.UNILATERAL and self._in_contact)
-
-    def _set_active(self) -> None:
-        parts = ([self.constraint] if self.constraint is not None and self._env_in_kkt() else []) + \
-            [self._locks[j] for j in sorted(self._locks)] + [self._stops[j] for j in sorted(self._stops)]
-        self._active = ConstraintStack(parts) if len(parts) > 1 else (parts[0] if parts else None)
-
-    def _project_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The velocity after an inelastic impact onto J v = 0, in the metric of M."""
-        return self._velocity_jump(q, v, self._active.calc(self.data, q, v).J, 1.0)[0]
-
-    def _velocity_jump(self, q, v, J, gain):
-        """(v+, Lambda): the impulsive velocity change of :func:`ftpf.plant.contact.velocity_jump`
-        with J M^-1 J^T Lambda = gain * J v (gain 1 + e per row: J v+ = -e J v), on Pinocchio's
-        M."""
-        J = np.ascontiguousarray(J, dtype=float)
-        m = J.shape[0]
-        MinvJ = np.ascontiguousarray(np.linalg.solve(mass_matrix(self.model, self.data, q), J.T).T)
-        v_new, impulse = np.array(v, dtype=float), np.empty(m)
-        velocity_jump(J, MinvJ, np.ascontiguousarray(gain * (J @ v), dtype=float), np.empty((m, m)),
-                      np.empty((m, m)), impulse, v_new)
-        return v_new, impulse
-
-    # ------------------------------------------------------------------ contact
     def _release_tensile(self, ev: _Eval, u: np.ndarray) -> _Eval:
         """At the start of a plant step (and at reset), under the held torque u: a unilateral
-        contact whose multiplier is tensile (the surface would pull) separates, a joint stop
-        whose multiplier is tensile releases its joint; the evaluation at the current state,
-        again if a row went."""
-        released = False
-        if self.contact.kind == ContactKind.UNILATERAL and self._in_contact and ev.f_c[0] < 0.0:
-            self._in_contact = False
-            self.contact_events.append((self.t, "separation", 0.0, -1))
-            released = True
-        if self._stops:
-            first = len(ev.lam) - len(self._stops)  # the stops' rows come last
-            for r, j in enumerate(sorted(self._stops)):
-                if -ev.lam[first + r] < 0.0:
-                    del self._stops[j]
-                    self.contact_events.append((self.t, "release", 0.0, j))
-                    released = True
-        if not released:
+        contact whose force is tensile separates, a joint stop whose multiplier is tensile
+        releases its joint; the evaluation at the current state, again if a row went."""
+        stops = int(self._stops.count[0])
+        if self.contact.kind != ContactKind.UNILATERAL and not stops:
             return ev
-        self._set_active()
+        f_env = float(ev.f_c[0]) if ev.f_c.size else 0.0
+        lam_stops = np.ascontiguousarray(ev.lam[len(ev.lam) - stops:])  # the stops' rows come last
+        if not release_tensile(f_env, lam_stops, self.t, self.contact, self.contact_state, self._stops):
+            return ev
         return self._evaluate(self.t, self.q, self.v, u)
 
     def _contact_after_step(self, q_before: np.ndarray, phi_before: np.ndarray) -> None:
-        """At the end of a plant step: the impacts (ftpf.plant.contact), of the unilateral surface in
-        flight (Phi >= 0 while approaching) and of the joints reaching a stop while moving
-        outwards, as one velocity jump over those rows and the active ones (a plastic impact's
-        row becomes active); the compliant contact's separations and touch-downs. ``q_before``
-        and ``phi_before`` (the environment's Phi) are the step's start, for the restitution
-        (ftpf.plant.contact.restitution_at)."""
-        kind = self.contact.kind
-        rows, gains, hits = [], [], []  # the impacting rows, 1 + e, (kind, joint, the stop)
-        if kind == ContactKind.COMPLIANT or (kind == ContactKind.UNILATERAL and not self._in_contact):
-            env = self.constraint.calc(self.data, self.q, self.v)
-            phi, approach = float(env.phi[0]), float(env.J[0] @ self.v)
-            if kind == ContactKind.COMPLIANT:
-                touching = phi > 0.0
-                if touching != self._in_contact:
-                    self._in_contact = touching
-                    self.contact_events.append((self.t, "contact" if touching else "separation", 0.0, -1))
-            elif phi >= 0.0 and approach > 0.0:
-                rows.append(env.J[0].copy())
-                gains.append(1.0 + restitution_at(self.contact.restitution, approach, float(phi_before[0])))
-                hits.append(("impact", -1, None))
-        lower, upper, iq = self.stop_limits
-        new_stops = []
-        for j in self._stop_joints:
-            if j in self._stops or j in self._locks:
-                continue
-            q_j, v_j = self.q[iq[j]], self.v[j]
-            side = 1 if (q_j >= upper[j] and v_j > 0.0) else -1 if (q_j <= lower[j] and v_j < 0.0) else 0
-            if side:
-                new_stops.append((int(j), side))
-        if not (rows or new_stops):
+        """At the end of a plant step: the impacts of the unilateral surface in flight and of
+        the joints reaching a stop, as one velocity jump, and the compliant contact's
+        touch-downs and separations (ftpf.plant.events). ``q_before`` and ``phi_before`` (the
+        environment's Phi) are the step's start, for the restitution."""
+        if not self._impacting:
             return
-        held = self._active.calc(self.data, self.q, self.v).J if self._active is not None else np.zeros((0, self.nv))
-        if new_stops:
-            candidates = [JointStop(self.robot, j, upper[j] if side > 0 else lower[j], side) for j, side in new_stops]
-            stop_rows = [c.calc(self.data, self.q, self.v).J[0] for c in candidates]
-            if self._full_rank(np.vstack(rows + [held] + stop_rows))[0]:
-                for stop, row in zip(candidates, stop_rows):
-                    rows.append(row)
-                    before = stop.calc(self.data, q_before, self.v).phi[0]
-                    gains.append(1.0 + restitution_at(self.params.stop_restitution, abs(self.v[stop.joint]), before))
-                    hits.append(("stop", stop.joint, stop))
-            else:  # the active rows already hold these joints: logged once per joint
-                for j, _ in new_stops:
-                    if j not in self._blocked_stops:
-                        self._blocked_stops.add(j)
-                        self.contact_events.append((self.t, "blocked", 0.0, j))
-        if not rows:
+        q, v = self.q, self.v
+        env = self._env_rows(q, v)
+        phi, Jv = (float(env.phi[0]), float(env.J[0] @ v)) if env is not None else (0.0, 0.0)
+        k = self._joint_rows(q, v)
+        hit, p = impact_candidates(self.t, q, v, self._idx_q, self._pd, k, phi, Jv, self.contact,
+                                   self.contact_state, self._locks, self._stops)
+        if not (hit or p):
             return
-        impacting = len(rows) - sum(h[0] == "stop" for h in hits)  # the surface's row first, then held, then stops
-        J = np.vstack(rows[:impacting] + [held] + rows[impacting:])
-        gain = np.concatenate([gains[:impacting], np.ones(len(held)), gains[impacting:]])
-        self.v, impulse = self._velocity_jump(self.q, self.v, J, gain)  # J v+ = -e J v- impacting, 0 held
-        where = list(range(impacting)) + list(range(impacting + len(held), len(J)))
-        for r, (what, joint, stop), g in zip(where, hits, gains):
-            self.contact_events.append((self.t, what, float(impulse[r]), joint))
-            if g == 1.0:  # plastic: the row becomes active
-                if stop is None:
-                    self._in_contact = True
-                else:
-                    self._stops[joint] = stop
-        self._set_active()
+        self._factor_mass(q)
+        self.v = v.copy()
+        apply_impacts(self.t, q, self.v, self._idx_q, self._pd, k, self._r0(), hit, p, Jv, self.contact,
+                      self.contact_state, self._locks, self._stops, self.params.rank_tol,
+                      float(phi_before[0]) if phi_before.size else 0.0, q_before)
 
     # ------------------------------------------------------------------ stepping
     def step(self, u, dt: float | None = None) -> StepRecord:

@@ -60,7 +60,8 @@ def test_kkt_solution_satisfies_both_equations_and_matches_numpy(n, kind):
     ev = sim._evaluate(0.0, q, v, u)
     data = robot.create_data()
     M, h = mass_matrix(robot.model, data, q), nonlinear_effects(robot.model, data, q, v)
-    J, val = ev.cval.J, ev.cval
+    val = constraint.calc(data, q, v)  # the KKT rows: the environment's alone (no lock, no stop)
+    J = val.J
     p = sim.params
     gamma = val.Jdot_v + 2 * p.baumgarte_alpha * (J @ v) + p.baumgarte_beta**2 * val.phi
     scale = 1 + np.abs(M).max() * np.abs(ev.a).max() + np.abs(h).max() + np.abs(u).max()
