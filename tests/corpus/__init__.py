@@ -12,7 +12,7 @@ from __future__ import annotations
 import datetime
 import math
 
-__all__ = ["dumps", "value", "string", "ARM_URDF", "merge"]
+__all__ = ["ARM_URDF", "dumps", "merge", "string", "value"]
 
 
 def string(text: str) -> str:
