@@ -36,7 +36,17 @@ __all__ = ["simulate"]
 log = logging.getLogger(__name__)
 
 
-def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, faults=None, controller=None,
+class _DefaultScenario:
+    """simulate()'s default: ``Scenario()`` (a sentinel, so that an explicit None is an error)."""
+
+    def __repr__(self) -> str:
+        return "Scenario()"
+
+
+_DEFAULT = _DefaultScenario()
+
+
+def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=None, faults=None, controller=None,
              noise=None, filter=None, name=None, progress=None, monitor=None, **simulation) -> Result:
     """Run one scenario, given as a :class:`~ftpf.scenario.Scenario` or as the objects
     themselves (:func:`ftpf.scenario.compose.compose`).
@@ -65,6 +75,11 @@ def simulate(scenario=None, /, *, robot=None, environment=None, reference=None, 
     -------
     Result
     """
+    if scenario is None:
+        raise ScenarioError("no scenario: the first argument is None", where="ftpf.simulate",
+                            hint="ftpf.simulate() runs the default scenario (the paper's configuration A); "
+                                 "pass a Scenario, or a robot with environment=..., reference=...")
+    scenario = None if scenario is _DEFAULT else scenario
     if scenario is not None and not isinstance(scenario, Scenario):  # ftpf.simulate(robot, environment=...)
         if robot is not None:
             raise ScenarioError("a robot is given twice (first argument and robot=)", where="ftpf.simulate",

@@ -45,6 +45,10 @@ from .errors import DimensionError, FtpfError
 __all__ = ["Result", "ARRAY_NAMES"]
 
 ARRAY_NAMES = ("t", "q", "v", "q_d", "v_d", "tau", "f_c", "f_d", "fault", "fault_hat", "W_K", "phi")
+#: the sections of a saved scenario and the JSON type each is (the fields of
+#: ftpf.scenario.Scenario, which tests/scenario checks against this table: the leaf cannot import it)
+SCENARIO_SECTIONS = {"name": str, "robot": dict, "environment": dict, "reference": dict, "faults": list,
+                     "controller": dict, "simulation": dict, "noise": dict, "filter": dict}
 
 
 @dataclass
@@ -130,6 +134,9 @@ class Result:
         """Read a result written by :meth:`save`; a file that is not one (truncated, empty, a
         key or an array missing, arrays of mismatched length) raises
         :class:`~ftpf.errors.FtpfError` naming the file and what is wrong with it."""
+        if not isinstance(path, (str, os.PathLike)):
+            raise FtpfError(f"expected the path of a result file, got {type(path).__name__} {path!r:.60}",
+                            where="Result.load", hint="Result.load('runs/paper-a/adp-ftc.npz')")
         path = Path(path)
         hint = "give a .npz written by Result.save / ftpf run (run it again if the file was cut short)"
         if os.path.isdir(path):  # os.path never raises (a name too long is no file)
@@ -163,6 +170,7 @@ class Result:
             if not isinstance(meta[key], kind):
                 raise FtpfError(f"not an ftpf result file: its metadata's {key} = {meta[key]!r:.60} is not {what}",
                                 where=str(path), hint=hint)
+        _check_scenario(meta["scenario"], str(path))
         _check_arrays(arrays, str(path))
         if e_q is not None and e_q.shape != arrays["v"].shape:
             raise FtpfError(f"e_q_manifold has shape {e_q.shape}, expected {arrays['v'].shape} like v", where=str(path),
@@ -173,6 +181,22 @@ class Result:
                    contact=meta.get("contact", {}) if isinstance(meta.get("contact", {}), dict) else {},
                    robot_urdf=str(meta.get("robot_urdf", "")))
 
+
+
+def _check_scenario(scenario: dict, where: str) -> None:
+    """The form :func:`ftpf.scenario.scenario_to_dict` writes: known sections only, each of its
+    JSON type, the faults tables (the values are checked when the scenario is rebuilt,
+    :func:`ftpf.scenario.from_result`)."""
+    hint = "the file is damaged or was not written by Result.save; run it again"
+    unknown = sorted(set(scenario) - set(SCENARIO_SECTIONS))
+    if unknown:
+        raise FtpfError(f"its saved scenario has unknown sections {unknown} (known: {list(SCENARIO_SECTIONS)})",
+                        where=where, hint=hint)
+    names = {str: "a string", dict: "a table", list: "a list of fault tables"}
+    for key, kind in SCENARIO_SECTIONS.items():
+        value = scenario.get(key, kind())
+        if not isinstance(value, kind) or (kind is list and not all(isinstance(f, dict) for f in value)):
+            raise FtpfError(f"its saved scenario's {key} = {value!r:.60} is not {names[kind]}", where=where, hint=hint)
 
 
 def _check_arrays(arrays: dict, where: str) -> None:

@@ -92,6 +92,9 @@ class Robot:
                          modules: tuple[str, ...] = (), validate: bool = True) -> "Robot":
         """Validate a URDF text and build the Pinocchio models from it (``validate=False``
         only for text already validated, e.g. by :meth:`from_urdf` with the file's name)."""
+        if not isinstance(urdf, str):
+            raise ModelError(f"expected the URDF as text, got {type(urdf).__name__} {urdf!r:.60}",
+                             where="Robot.from_urdf_string", hint="pass the file's text; for a file use Robot.from_urdf(path)")
         info = validate_urdf(urdf) if validate else None
         try:
             model = pin.buildModelFromXML(urdf)
@@ -115,6 +118,10 @@ class Robot:
     def from_urdf(cls, path, *, tool_frame: str | None = None, package_dirs=None) -> "Robot":
         """Load any URDF file. Mesh ``package://`` URIs are looked up in ``package_dirs``
         (default: the file's folder and its parents)."""
+        if not isinstance(path, (str, os.PathLike)):
+            raise ModelError(f"expected the path of a URDF file, got {type(path).__name__} {path!r:.60}",
+                             where="Robot.from_urdf",
+                             hint="Robot.from_urdf('arm.urdf'); for URDF text use Robot.from_urdf_string")
         path = Path(path)
         info = validate_urdf(path)  # errors name the file
         urdf = path.read_text()

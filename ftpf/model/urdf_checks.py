@@ -47,6 +47,8 @@ INERTIA_ATOL = 1e-12
 MASS_RANGE = (1e-9, 1e7)
 #: An axis shorter than this is a zero axis (URDF normalises the axis; 0 0 0 cannot be).
 AXIS_MIN_NORM = 1e-9
+#: An axis whose length differs from 1 by more than this is normalised with a note.
+AXIS_UNIT_TOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -291,6 +293,7 @@ def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = Fa
     joint_types: dict[str, str] = {}
     moving: list[str] = []
     zero_effort: list[str] = []
+    long_axes: list[str] = []
     for joint in root.findall("joint"):
         jname = joint.get("name")
         where = _where(label, joint)
@@ -333,6 +336,10 @@ def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = Fa
                     raise ModelError(f"zero joint axis xyz='{axis_elem.get('xyz')}'",
                                      where=where + " <axis>",
                                      hint="give the direction of the joint axis, e.g. '0 0 1'")
+                if abs(np.linalg.norm(axis) - 1.0) > AXIS_UNIT_TOL:
+                    long_axes.append(f"{where} <axis>: xyz='{axis_elem.get('xyz')}' has length "
+                                     f"{np.linalg.norm(axis):.6g}; read as the unit vector along it (a joint "
+                                     "angle is not scaled by the axis' length)")
         limit = joint.find("limit")
         if limit is None and jtype in ("revolute", "prismatic"):
             raise ModelError(f"{jtype} joint without <limit>", where=where,
@@ -380,7 +387,9 @@ def validate_urdf(source, *, require_mass: bool = True, floating_base: bool = Fa
         raise ModelError(f"the links form {len(roots)} separate trees (roots {roots[:6]})",
                          where=label, hint="join every link to the root through a joint")
 
-    notes = []
+    notes = list(long_axes)
+    for note in long_axes:
+        log.warning(note)
     if zero_effort:
         notes.append(f"{label}: joints {zero_effort} declare effort='0': ftpf reads that as no effort "
                      "limit (the effort checks and the ftc mode's fault compensation ignore it)")

@@ -84,3 +84,16 @@ def test_a_damaged_file_is_a_clear_error(saved, tmp_path, damage, message):
     with pytest.raises(FtpfError, match=message) as info:
         Result.load(target)
     assert str(target) in str(info.value)
+
+
+def test_the_saved_scenario_sections_are_the_scenarios_fields():
+    """Result.load checks the saved scenario's form against a table the leaf module keeps; it
+    must name the fields of ftpf.scenario.Scenario exactly."""
+    import dataclasses
+
+    from ftpf.results import SCENARIO_SECTIONS
+    from ftpf.scenario import Scenario, scenario_to_dict
+
+    assert list(SCENARIO_SECTIONS) == [f.name for f in dataclasses.fields(Scenario)]
+    for key, value in scenario_to_dict(Scenario()).items():
+        assert isinstance(value, SCENARIO_SECTIONS[key]), key

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+import pinocchio as pin
 import pytest
 
 import ftpf
@@ -190,3 +192,19 @@ def test_a_bad_link_welded_into_a_physical_body_is_a_note():
     assert ftpf.Robot.from_urdf_string(urdf(bad, extra=extra)).nv == 2
     with pytest.raises(ModelError, match="breaks the triangle inequality"):
         validate_urdf(urdf(bad))
+
+
+def test_an_axis_of_another_length_is_normalised_with_a_note(caplog):
+    """URDF reads the axis as a direction: 0 0 2 is the z axis, the same robot as 0 0 1, but a
+    file that says 2 may mean a gear ratio, so the reading is said."""
+    from ftpf.model.urdf_checks import validate_urdf
+
+    info = validate_urdf(urdf(axis="0 0 2"))
+    assert len(info.notes) == 1 and "xyz='0 0 2' has length 2" in info.notes[0] and "j2" in info.notes[0]
+    assert "has length 2" in caplog.text
+    assert not validate_urdf(urdf(axis="0 0 1")).notes
+    assert not validate_urdf(urdf(axis="0.7071 0.7071 0")).notes  # a rounded unit vector says nothing
+    q, v = np.array([0.3, -0.4]), np.array([0.5, 0.2])
+    M2 = ftpf.Robot.from_urdf_string(urdf(axis="0 0 2")).model
+    M1 = ftpf.Robot.from_urdf_string(urdf(axis="0 0 1")).model
+    np.testing.assert_allclose(pin.rnea(M2, M2.createData(), q, v, v), pin.rnea(M1, M1.createData(), q, v, v))

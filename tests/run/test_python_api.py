@@ -159,3 +159,14 @@ def test_result_plot_gives_a_figure_or_a_png(tmp_path):
 def test_progress_true_shows_a_bar(capsys):
     ftpf.simulate(ftpf.load_scenario("paper-b", {"simulation.duration": 0.2}), progress=True)
     assert "tick" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("call,error,fragment", [
+    (lambda: ftpf.simulate(None), ScenarioError, "no scenario: the first argument is None"),
+    (lambda: ftpf.Robot.from_urdf(5), ftpf.errors.ModelError, "expected the path of a URDF file, got int 5"),
+    (lambda: ftpf.Robot.from_urdf_string(b"<robot/>"), ftpf.errors.ModelError, "expected the URDF as text, got bytes"),
+    (lambda: ftpf.Result.load(None), ftpf.errors.FtpfError, "expected the path of a result file, got NoneType"),
+])
+def test_a_wrong_kind_of_argument_is_an_error_not_a_typeerror(call, error, fragment):
+    with pytest.raises(error, match=fragment):
+        call()
