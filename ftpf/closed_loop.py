@@ -13,6 +13,7 @@ data up to that point and says when and why in ``message``; it raises only with
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from pathlib import Path
@@ -96,6 +97,9 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
     scenario = absolute_paths(scenario or Scenario(), Path.cwd())  # the saved run names its robot file wherever
     validity.check_policies(scenario.simulation)
     built = build(scenario)
+    if built.substeps != scenario.simulation.substeps:  # chosen from the contact: the run records it
+        scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation,
+                                                                                substeps=built.substeps))
     note_surprises(scenario)
     sim_spec = scenario.simulation
     if _use_compiled(scenario, built):

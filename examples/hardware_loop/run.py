@@ -57,7 +57,7 @@ def robot(args) -> int:
     sim = ftpf.Simulator(built.robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     nq, nv, k = built.robot.nq, built.robot.nv, built.constraint.k
     Tc = 1.0 / scenario.simulation.control_rate
-    substeps = scenario.simulation.substeps
+    substeps = built.substeps  # simulation.substeps, or chosen from the contact
     n = int(round(scenario.simulation.duration / Tc)) + 1
     for _ in range(WARM_UP):  # every code path of a step run before the clock starts (0.05 s)
         sim.reset(built.q0, built.v0)

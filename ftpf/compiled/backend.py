@@ -126,7 +126,7 @@ def pack(scenario, built) -> Packed:
     fa = np.concatenate([f.a_q, f.a_v, f.a_f]) if f is not None else np.zeros(0)
     frame = getattr(built.constraint, "frame_id", robot.tool_frame_id)
     p = built.sim_params
-    settings = LoopSettings(grid.n_ticks, grid.Tc, int(spec.substeps), p.integrator == "euler",
+    settings = LoopSettings(grid.n_ticks, grid.Tc, int(built.substeps), p.integrator == "euler",
                             float(p.baumgarte_alpha), float(p.baumgarte_beta), float(p.rank_tol),
                             float(spec.max_torque), float(spec.max_velocity))
     env = built.constraint.record

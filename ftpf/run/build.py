@@ -56,6 +56,64 @@ class Built:
     v0: np.ndarray
     noise: object = None  # ftpf.run.noise.MeasurementNoise, or None without measurement noise
     filter: object = None  # ftpf.run.filtering.FilterParams, or None without a measurement filter
+    substeps: int = 1  # plant steps per control tick (simulation.substeps, or chosen: plant_substeps)
+
+
+#: omega h below which each integrator is stable on an undamped spring (RK4: its stability
+#: boundary crosses the imaginary axis at 2 sqrt(2) and the negative real axis at 2.785;
+#: semi-implicit Euler: 2)
+STABLE_STEP = {"rk4": 2.78, "euler": 2.0}
+#: the margin in omega that chosen sub-steps keep below that limit: the contact's effective
+#: mass is measured at the initial state, and moving along the path can lower it (a margin of
+#: 2.8 in omega is 7.8 in mass)
+STEP_MARGIN = 2.8
+#: the most sub-steps a run is given; a surface that needs more is refused
+MAX_SUBSTEPS = 1000
+
+
+def contact_rate(env: EnvironmentSpec, robot, constraint, q) -> tuple[float, float]:
+    """(|s|, m): the fastest rate (1/s) of the compliant surface against the arm, the largest
+    root magnitude of m s^2 + d s + k = 0 with m = 1 / (J M^-1 J^T) the arm's effective mass
+    (kg, or kg m^2 for a joint-space row) at the contact at q; (0, m) for a rigid contact. The
+    Hunt-Crossley law's damping k c delta vanishes at first touch: its rate is sqrt(k / m)."""
+    if env.contact != "compliant":
+        return 0.0, float("nan")
+    # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
+    from ..model.dynamics import mass_matrix
+
+    data = robot.create_data()
+    J = np.atleast_2d(constraint.calc(data, q, np.zeros(robot.nv)).J)[:1]
+    m = 1.0 / float((J @ np.linalg.solve(mass_matrix(robot.model, data, q), J.T))[0, 0])
+    d = env.damping if env.compliance == "linear" else 0.0
+    roots = np.roots([m, d, env.stiffness])
+    return float(np.max(np.abs(roots))), m
+
+
+def plant_substeps(scenario: Scenario, robot, constraint, q0) -> int:
+    """The plant steps per control tick: ``simulation.substeps`` when set (a ScenarioError
+    when it integrates the compliant surface unstably), else 1 for a rigid contact and, for a
+    compliant one, enough that omega h <= STABLE_STEP / STEP_MARGIN (:func:`contact_rate` at q0)."""
+    sim, env = scenario.simulation, scenario.environment
+    rate, m = contact_rate(env, robot, constraint, q0)
+    limit, Tc = STABLE_STEP[sim.integrator], 1.0 / sim.control_rate
+    what = (f"the compliant surface (stiffness {env.stiffness:g} N/m, against the arm's effective mass {m:.3g} at "
+            f"the contact at the initial state: a rate of {rate:.4g} 1/s)")
+    if sim.substeps:
+        wh = rate * Tc / sim.substeps
+        if wh > limit:
+            need = int(np.ceil(rate * Tc * STEP_MARGIN / limit))
+            raise ScenarioError(f"simulation.substeps = {sim.substeps} gives a plant step of {Tc / sim.substeps:.3g} s, "
+                                f"in which {what} makes omega h = {wh:.3g}, past {sim.integrator}'s stability limit "
+                                f"{limit:g}: the spring would be integrated unstably", where="scenario [simulation]",
+                                hint=f"simulation.substeps >= {need}, or 0 (chosen from the surface)")
+        return int(sim.substeps)
+    need = max(1, int(np.ceil(rate * Tc * STEP_MARGIN / limit)))
+    if need > MAX_SUBSTEPS:
+        raise ScenarioError(f"{what} needs {need} plant steps per control tick (more than {MAX_SUBSTEPS})",
+                            where="scenario [environment]",
+                            hint="a stiffer surface is a rigid one: environment.contact = 'unilateral'; or a "
+                                 "lower environment.stiffness")
+    return need
 
 
 def robot_from_spec(spec: RobotSpec):
@@ -433,7 +491,8 @@ def build(scenario: Scenario) -> Built:
             raise ScenarioError(f"simulation.{name} has {len(value)} values, the robot has nv = {robot.nv} joints",
                                 where="scenario [simulation]", hint="give a scalar or one value per joint")
     env = scenario.environment
-    sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * sim.substeps), integrator=sim.integrator,
+    substeps = plant_substeps(scenario, robot, constraint, q0)
+    sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * substeps), integrator=sim.integrator,
                                  baumgarte_alpha=env.baumgarte_alpha, baumgarte_beta=env.baumgarte_beta,
                                  contact=env.contact, compliance=env.compliance, stiffness=env.stiffness,
                                  damping=env.damping, dissipation=env.dissipation, restitution=env.restitution,
@@ -448,4 +507,4 @@ def build(scenario: Scenario) -> Built:
 
     noise = MeasurementNoise.from_spec(scenario.noise, robot.model, constraint.k, sim.seed)
     filt = FilterParams.from_spec(scenario.filter, robot.model, constraint.k, sim.control_rate)
-    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise, filt)
+    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise, filt, substeps)

@@ -184,7 +184,8 @@ class SimulationSpec(Checked):
 
     duration: float = positive(60.0)  # s
     control_rate: float = positive(1000.0)  # Hz, controller ticks (zero-order hold in between)
-    substeps: int = positive(1)  # plant steps per control tick
+    substeps: int = nonnegative(0)  # plant steps per control tick; 0: chosen from the contact (1 for a rigid
+                                    # one; for a compliant one, enough that the stiffest mode is stable)
     measurement_delay: int = nonnegative(0)  # control ticks: the controller receives at tick i the
                              # measurement taken at tick i - N (tick 0's before), the filter after it
     log_every: int = positive(1)  # log one sample every N control ticks (and the last tick run);

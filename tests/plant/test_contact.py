@@ -296,3 +296,32 @@ def test_joint_stops_are_off_by_default_and_checked(tmp_path):
     sim = ftpf.Simulator(robot, params=ftpf.SimulatorParams(joint_stops=True))
     with pytest.raises(ftpf.errors.SimulationError, match="joint 0 starts at q = 0.5, outside its stops"):
         sim.reset(np.array([0.5, 0.0]), np.zeros(2))
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_plant_steps_are_chosen_from_the_surface(name):
+    """simulation.substeps = 0 takes the fewest plant steps with omega h <= STABLE_STEP /
+    STEP_MARGIN, omega = sqrt(k / m) from the arm's effective mass at the contact m = 1 /
+    (J M^-1 J^T) (computed here from Pinocchio's M and the environment's J), and the run records
+    the number; a rigid contact takes one; a number set by hand past RK4's limit is refused,
+    naming the number needed."""
+    from ftpf.run.build import STABLE_STEP, STEP_MARGIN
+
+    k, Tc = 1e7, 1e-3
+    over = {"simulation.duration": 0.05, "simulation.substeps": 0, "environment.contact": "compliant",
+            "environment.stiffness": k, "environment.damping": 0.0}
+    built = build(ftpf.load_scenario(name, over))
+    data = built.robot.create_data()
+    J = built.constraint.calc(data, built.q0, np.zeros(built.robot.nv)).J[:1]
+    omega = np.sqrt(k * float((J @ np.linalg.solve(mass_matrix(built.robot.model, data, built.q0), J.T))[0, 0]))
+    h_max = STABLE_STEP["rk4"] / STEP_MARGIN / omega
+    assert built.substeps > 1 and Tc / built.substeps <= h_max < Tc / (built.substeps - 1)
+    assert built.sim_params.dt == pytest.approx(Tc / built.substeps)
+    result = ftpf.simulate(ftpf.load_scenario(name, over))
+    assert result.scenario["simulation"]["substeps"] == built.substeps and result.success
+    assert build(ftpf.load_scenario(name, {"simulation.substeps": 0})).substeps == 1  # bilateral
+    with pytest.raises(ScenarioError, match=r"simulation.substeps = 1 gives a plant step of 0.001 s, .* past "
+                                            r"rk4's stability limit 2.78.*Hint: simulation.substeps >= \d+"):
+        build(ftpf.load_scenario(name, {**over, "environment.stiffness": 1e8, "simulation.substeps": 1}))
+    with pytest.raises(ScenarioError, match=r"needs \d+ plant steps per control tick \(more than 1000\)"):
+        build(ftpf.load_scenario(name, {**over, "environment.stiffness": 1e14}))
