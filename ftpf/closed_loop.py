@@ -13,7 +13,6 @@ data up to that point and says when and why in ``message``; it raises only with
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from pathlib import Path
@@ -97,9 +96,6 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
     scenario = absolute_paths(scenario or Scenario(), Path.cwd())  # the saved run names its robot file wherever
     validity.check_policies(scenario.simulation)
     built = build(scenario)
-    if built.substeps != scenario.simulation.substeps:  # chosen from the contact: the run records it
-        scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation,
-                                                                                substeps=built.substeps))
     note_surprises(scenario)
     sim_spec = scenario.simulation
     if _use_compiled(scenario, built):
@@ -116,7 +112,7 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
         sim = MujocoSimulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     else:
         sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
-    grid = ControlGrid.of(sim_spec)
+    grid = ControlGrid.of(sim_spec, built.substeps)
     Tc, n_ticks = grid.Tc, grid.n_ticks
     log_ = new_log(grid, log_sizes(robot.nq, robot.nv, built.constraint.k, controller.n_critic))
     rec = sim.reset(built.q0, built.v0)
@@ -234,6 +230,7 @@ def _identified(controller, state) -> dict:
 
 def _finish(result: Result, scenario: Scenario, built) -> Result:
     model = built.robot.model
+    result.timing["substeps"] = built.substeps  # the plant steps per tick it took (simulation.substeps = 0: chosen)
     result = validity.apply(result, scenario.simulation, model)
     if model.nq != model.nv:  # the joint error lives on the manifold: the run has the model, the Result not
         result.e_q_manifold = manifold_error(model, result.q_d, result.q)

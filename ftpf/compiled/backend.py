@@ -119,14 +119,14 @@ def pack(scenario, built) -> Packed:
     robot, ctrl, ref = built.robot, built.controller, built.reference
     sim = Simulator(robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
     rec = sim.reset(built.q0, built.v0)  # the Python checks of the initial state, and its record
-    grid = ControlGrid.of(spec)
+    grid = ControlGrid.of(spec, built.substeps)
     nv, k = robot.nv, built.constraint.k
     noise = np.zeros((0, 2 * nv + k))  # no noise; with noise, each chunk has its rows
     f = built.filter
     fa = np.concatenate([f.a_q, f.a_v, f.a_f]) if f is not None else np.zeros(0)
     frame = getattr(built.constraint, "frame_id", robot.tool_frame_id)
     p = built.sim_params
-    settings = LoopSettings(grid.n_ticks, grid.Tc, int(built.substeps), p.integrator == "euler",
+    settings = LoopSettings(grid.n_ticks, grid.Tc, grid.substeps, p.integrator == "euler",
                             float(p.baumgarte_alpha), float(p.baumgarte_beta), float(p.rank_tol),
                             float(spec.max_torque), float(spec.max_velocity))
     env = built.constraint.record

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._kernels.jit import kernel
+from ..errors import ScenarioError
 
 __all__ = ["CHUNK", "ControlGrid", "divergence", "delayed_tick", "delay_buffers"]
 
@@ -44,9 +45,15 @@ class ControlGrid:
     log_every: int = 1
 
     @classmethod
-    def of(cls, spec) -> "ControlGrid":
-        """The grid of a scenario's ``[simulation]`` section."""
-        return cls(1.0 / spec.control_rate, int(round(spec.duration * spec.control_rate)), int(spec.substeps),
+    def of(cls, spec, substeps: int | None = None) -> "ControlGrid":
+        """The grid of a scenario's ``[simulation]`` section, with the run's ``substeps`` (the
+        built run's, ``Built.substeps``: ``spec.substeps`` = 0 chooses them from the contact)."""
+        substeps = int(spec.substeps if substeps is None else substeps)
+        if substeps < 1:
+            raise ScenarioError(f"a grid of {substeps} plant steps per tick (simulation.substeps = 0 is chosen by "
+                                "ftpf.build)", where="ControlGrid.of",
+                                hint="pass the built run's: ControlGrid.of(spec, built.substeps)")
+        return cls(1.0 / spec.control_rate, int(round(spec.duration * spec.control_rate)), substeps,
                    int(spec.log_every))
 
     @property

@@ -282,7 +282,7 @@ def test_both_backends_run_joint_stops_alike(tmp_path, name, joint, upper, e):
     assert a["stop_impacts"] == b["stop_impacts"] >= 1
     assert [ev[:2] + ev[3:] for ev in a["events"]] == [ev[:2] + ev[3:] for ev in b["events"]]
     np.testing.assert_allclose([ev[2] for ev in a["events"]], [ev[2] for ev in b["events"]], rtol=1e-8, atol=1e-12)
-    h = 1.0 / scenario.simulation.control_rate / scenario.simulation.substeps
+    h = 1.0 / scenario.simulation.control_rate / compiled.timing["substeps"]
     overshoot = compiled.q[:, joint].max() - upper
     assert overshoot <= h * np.abs(compiled.v[:, joint]).max() + 1e-12, overshoot  # one plant step of motion at most
     assert "joint stops:" in compiled.message
@@ -304,7 +304,7 @@ def test_the_plant_steps_are_chosen_from_the_surface(name):
     STEP_MARGIN, omega = sqrt(k / m) from the arm's effective mass at the contact m = 1 /
     (J M^-1 J^T) (computed here from Pinocchio's M and the environment's J), and the run records
     the number; a rigid contact takes one; a number set by hand past RK4's limit is refused,
-    naming the number needed."""
+    naming the number needed. The saved scenario keeps 0 (a re-run chooses the same)."""
     from ftpf.run.build import STABLE_STEP, STEP_MARGIN
 
     k, Tc = 1e7, 1e-3
@@ -318,7 +318,8 @@ def test_the_plant_steps_are_chosen_from_the_surface(name):
     assert built.substeps > 1 and Tc / built.substeps <= h_max < Tc / (built.substeps - 1)
     assert built.sim_params.dt == pytest.approx(Tc / built.substeps)
     result = ftpf.simulate(ftpf.load_scenario(name, over))
-    assert result.scenario["simulation"]["substeps"] == built.substeps and result.success
+    assert result.timing["substeps"] == built.substeps and result.scenario["simulation"]["substeps"] == 0
+    assert result.success
     assert build(ftpf.load_scenario(name, {"simulation.substeps": 0})).substeps == 1  # bilateral
     with pytest.raises(ScenarioError, match=r"simulation.substeps = 1 gives a plant step of 0.001 s, .* past "
                                             r"rk4's stability limit 2.78.*Hint: simulation.substeps >= \d+"):
