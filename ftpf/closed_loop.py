@@ -21,10 +21,11 @@ import numpy as np
 
 from .errors import FtpfError, ScenarioError, SimulationError
 from .model.dynamics import manifold_error
+from .model.robot import Robot
 from .plant.simulator import Simulator
 from .results import Result
 from .run import violations as validity
-from .run.build import build, note_surprises
+from .run.build import build, check_recorded_robot, note_surprises
 from .run.digital import ControlGrid, delayed_tick, divergence
 from .run.log import log_sizes, new_log, run_result
 from .scenario import Scenario
@@ -89,6 +90,8 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
                  noise=noise, filter=filter, name=name)
     if simulation or any(v is not None for v in parts.values()):
         scenario = compose(scenario, **parts, **simulation)
+    if isinstance(robot, Robot):  # the run records the robot by its source: that source must build it
+        check_recorded_robot(robot, scenario)
     if progress is True:
         return _with_bar(scenario or Scenario(), monitor)
     if progress is False:
@@ -235,8 +238,8 @@ def _finish(result: Result, scenario: Scenario, built) -> Result:
     if model.nq != model.nv:  # the joint error lives on the manifold: the run has the model, the Result not
         result.e_q_manifold = manifold_error(model, result.q_d, result.q)
     spec = scenario.robot
-    if spec.urdf or is_robot_file(spec.assembly):  # a user's file: the run keeps its robot (shipped ones go by name)
-        result.robot_urdf = built.robot.to_urdf()
+    if spec.urdf or is_robot_file(spec.assembly) or spec.module_dirs:  # a user's files: the run keeps its robot
+        result.robot_urdf = built.robot.to_urdf()  # (shipped assemblies, the shipped kit, examples go by name)
     if not result.success:
         log.warning("%s: %s", scenario.name, result.message)
         if scenario.simulation.raise_on_failure:

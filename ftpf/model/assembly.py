@@ -195,18 +195,20 @@ def _write_urdf(name: str, uses, specs) -> str:
 
 
 def assemble(chain, *, name: str = "assembly", module_dirs=(), source: str | None = None) -> Robot:
-    """Assemble kit modules into a :class:`Robot`.
+    """Assemble kit modules into a :class:`Robot`: ``chain`` as :func:`assembly_urdf` takes
+    it, ``module_dirs`` folders of modules on top of the shipped kit. The robot keeps both
+    (``robot.modules``, ``robot.module_dirs``): a scenario records them to build it again.
 
     >>> robot = assemble(["base", "joint_z", "link_1m", "joint_z", "link_1m", "tool"])
     >>> robot.nv
     2
     """
-    names = tuple(_as_use(item, i, source or "assembly").module for i, item in enumerate(chain))
-    urdf, tool_frame = assembly_urdf(chain, name=name, kit=load_kit(module_dirs),
-                                     where=source or "assembly")
+    uses = tuple(_as_use(item, i, source or "assembly") for i, item in enumerate(chain))
+    dirs = tuple(os.fspath(Path(d).resolve()) for d in module_dirs)
+    urdf, tool_frame = assembly_urdf(uses, name=name, kit=load_kit(dirs), where=source or "assembly")
     try:
         return Robot.from_urdf_string(urdf, name=name, tool_frame=tool_frame,
-                                      source=source or "assembly", modules=names)
+                                      source=source or "assembly", modules=uses, module_dirs=dirs)
     except ModelError as exc:
         raise AssemblyError(f"the assembled robot is not valid: {exc.what}",
                             where=f"{source or 'assembly'} ({exc.where})",

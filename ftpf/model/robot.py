@@ -21,7 +21,7 @@ from ..errors import ModelError
 from .dynamics import symmetric_from_upper
 from .urdf_checks import validate_urdf
 
-__all__ = ["Robot", "MASS_MATRIX_RCOND"]
+__all__ = ["Robot", "MASS_MATRIX_RCOND", "FINGERPRINT_TOL"]
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +44,10 @@ _TOOL_NAME_HINTS = ("tcp", "tool0", "tool", "end_effector", "ee_link")
 #: base, and the SO-ARM100/101 are clamped to a table): ftpf builds them from the same URDF with
 #: a fixed base, so that nq = nv = 6 are the arm's joints.
 _EXAMPLE_FIXED_BASE = frozenset({"so100", "so101"})
+#: Tolerance of :meth:`Robot.differences`, relative to each value and absolute: a model built again
+#: from the same description is equal to the last bit; this leaves room for the round-off of a
+#: URDF written and read back, far below any edit that would change a run.
+FINGERPRINT_TOL = 1e-12
 #: Position limit Pinocchio gives a joint without one (:data:`ftpf.model.dynamics.UNBOUNDED` reads it as none).
 _NO_LIMIT = float(np.finfo(float).max)
 
@@ -63,21 +67,25 @@ class Robot:
     tool_frame : str
         Name of the frame the task-space quantities refer to by default.
     source : str or None
-        Where the description came from (file path, example name or assembly file).
-    modules : tuple of str
-        The kit modules it was assembled from (empty for a plain URDF).
+        Where the description came from (file path, example name or assembly file; None for a
+        URDF string).
+    modules : tuple of ModuleUse
+        The kit modules it was assembled from, with their twists (empty for a plain URDF).
+    module_dirs : tuple of str
+        The folders of modules its kit took on top of the shipped one (absolute paths).
     """
 
     def __init__(self, model: pin.Model, visual_model: pin.GeometryModel,
                  collision_model: pin.GeometryModel, *, urdf: str, name: str,
                  tool_frame: str | None = None, source: str | None = None,
-                 modules: tuple[str, ...] = ()):
+                 modules: tuple = (), module_dirs: tuple[str, ...] = ()):
         self.model = model
         self.visual_model = visual_model
         self.collision_model = collision_model
         self.name = name
         self.source = source
         self.modules = tuple(modules)
+        self.module_dirs = tuple(module_dirs)
         #: joints fixed at their neutral position by :meth:`reduced` (None: fixed elsewhere)
         self.locked: tuple[str, ...] | None = ()
         self._urdf = urdf
@@ -89,7 +97,7 @@ class Robot:
     @classmethod
     def from_urdf_string(cls, urdf: str, *, name: str | None = None, tool_frame: str | None = None,
                          package_dirs=None, source: str | None = None,
-                         modules: tuple[str, ...] = (), validate: bool = True) -> "Robot":
+                         modules: tuple = (), module_dirs: tuple[str, ...] = (), validate: bool = True) -> "Robot":
         """Validate a URDF text and build the Pinocchio models from it (``validate=False``
         only for text already validated, e.g. by :meth:`from_urdf` with the file's name)."""
         if not isinstance(urdf, str):
@@ -112,7 +120,7 @@ class Robot:
             raise ModelError(f"geometry could not be loaded ({exc})", where=source or "<urdf>",
                              hint="pass package_dirs= where the meshes' package:// roots live")
         return cls(model, visual, collision, urdf=urdf, name=name or (info.name if info else model.name) or "robot",
-                   tool_frame=tool_frame, source=source, modules=modules)
+                   tool_frame=tool_frame, source=source, modules=modules, module_dirs=module_dirs)
 
     @classmethod
     def from_urdf(cls, path, *, tool_frame: str | None = None, package_dirs=None) -> "Robot":
@@ -213,7 +221,8 @@ class Robot:
         model = pin.Model(self.model)
         model.gravity = pin.Motion(g, np.zeros(3))
         robot = Robot(model, self.visual_model, self.collision_model, urdf=self._urdf, name=self.name,
-                      tool_frame=self.tool_frame, source=self.source, modules=self.modules)
+                      tool_frame=self.tool_frame, source=self.source, modules=self.modules,
+                      module_dirs=self.module_dirs)
         robot.locked = self.locked
         return robot
 
@@ -234,7 +243,8 @@ class Robot:
         model, (visual, collision) = pin.buildReducedModel(self.model, [self.visual_model, self.collision_model],
                                                            ids, q_ref)
         robot = Robot(model, visual, collision, urdf=self._urdf, name=f"{self.name}-reduced",
-                      tool_frame=self.tool_frame, source=self.source, modules=self.modules)
+                      tool_frame=self.tool_frame, source=self.source, modules=self.modules,
+                      module_dirs=self.module_dirs)
         at_neutral = self.locked is not None and (q_ref is None or np.array_equal(q_ref, self.neutral()))
         robot.locked = (*self.locked, *lock) if at_neutral else None
         return robot
@@ -244,6 +254,54 @@ class Robot:
         if path is not None:
             atomic_write_text(path, self._urdf)
         return self._urdf
+
+    def fingerprint(self) -> dict:
+        """What a run reads of the model, by name: each joint's type and placement in its parent,
+        its body's mass, centre of mass (m) and rotational inertia (kg·m², about the centre of
+        mass), its position, velocity and effort limits, armature, friction and damping; each
+        frame's parent joint and placement; the gravity (m/s²). Arrays are copies."""
+        m = self.model
+        out: dict = {}
+        for j in range(1, m.njoints):
+            joint, name = m.joints[j], f"joint '{m.names[j]}'"
+            q, v = slice(joint.idx_q, joint.idx_q + joint.nq), slice(joint.idx_v, joint.idx_v + joint.nv)
+            inertia = m.inertias[j]
+            out.update({
+                f"{name} type": joint.shortname(), f"{name} parent": m.names[m.parents[j]],
+                f"{name} placement": m.jointPlacements[j].homogeneous.copy(),
+                f"{name} body mass": np.array(inertia.mass), f"{name} body centre of mass": inertia.lever.copy(),
+                f"{name} body inertia": inertia.inertia.copy(),
+                f"{name} lower position limit": m.lowerPositionLimit[q].copy(),
+                f"{name} upper position limit": m.upperPositionLimit[q].copy(),
+                f"{name} velocity limit": m.velocityLimit[v].copy(), f"{name} effort limit": m.effortLimit[v].copy(),
+                f"{name} armature": m.armature[v].copy(), f"{name} friction": m.friction[v].copy(),
+                f"{name} damping": m.damping[v].copy()})
+        for frame in m.frames:
+            out[f"frame '{frame.name}' parent"] = m.names[frame.parentJoint]
+            out[f"frame '{frame.name}' placement"] = frame.placement.homogeneous.copy()
+        out["gravity"] = m.gravity.linear.copy()
+        return out
+
+    def differences(self, other: "Robot", *, gravity: bool = True) -> list[str]:
+        """What differs between this robot's :meth:`fingerprint` and ``other``'s (beyond
+        :data:`FINGERPRINT_TOL`), one line each, ``"<what>: <this> vs <other>"``; the gravity
+        left out unless ``gravity``. Empty: the same robot for a run."""
+        mine, theirs = self.fingerprint(), other.fingerprint()
+        if not gravity:
+            mine.pop("gravity"), theirs.pop("gravity")
+        out = [f"{key}: only {'this' if key in mine else 'the other'} robot has it"
+               for key in sorted(set(mine) ^ set(theirs))]
+        for key in (k for k in mine if k in theirs):
+            a, b = mine[key], theirs[key]
+            if isinstance(a, str) or isinstance(b, str):
+                same = a == b
+            else:
+                same = a.shape == b.shape and np.allclose(a, b, rtol=FINGERPRINT_TOL, atol=FINGERPRINT_TOL)
+            if not same:
+                show = [x if isinstance(x, str) else f"{x.item():.6g}" if x.size == 1 else
+                        np.array2string(x, precision=6) for x in (a, b)]
+                out.append(f"{key}: {show[0]} vs {show[1]}")
+        return out
 
     # ------------------------------------------------------------------ checks
     def check_mass_matrix(self, *, samples: int = 3, seed: int = 0) -> None:

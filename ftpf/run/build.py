@@ -38,7 +38,8 @@ if TYPE_CHECKING:  # the implementations are imported when a scenario is built
     from ..model.robot import Robot
     from ..plant.faults import FaultSet
 
-__all__ = ["build", "build_environment", "Built", "robot_from_spec", "posture_configuration", "ENVIRONMENTS"]
+__all__ = ["build", "build_environment", "Built", "robot_from_spec", "check_recorded_robot", "posture_configuration",
+           "ENVIRONMENTS"]
 
 
 # ---------------------------------------------------------------------------- building
@@ -117,7 +118,8 @@ def plant_substeps(scenario: Scenario, robot, constraint, q0) -> int:
 
 
 def robot_from_spec(spec: RobotSpec):
-    """The Robot a RobotSpec names (assembly, URDF or example-robot-data), joints locked.
+    """The Robot a RobotSpec names (assembly file or inline modules, URDF or
+    example-robot-data), joints locked.
 
     Robots are cached per process (by the spec and the modification time of its file), so a
     campaign worker builds each model once; every user of the cached Robot copies its model
@@ -127,30 +129,67 @@ def robot_from_spec(spec: RobotSpec):
     return _cached_robot(spec, stamps)
 
 
+def _sources(spec: RobotSpec) -> list[str]:
+    """The robot sources ``spec`` sets, as ``robot.<key> = <value>``."""
+    return [f"robot.{key} = {spec.chain() if key == 'modules' else getattr(spec, key)!r}"
+            for key in ("assembly", "modules", "urdf", "example") if getattr(spec, key)]
+
+
 @functools.lru_cache(maxsize=16)
 def _cached_robot(spec: RobotSpec, stamps):
     # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
-    from ..model.assembly import load_assembly
+    from ..model.assembly import assemble, load_assembly
     from ..model.robot import Robot
 
     tool = spec.tool_frame or None
-    sources = [f"robot.{key} = {getattr(spec, key)!r}" for key in ("assembly", "urdf", "example")
-               if getattr(spec, key)]
+    sources = _sources(spec)
     if len(sources) > 1:
         raise ScenarioError(f"{' and '.join(sources)} are both set: one would silently win",
                             where="scenario [robot]", hint="give one robot source (none: the paper's arm A)")
+    if spec.module_dirs and not spec.modules:
+        raise ScenarioError(f"robot.module_dirs = {list(spec.module_dirs)!r} without robot.modules: the folders "
+                            "are those of an inline assembly's modules", where="scenario [robot]",
+                            hint="list the modules (robot.modules = [\"base\", ...]), or give an assembly file "
+                                 "its own module_dirs")
     if spec.urdf:
         robot = Robot.from_urdf(Path(spec.urdf), tool_frame=tool)
     elif spec.example:
         robot = Robot.from_example(spec.example, tool_frame=tool)
     else:
-        robot = load_assembly(spec.assembly or "paper_a")
+        robot = (assemble(spec.chain(), module_dirs=spec.module_dirs, source="scenario [robot] modules")
+                 if spec.modules else load_assembly(spec.assembly or "paper_a"))
         if tool:
             robot.frame_id(tool)
             robot.tool_frame = tool
     return robot.reduced(list(spec.lock)) if spec.lock else robot
 
 
+#: Lines of differences a :func:`check_recorded_robot` error lists (the count of the rest follows).
+DIFFERENCES_SHOWN = 6
+
+
+def check_recorded_robot(robot: Robot, scenario: Scenario) -> None:
+    """The Robot object a run was given is the robot its scenario's ``[robot]`` builds (what
+    the saved run records and a re-run builds): the same :meth:`~ftpf.model.robot.Robot.fingerprint`
+    (inertias, placements, limits, and the gravity unless ``simulation.gravity`` sets it), else
+    a ScenarioError naming what differs, so that a changed model (a ``pin.Model`` edited in
+    place, a file changed since it was loaded) is never run as another robot."""
+    rebuilt = robot_from_spec(scenario.robot)
+    changed = robot.differences(rebuilt, gravity=not scenario.simulation.gravity)
+    if not changed:
+        return
+    source = (_sources(scenario.robot) or ["the paper's arm"])[0]
+    more = f"; and {len(changed) - DIFFERENCES_SHOWN} more" if len(changed) > DIFFERENCES_SHOWN else ""
+    hints = []
+    if any(not line.startswith("gravity") for line in changed):
+        hints.append("a model changed after it was built cannot be recorded: change its description instead (the "
+                     "URDF text, then ftpf.Robot.from_urdf_string; the modules) and build it again; a robot file "
+                     "changed since it was loaded: load it again")
+    if any(line.startswith("gravity") for line in changed):
+        hints.append("a robot's own gravity is not recorded: pass gravity=[gx, gy, gz] (simulation.gravity)")
+    raise ScenarioError(f"robot '{robot.name}' differs from the robot its recorded source ({source}) builds, given "
+                        f"vs rebuilt: {'; '.join(changed[:DIFFERENCES_SHOWN])}{more}", where="ftpf.simulate",
+                        hint="; ".join(hints))
 
 
 def _tool_position(robot, q, frame) -> np.ndarray:

@@ -6,14 +6,16 @@ or an :class:`EnvironmentSpec`), a reference, faults (``ftpf.make_fault(...)`` s
 a controller (:func:`ADP`, :func:`Baseline` or a :class:`ControllerSpec`) and simulation
 settings into the :class:`~ftpf.scenario.Scenario` that ``ftpf.simulate`` runs and the saved
 ``Result`` records, so that an objects-in run replays and re-runs as a file-made one does.
-Each object is read back through its public attributes; one that a scenario cannot describe
-(a robot built in memory and not saved, a robot reduced at a non-neutral configuration) is a
-:class:`~ftpf.errors.ScenarioError` saying so.
+Each object is read back through its public attributes (a robot assembled in memory by its
+modules, one built from a URDF string by its text); one that a scenario cannot describe (a
+robot reduced at a non-neutral configuration) is a :class:`~ftpf.errors.ScenarioError`
+saying so.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -31,6 +33,7 @@ from .schema import (
     SimulationSpec,
     scenario_from_dict,
     scenario_to_dict,
+    urdf_file,
 )
 
 __all__ = ["ADP", "Baseline", "compose"]
@@ -70,25 +73,36 @@ def _controller(table: dict) -> ControllerSpec:
     return scenario_from_dict({"controller": table}).controller
 
 
-def _robot(robot) -> RobotSpec:
-    """The RobotSpec of a Robot object (by its source), a RobotSpec, a mapping, or a name or
-    path: ``*.urdf`` a URDF file, ``*.toml`` an assembly file, a shipped assembly name, else an
-    example-robot-data name."""
+def _robot(robot) -> tuple[RobotSpec, str]:
+    """(RobotSpec, the run's default name) of a Robot object (by its source), a RobotSpec, a
+    mapping, or a name or path: ``*.urdf`` a URDF file, ``*.toml`` an assembly file, a shipped
+    assembly name, else an example-robot-data name.
+
+    A Robot is recorded by what it was built from: an example-robot-data name, its file (a
+    shipped assembly by name), else its kit modules and module folders (``ftpf.assemble``),
+    else its URDF text (``Robot.from_urdf_string``, or a file gone since it was loaded), kept
+    in ftpf's cache folder by :func:`~ftpf.scenario.schema.urdf_file` as a saved run keeps it.
+    ``ftpf.simulate`` then checks that the recorded source builds this very robot
+    (:func:`ftpf.run.build.check_recorded_robot`)."""
     # deferred: the configuration imports no implementation; objects in need Pinocchio
     from ..model.robot import Robot
 
     if isinstance(robot, (RobotSpec, Mapping)):
-        return _spec(RobotSpec, robot, "robot")
+        spec = _spec(RobotSpec, robot, "robot")
+        return spec, Path(spec.example or spec.assembly or spec.urdf).stem or "run"
     if isinstance(robot, (str, Path)):
         text = str(robot)
         if text.endswith(".urdf"):
-            return RobotSpec(urdf=str(Path(text).resolve()))
-        if text.endswith(".toml") or text in _shipped_assemblies():
-            return RobotSpec(assembly=str(Path(text).resolve()) if text.endswith(".toml") else text)
-        return RobotSpec(example=text)
+            spec = RobotSpec(urdf=str(Path(text).resolve()))
+        elif text.endswith(".toml") or text in _shipped_assemblies():
+            spec = RobotSpec(assembly=str(Path(text).resolve()) if text.endswith(".toml") else text)
+        else:
+            spec = RobotSpec(example=text)
+        return spec, Path(text).stem or "run"
     if not isinstance(robot, Robot):
         raise ScenarioError(f"robot = {robot!r} is not a Robot, a RobotSpec or a name", where="ftpf.simulate",
-                            hint="ftpf.Robot.from_example('ur5'), ftpf.load_assembly(...), or a name or path")
+                            hint="ftpf.Robot.from_example('ur5'), ftpf.assemble([...]), ftpf.load_assembly(...), "
+                                 "or a name or path")
     if robot.locked is None:
         raise ScenarioError(f"robot '{robot.name}' has joints fixed away from their neutral position, which a "
                             "scenario cannot describe", where="ftpf.simulate",
@@ -96,15 +110,22 @@ def _robot(robot) -> RobotSpec:
     source = robot.source or ""
     common = {"tool_frame": robot.tool_frame, "lock": tuple(robot.locked)}
     if source.startswith("example-robot-data:"):
-        return RobotSpec(example=source.split(":", 1)[1], **common)
+        return RobotSpec(example=source.split(":", 1)[1], **common), source.split(":", 1)[1]
     if source.endswith((".urdf", ".toml")) and Path(source).is_file():
         path = Path(source).resolve()
         if path.parent == _assemblies_dir():  # a shipped assembly: by name, whatever the install
-            return RobotSpec(assembly=path.stem, **common)
-        return RobotSpec(**{"urdf" if path.suffix == ".urdf" else "assembly": str(path)}, **common)
-    raise ScenarioError(f"robot '{robot.name}' was built in memory (source {source or 'none'}): a scenario, and "
-                        "the saved run, name a robot by its file", where="ftpf.simulate",
-                        hint="write it with robot.to_urdf('my_robot.urdf') and pass ftpf.Robot.from_urdf(...)")
+            return RobotSpec(assembly=path.stem, **common), path.stem
+        return RobotSpec(**{"urdf" if path.suffix == ".urdf" else "assembly": str(path)}, **common), path.stem
+    if robot.modules:  # assembled in memory: the chain and the kit's folders build it again
+        chain = tuple(use.module if not use.twist else {"module": use.module, "twist": use.twist}
+                      for use in robot.modules)
+        return RobotSpec(modules=chain, module_dirs=robot.module_dirs, **common), _name(robot.name)
+    return RobotSpec(urdf=str(urdf_file(robot.to_urdf())), **common), _name(robot.name)
+
+
+def _name(text: str) -> str:
+    """A run's default name from its robot's name: folder-safe (``runs/<name>/``)."""
+    return re.sub(r"[^\w.-]+", "-", text).strip("-.") or "run"
 
 
 def _assemblies_dir() -> Path:
@@ -168,9 +189,9 @@ def compose(scenario: Scenario | None = None, *, robot=None, environment=None, r
     if not isinstance(base, Scenario):
         raise ScenarioError(f"{base!r} is not a Scenario", where="ftpf.simulate",
                             hint="ftpf.simulate(scenario) or ftpf.simulate(robot, environment=..., ...)")
-    parts = {}
+    parts, robot_name = {}, ""
     if robot is not None:
-        parts["robot"] = _robot(robot)
+        parts["robot"], robot_name = _robot(robot)
     if environment is not None:
         parts["environment"], frame = _environment(environment)
         if frame:
@@ -191,6 +212,5 @@ def compose(scenario: Scenario | None = None, *, robot=None, environment=None, r
     if name is not None:
         parts["name"] = name
     elif "robot" in parts and scenario is None:
-        spec = parts["robot"]
-        parts["name"] = Path(spec.example or spec.assembly or spec.urdf).stem or "run"
+        parts["name"] = robot_name
     return scenario_from_dict(scenario_to_dict(dataclasses.replace(base, **parts)))

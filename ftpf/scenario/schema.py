@@ -44,7 +44,7 @@ __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpe
            "MODELS", "ENVIRONMENTS", "REFERENCES",
            "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "with_overrides", "parse_override", "load_scenario", "resolve_scenario_path", "shipped_scenarios",
-           "default_scenarios_dir", "paper_scenario", "check_value", "absolute_paths", "is_robot_file"]
+           "default_scenarios_dir", "paper_scenario", "check_value", "absolute_paths", "is_robot_file", "urdf_file"]
 
 
 #: The environments, references and controller models a scenario names.
@@ -59,17 +59,43 @@ CONTROLLER_KINDS = ("adp", "baseline")
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """Which robot: at most one source, ``assembly`` (file or shipped name), ``urdf`` or
-    ``example``; none of them is the paper's arm (the shipped assembly ``paper_a``). Two set
-    at once is an error (one would silently win); an override of one source (``--set
-    robot.example=ur5``) replaces the robot, clearing the other two unless they are set in
-    the same overrides."""
+    """Which robot: at most one source, ``assembly`` (file or shipped name), ``modules`` (an
+    assembly written inline, as an assembly file's ``modules``; how a run of an arm from
+    ``ftpf.assemble`` records it), ``urdf`` or ``example``; none of them is the paper's arm
+    (the shipped assembly ``paper_a``). Two set at once is an error (one would silently win);
+    an override of one source (``--set robot.example=ur5``) replaces the robot, clearing the
+    others unless they are set in the same overrides."""
 
-    assembly: str = ""          # assembly .toml or shipped name ("" and no urdf/example: paper_a)
+    assembly: str = ""          # assembly .toml or shipped name ("" and no other source: paper_a)
+    modules: tuple = ()         # an assembly inline: kit module names from base to tool, each a name or
+                             # a table {module = "joint_x", twist = 1.5708} (rad about the chain axis)
+    module_dirs: tuple = names()  # with modules: folders of more modules, each with its modules.toml, on
+                             # top of the shipped kit (relative ones against the scenario file's folder)
     urdf: str = ""              # path to a URDF file
     example: str = ""           # example-robot-data name, e.g. "ur5"
     tool_frame: str = ""        # frame touching the environment ("" = the robot's tool frame)
     lock: tuple = names()      # joint names fixed at their neutral position (e.g. Panda fingers)
+
+    def __post_init__(self):
+        # each module a name, or its table as sorted (key, value) pairs: the spec stays hashable
+        # (the robot is cached by it); the keys and values are the assembly's to check when built
+        entries = []
+        for i, entry in enumerate(self.modules):
+            if isinstance(entry, tuple) and all(isinstance(p, tuple) and len(p) == 2 for p in entry):
+                entry = dict(entry)
+            if isinstance(entry, dict) and all(isinstance(k, str) and isinstance(v, (str, int, float))
+                                               for k, v in entry.items()):
+                entry = tuple(sorted(entry.items()))
+            elif not isinstance(entry, str):
+                raise ScenarioError(f"robot.modules[{i}] = {entry!r} is neither a module name nor a table",
+                                    where="scenario", hint='write "joint_z" or { module = "joint_x", twist = 1.5708 }')
+            entries.append(entry)
+        object.__setattr__(self, "modules", tuple(entries))
+
+    def chain(self) -> list:
+        """``modules`` as an assembly file lists them (names and tables), for
+        :func:`ftpf.model.assembly.assemble`."""
+        return [dict(entry) if isinstance(entry, tuple) else entry for entry in self.modules]
 
 
 @dataclass(frozen=True)
@@ -307,16 +333,17 @@ def scenario_to_dict(scenario: Scenario) -> dict:
 
 
 #: The dotted keys of the robot's sources: an override of one clears the others.
-ROBOT_SOURCES = ("robot.assembly", "robot.urdf", "robot.example")
+ROBOT_SOURCES = ("robot.assembly", "robot.modules", "robot.urdf", "robot.example")
 
 
 def with_overrides(scenario: Scenario, overrides: dict) -> Scenario:
     """A copy with dotted keys replaced: ``{"simulation.duration": 5.0}``."""
     data = scenario_to_dict(scenario)
     sources = [k for k, v in overrides.items() if k in ROBOT_SOURCES and v]
-    for key in ROBOT_SOURCES:  # a new robot source replaces the robot: the others are cleared
-        if sources and key not in overrides:
-            data["robot"][key.split(".")[1]] = ""
+    cleared = (*ROBOT_SOURCES, "robot.module_dirs")  # the inline assembly's folders go with it
+    for key in cleared:  # a new robot source replaces the robot: the others are cleared
+        if sources and key not in overrides and not (key == "robot.module_dirs" and "robot.modules" in sources):
+            data["robot"][key.split(".")[1]] = getattr(RobotSpec(), key.split(".")[1])
     for key, value in overrides.items():
         node = data
         parts = key.split(".")
@@ -382,12 +409,15 @@ def is_robot_file(text: str) -> bool:
 
 
 def absolute_paths(scenario: Scenario, base) -> Scenario:
-    """``scenario`` with relative robot files (``robot.assembly``, ``robot.urdf``) made absolute
-    against the folder ``base``: a scenario file's own folder, or the working directory for a
-    scenario made in Python; shipped and example names are left as they are."""
+    """``scenario`` with relative robot files (``robot.assembly``, ``robot.urdf``) and module
+    folders (``robot.module_dirs``) made absolute against the folder ``base``: a scenario
+    file's own folder, or the working directory for a scenario made in Python; shipped and
+    example names are left as they are."""
     spec, base = scenario.robot, Path(base)
     paths = {key: str((base / getattr(spec, key)).resolve()) for key in ("assembly", "urdf")
              if is_robot_file(getattr(spec, key)) and not Path(getattr(spec, key)).is_absolute()}
+    if any(not Path(d).is_absolute() for d in spec.module_dirs):
+        paths["module_dirs"] = tuple(str((base / d).resolve()) for d in spec.module_dirs)
     return dataclasses.replace(scenario, robot=dataclasses.replace(spec, **paths)) if paths else scenario
 
 
@@ -437,20 +467,26 @@ def paper_scenario(config: str = "a", *, controller: str = "adp", mode: str = "c
         simulation=SimulationSpec(duration=duration))
 
 
+def urdf_file(text: str) -> Path:
+    """The file in ftpf's cache folder holding the URDF ``text`` (named by its hash, written
+    once, atomically): how a scenario names a robot it has only as text, the URDF a saved run
+    embeds (``Result.robot_urdf``) or a robot built from a URDF string."""
+    import hashlib
+
+    path = cache_home() / "robots" / f"{hashlib.sha256(text.encode()).hexdigest()[:20]}.urdf"
+    if not path.is_file():  # atomic_write makes the folder, or names it in an OutputError
+        atomic_write(path, lambda fh: fh.write(text.encode()))
+    return path
+
+
 def from_result(result) -> Scenario:
     """The :class:`Scenario` of a finished run (a :class:`~ftpf.results.Result`), to replay or
     re-run it from any folder: the saved (resolved) scenario, its robot the URDF the run used
-    when the result holds it (``result.robot_urdf``, written once into ftpf's cache folder),
-    else the shipped or example-robot-data model it names."""
-    import hashlib
-
+    when the result holds it (``result.robot_urdf``, :func:`urdf_file`), else the shipped or
+    example-robot-data model, or the shipped kit's modules, it names."""
     scenario = scenario_from_dict(result.scenario)
     if not result.robot_urdf:
         return scenario
-    text = result.robot_urdf
-    path = cache_home() / "robots" / f"{hashlib.sha256(text.encode()).hexdigest()[:20]}.urdf"
-    if not path.is_file():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(path, lambda fh: fh.write(text.encode()))
     spec = scenario.robot
-    return dataclasses.replace(scenario, robot=RobotSpec(urdf=str(path), tool_frame=spec.tool_frame, lock=spec.lock))
+    return dataclasses.replace(scenario, robot=RobotSpec(urdf=str(urdf_file(result.robot_urdf)),
+                                                         tool_frame=spec.tool_frame, lock=spec.lock))

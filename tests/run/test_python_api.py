@@ -68,13 +68,6 @@ def test_bad_objects_name_what_is_wrong(kwargs, error, fragment):
         ftpf.simulate(ftpf.load_scenario("paper-b"), **kwargs)
 
 
-def test_a_robot_built_in_memory_is_refused_with_a_way_out():
-    arm = ftpf.assemble(["base", "joint_z", "link_1m", "joint_y", "link_0.5m", "tool_gripper"])
-    with pytest.raises(ScenarioError, match="built in memory") as info:
-        ftpf.simulate(arm, duration=0.1)
-    assert "to_urdf" in info.value.hint
-
-
 @pytest.mark.parametrize("scenario,index,name", [("paper-b", 1, "joint2"), ("planar-3-wall", 2, "joint3")])
 def test_a_joint_by_name_and_by_index_give_the_same_run(scenario, index, name):
     def run(joint):
