@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import ast
 import importlib.util
+import io
 import os
 import re
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -12,12 +15,43 @@ import pytest
 from .conftest import REPO
 
 
-def test_readme_python_blocks_run(monkeypatch):
+def _claims(block: str) -> dict[int, object]:
+    """line -> value of each line of ``block`` whose trailing comment is a Python literal: what the
+    README says the expression on that line gives (``robot.nq, robot.nv  # 2, 2``)."""
+    claims = {}
+    for tok in tokenize.generate_tokens(io.StringIO(block).readline):
+        if tok.type == tokenize.COMMENT:
+            try:
+                claims[tok.start[0]] = ast.literal_eval(tok.string.lstrip("#").strip())
+            except (ValueError, SyntaxError):
+                pass  # a comment in words
+    return claims
+
+
+def test_readme_python_blocks_run_end_to_end_as_written(monkeypatch):
+    """The README's Python blocks, in order, in one session from the checkout's root (a later
+    block uses what an earlier one imported): each statement runs, each expression whose comment
+    is a literal gives that value, and every run a block makes succeeds."""
+    from ftpf.results import Result
+
     monkeypatch.chdir(REPO)
     blocks = re.findall(r"```python\n(.*?)```", (REPO / "README.md").read_text(), re.S)
-    assert blocks
-    for block in blocks:
-        exec(compile(block, "README.md", "exec"), {})
+    assert len(blocks) >= 2
+    session: dict = {}
+    checked = 0
+    for number, block in enumerate(blocks):
+        claims = _claims(block)
+        for stmt in ast.parse(block).body:
+            where = f"README.md, Python block {number}, line {stmt.lineno}"
+            if isinstance(stmt, ast.Expr) and stmt.end_lineno in claims:
+                got = eval(compile(ast.Expression(stmt.value), where, "eval"), session)
+                assert got == claims[stmt.end_lineno], f"{where}: {got!r}, the README says {claims[stmt.end_lineno]!r}"
+                checked += 1
+            else:
+                exec(compile(ast.Module([stmt], type_ignores=[]), where, "exec"), session)
+        runs = [value for value in session.values() if isinstance(value, Result)]
+        assert all(run.success for run in runs), [run.message for run in runs]
+    assert checked and "arm" in session  # the claims were read; the in-memory arm's block ran
 
 
 @pytest.mark.parametrize("path", sorted((REPO / "examples").glob("*.py")), ids=lambda p: p.name)
