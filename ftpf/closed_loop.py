@@ -58,7 +58,9 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
         The scenario (default: ``Scenario()``, the paper's configuration A, corrected ADP); or
         the robot (a :class:`~ftpf.model.robot.Robot`, a name or a path), the rest given by keyword.
     robot, environment, reference, faults, controller, noise, filter, name
-        Each replaces its part of the scenario: a Robot or name; a constraint object
+        Each replaces its part of the scenario: a Robot (from a file, example-robot-data,
+        ``ftpf.assemble`` or a URDF string: the run records how to build it again, and refuses
+        one that record would not build, e.g. a ``pin.Model`` edited in place) or a name; a constraint object
         (``ftpf.Plane(robot, ...)``, ``ftpf.Sphere``, ``ftpf.Cylinder``, the paper's) or an
         ``EnvironmentSpec``; a ``ReferenceSpec``; a list of ``ftpf.make_fault(...)``;
         ``ftpf.ADP(...)``, ``ftpf.Baseline(...)`` or a ``ControllerSpec``; ``NoiseSpec``,

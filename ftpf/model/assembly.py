@@ -204,6 +204,9 @@ def assemble(chain, *, name: str = "assembly", module_dirs=(), source: str | Non
     2
     """
     uses = tuple(_as_use(item, i, source or "assembly") for i, item in enumerate(chain))
+    if isinstance(module_dirs, (str, os.PathLike)):
+        raise AssemblyError(f"module_dirs = {os.fspath(module_dirs)!r} is one folder, not a list of them",
+                            where=source or "assembly", hint=f"write module_dirs=[{os.fspath(module_dirs)!r}]")
     dirs = tuple(os.fspath(Path(d).resolve()) for d in module_dirs)
     urdf, tool_frame = assembly_urdf(uses, name=name, kit=load_kit(dirs), where=source or "assembly")
     try:

@@ -95,6 +95,9 @@ def test_an_arm_of_a_users_modules_keeps_its_robot_when_the_folder_is_gone(tmp_p
     assert robot["modules"][4] == {"module": "link_0.5m", "twist": np.pi} and first.robot_urdf == arm.to_urdf()
     saved = first.save(tmp_path / "arm.npz")
     kit.rename(tmp_path / "moved")
+    with pytest.raises(AssemblyError, match="module_dirs = 'moved' is one folder, not a list") as info:
+        ftpf.assemble(chain, module_dirs="moved")
+    assert info.value.hint == "write module_dirs=['moved']"
     _same(ftpf.simulate(ftpf.scenario.from_result(ftpf.Result.load(saved))), first)
 
 
