@@ -79,6 +79,9 @@ class RobotSpec:
     def __post_init__(self):
         # each module a name, or its table as sorted (key, value) pairs: the spec stays hashable
         # (the robot is cached by it); the keys and values are the assembly's to check when built
+        if not isinstance(self.modules, (tuple, list)):
+            raise ScenarioError(f"robot.modules = {self.modules!r} must be a list", where="scenario",
+                                hint='list the modules from base to tool, e.g. ["base", "joint_z", "link_1m", "tool"]')
         entries = []
         for i, entry in enumerate(self.modules):
             if isinstance(entry, tuple) and all(isinstance(p, tuple) and len(p) == 2 for p in entry):

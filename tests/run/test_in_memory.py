@@ -179,6 +179,8 @@ def test_a_scenario_file_names_an_assembly_inline(tmp_path, monkeypatch):
     assert (moved.robot.modules, moved.robot.module_dirs, moved.robot.example) == ((), (), "ur5")
     with pytest.raises(ScenarioError, match=r"scenario: robot.modules\[1\] = 3 is neither a module name nor a table"):
         ftpf.with_overrides(scenario, {"robot.modules": ["base", 3]})
+    with pytest.raises(ScenarioError, match="scenario: robot.modules = 'base' must be a list"):
+        ftpf.RobotSpec(modules="base")
     with pytest.raises(AssemblyError, match=r"scenario \[robot\] modules, module 2: unknown module 'joint_q'"):
         ftpf.build(ftpf.with_overrides(scenario, {"robot.modules": ["base", "joint_z", "joint_q", "tool"]}))
     with pytest.raises(ScenarioError, match="robot.assembly = 'planar_3' and robot.modules = .* are both set"):
