@@ -236,6 +236,8 @@ def _identified(controller, state) -> dict:
 def _finish(result: Result, scenario: Scenario, built) -> Result:
     model = built.robot.model
     result.timing["substeps"] = built.substeps  # the plant steps per tick it took (simulation.substeps = 0: chosen)
+    if built.sim_params.contact == "compliant":  # and the compliant laws' damping (-1: from the damping ratio)
+        result.timing["damping"], result.timing["dissipation"] = built.sim_params.damping, built.sim_params.dissipation
     result = validity.apply(result, scenario.simulation, model)
     if model.nq != model.nv:  # the joint error lives on the manifold: the run has the model, the Result not
         result.e_q_manifold = manifold_error(model, result.q_d, result.q)

@@ -30,7 +30,7 @@ from ..control.references import (
 )
 from ..errors import ScenarioError
 from ..plant.config import SimulatorParams
-from ..scenario.schema import ENVIRONMENTS, MODELS, EnvironmentSpec, RobotSpec, Scenario
+from ..scenario.schema import AUTO_DAMPING, ENVIRONMENTS, MODELS, EnvironmentSpec, RobotSpec, Scenario
 from .digital import CHUNK
 
 if TYPE_CHECKING:  # the implementations are imported when a scenario is built
@@ -72,30 +72,44 @@ STEP_MARGIN = 2.8
 MAX_SUBSTEPS = 1000
 
 
-def contact_rate(env: EnvironmentSpec, robot, constraint, q) -> tuple[float, float]:
-    """(|s|, m): the fastest rate (1/s) of the compliant surface against the arm, the largest
-    root magnitude of m s^2 + d s + k = 0 with m = 1 / (J M^-1 J^T) the arm's effective mass
-    (kg, or kg m^2 for a joint-space row) at the contact at q; (0, m) for a rigid contact. The
-    Hunt-Crossley law's damping k c delta vanishes at first touch: its rate is sqrt(k / m)."""
-    if env.contact != "compliant":
-        return 0.0, float("nan")
+def contact_mass(robot, constraint, q) -> float:
+    """m = 1 / (J M^-1 J^T): the arm's effective mass at the contact at q (kg, or kg m^2 for a
+    joint-space row), from the true model (the plant's own), the environment's first row."""
     # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from ..model.dynamics import mass_matrix
 
     data = robot.create_data()
     J = np.atleast_2d(constraint.calc(data, q, np.zeros(robot.nv)).J)[:1]
-    m = 1.0 / float((J @ np.linalg.solve(mass_matrix(robot.model, data, q), J.T))[0, 0])
-    d = env.damping if env.compliance == "linear" else 0.0
-    roots = np.roots([m, d, env.stiffness])
-    return float(np.max(np.abs(roots))), m
+    return 1.0 / float((J @ np.linalg.solve(mass_matrix(robot.model, data, q), J.T))[0, 0])
 
 
-def plant_substeps(scenario: Scenario, robot, constraint, q0) -> int:
+def contact_damping(env: EnvironmentSpec, m: float, f_rest: float) -> tuple[float, float]:
+    """(d N·s/m, c s/m): the compliant laws' damping, each as set, or, left at -1
+    (:data:`~ftpf.scenario.schema.AUTO_DAMPING`), from ``env.damping_ratio`` zeta against the
+    effective mass m: d = 2 zeta sqrt(k m), and c such that the Hunt-Crossley law's damping k c
+    delta at its rest penetration delta = f / k is that d: c = d / f, with f the reference's
+    force at the start (``f_rest``; at least 1 N)."""
+    d_auto = 2.0 * env.damping_ratio * np.sqrt(env.stiffness * m) if np.isfinite(m) else 0.0
+    for key in ("damping", "dissipation"):
+        value = getattr(env, key)
+        if value < 0 and value != AUTO_DAMPING:
+            raise ScenarioError(f"environment.{key} = {value:g} is negative", where="scenario [environment]",
+                                hint=f"a damping >= 0, or {AUTO_DAMPING:g} (from environment.damping_ratio)")
+    d = d_auto if env.damping == AUTO_DAMPING else env.damping
+    c = d_auto / max(abs(f_rest), 1.0) if env.dissipation == AUTO_DAMPING else env.dissipation
+    return float(d), float(c)
+
+
+def plant_substeps(scenario: Scenario, m: float, damping: float) -> int:
     """The plant steps per control tick: ``simulation.substeps`` when set (a ScenarioError
     when it integrates the compliant surface unstably), else 1 for a rigid contact and, for a
-    compliant one, enough that omega h <= STABLE_STEP / STEP_MARGIN (:func:`contact_rate` at q0)."""
+    compliant one, enough that omega h <= STABLE_STEP / STEP_MARGIN, omega the largest root
+    magnitude of m s^2 + d s + k = 0 against the effective mass m (:func:`contact_mass` at the
+    initial state; the Hunt-Crossley law's damping k c delta vanishes at first touch: d = 0)."""
     sim, env = scenario.simulation, scenario.environment
-    rate, m = contact_rate(env, robot, constraint, q0)
+    compliant = env.contact == "compliant"
+    d = damping if env.compliance == "linear" else 0.0
+    rate = float(np.max(np.abs(np.roots([m, d, env.stiffness])))) if compliant else 0.0
     limit, Tc = STABLE_STEP[sim.integrator], 1.0 / sim.control_rate
     what = (f"the compliant surface (stiffness {env.stiffness:g} N/m, against the arm's effective mass {m:.3g} at "
             f"the contact at the initial state: a rate of {rate:.4g} 1/s)")
@@ -530,11 +544,13 @@ def build(scenario: Scenario) -> Built:
             raise ScenarioError(f"simulation.{name} has {len(value)} values, the robot has nv = {robot.nv} joints",
                                 where="scenario [simulation]", hint="give a scalar or one value per joint")
     env = scenario.environment
-    substeps = plant_substeps(scenario, robot, constraint, q0)
+    m = contact_mass(robot, constraint, q0) if env.contact == "compliant" else float("nan")
+    damping, dissipation = contact_damping(env, m, float(np.ravel(reference.evaluate(0.0).f_d)[0]))
+    substeps = plant_substeps(scenario, m, damping)
     sim_params = SimulatorParams(dt=1.0 / (sim.control_rate * substeps), integrator=sim.integrator,
                                  baumgarte_alpha=env.baumgarte_alpha, baumgarte_beta=env.baumgarte_beta,
                                  contact=env.contact, compliance=env.compliance, stiffness=env.stiffness,
-                                 damping=env.damping, dissipation=env.dissipation, restitution=env.restitution,
+                                 damping=damping, dissipation=dissipation, restitution=env.restitution,
                                  joint_stops=sim.joint_stops, stop_restitution=sim.stop_restitution,
                                  gravity=None,  # already in robot.model
                                  effort_limit=tuple(effort_limit(robot.model)) if sim.effort_limits == "saturate"

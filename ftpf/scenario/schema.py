@@ -101,6 +101,11 @@ class RobotSpec:
         return [dict(entry) if isinstance(entry, tuple) else entry for entry in self.modules]
 
 
+#: ``environment.damping`` / ``dissipation`` = -1: from ``environment.damping_ratio``
+#: (:func:`ftpf.run.build.contact_damping`)
+AUTO_DAMPING = -1.0
+
+
 @dataclass(frozen=True)
 class EnvironmentSpec(Checked):
     """The rigid environment Phi(q) = 0 (see ftpf.plant.constraints) and its contact-force sign: the
@@ -133,8 +138,11 @@ class EnvironmentSpec(Checked):
     compliance: str = choice(SimulatorParams.compliance, COMPLIANCES)  # compliant: linear (k delta + d
                              # delta_dot) | hunt_crossley (k delta (1 + c delta_dot))
     stiffness: float = positive(SimulatorParams.stiffness)  # N/m, the compliant surface's k
-    damping: float = nonnegative(SimulatorParams.damping)  # N·s/m, the linear law's d
-    dissipation: float = nonnegative(SimulatorParams.dissipation)  # s/m, the Hunt-Crossley law's c
+    damping: float = setting(AUTO_DAMPING, ge=AUTO_DAMPING)  # N·s/m, the linear law's d; -1: from
+                             # damping_ratio, d = 2 zeta sqrt(k m) with m the arm's effective mass at the contact
+    dissipation: float = setting(AUTO_DAMPING, ge=AUTO_DAMPING)  # s/m, the Hunt-Crossley law's c; -1: from
+                             # damping_ratio, its damping k c delta at rest (delta = f_d / k) that same d: c = d / f_d
+    damping_ratio: float = positive(1.0)  # zeta of the damping left at -1 (1: critical at the contact)
     restitution: float = setting(SimulatorParams.restitution, ge=0.0, le=1.0)  # unilateral impacts:
                              # J v+ = -e J v- (0: plastic, the tool stays on the surface; 1: elastic)
 

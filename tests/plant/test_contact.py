@@ -326,3 +326,30 @@ def test_the_plant_steps_are_chosen_from_the_surface(name):
         build(ftpf.load_scenario(name, {**over, "environment.stiffness": 1e8, "simulation.substeps": 1}))
     with pytest.raises(ScenarioError, match=r"needs \d+ plant steps per control tick \(more than 1000\)"):
         build(ftpf.load_scenario(name, {**over, "environment.stiffness": 1e14}))
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_surface_damping_is_chosen_from_a_damping_ratio(name):
+    """environment.damping and dissipation left at -1: d = 2 zeta sqrt(k m) with m = 1 / (J M^-1
+    J^T) at the start (computed here), and Hunt-Crossley's c = d / f_d(0) (its damping k c delta
+    at the rest penetration f / k); a number given is used as it is; another negative one is
+    refused. The run says what it used; its saved scenario keeps -1."""
+    k = 1e5
+    over = {"simulation.duration": 0.05, "environment.contact": "compliant", "environment.stiffness": k}
+    built = build(ftpf.load_scenario(name, over))
+    data = built.robot.create_data()
+    J = built.constraint.calc(data, built.q0, np.zeros(built.robot.nv)).J[:1]
+    m = 1.0 / float((J @ np.linalg.solve(mass_matrix(built.robot.model, data, built.q0), J.T))[0, 0])
+    f0 = abs(float(built.reference.evaluate(0.0).f_d[0]))
+    assert built.sim_params.damping == pytest.approx(2.0 * np.sqrt(k * m), rel=1e-12)
+    assert built.sim_params.dissipation == pytest.approx(2.0 * np.sqrt(k * m) / max(f0, 1.0), rel=1e-12)
+    half = build(ftpf.load_scenario(name, {**over, "environment.damping_ratio": 0.5}))
+    assert half.sim_params.damping == pytest.approx(0.5 * built.sim_params.damping, rel=1e-12)
+    given = build(ftpf.load_scenario(name, {**over, "environment.damping": 30.0, "environment.dissipation": 2.0}))
+    assert (given.sim_params.damping, given.sim_params.dissipation) == (30.0, 2.0)
+    result = ftpf.simulate(ftpf.load_scenario(name, over))
+    assert result.timing["damping"] == built.sim_params.damping and result.scenario["environment"]["damping"] == -1
+    with pytest.raises(ScenarioError, match=r"environment.damping = -0.5 is negative.*Hint: a damping >= 0, or -1"):
+        build(ftpf.load_scenario(name, {**over, "environment.damping": -0.5}))
+    with pytest.raises(ScenarioError, match=r"environment.dissipation = -3.0 is out of range: it must be >= -1"):
+        build(ftpf.load_scenario(name, {**over, "environment.dissipation": -3.0}))
