@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import logging
 import shlex
+import time
 import sys
 from pathlib import Path
 
@@ -253,6 +254,33 @@ def _cmd_keys(args) -> int:
     return 0
 
 
+def _cmd_cache(args) -> int:
+    import shutil
+
+    from ._io import cache_home
+    from ._kernels.jit import CACHE_DIR, kernel_folders, prune_kernel_folders
+
+    current = Path(CACHE_DIR) if CACHE_DIR else None
+    if args.clear:
+        removed = prune_kernel_folders(None if args.all else current, keep=0)
+        if args.all:
+            for name in ("robots", "assemblies"):
+                if (cache_home() / name).is_dir():
+                    shutil.rmtree(cache_home() / name, ignore_errors=True)
+                    removed.append(cache_home() / name)
+        print(f"removed {len(removed)} folder(s)" + "".join(f"\n  {p}" for p in removed))
+        return 0
+    folders = kernel_folders()
+    for path in folders:
+        size = sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) / 1e6
+        used = time.strftime("%Y-%m-%d %H:%M", time.localtime(path.stat().st_mtime))
+        mark = "  (these sources)" if current is not None and path.resolve() == current.resolve() else ""
+        print(f"{path}  {size:.1f} MB  used {used}{mark}")
+    if not folders:
+        print(f"no kernel folders under {current.parent if current else cache_home()}")
+    return 0
+
+
 def _cmd_bench_rt(args) -> int:
     from . import rt
     from .scenario import load_scenario, parse_override
@@ -291,6 +319,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("section", nargs="?", default="",
                    help="only the sections whose dotted name starts with this, e.g. controller.adp")
     p.set_defaults(func=_cmd_keys)
+
+    p = sub.add_parser("cache", help="list the compiled kernels' folders, or clear them",
+                       description="List the folders of compiled kernels (one per version of ftpf's kernel "
+                                   "sources, the most recently used first, with their size), or remove them. A new "
+                                   "version keeps the three most recently used besides its own and removes older ones.")
+    p.add_argument("--clear", action="store_true", help="remove every kernel folder but the one of these sources")
+    p.add_argument("--all", action="store_true", help="with --clear: remove that one too, and the cached robots")
+    p.set_defaults(func=_cmd_cache)
 
     p = sub.add_parser("bench-rt", help="time the real-time controller's update (p50, p99, p99.9, max)",
                        description="Time ftpf.rt.Controller.update over --calls updates fed the measurements of "

@@ -111,3 +111,36 @@ def test_check_refuses_to_check_nothing(capsys):
     assert info.value.code == 2 and "--samples: 0 is not a positive integer" in capsys.readouterr().err
     with pytest.raises(DimensionError, match="at least one state"):
         check_dynamics(load_robot("planar_3"), samples=0)
+
+
+def test_kernel_folders_are_pruned_and_listed_and_cleared(tmp_path):
+    """A new version of the kernel sources keeps the three most recently used folders besides
+    its own and removes the older ones; `ftpf cache` lists them, `--clear` leaves its own only."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    for i in range(5):  # kernels-old0 is the most recently used
+        folder = tmp_path / f"kernels-old{i}"
+        folder.mkdir()
+        (folder / "index.nbi").write_bytes(b"x" * 1000)
+        os.utime(folder, (time.time() - 3600 * (i + 1),) * 2)
+    (tmp_path / "not-kernels").mkdir()
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+
+    def cache(*args):
+        out = subprocess.run([sys.executable, "-m", "ftpf.cli", "cache", *args], env=env, capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        return out.stdout
+
+    listed = cache()
+    names = sorted(p.name for p in tmp_path.iterdir())
+    current = [n for n in names if n.startswith("kernels-") and not n.startswith("kernels-old")]
+    assert len(current) == 1 and names == sorted(current + ["kernels-old0", "kernels-old1", "kernels-old2", "not-kernels"])
+    lines = listed.splitlines()
+    assert len(lines) == 4 and lines[0].split()[0].endswith(current[0]) and lines[0].endswith("(these sources)")
+    assert [line.split()[0].rsplit("/", 1)[-1] for line in lines[1:]] == ["kernels-old0", "kernels-old1", "kernels-old2"]
+    assert "removed 3 folder(s)" in cache("--clear")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(current + ["not-kernels"])

@@ -89,6 +89,40 @@ def kernel_sources(root: Path | None = None) -> list[Path]:
     return sorted(seen)
 
 
+#: kernel folders (``kernels-<hash>``, one per version of the sources) kept besides the
+#: current one, the most recently used first; older ones are removed when a new version
+#: compiles its first kernel folder (``ftpf cache`` lists and clears them)
+KEEP_KERNEL_FOLDERS = 3
+
+
+def kernel_folders(base: Path | None = None) -> list[Path]:
+    """The kernel folders under ``base`` (default: where :func:`_cache_dir` puts them), the
+    most recently used first (a run marks its folder as used when it imports the kernels)."""
+    base = Path(base) if base is not None else _cache_base()
+    try:
+        found = [p for p in base.iterdir() if p.is_dir() and p.name.startswith("kernels-")]
+    except OSError:
+        return []
+    return sorted(found, key=lambda p: p.stat().st_mtime, reverse=True)
+
+
+def prune_kernel_folders(current: Path | None, keep: int = KEEP_KERNEL_FOLDERS, base: Path | None = None) -> list[Path]:
+    """Remove the kernel folders beyond the ``keep`` most recently used, never ``current``;
+    returns those removed (a folder another process still uses is only compiled again there)."""
+    import shutil
+
+    others = [p for p in kernel_folders(base) if current is None or p.resolve() != Path(current).resolve()]
+    removed = []
+    for path in others[keep:]:
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
+
+
+def _cache_base() -> Path:
+    return Path(os.environ.get("NUMBA_CACHE_DIR") or cache_home())
+
+
 def _cache_dir() -> str | None:
     """Where numba keeps ftpf's compiled kernels: a folder named after a hash of the kernels'
     sources (:func:`kernel_sources`), under ``$NUMBA_CACHE_DIR`` when set, else
@@ -97,18 +131,22 @@ def _cache_dir() -> str | None:
     inlines the critic's update) would load a stale build after that module changed,
     silently, and a record class that moved module makes the old index unreadable; a folder
     per version of the sources avoids both. None (numba's default, ``__pycache__``) when the
-    folder cannot be created. Old folders can be deleted at any time."""
+    folder cannot be created. Old folders can be deleted at any time; a new one prunes all but
+    the :data:`KEEP_KERNEL_FOLDERS` most recently used (:func:`prune_kernel_folders`)."""
     root = Path(__file__).resolve().parents[2]
     digest = hashlib.sha1()
     for path in kernel_sources(root):
         digest.update(path.relative_to(root).as_posix().encode())
         digest.update(path.read_bytes())
-    base = os.environ.get("NUMBA_CACHE_DIR") or str(cache_home())
-    folder = os.path.join(base, f"kernels-{digest.hexdigest()[:16]}")
+    folder = os.path.join(str(_cache_base()), f"kernels-{digest.hexdigest()[:16]}")
+    new = not os.path.isdir(folder)
     try:
         os.makedirs(folder, exist_ok=True)
+        os.utime(folder)  # used now: the pruning keeps the most recently used
     except OSError:
         return None
+    if new:
+        prune_kernel_folders(Path(folder))
     return folder if os.access(folder, os.W_OK) else None
 
 

@@ -69,6 +69,7 @@ class PlantData(NamedTuple):
     tau: np.ndarray       # (n,)
     fault: np.ndarray     # (n,)
     want: np.ndarray      # (n,) int: joints a lock fault holds now
+    hits: np.ndarray      # (n,) int: the joints an impact finds at their stops
     zero: np.ndarray      # (n,) stays 0
 
 
@@ -117,7 +118,8 @@ def plant_data(n: int, k_env: int = 1) -> PlantData:
     m = n + k_env
     return PlantData(np.zeros((n, n)), np.zeros((m, n)), np.zeros((m, n)), np.zeros(m), np.zeros((m, m)),
                      np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m)), np.zeros(m),
-                     np.zeros(m), np.zeros(m), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n))
+                     np.zeros(m), np.zeros(m), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64),
+                     np.zeros(n, dtype=np.int64), np.zeros(n))
 
 
 def lock_state(n: int) -> LockState:
@@ -358,7 +360,7 @@ def impact_candidates(t, q, v, idx_q, pd, k, phi, Jv, law, contact, locks, stops
     environment's Phi and J v: ``phi``, ``Jv``): the compliant contact's touch-down or
     separation (an event), whether the unilateral surface in flight impacts (Phi >= 0 while
     approaching, J v > 0), and the joints reaching a stop moving outwards, whose rows go to
-    pd.J[k .. k + p - 1] (their joints to pd.rhs). Returns (the surface impacts, p)."""
+    pd.J[k .. k + p - 1] (their joints to pd.hits). Returns (the surface impacts, p)."""
     if law.kind == ContactKind.COMPLIANT:
         touching = 1 if phi > 0.0 else 0
         if touching != contact.on[0]:
@@ -375,7 +377,7 @@ def impact_candidates(t, q, v, idx_q, pd, k, phi, Jv, law, contact, locks, stops
             row = pd.J[k + p]
             row[:] = 0.0
             row[j] = float(side)
-            pd.rhs[k + p] = float(j)  # the joint, kept here until the impact
+            pd.hits[p] = j
             p += 1
     return env_hit, p
 
@@ -393,17 +395,15 @@ def apply_impacts(t, q, v, idx_q, pd, k, r0, env_hit, p, Jv, law, contact, locks
     if p > 0:
         ok, _ = rank_ok(pd, r_start, k + p, rank_tol)
         if not ok:  # the active rows already hold these joints: logged once per joint
-            for r in range(k, k + p):
-                j = int(pd.rhs[r])
+            for r in range(p):
+                j = pd.hits[r]
                 if stops.blocked[j] == 0:
                     stops.blocked[j] = 1
                     contact_event(contact, 5, t, 0.0, j)
             p = 0
             if not env_hit:
                 return False
-    joints = pd.fault  # scratch (the fault torque is recomputed by the next evaluation): the stops' joints
-    for r in range(p):
-        joints[r] = pd.rhs[k + r]
+    joints = pd.hits
     minv_rows(pd, r_start, k + p)
     e_env = restitution_at(law.restitution, Jv, phi_before) if env_hit else 0.0
     for r in range(r_start, k + p):
@@ -411,7 +411,7 @@ def apply_impacts(t, q, v, idx_q, pd, k, r0, env_hit, p, Jv, law, contact, locks
         if r == 0 and env_hit:
             gain = 1.0 + e_env
         elif r >= k:
-            j = int(joints[r - k])
+            j = joints[r - k]
             side = 1.0 if pd.J[r, j] > 0.0 else -1.0
             limit = stops.upper[j] if side > 0.0 else stops.lower[j]
             gain = 1.0 + restitution_at(stops.restitution, abs(v[j]), side * (q_before[idx_q[j]] - limit))
@@ -423,7 +423,7 @@ def apply_impacts(t, q, v, idx_q, pd, k, r0, env_hit, p, Jv, law, contact, locks
         if e_env == 0.0:
             contact.on[0] = 1
     for r in range(p):
-        j = int(joints[r])
+        j = joints[r]
         contact_event(contact, 3, t, pd.lam[k + r - r_start], j)
         if pd.work[0, k + r - r_start] == 1.0:
             _insert_row(stops.rows, stops.count, j)
