@@ -258,9 +258,9 @@ def _cmd_cache(args) -> int:
     import shutil
 
     from ._io import cache_home
-    from ._kernels.jit import CACHE_DIR, kernel_folders, prune_kernel_folders
+    from ._kernels.cache import cache_dir, kernel_folders, prune_kernel_folders  # not jit: no kernel source
 
-    current = Path(CACHE_DIR) if CACHE_DIR else None
+    current = Path(cache_dir()) if cache_dir() else None
     if args.clear:
         removed = prune_kernel_folders(None if args.all else current, keep=0)
         if args.all:

@@ -76,7 +76,7 @@ def test_the_kernel_cache_is_keyed_by_the_kernels_sources_only():
     figures, viewer, reports and campaigns are not (a change there recompiles nothing)."""
     import re
 
-    from ftpf._kernels.jit import kernel_sources
+    from ftpf._kernels.cache import kernel_sources
 
     from .conftest import REPO
 
@@ -84,7 +84,7 @@ def test_the_kernel_cache_is_keyed_by_the_kernels_sources_only():
     defining = {p.relative_to(REPO).as_posix() for p in (REPO / "ftpf").rglob("*.py")
                 if re.search(r"^@(inline_)?kernel", p.read_text(), re.M)}
     assert defining and defining <= sources
-    assert {"ftpf/model/dynamics.py", "ftpf/errors.py", "ftpf/_kernels/jit.py"} <= sources
+    assert {"ftpf/model/dynamics.py", "ftpf/errors.py", "ftpf/_kernels/jit.py", "ftpf/_kernels/cache.py"} <= sources
     for outside in ("ftpf/cli.py", "ftpf/analysis/plots.py", "ftpf/analysis/report.py",
                     "ftpf/campaign/runner.py", "ftpf/__init__.py",
                     *(p.relative_to(REPO).as_posix() for p in (REPO / "ftpf" / "viz").glob("*.py"))):
