@@ -38,8 +38,8 @@ if TYPE_CHECKING:  # the implementations are imported when a scenario is built
     from ..model.robot import Robot
     from ..plant.faults import FaultSet
 
-__all__ = ["build", "build_environment", "Built", "robot_from_spec", "check_recorded_robot", "posture_configuration",
-           "ENVIRONMENTS"]
+__all__ = ["build", "build_environment", "nominal_robot", "Built", "robot_from_spec", "check_recorded_robot",
+           "posture_configuration", "ENVIRONMENTS"]
 
 
 # ---------------------------------------------------------------------------- building
@@ -461,6 +461,17 @@ def _controller_model(scenario: Scenario, robot):
     error = mass_errors(base, scenario.noise.mass_error, n_bodies, scenario.simulation.seed)
     return Robot(nominal_model(robot.model, error), robot.visual_model, robot.collision_model, urdf=robot.to_urdf(),
                  name=robot.name + "-nominal", tool_frame=robot.tool_frame)
+
+
+def nominal_robot(scenario: Scenario, robot=None):
+    """The Robot every controller of ``scenario`` gets (the fair protocol: the plant's with the link
+    masses off by ``controller.model_mass_error`` plus the seeded ``noise.mass_error``; the plant's
+    own with ``controller.model = "exact"``), made from the plant's ``robot`` (default: the
+    scenario's, from :func:`build_environment`). What a diagnosis independent of the controller
+    uses (:mod:`ftpf.analysis.diagnosis`)."""
+    if robot is None:
+        robot = build_environment(scenario)[0]
+    return _controller_model(scenario, robot)
 
 
 def build_environment(scenario: Scenario):
