@@ -32,6 +32,8 @@ _SOURCES = {
     "SimulationSpec": "scenario", "NoiseSpec": "scenario", "FilterSpec": "scenario",
     "ADP": "scenario.compose", "Baseline": "scenario.compose", "compose": "scenario.compose",
     "simulate": "closed_loop", "Result": "results", "build": "run.build", "Built": "run.build",
+    "diagnose": "analysis.diagnosis", "calibrate_diagnosis": "analysis.diagnosis",
+    "Diagnosis": "analysis.diagnosis", "DiagnosisSettings": "analysis.diagnosis",
     "load_campaign": "campaign", "run_campaign": "campaign", "load_table": "campaign",
 }
 

@@ -247,6 +247,72 @@ def _cmd_campaign(args) -> int:
     return 0 if outcome.complete else 1
 
 
+def _result_files(paths) -> list[Path]:
+    """The .npz files of ``paths``: files as given, folders searched (a campaign folder keeps its
+    runs in results/ when save_results = true)."""
+    from .analysis.diagnosis import DiagnosisError
+
+    files = []
+    for text in paths:
+        p = Path(text)
+        if p.is_dir():
+            found = sorted(p.rglob("*.npz"))
+            found = [f for f in found if f.name != "table.npz"]  # a campaign's table, not a run
+            if not found:
+                raise DiagnosisError("no run files (.npz) in this folder", where=str(p),
+                                     hint="a campaign keeps its runs with save_results = true (OUT/results/); "
+                                          "or give the .npz files of ftpf run")
+            files += found
+        else:
+            files.append(p)
+    return files
+
+
+def _cmd_diagnose(args) -> int:
+    import json
+
+    from .analysis.diagnosis import DiagnosisError, DiagnosisSettings, calibrate, diagnose, is_fault_free
+    from .results import Result
+
+    files = _result_files(args.runs)
+    if args.calibrate:
+        if args.calibration:
+            raise DiagnosisError("--calibrate makes a calibration, --calibration uses one", where="ftpf diagnose",
+                                 hint="give one of them")
+        results = [(f, Result.load(f)) for f in files]
+        clean = [(f, r) for f, r in results if is_fault_free(r)]
+        if not clean:
+            raise DiagnosisError(f"none of the {len(results)} runs is fault-free", where="ftpf diagnose --calibrate",
+                                 hint="a calibration needs runs without faults (faults = [] in the scenario)")
+        settings = DiagnosisSettings(false_alarm_rate=args.false_alarm_rate)
+        cal = calibrate([r for _, r in clean], settings=settings, sources=[str(f) for f, _ in clean])
+        out = Path(args.output) if args.output else (Path(args.runs[0]) if Path(args.runs[0]).is_dir()
+                                                      else Path(".")) / "diagnosis-calibration.json"
+        cal.save(out)
+        skipped = len(results) - len(clean)
+        print(f"calibrated on {len(clean)} fault-free runs ({cal.hours * 60:.3g} min armed)"
+              + (f", {skipped} runs with faults left out" if skipped else "")
+              + f": robot '{cal.robot['name']}' (nv = {cal.robot['nv']}), {cal.false_alarm_rate:g} false alarm(s) "
+                "per hour")
+        print("thresholds [N·m]: " + ", ".join(f"{n} {h:.3g}" for n, h in zip(cal.robot["joints"], cal.thresholds)))
+        print(f"wrote {out}")
+        return 0
+    if args.output:
+        raise DiagnosisError("--output names the calibration file of --calibrate", where="ftpf diagnose",
+                             hint="without --calibrate the diagnosis is printed (--json for JSON)")
+    payload = {}
+    for f in files:
+        d = diagnose(Result.load(f), calibration=args.calibration)
+        payload[str(f)] = d.to_dict()
+        if not args.json:
+            if len(files) > 1:
+                print(f"== {f}")
+            print(d.table())
+    if args.json:
+        print(json.dumps(payload[str(files[0])] if len(files) == 1 else payload, indent=1))
+    return 0
+
+
 def _cmd_keys(args) -> int:
     from .scenario.keys import keys_markdown
 
@@ -311,6 +377,24 @@ def build_parser() -> argparse.ArgumentParser:
                                 "assembly name (paper_a, paper_b, planar_3, planar_4, spatial_6)")
     p.add_argument("-o", "--output", help="write the URDF here (default: print it)")
     p.set_defaults(func=_cmd_assemble)
+
+    p = sub.add_parser("diagnose", help="detect, isolate, classify and size the faults of saved runs",
+                       description="Diagnose saved runs independently of their controller: the momentum "
+                                   "residual on the run's nominal model, a threshold per joint, the joint, kind, "
+                                   "onset and size of each fault found (docs/diagnosis.md). With --calibrate, "
+                                   "set the thresholds from fault-free runs instead (for --false-alarm-rate false "
+                                   "alarms per hour) and write them as JSON for --calibration.")
+    p.add_argument("runs", nargs="+", help="run files (.npz of ftpf run) or folders of them (a campaign folder)")
+    p.add_argument("--json", action="store_true", help="print the diagnosis as JSON")
+    p.add_argument("--calibration", metavar="FILE", help="the thresholds of ftpf diagnose --calibrate (the same robot)")
+    p.add_argument("--calibrate", action="store_true",
+                   help="make a calibration from the fault-free runs given (runs with faults are left out)")
+    p.add_argument("--false-alarm-rate", type=float, default=1.0, metavar="PER_HOUR",
+                   help="with --calibrate: the target false alarms per hour, all joints together (default 1)")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="with --calibrate: where to write it (default: diagnosis-calibration.json in the folder "
+                        "given, or here)")
+    p.set_defaults(func=_cmd_diagnose)
 
     p = sub.add_parser("keys", help="list every scenario key with its default, range and unit",
                        description="Print the reference of every scenario key (Markdown: a table per "

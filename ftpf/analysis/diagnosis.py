@@ -93,8 +93,11 @@ __all__ = [
     "Finding",
     "Residual",
     "calibrate",
+    "calibrate_diagnosis",
     "diagnose",
+    "is_fault_free",
     "load_calibration",
+    "refit",
     "residual",
 ]
 
@@ -118,6 +121,8 @@ LOCK_V_SIGMAS = 4.0
 LOCK_V_FLOOR = 1e-3  # rad/s
 #: ... while the reference, or the joint before the onset, moves at least this many times faster (RMS)
 LOCK_REF_RATIO = 2.0
+#: at most about this many samples of the residual enter a kind's least squares
+FIT_SAMPLES = 2000
 #: s, the shortest rise of a ramp to its limit the fits consider (a faster one is a step)
 MIN_RAMP_TIME = 0.1
 #: s after the detection left out of the lock's velocity test (the impact and the lag)
@@ -356,7 +361,6 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     data = model.createData()
     bodies = model.njoints - 1
     params = np.array([model.inertias[j].toDynamicParameters() for j in range(1, model.njoints)])  # (nb, 10)
-    p = np.empty((n, nv))
     b = np.empty((n, nv))
     tau_body = np.empty((n, nv, bodies))
     # each body's inverse dynamics twice: on the measured v (a from its forward difference, as the
@@ -369,16 +373,21 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     acc = np.zeros((n, nv))
     acc[:-1] = np.diff(v, axis=0) / np.diff(t)[:, None]
     tau_smooth = np.empty((n, nv, bodies))
+    # the regressor's columns times each body's parameters, as one matrix (10 nb, nb)
+    P = np.zeros((10 * bodies, bodies))
+    for i in range(bodies):
+        P[10 * i:10 * i + 10, i] = params[i]
+    M_upper = np.empty((n, nv, nv))  # CRBA fills the upper triangle
     for i in range(n):
         qi, vi = q[i], v[i]
-        M = pin.crba(model, data, qi)
-        M = np.triu(M) + np.triu(M, 1).T
-        p[i] = M @ vi
+        M_upper[i] = pin.crba(model, data, qi)
         b[i] = pin.computeCoriolisMatrix(model, data, qi, vi).T @ vi - pin.computeGeneralizedGravity(model, data, qi)
-        Y = pin.computeJointTorqueRegressor(model, data, qi, vi, acc[i])
-        tau_body[i] = np.einsum("jbk,bk->jb", Y.reshape(nv, bodies, 10), params)
-        Y = pin.computeJointTorqueRegressor(model, data, qi, v_s[i], acc_s[i])
-        tau_smooth[i] = np.einsum("jbk,bk->jb", Y.reshape(nv, bodies, 10), params)
+        tau_body[i] = pin.computeJointTorqueRegressor(model, data, qi, vi, acc[i]) @ P
+        tau_smooth[i] = pin.computeJointTorqueRegressor(model, data, qi, v_s[i], acc_s[i]) @ P
+    upper = np.triu(np.ones((nv, nv), dtype=bool))
+    strict = np.triu(upper, 1)
+    M_all = np.where(upper, M_upper, 0.0) + np.swapaxes(np.where(strict, M_upper, 0.0), 1, 2)
+    p = np.einsum("tij,tj->ti", M_all, v)
     x = np.empty((n, nv))
     x[:-1] = ext[:-1] + b[:-1] - np.diff(p, axis=0) / np.diff(t)[:, None]
     x[-1] = x[-2] if n > 1 else 0.0
@@ -521,7 +530,8 @@ def load_calibration(path) -> Calibration:
     return cal
 
 
-def _is_fault_free(result) -> bool:
+def is_fault_free(result) -> bool:
+    """True when the run's scenario has no fault and its logged fault is zero throughout."""
     faults = result.scenario.get("faults", []) if isinstance(result.scenario, dict) else []
     return not faults and not np.any(np.asarray(result.fault) != 0)
 
@@ -542,7 +552,7 @@ def calibrate(results, *, settings: DiagnosisSettings | None = None, false_alarm
     if not results:
         raise DiagnosisError("no runs to calibrate on", where="calibrate",
                              hint="give fault-free runs (a campaign folder or .npz files)")
-    faulty = [s for r, s in zip(results, sources) if not _is_fault_free(r)]
+    faulty = [s for r, s in zip(results, sources) if not is_fault_free(r)]
     if faulty:
         raise DiagnosisError(f"{len(faulty)} of the runs have faults: {', '.join(faulty[:3])}"
                              f"{' ...' if len(faulty) > 3 else ''}", where="calibrate",
@@ -574,6 +584,10 @@ def calibrate(results, *, settings: DiagnosisSettings | None = None, false_alarm
                        sigma_dot=tuple(float(x) for x in sigma_dot), max_abs=tuple(float(x) for x in peak),
                        false_alarm_rate=settings.false_alarm_rate, hours=seconds / 3600.0, runs=tuple(sources),
                        robot=robot, settings=settings)
+
+
+#: ``ftpf.calibrate_diagnosis``: :func:`calibrate` under the name it has at the package's top
+calibrate_diagnosis = calibrate
 
 
 # ---------------------------------------------------------------------------- the diagnosis
@@ -812,8 +826,10 @@ PARAMETERS = {"constant": ("value",), "ramp": ("rate",), "ramp_limited": ("rate"
 def _fit(kind, theta0, t, y, u, dt, a, bounds):
     from scipy.optimize import least_squares
 
+    every = max(1, len(t) // FIT_SAMPLES)  # the lag makes r smooth: a subset of its samples fixes the fit
+
     def fun(theta):
-        return _observe(_profile(kind, theta, t, u, dt), a) - y
+        return (_observe(_profile(kind, theta, t, u, dt), a) - y)[::every]
 
     try:
         sol = least_squares(fun, theta0, bounds=bounds, x_scale="jac", max_nfev=200 * (len(theta0) + 1))
@@ -939,7 +955,8 @@ def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float, se
     bic = {}
     for kind, sol in fits.items():
         rss = max(float(np.sum(sol.fun ** 2)), 1e-300)
-        bic[kind] = n_eff * math.log(rss / n) + len(sol.x) * math.log(n_eff)
+        m = len(sol.fun)  # the samples the fit used
+        bic[kind] = min(n_eff, m) * math.log(rss / m) + len(sol.x) * math.log(min(n_eff, m))
     # a ramp with and without its saturation is one kind
     kinds = {}
     for kind, b in bic.items():
@@ -956,7 +973,7 @@ def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float, se
         variant, sol = "ramp", fits.get("ramp", sol)
     if variant == "ramp":
         notes.append(f"the ramp had not reached a limit by t = {tw[-1]:g} s")
-    std = _uncertainty(sol, n, n_eff)
+    std = _uncertainty(sol, len(sol.fun), min(n_eff, len(sol.fun)))
     names = ("onset",) + PARAMETERS[variant]
     values = dict(zip(names, zip(sol.x, std)))
     onset = float(values.pop("onset")[0])

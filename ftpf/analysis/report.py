@@ -197,10 +197,11 @@ def console_table(results: dict, *, onset: float | None) -> str:
 
 
 def write_report(out_dir, results: dict, *, scenario_name: str, config: str, onset: float | None,
-                 command: str) -> tuple:
+                 command: str, diagnose: bool = True) -> tuple:
     """Write ``report.md`` and ``report.json`` in ``out_dir`` (atomically): the paper's claims
     against the runs on the paper's configurations (``config`` "a" or "b"), the measured
-    metrics of the runs on any other scenario (``config`` "")."""
+    metrics of the runs on any other scenario (``config`` ""), and (``diagnose``) each run's
+    fault diagnosis (:func:`ftpf.analysis.diagnosis.diagnose`, uncalibrated)."""
     from pathlib import Path
 
     out = Path(out_dir)
@@ -237,12 +238,54 @@ def write_report(out_dir, results: dict, *, scenario_name: str, config: str, ons
         r = results[n]
         lines.append(f"* `{n}`: {'completed' if r.success else 'stopped'}: {r.message} "
                      f"({len(r)} samples, {r.wall_time:.1f} s wall)")
+    diagnoses = {n: diagnosis_of(results[n]) for n in runs} if diagnose else {}
+    if diagnoses:
+        lines += ["", "## Diagnosis", "",
+                  "Each run diagnosed by `ftpf.diagnose` (the momentum residual on the nominal model, independent "
+                  "of the controller: docs/diagnosis.md).", ""]
+        for n in runs:
+            lines += [f"### `{n}`", "", *diagnosis_markdown(diagnoses[n]), ""]
     md = atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
     summary = {n: metrics.summary(results[n], fault_onset=onset) for n in runs}
     payload = {"scenario": scenario_name, "config": config, "command": command, key: rows,
                "runs": summary}
+    if diagnoses:
+        payload["diagnosis"] = {n: d if isinstance(d, dict) else d.to_dict() for n, d in diagnoses.items()}
     js = atomic_write_text(out / "report.json", json.dumps(_jsonable(payload), indent=1))
     return md, js
+
+
+def diagnosis_of(result):
+    """The run's :class:`~ftpf.analysis.diagnosis.Diagnosis`, or ``{"error": message}`` when it
+    cannot be diagnosed (a run too short to arm the detector, ...)."""
+    from ..errors import FtpfError
+    from .diagnosis import diagnose
+
+    try:
+        return diagnose(result)
+    except FtpfError as exc:
+        return {"error": str(exc)}
+
+
+def diagnosis_markdown(diagnosis) -> list[str]:
+    """The lines of a run's diagnosis in report.md: a table of its findings, or why there is none."""
+    if isinstance(diagnosis, dict):
+        return [f"Not diagnosed: {_md(diagnosis['error'])}"]
+    d = diagnosis
+    head = (f"Thresholds {format_number(list(d.thresholds))} N·m per joint "
+            f"({'calibrated: ' + _md(d.calibration_source) if d.calibrated else _md(d.calibration_source)}); "
+            f"residual noise {format_number(list(d.noise_level))} N·m; armed from {d.armed_at:g} s; "
+            f"fitted body scales (true / nominal) {format_number(list(d.model_scale))}.")
+    if not d.detected:
+        return [head, "", "No fault detected."]
+    lines = [head, "", "| joint | detected at [s] | onset [s] | kind | parameters (value ± std) | confidence |",
+             "|---|---|---|---|---|---|"]
+    for f in d.faults:
+        par = ", ".join(f"{k} {format_number(v[0], 4)} ± {format_number(v[1], 2)}" for k, v in f.parameters.items())
+        lines.append(f"| {_md(f.joint_name)} ({f.joint}) | {f.detected_at:.3f} | {f.onset:.3f} | {f.kind} | "
+                     f"{_md(par)} | {f.confidence:.2f} |")
+    lines += [f"* {_md(n)}" for n in d.notes] + [f"* {_md(f.joint_name)}: {_md(n)}" for f in d.faults for n in f.notes]
+    return lines
 
 
 def _md(text: str) -> str:
