@@ -854,9 +854,11 @@ def _intermittent_guess(t, y, t0, value):
             edges.append((t[k], 0))
     ons = [b[0] - a[0] for a, b in itertools.pairwise(edges) if a[1] == 1]
     offs = [b[0] - a[0] for a, b in itertools.pairwise(edges) if a[1] == 0]
-    if not ons or not offs:
+    if not ons:
         return None
-    return float(np.median(ons)), float(np.median(offs))
+    if not offs:  # one pulse: off at least until the window's end
+        return float(np.median(ons)), float(t[-1] - edges[-1][0]) + 1e-3, True
+    return float(np.median(ons)), float(np.median(offs)), False
 
 
 def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float, settings: DiagnosisSettings) -> Finding:
@@ -942,9 +944,12 @@ def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float, se
     keep("sinusoid", _fit("sinusoid", np.array([t_cp, math.hypot(cs, cc), w0, math.atan2(cc, cs), bias0]), tw, yw, uw,
                           dt, a, ([t_lo, 0.0, 0.2 * w_lo, -inf, -inf], [t_hi, inf, 2 * w_hi, inf, inf])))
     guess = _intermittent_guess(tw, res.r_f[lo:hi, j], t_cp, peak)
+    open_off = False
     if guess is not None:
-        keep("intermittent", _fit("intermittent", np.array([t_cp, peak, *guess]), tw, yw, uw, dt, a,
-                                  ([t_lo, -inf, 2 * dt, 2 * dt], [t_hi, inf, inf, inf])))
+        on0, off0, open_off = guess
+        off_lo = off0 - 1e-3 if open_off else 2 * dt  # one pulse seen: the off time is only bounded below
+        keep("intermittent", _fit("intermittent", np.array([t_cp, peak, on0, off0 + (1e-3 if open_off else 0.0)]),
+                                  tw, yw, uw, dt, a, ([t_lo, -inf, 2 * dt, off_lo], [t_hi, inf, inf, inf])))
     uu = _observe(uw * (tw >= t_cp), a)
     kappa0 = float(uu @ yw / max(uu @ uu, 1e-12))
     keep("loss_of_effectiveness", _fit("loss_of_effectiveness", np.array([t_cp, min(max(kappa0, 1e-6), 1.0 - 1e-6)]), tw, yw,
@@ -983,6 +988,10 @@ def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float, se
     if kind == "intermittent":
         for key in ("on_time", "off_time"):
             values[key] = (abs(values[key][0]), values[key][1])
+        if open_off:
+            off = values.pop("off_time")[0]
+            notes.append(f"one pulse seen: off_time at least {off:.3g} s (the fault had not come back by "
+                         f"t = {tw[-1]:g} s)")
     if kind == "sinusoid":
         values["phase"] = (float(np.mod(values["phase"][0] + math.pi, 2 * math.pi) - math.pi), values["phase"][1])
     if tw[-1] - onset < settings.kind_window:
