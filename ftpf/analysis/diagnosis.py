@@ -719,8 +719,14 @@ def diagnose(result, *, calibration=None, settings: DiagnosisSettings | None = N
         notes.append("the model-error fit left much of the fit window's residual: a fault may be active before "
                      f"{settings.armed_at:g} s")
     res, hits = _isolate(res, thresholds, noise)
-    findings = [_finding(res, j, hit, float(thresholds[j]), float(max(noise[j], 1e-12)), settings)
-                for j, hit in hits.items()]
+    findings = []
+    for j, hit in hits.items():
+        f = _finding(res, j, hit, float(thresholds[j]), float(max(noise[j], 1e-12)), settings)
+        if f is None:
+            notes.append(f"{res.joint_names[j]}: the crossing at {res.t[hit]:.4g} s is explained by no fault "
+                         "profile (a transient of another joint's fault, or noise): not reported")
+        else:
+            findings.append(f)
     findings.sort(key=lambda f: f.detected_at)
     return Diagnosis(detected=bool(findings), faults=tuple(findings), thresholds=tuple(float(x) for x in thresholds),
                      noise_level=tuple(float(x) for x in noise), calibrated=calibration is not None,
@@ -861,7 +867,11 @@ def _intermittent_guess(t, y, t0, value):
     return float(np.median(ons)), float(np.median(offs)), False
 
 
-def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float, settings: DiagnosisSettings) -> Finding:
+def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float,
+             settings: DiagnosisSettings) -> Finding | None:
+    """The finding of joint j's detector firing at sample ``hit``: a lock from the kinematics,
+    else the kind of the best BIC; None when the best profile stays below the threshold (the
+    crossing was a transient no fault explains: never reported as a finding)."""
     t, dt, a = res.t, res.dt, res.lag
     rf, r = res.r_f[:, j], res.r[:, j]
     notes = []
@@ -997,6 +1007,9 @@ def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float, se
     if tw[-1] - onset < settings.kind_window:
         notes.append(f"kind and size from {tw[-1] - onset:.3g} s of data after the onset")
     parameters = {k: (float(v), float(s)) for k, (v, s) in values.items()}
+    fitted = _observe(_profile(variant, sol.x, tw, uw, dt), a)
+    if float(np.max(np.abs(fitted))) < threshold:  # no fault profile explains the crossing
+        return None
     return Finding(joint=j, joint_name=res.joint_names[j], detected_at=t_det, onset=onset, kind=kind,
                    parameters=parameters, confidence=float(weights[kind]), peak_ratio=peak_ratio,
                    kind_weights={k: float(w) for k, w in weights.items()}, notes=tuple(notes))
