@@ -46,6 +46,7 @@ nav:
       - Larger assemblies: assemblies.md
       - example-robot-data arms: robots.md
       - Campaigns: campaigns.md
+      - Fault diagnosis: diagnosis.md
       - Contact, stops, friction, delay: contact.md
       - Viewing runs: viewer.md
       - On a real robot: realtime.md
@@ -57,6 +58,7 @@ nav:
       - Controllers: api/controllers.md
       - Real-time controller: api/realtime.md
       - Campaigns: api/campaign.md
+      - Fault diagnosis: api/diagnosis.md
       - Viewer and figures: api/viewer.md
       - Errors: api/errors.md
   - Changelog: changelog.md

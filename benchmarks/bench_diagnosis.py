@@ -1,4 +1,4 @@
-"""How well ``ftpf.diagnose`` does against the targets of issue 27, measured on simulated runs.
+"""How well ``ftpf.diagnose`` does against its targets (docs/diagnosis.md), measured on simulated runs.
 
 Run: ``python benchmarks/bench_diagnosis.py [--scenarios paper-a paper-b planar-4-wall]
 [--seeds 3] [--clean-seeds 10] [--duration 20] [--clean-duration 60] [--json out.json]``.

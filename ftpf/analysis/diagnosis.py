@@ -951,8 +951,10 @@ def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float,
         if best is None or rss < best[0]:
             best = (rss, w, coef)
     _, w0, (cs, cc, bias0) = best
-    keep("sinusoid", _fit("sinusoid", np.array([t_cp, math.hypot(cs, cc), w0, math.atan2(cc, cs), bias0]), tw, yw, uw,
-                          dt, a, ([t_lo, 0.0, 0.2 * w_lo, -inf, -inf], [t_hi, inf, 2 * w_hi, inf, inf])))
+    sol = _fit("sinusoid", np.array([t_cp, math.hypot(cs, cc), w0, math.atan2(cc, cs), bias0]), tw, yw, uw,
+               dt, a, ([t_lo, 0.0, 0.2 * w_lo, -inf, -inf], [t_hi, inf, 2 * w_hi, inf, inf]))
+    if sol is not None and sol.x[1] >= threshold:  # an oscillation below the threshold is no fault's
+        keep("sinusoid", sol)
     guess = _intermittent_guess(tw, res.r_f[lo:hi, j], t_cp, peak)
     open_off = False
     if guess is not None:
