@@ -271,8 +271,15 @@ def _result_files(paths) -> list[Path]:
 def _cmd_diagnose(args) -> int:
     import json
 
-    from .analysis.diagnosis import DiagnosisError, DiagnosisSettings, calibrate, diagnose, is_fault_free
+    from .analysis.diagnosis import (
+        DiagnosisError,
+        DiagnosisSettings,
+        calibrate,
+        diagnose,
+        is_fault_free,
+    )
     from .results import Result
+
 
     files = _result_files(args.runs)
     if args.calibrate:

@@ -52,7 +52,7 @@ def test_calibrate_a_folder_then_use_it(runs, tmp_path, capsys):
 
 
 def test_diagnose_errors_are_one_line(runs, tmp_path, capsys):
-    folder, paths = runs
+    _, paths = runs
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
     assert main(["diagnose", str(bad)]) == 1

@@ -207,6 +207,7 @@ class Residual:
     v_d: np.ndarray          # (T, nv) the reference's velocity
     u: np.ndarray            # (T, nv) the saturated commanded torque tau_s
     model_scale: np.ndarray  # (n_bodies,) fitted true / nominal scale of each body, 1 + c_i
+    band: np.ndarray         # (T, nv) N·m, the deviation of the model error's remainder (the fit's uncertainty)
     joint_names: tuple
     q_index: tuple           # the q column of each joint's angle (-1 for a joint of several coordinates)
     noise_v: np.ndarray      # (nv,) rad/s, the velocity-noise deviation added (0 without)
@@ -344,7 +345,7 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     a_lag = math.exp(-settings.observer_gain * dt)
 
     # J_Phi every jacobian_period, interpolated (the constraint's calc is the slow call)
-    every = max(1, int(round(settings.jacobian_period / dt)))
+    every = max(1, round(settings.jacobian_period / dt))
     idx = np.unique(np.r_[np.arange(0, n, every), n - 1])
     cdata = robot.create_data()
     Js = np.array([np.asarray(constraint.calc(cdata, q[i], v[i]).J, dtype=float).reshape(constraint.k, nv)
@@ -397,14 +398,14 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
 
     fit = np.zeros((n, nv), dtype=bool)
     fit[(t >= settings.arm_time) & (t < settings.armed_at)] = True
-    c = _fit_model_error(raw, phi_fit, fit, a_lag)
+    c, cov = _fit_model_error(raw, phi_fit, fit, a_lag)
     r = raw - phi @ c
     r_f = _low_pass(r, settings.filter_cutoff, dt)
     q_index = tuple(int(model.joints[j].idx_q) if model.joints[j].nq == 1 else -1 for j in range(1, model.njoints)
                     for _ in range(model.joints[j].nv))
     joint_names = tuple(model.names[j] for j in range(1, model.njoints) for _ in range(model.joints[j].nv))
     return Residual(t=t, raw=raw, phi=phi, phi_fit=phi_fit, r=r, r_f=r_f, q=q, v=v, v_d=np.array(result.v_d[:n], dtype=float), u=u,
-                    model_scale=1.0 + c, joint_names=joint_names, q_index=q_index, noise_v=noise_v,
+                    model_scale=1.0 + c, band=_band(phi_fit, cov), joint_names=joint_names, q_index=q_index, noise_v=noise_v,
                     fit_window=(settings.arm_time, settings.armed_at), robot_id=robot_identity(robot, constraint),
                     settings=settings)
 
@@ -414,20 +415,31 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
 MODEL_ERROR_PRIOR = 0.3
 
 
-def _fit_model_error(raw: np.ndarray, phi: np.ndarray, mask: np.ndarray, ar: float) -> np.ndarray:
-    """c (n_bodies,) of the model error: the least-squares fit of raw ~ phi c over the (T, nv)
-    ``mask`` with the Gaussian prior c_i ~ N(0, MODEL_ERROR_PRIOR^2), i.e. the ridge
-    lambda = s^2 / prior^2 n / n_e (s^2 the misfit per sample, n / n_e = 2 / (K_O dt) =
-    2 / (1 - ar) the samples per independent one of the lag's coloured noise)."""
+def _fit_model_error(raw: np.ndarray, phi: np.ndarray, mask: np.ndarray, ar: float) -> tuple[np.ndarray, np.ndarray]:
+    """(c, its covariance) of the model error, (n_bodies,) and (n_bodies, n_bodies): the
+    least-squares fit of raw ~ phi c over the (T, nv) ``mask`` with the Gaussian prior
+    c_i ~ N(0, MODEL_ERROR_PRIOR^2), i.e. the ridge lambda = s^2 / prior^2 n / n_e (s^2 the
+    misfit per sample, n / n_e = 2 / (K_O dt) = 2 / (1 - ar) the samples per independent one
+    of the lag's coloured noise); the covariance is the posterior's, s^2 n / n_e (G + lambda)^-1."""
     bodies = phi.shape[2]
     A, y = phi[mask], raw[mask]
     if len(y) <= bodies:
-        return np.zeros(bodies)
+        return np.zeros(bodies), MODEL_ERROR_PRIOR ** 2 * np.eye(bodies)
     G, Ay = A.T @ A, A.T @ y
     c = np.linalg.solve(G + 1e-9 * max(float(np.trace(G)), 1e-12) * np.eye(bodies), Ay)
+    per = 2.0 / max(1.0 - ar, 1e-9)
     s2 = float(np.mean((y - A @ c) ** 2))
-    lam = s2 / MODEL_ERROR_PRIOR ** 2 * 2.0 / max(1.0 - ar, 1e-9)
-    return np.linalg.solve(G + lam * np.eye(bodies), Ay)
+    lam = s2 / MODEL_ERROR_PRIOR ** 2 * per
+    inv = np.linalg.inv(G + lam * np.eye(bodies))
+    c = inv @ Ay
+    s2 = float(np.mean((y - A @ c) ** 2))
+    return c, s2 * per * inv
+
+
+def _band(phi: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """(T, nv) the deviation of the model error's remainder, sqrt(phi_j^T cov phi_j): where the
+    body scales are uncertain (a body the fit window hardly moved) and the motion excites them."""
+    return np.sqrt(np.maximum(np.einsum("tjb,bc,tjc->tj", phi, cov, phi), 0.0))
 
 
 def refit(res: Residual, faulty: dict) -> Residual:
@@ -439,9 +451,10 @@ def refit(res: Residual, faulty: dict) -> Residual:
     mask[res.t >= res.settings.arm_time] = True
     for j, t0 in faulty.items():
         mask[res.t >= t0, j] = False
-    c = _fit_model_error(res.raw, res.phi_fit, mask, res.lag)
+    c, cov = _fit_model_error(res.raw, res.phi_fit, mask, res.lag)
     r = res.raw - res.phi @ c
-    return replace(res, r=r, r_f=_low_pass(r, res.settings.filter_cutoff, res.dt), model_scale=1.0 + c)
+    return replace(res, r=r, r_f=_low_pass(r, res.settings.filter_cutoff, res.dt), model_scale=1.0 + c,
+                   band=_band(res.phi_fit, cov))
 
 
 # ---------------------------------------------------------------------------- thresholds
@@ -735,14 +748,16 @@ def diagnose(result, *, calibration=None, settings: DiagnosisSettings | None = N
                      robot=res.robot_id, settings=settings, notes=tuple(notes))
 
 
-def _hits(res: Residual, thresholds: np.ndarray) -> dict:
-    """joint -> the sample where its detector fires (|r_f| above the threshold for ``persistence``)."""
+def _hits(res: Residual, thresholds: np.ndarray, after: float = -math.inf) -> dict:
+    """joint -> the sample where its detector fires: |r_f| above the threshold plus BAND_SIGMAS
+    deviations of the model error's remainder, for ``persistence``, from the arming (or ``after``)."""
     settings = res.settings
-    armed = int(np.searchsorted(res.t, settings.armed_at))
-    count = max(1, int(round(settings.persistence / res.dt)))
+    armed = int(np.searchsorted(res.t, max(settings.armed_at, after)))
+    count = max(1, round(settings.persistence / res.dt))
     out = {}
+    level = thresholds[None, :] + BAND_SIGMAS * res.band
     for j in range(res.r_f.shape[1]):
-        hit = _first_persistent(np.abs(res.r_f[:, j]) > thresholds[j], armed, count)
+        hit = _first_persistent(np.abs(res.r_f[:, j]) > level[:, j], armed, count)
         if hit is not None:
             out[j] = hit
     return out
@@ -750,11 +765,13 @@ def _hits(res: Residual, thresholds: np.ndarray) -> dict:
 
 def _change_point(res: Residual, j: int, hit: int, sigma: float) -> int:
     """The last sample before the crossing that fires at ``hit`` where |r_f,j| was inside the noise band."""
-    first = hit - max(1, int(round(res.settings.persistence / res.dt))) + 1
+    first = hit - max(1, round(res.settings.persistence / res.dt)) + 1
     inside = np.flatnonzero(np.abs(res.r_f[:first, j]) <= ONSET_BAND * sigma)
     return int(inside[-1]) if inside.size else 0
 
 
+#: the detector's level is the threshold plus this many deviations of the model error's remainder
+BAND_SIGMAS = 3.0
 #: s after a detection over which the detectors' peaks are compared (isolation)
 ISOLATION_WINDOW = 0.2
 #: a joint firing within ISOLATION_WINDOW of a stronger one and above its threshold less than this
@@ -770,20 +787,22 @@ def _isolate(res: Residual, thresholds: np.ndarray, noise: np.ndarray) -> tuple[
     new one fires: a fault's transient leaks into the other joints' residuals only through the
     model error, which the refit removes."""
     base, faulty, hits = res, {}, {}
-    span = max(1, int(round(ISOLATION_WINDOW / res.dt)))
+    span = max(1, round(ISOLATION_WINDOW / res.dt))
     for _ in range(res.r_f.shape[1]):
-        new = {j: h for j, h in _hits(res, thresholds).items() if j not in faulty}
+        # the refitted residual tests the other joints from the first onset on (before it, the first pass did)
+        after = min(faulty.values(), default=-math.inf)
+        new = {j: h for j, h in _hits(res, thresholds, after).items() if j not in faulty}
         if not new:
             break
         j = max(new, key=lambda i: float(np.max(np.abs(res.r_f[new[i]:new[i] + span, i]))) / thresholds[i])
         cp = _change_point(res, j, new[j], float(max(noise[j], 1e-12)))
         faulty[j] = float(res.t[cp]) - PRE_ONSET
         res = refit(base, faulty)
-    final = _hits(res, thresholds) if faulty else {}
+    final = _hits(res, thresholds, min(faulty.values())) if faulty else {}
     hits = {j: final[j] for j in faulty if j in final}
     # a joint that fires with a stronger one and then stays below its threshold is its transient
     order = list(faulty)  # strongest first, in the order they were taken
-    window = int(round(res.settings.kind_window / res.dt))
+    window = round(res.settings.kind_window / res.dt)
     for j in order[1:]:
         if j not in hits:
             continue

@@ -241,8 +241,8 @@ def write_report(out_dir, results: dict, *, scenario_name: str, config: str, ons
     diagnoses = {n: diagnosis_of(results[n]) for n in runs} if diagnose else {}
     if diagnoses:
         lines += ["", "## Diagnosis", "",
-                  "Each run diagnosed by `ftpf.diagnose` (the momentum residual on the nominal model, independent "
-                  "of the controller: docs/diagnosis.md).", ""]
+                  ("Each run diagnosed by `ftpf.diagnose` (the momentum residual on the nominal model, independent "
+                   "of the controller: docs/diagnosis.md)."), ""]
         for n in runs:
             lines += [f"### `{n}`", "", *diagnosis_markdown(diagnoses[n]), ""]
     md = atomic_write_text(out / "report.md", "\n".join(lines) + "\n")

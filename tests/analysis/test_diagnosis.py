@@ -53,7 +53,7 @@ FAULTS = {
 ROBOTS = [("paper-a", 0), ("planar-4-wall", 2)]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _run(name: str, faults: str, controller: str = "adp", *, duration: float = DURATION, seed: int = 1,
          noise: bool = True, model: str = "nominal"):
     """A run of a shipped scenario (faults as JSON, so that runs are cached by value)."""
