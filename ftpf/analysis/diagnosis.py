@@ -94,7 +94,9 @@ __all__ = [
     "Residual",
     "calibrate",
     "calibrate_diagnosis",
+    "detector_scores",
     "diagnose",
+    "diagnose_run",
     "is_fault_free",
     "load_calibration",
     "refit",
@@ -690,6 +692,11 @@ def diagnose(result, *, calibration=None, settings: DiagnosisSettings | None = N
     settings : DiagnosisSettings, optional
         With a calibration, its detection settings are used (others raise DiagnosisError).
     """
+    return diagnose_run(result, calibration=calibration, settings=settings)[0]
+
+
+def diagnose_run(result, *, calibration=None, settings: DiagnosisSettings | None = None):
+    """:func:`diagnose`, and what it saw: (Diagnosis, the first pass's Residual, the thresholds (nv,))."""
     from ..results import Result
 
     if isinstance(result, (str, Path)):
@@ -727,10 +734,7 @@ def diagnose(result, *, calibration=None, settings: DiagnosisSettings | None = N
         noise = sigma
         source = (f"uncalibrated: {settings.uncalibrated_margin:g} x the level of this run's residual in "
                   f"t = [{settings.arm_time:g}, {settings.armed_at:g}) s")
-    raw_fit = res.raw[fit].std(axis=0)
-    if np.any(sigma > 0.5 * np.maximum(raw_fit, 1e-12)) and np.any(raw_fit > 10 * noise + 1e-9) and calibration is None:
-        notes.append("the model-error fit left much of the fit window's residual: a fault may be active before "
-                     f"{settings.armed_at:g} s")
+    first_pass = res
     res, hits = _isolate(res, thresholds, noise)
     findings = []
     for j, hit in hits.items():
@@ -741,11 +745,23 @@ def diagnose(result, *, calibration=None, settings: DiagnosisSettings | None = N
         else:
             findings.append(f)
     findings.sort(key=lambda f: f.detected_at)
-    return Diagnosis(detected=bool(findings), faults=tuple(findings), thresholds=tuple(float(x) for x in thresholds),
-                     noise_level=tuple(float(x) for x in noise), calibrated=calibration is not None,
-                     calibration_source=source, armed_at=settings.armed_at,
-                     model_scale=tuple(float(x) for x in res.model_scale), joint_names=res.joint_names,
-                     robot=res.robot_id, settings=settings, notes=tuple(notes))
+    d = Diagnosis(detected=bool(findings), faults=tuple(findings), thresholds=tuple(float(x) for x in thresholds),
+                  noise_level=tuple(float(x) for x in noise), calibrated=calibration is not None,
+                  calibration_source=source, armed_at=settings.armed_at,
+                  model_scale=tuple(float(x) for x in res.model_scale), joint_names=res.joint_names,
+                  robot=res.robot_id, settings=settings, notes=tuple(notes))
+    return d, first_pass, thresholds
+
+
+def detector_scores(res: Residual, thresholds, onset: float) -> tuple[float, float]:
+    """The detector's largest ratio of |r_f| to its level (threshold plus the model error's band),
+    over all joints, in the armed window before ``onset`` and from it on (0 for an empty window):
+    scaling the thresholds by x detects a window whose score exceeds x (a ROC's scores)."""
+    level = np.asarray(thresholds, dtype=float)[None, :] + BAND_SIGMAS * res.band
+    ratio = np.max(np.abs(res.r_f) / np.maximum(level, 1e-300), axis=1)
+    armed = res.t >= res.settings.armed_at
+    pre, post = armed & (res.t < onset), res.t >= max(onset, res.settings.armed_at)
+    return (float(ratio[pre].max()) if pre.any() else 0.0, float(ratio[post].max()) if post.any() else 0.0)
 
 
 def _hits(res: Residual, thresholds: np.ndarray, after: float = -math.inf) -> dict:

@@ -39,7 +39,7 @@ from ..errors import CampaignError
 from .spec import METRIC_UNITS
 from .table import TABLE, _cell, read_table, write_npz
 
-__all__ = ["summarize", "write_report", "numeric", "SUMMARY_COLUMNS", "AXIS_UNITS"]
+__all__ = ["summarize", "write_report", "numeric", "diagnosis_section", "SUMMARY_COLUMNS", "AXIS_UNITS"]
 
 SUMMARY_COLUMNS = ("axis", "value", "controller", "runs", "success_rate", "joint_error_median", "joint_error_max",
                    "force_error_median", "force_error_max", "lock_time_median", "locked_rate")
@@ -328,4 +328,85 @@ def write_report(out, *, plots: bool = True) -> Path:
         if len(failed) > 50:
             lines.append(f"| … | | | {len(failed) - 50} more in table.csv |")
         lines.append("")
+    if rows and "diag_kind" in rows[0]:
+        lines += diagnosis_section(rows)
     return atomic_write_text(out / "report.md", "\n".join(lines))
+
+
+def _share(k: int, n: int) -> str:
+    return f"{k}/{n}" if n else "–"
+
+
+#: the threshold scales of the ROC's points in report.md
+ROC_SCALES = (0.5, 1.0, 2.0, 4.0)
+
+
+def _auc(pos, neg) -> float:
+    """The area under the ROC: P(a faulty window's score > a fault-free window's), ties half."""
+    pos, neg = np.asarray(pos, dtype=float), np.asarray(neg, dtype=float)
+    if not pos.size or not neg.size:
+        return math.nan
+    greater = (pos[:, None] > neg[None, :]).mean()
+    ties = (pos[:, None] == neg[None, :]).mean()
+    return float(greater + 0.5 * ties)
+
+
+def diagnosis_section(rows: list[dict]) -> list[str]:
+    """The lines of report.md's *Diagnosis* section (a campaign with ``diagnose = true``), per
+    controller: false alarms per hour of armed time before the onsets (and in fault-free runs),
+    per fault kind and joint the detections, misses, delay p50 / p95, isolation, kind and size,
+    the kind confusion matrix and the ROC of the detector's scores (AUC and points at a few
+    threshold scales)."""
+    from ..analysis.diagnosis import KINDS, SPEC_KIND
+
+    intro = ("`ftpf.diagnose` on every run (uncalibrated thresholds: docs/diagnosis.md). A false alarm is a finding "
+             "more than 0.05 s before the onset (or any in a run without a fault), per hour of armed time before "
+             "the onsets; a detection is the first finding from the onset on; isolation: its joint is the faulty one; "
+             "kind: its kind is the fault's (bias and step are constant); size: the relative error of value, rate, "
+             "amplitude or kappa (a lock: the held angle's error, rad). The ROC's scores are the detector's largest "
+             "|r_f| / level before the onset (negatives) and after it (positives).")
+    lines = ["## Diagnosis", "", intro, ""]
+    for controller in dict.fromkeys(r["controller"] for r in rows):
+        mine = [r for r in rows if r["controller"] == controller and r["diag_kind"] != "not diagnosed"]
+        skipped = sum(r["controller"] == controller and r["diag_kind"] == "not diagnosed" for r in rows)
+        alarms = sum(numeric(r, "diag_false_alarm") == 1 for r in mine)
+        hours = sum(x for x in (numeric(r, "diag_armed_pre") for r in mine) if math.isfinite(x)) / 3600.0
+        rate = f"{alarms / hours:.3g}" if hours > 0 else "n/a"
+        lines += [f"### {controller}", "",
+                  f"False alarms: {alarms} in {hours * 60:.3g} min armed before the onsets ({rate} per hour)"
+                  + (f"; {skipped} runs not diagnosed (too short to arm)" if skipped else "") + ".", "",
+                  ("| fault kind | joint | runs | detected | missed | delay p50 [s] | delay p95 [s] | isolated | "
+                   "kind right | size error p50 | size error p95 |"), "|" + "---|" * 11]
+        faulty = [r for r in mine if r["diag_kind"] != "none"]
+        groups = {}
+        for r in faulty:
+            groups.setdefault((r["fault_kind"], r["fault_joint"]), []).append(r)
+        for (kind, joint), group in groups.items():
+            det = [r for r in group if numeric(r, "diag_detected") == 1]
+            delays = [numeric(r, "diag_delay") for r in det]
+            sizes = [x for x in (numeric(r, "diag_size_error") for r in det) if math.isfinite(x)]
+            iso = sum(r["diag_joint"] == r["fault_joint"] for r in det)
+            right = sum(r["diag_kind"] == SPEC_KIND.get(kind, kind) for r in det)
+            lines.append(f"| {kind.replace('|', '/')} | {joint} | {len(group)} | {len(det)} | {len(group) - len(det)} | "
+                         f"{_fmt(_stat(delays, np.median))} | {_fmt(_stat(delays, lambda a: np.percentile(a, 95)))} | "
+                         f"{_share(iso, len(det))} | {_share(right, len(det))} | {_fmt(_stat(sizes, np.median))} | "
+                         f"{_fmt(_stat(sizes, lambda a: np.percentile(a, 95)))} |")
+        found = [*KINDS, "missed"]
+        true = list(dict.fromkeys(SPEC_KIND.get(r["fault_kind"], r["fault_kind"]) for r in faulty))
+        if true:
+            lines += ["", "Kind confusion (rows: the fault's kind, columns: the kind found):", "",
+                      "| fault \\ found | " + " | ".join(found) + " |", "|" + "---|" * (len(found) + 1)]
+            for t in true:
+                these = [r for r in faulty if SPEC_KIND.get(r["fault_kind"], r["fault_kind"]) == t]
+                lines.append(f"| {t} | " + " | ".join(str(sum(r["diag_kind"] == k for r in these)) for k in found)
+                             + " |")
+        neg = [numeric(r, "diag_score_pre") for r in mine if numeric(r, "diag_armed_pre") > 0]
+        pos = [numeric(r, "diag_score_post") for r in faulty]
+        neg, pos = [x for x in neg if math.isfinite(x)], [x for x in pos if math.isfinite(x)]
+        if neg and pos:
+            points = ", ".join(f"x{x:g}: TPR {np.mean(np.asarray(pos) > x):.0%}, FPR {np.mean(np.asarray(neg) > x):.0%}"
+                               for x in ROC_SCALES)
+            lines += ["", (f"ROC over {len(pos)} faulty and {len(neg)} fault-free windows: AUC {_auc(pos, neg):.3f}; "
+                           f"thresholds scaled by {points}.")]
+        lines.append("")
+    return lines

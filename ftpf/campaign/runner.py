@@ -50,6 +50,7 @@ from .table import (
     _describe,
     _row_metrics,
     _Table,
+    diagnosis_metrics,
     read_table,
     write_npz,
 )
@@ -78,6 +79,8 @@ def execute(task: dict) -> dict:
         if task.get("save"):
             result.save(task["save"])
         row.update(_row_metrics(result, scenario, task["settle"], task["post_delay"]))
+        if task.get("diagnose"):
+            row.update(diagnosis_metrics(result, scenario))
         row["status"] = "ok" if result.success else "diverged"
         row["message"] = result.message
     except Exception as exc:  # a run's failure is a row, not a lost campaign
@@ -282,7 +285,7 @@ def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
         "name": campaign.name, "source": campaign.source, "description": campaign.description,
         "sampling": campaign.sampling, "axes": [a.key for a in campaign.axes],
         "heatmap": list(campaign.heatmap), "metric": campaign.metric,
-        "settle": campaign.settle, "post_delay": campaign.post_delay,
+        "settle": campaign.settle, "post_delay": campaign.post_delay, "diagnose": campaign.diagnose,
         "runs": {r.run_id: dict(r.overrides) for r in runs}}, indent=1, default=str))
     outcome = CampaignOutcome(out=out, total=len(runs), done_before=len(done))
     table = _Table(table_path, columns)
@@ -392,7 +395,7 @@ def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, dashboa
         scenario = scenario_of(run, campaign.source)
         cells[run.run_id] = _describe(run, scenario)
         tasks.append({"run_id": run.run_id, "index": run.index, "scenario": scenario_to_dict(scenario),
-                      "settle": campaign.settle, "post_delay": campaign.post_delay,
+                      "settle": campaign.settle, "post_delay": campaign.post_delay, "diagnose": campaign.diagnose,
                       "save": str((out / "results" / f"{run.run_id}.npz").resolve())
                       if campaign.save_results else None})
     client, cluster = _client(workers, scheduler, dashboard_address)

@@ -52,7 +52,7 @@ __all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict",
            "scenario_of", "label", "METRIC_COLUMNS", "METRIC_UNITS", "TOP_KEYS", "REPORT_KEYS", "SAMPLING"]
 
 TOP_KEYS = ("name", "description", "base", "sampling", "samples", "sampling_seed", "seeds",
-            "save_results", "settle", "post_delay", "set", "axes", "report")
+            "save_results", "diagnose", "settle", "post_delay", "set", "axes", "report")
 REPORT_KEYS = ("heatmap", "metric")
 SAMPLING = ("factorial", "random")
 
@@ -127,6 +127,7 @@ class CampaignSpec:
     sampling_seed: int = 0          # random: seed of the sampling
     seeds: tuple = (0,)             # simulation.seed values, crossed with every point
     save_results: bool = False      # keep every run's Result as OUT/results/RUN_ID.npz
+    diagnose: bool = False          # diagnose every run (ftpf.diagnose): the diag_* columns and the report's section
     settle: float = 5.0             # s, errors are measured from here (the start-up transient is left out)
     post_delay: float = 1.0         # s, the post-fault window starts this long after the onset
     fixed: tuple = ()               # ((dotted key, value), ...) from [set]
@@ -231,7 +232,8 @@ def campaign_from_dict(data: dict, source: str = "campaign") -> CampaignSpec:
     return CampaignSpec(name=name, settle=float(settle), post_delay=float(post_delay), base=base, sampling=sampling,
                         samples=samples,
                         sampling_seed=typed("sampling_seed", int, 0), seeds=tuple(seeds),
-                        save_results=typed("save_results", bool, False), fixed=tuple(fixed.items()),
+                        save_results=typed("save_results", bool, False), diagnose=typed("diagnose", bool, False),
+                        fixed=tuple(fixed.items()),
                         axes=axes, heatmap=tuple(heatmap), metric=metric,
                         description=typed("description", str, ""), source=where)
 

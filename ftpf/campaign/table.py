@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import io
+import logging
 import math
 import os
 from pathlib import Path
@@ -28,8 +29,8 @@ from .._io import atomic_write, atomic_write_text
 from ..analysis.metrics import fault_estimate_error, summary
 from .spec import METRIC_COLUMNS, CampaignSpec, Run, _fail, label
 
-__all__ = ["TABLE", "NPZ", "ROW_COLUMNS", "TAIL_COLUMNS", "TEXT_COLUMNS", "NUMBER_COLUMNS", "read_table",
-           "load_table", "write_npz"]
+__all__ = ["TABLE", "NPZ", "ROW_COLUMNS", "TAIL_COLUMNS", "TEXT_COLUMNS", "NUMBER_COLUMNS", "DIAGNOSIS_COLUMNS",
+           "read_table", "load_table", "write_npz", "diagnosis_metrics"]
 
 TABLE = "table.csv"
 NPZ = "table.npz"
@@ -38,8 +39,12 @@ ROW_COLUMNS = ("run_id", "index", "status", "message", "scenario", "controller",
 TAIL_COLUMNS = ("wall_s", "worker")
 #: Columns that are always text (str arrays) and always numbers (float arrays) in
 #: :func:`load_table`; an axis column is numbers when every non-empty cell is one.
-TEXT_COLUMNS = ("run_id", "status", "message", "scenario", "controller", "fault_kind", "worker")
-NUMBER_COLUMNS = ("index", "seed", *METRIC_COLUMNS, "wall_s")
+#: The diagnosis columns of a campaign with ``diagnose = true`` (:func:`diagnosis_metrics`)
+DIAGNOSIS_COLUMNS = ("fault_joint", "diag_detected", "diag_false_alarm", "diag_armed_pre", "diag_delay",
+                     "diag_joint", "diag_kind", "diag_size_error", "diag_score_pre", "diag_score_post")
+TEXT_COLUMNS = ("run_id", "status", "message", "scenario", "controller", "fault_kind", "worker", "diag_kind")
+NUMBER_COLUMNS = ("index", "seed", *METRIC_COLUMNS, "wall_s",
+                  *(c for c in DIAGNOSIS_COLUMNS if c != "diag_kind"))
 
 
 # ---------------------------------------------------------------------------- a row's metrics
@@ -84,10 +89,73 @@ def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
     return row
 
 
+#: s: a finding this long before the first onset (or in a run without a fault) is a false alarm
+EARLY = 0.05
+#: the field of each fault kind that sizes it (a lock: its held angle, an absolute error in rad)
+SIZE_FIELD = {"bias": "value", "step": "value", "ramp": "rate", "sinusoid": "amplitude", "intermittent": "value",
+              "loss_of_effectiveness": "kappa", "lock": "angle"}
+
+
+def diagnosis_metrics(result, scenario) -> dict:
+    """A run's diagnosis columns (:data:`DIAGNOSIS_COLUMNS`), from ``ftpf.diagnose`` (uncalibrated):
+    the true faulty joint; whether the first finding from the onset on was made (1/0), its delay
+    (s), joint, kind and size error (relative; a lock's angle in rad); a false alarm (1/0: a
+    finding before the onset, or any in a run without a fault) and the armed seconds before the
+    onset it was looked for in; the detector's largest ratio |r_f| / level before and after the
+    onset (the scores of the campaign's ROC). A run the diagnosis refuses (too short to arm) has
+    ``diag_kind`` = "not diagnosed" and empty numbers."""
+    from ..analysis.diagnosis import SPEC_KIND, detector_scores, diagnose_run
+    from ..errors import FtpfError
+
+    row = {c: math.nan for c in DIAGNOSIS_COLUMNS}
+    faults = [f for f in scenario.faults if isinstance(f, dict)]
+    onset = min((float(f.get("onset", 0.0)) for f in faults), default=None)
+    try:
+        d, first_pass, levels = diagnose_run(result)
+    except FtpfError as exc:
+        row["diag_kind"] = "not diagnosed"
+        logging.getLogger(__name__).info(f"not diagnosed: {exc}")
+        return row
+    names = list(d.joint_names)
+    true_joint = None
+    if faults:
+        j = faults[0].get("joint")
+        true_joint = names.index(j) if isinstance(j, str) and j in names else j if isinstance(j, int) else None
+        row["fault_joint"] = math.nan if true_joint is None else float(true_joint)
+    end = float(result.t[-1])
+    t_on = onset if onset is not None else math.inf
+    row["diag_armed_pre"] = max(0.0, min(t_on, end) - d.armed_at)
+    row["diag_false_alarm"] = float(any(f.detected_at < t_on - EARLY for f in d.faults))
+    pre, post = detector_scores(first_pass, levels, t_on)
+    row["diag_score_pre"], row["diag_score_post"] = pre, post
+    if onset is None:
+        row["diag_kind"] = "none"
+        return row
+    first = next((f for f in d.faults if f.detected_at >= onset - EARLY), None)
+    row["diag_detected"] = float(first is not None)
+    if first is None:
+        row["diag_kind"] = "missed"
+        return row
+    row["diag_delay"] = first.detected_at - onset
+    row["diag_joint"] = float(first.joint)
+    row["diag_kind"] = first.kind
+    kind = str(faults[0].get("kind", ""))
+    key = SIZE_FIELD.get(kind)
+    if first.kind == SPEC_KIND.get(kind) and key in first.parameters:
+        value = first.parameters[key][0]
+        if kind == "lock" and true_joint is not None and result.q.shape[1] == result.v.shape[1]:
+            k = min(int(np.searchsorted(result.t, onset + 0.01)), len(result.t) - 1)
+            row["diag_size_error"] = abs(value - float(result.q[k, true_joint]))
+        elif kind != "lock" and faults[0].get(key):
+            row["diag_size_error"] = abs(value / float(faults[0][key]) - 1.0)
+    return row
+
+
 # ---------------------------------------------------------------------------- the table
 def _columns(campaign: CampaignSpec) -> list[str]:
     axis_cols = [a.key for a in campaign.axes if a.key not in ROW_COLUMNS]
-    return [*ROW_COLUMNS, *axis_cols, *METRIC_COLUMNS, *TAIL_COLUMNS]
+    diag = list(DIAGNOSIS_COLUMNS) if campaign.diagnose else []
+    return [*ROW_COLUMNS, *axis_cols, *METRIC_COLUMNS, *diag, *TAIL_COLUMNS]
 
 
 def _describe(run: Run, scenario) -> dict:
