@@ -11,12 +11,13 @@ the baseline:
 1. fault-free runs of ``--clean-duration`` s, seeds 0 .. clean-seeds - 1: the first half
    calibrates the thresholds (1 false alarm per hour), the second half counts false alarms
    (each run with a finding is one; per hour of armed time), with the calibration and without;
-2. every fault kind of the campaign file (bias 2 N·m, step 4 N·m, ramp 0.5 N·m/s to 4 N·m,
+2. ``--sizes campaign``: every fault kind of the campaign file (bias 2 N·m, step 4 N·m, ramp 0.5 N·m/s to 4 N·m,
    sinusoid 3 N·m at 1 rad/s, intermittent 3 N·m 1 s on / 1 s off, loss of effectiveness
    kappa 0.5, lock) on every joint, onset drawn in [0.25, 0.75] x the duration, ``--seeds`` seeds, ``--duration``
    s: detection, delay, isolation (the first finding's joint), kind (from the default 10 s
    window and from 2 s after the onset) and the size's relative error (value, rate, amplitude,
-   kappa; a lock: the held angle's error in rad).
+   kappa; a lock: the held angle's error in rad); ``--sizes small``: the targets' smallest faults
+   (step 1 N·m, ramp 0.25 N·m/s to 1 N·m, sinusoid 1 N·m at 1 rad/s, intermittent 1 N·m, kappa 0.2).
 
 It prints one table per scenario and the totals against the targets; ``--json`` keeps every case.
 """
@@ -39,6 +40,12 @@ FAULTS = [{"kind": "bias", "value": 2.0}, {"kind": "step", "value": 4.0}, {"kind
           {"kind": "sinusoid", "amplitude": 3.0, "omega": 1.0},
           {"kind": "intermittent", "value": 3.0, "on_time": 1.0, "off_time": 1.0},
           {"kind": "loss_of_effectiveness", "kappa": 0.5}, {"kind": "lock"}]
+#: the targets' smallest faults: 1 N·m (a ramp reaching 1 N·m), kappa 0.2
+SMALL = [{"kind": "step", "value": 1.0}, {"kind": "ramp", "rate": 0.25, "limit": 1.0},
+         {"kind": "sinusoid", "amplitude": 1.0, "omega": 1.0},
+         {"kind": "intermittent", "value": 1.0, "on_time": 1.0, "off_time": 1.0},
+         {"kind": "loss_of_effectiveness", "kappa": 0.2}]
+FAULT_SETS = {"campaign": FAULTS, "small": SMALL}
 SIZE = {"bias": "value", "step": "value", "ramp": "rate", "sinusoid": "amplitude", "intermittent": "value",
         "loss_of_effectiveness": "kappa"}
 CONTROLLERS = {"adp": {"controller.kind": "adp", "controller.mode": "corrected"}, "baseline": {"controller.kind": "baseline"}}
@@ -62,6 +69,8 @@ def main(argv=None) -> int:
     ap.add_argument("--clean-seeds", type=int, default=10)
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--clean-duration", type=float, default=60.0)
+    ap.add_argument("--sizes", nargs="+", default=["campaign"], choices=sorted(FAULT_SETS),
+                    help="campaign: the campaign file's faults; small: the targets' smallest (1 N·m, kappa 0.2)")
     ap.add_argument("--json", default="")
     args = ap.parse_args(argv)
     cases, summary = [], {}
@@ -82,7 +91,7 @@ def main(argv=None) -> int:
         rng = np.random.default_rng(27)
         nv = clean[args.controllers[0]][0].v.shape[1]
         two = dataclasses.replace(cal.settings, kind_window=2.0)
-        for spec in FAULTS:
+        for spec, size in ((f, n) for n in args.sizes for f in FAULT_SETS[n]):
             for joint in range(nv):
                 for controller in args.controllers:
                     for seed in range(args.seeds):
@@ -98,6 +107,7 @@ def main(argv=None) -> int:
                         early = any(f.detected_at < onset - 0.05 for f in d.faults)
                         first2 = next((f for f in d2.faults if f.detected_at >= onset - 0.05), None)
                         case = {"scenario": name, "controller": controller, "kind": spec["kind"], "joint": joint,
+                                "sizes": size,
                                 "seed": seed, "onset": onset, "redundant_lock": redundant, "early_alarm": early,
                                 "detected": first is not None, "wall": wall, "success": r.success,
                                 "findings": len(d.faults)}
@@ -149,7 +159,7 @@ def main(argv=None) -> int:
             print(f"  {key}: {value}", flush=True)
         by_kind = {}
         for c in mine:
-            k = by_kind.setdefault(c["kind"], [0, 0, 0, 0, 0])
+            k = by_kind.setdefault(f"{c['sizes']} {c['kind']}", [0, 0, 0, 0, 0])
             k[0] += 1
             k[1] += c["detected"]
             k[2] += c.get("isolated", False)
@@ -158,6 +168,12 @@ def main(argv=None) -> int:
         print("  kind | runs | detected | isolated | kind right | kind right at 2 s")
         for kind, (n, dd, iso, kr, kr2) in by_kind.items():
             print(f"  {kind} | {n} | {dd} | {iso} | {kr} | {kr2}")
+        for size in args.sizes:
+            these = [c for c in mine if c["sizes"] == size and c["detected"]]
+            d_ = [c["delay"] for c in these if c["kind"] != "ramp"]
+            z_ = [c["size_error"] for c in these if c.get("kind_right") and "size_error" in c and c["kind"] != "lock"]
+            print(f"  {size}: delay p50 {pct(d_, 50):.4f} p95 {pct(d_, 95):.4f} s (ramps apart); size error p50 "
+                  f"{pct(z_, 50):.2e} p95 {pct(z_, 95):.2e}, max {max(z_, default=float('nan')):.2e}", flush=True)
         wrong = [(c["kind"], c.get("kind_found"), c["joint"], c["controller"]) for c in mine
                  if c["detected"] and not c.get("kind_right")]
         if wrong:
