@@ -40,23 +40,31 @@ each body's inertial parameters, so
     r = K_O/(s + K_O) [ F_a + sum_i c_i tau_i(q, v, a) ] + noise,   c_i = 1/s_i - 1,
 
 with tau_i the joint torque body i's own motion needs on the nominal model (Pinocchio's
-joint-torque regressor times body i's parameters, a from the difference of v). The c_i are
-fitted by least squares on a window taken as fault-free, [arm_time, arm_time + fit_duration]
-(the start-up transient left out), and the compensated residual r - sum_i c_i H[tau_i] is what
-the detector and the fits see; ``Diagnosis.model_scale`` gives 1 + c_i. A fault already active
-in that window is taken for model error (said in the notes when the fit window's residual is
-large).
+joint-torque regressor times body i's parameters). The c_i are fitted by ridge least squares (the
+prior c_i ~ N(0, 0.3^2)) on a window taken as fault-free, [arm_time, arm_time + fit_duration)
+(the start-up transient left out), with the regressors evaluated on a zero-phase low-pass of v
+(an instrument: on the noisy v their noise M_i dv/dt is the residual's own, and the fit would
+cancel noise instead of model error); the compensated residual r - sum_i c_i H[tau_i], the
+regressors on the measured v (a from its forward difference), is what the detector and the fits
+see; ``Diagnosis.model_scale`` gives 1 + c_i. After a joint is found faulty the c_i are fitted
+again without that joint's data from its onset (:func:`refit`). The fit's posterior covariance
+S gives each joint's deviation of the model error's remainder, sqrt(phi_j^T S phi_j), which the
+detector's level adds (``BAND_SIGMAS`` of it): it grows where a body the fit window hardly moved
+is excited later. A fault already active in the fit window is taken for model error.
 
 Detection, isolation, kind and size
 -----------------------------------
-Detection: |r_f,j| > h_j for ``persistence`` seconds, r_f the compensated residual through a
+Detection: |r_f,j| > h_j + 3 sqrt(phi_j^T S phi_j) for ``persistence`` seconds, r_f the compensated residual through a
 first-order low-pass at ``filter_cutoff``, armed at the end of the fit window; h_j from a
 calibration on fault-free runs (:func:`calibrate`: the Rice rate of up-crossings of a Gaussian
 process, nu(h) = sigma' / (pi sigma) exp(-h^2 / (2 sigma^2)), set to the target false-alarm rate
 shared by the joints, and at least ``margin`` times the largest fault-free |r_f|), or, without
 one, the same Rice level from this run's fit window times ``uncalibrated_margin``. The momentum
 residual is decoupled (r_j is F_a,j alone): each joint whose residual crosses is one finding
-(isolation), listed by detection time. Onset: the last time before the crossing where |r_f,j|
+(isolation), listed by detection time; the strongest crossing is taken first and the model error
+refitted without it, and a crossing no fault profile explains (its best fit below the threshold)
+or one that comes with a stronger one and then stays below its threshold is a transient, said
+in the notes and never reported as a fault. Onset: the last time before the crossing where |r_f,j|
 was inside the noise band (2 sigma_j), then refined as a parameter of the kind's fit.
 Kind: each candidate profile (constant, ramp with or without its saturation, sinusoid,
 intermittent, loss of effectiveness kappa u_j), passed through the same lag, is fitted by least

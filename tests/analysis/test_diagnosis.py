@@ -91,6 +91,7 @@ def test_each_kind_found_on_its_joint_with_its_size(name, joint, kind, controlle
         assert abs(value / FAULTS[kind][0][key] - 1.0) <= SIZE_TOL, f
     assert 0.0 < f.confidence <= 1.0
     assert len(d.faults) == 1, d.table()  # no other joint is blamed
+    json.dumps(d.to_dict(), allow_nan=False)  # strict JSON: no NaN, no inf
 
 
 def test_finding_names_the_joint_of_the_model():
