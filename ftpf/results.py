@@ -6,15 +6,19 @@ Arrays (T samples, one per control tick; ``k`` constraint rows, ``N`` critic wei
 name                  shape        meaning
 ====================  ===========  ==========================================================
 ``t``                 (T,)         time, s
-``q``, ``q_d``        (T, nq)      measured and desired configuration, rad
-``v``, ``v_d``        (T, nv)      measured and desired velocity, rad/s
+``q``, ``q_d``        (T, nq)      the plant's and the desired configuration, rad
+``v``, ``v_d``        (T, nv)      the plant's and the desired velocity, rad/s
 ``tau``               (T, nv)      commanded torque u, N·m (the joints apply u - fault)
-``f_c``, ``f_d``      (T, k)       measured (f_c = -lambda) and desired contact force
+``f_c``, ``f_d``      (T, k)       the plant's (f_c = -lambda) and the desired contact force
 ``fault``             (T, nv)      true actuator fault F_a, N·m
 ``fault_hat``         (T, nv)      the controller's estimate (NaN where it has none)
 ``W_K``               (T, N)       critic weights (N = 0 for controllers without a critic)
 ``phi``               (T, k)       constraint value Phi(q)
 ====================  ===========  ==========================================================
+
+The logged q, v and f_c are the plant's true values: the controller sees them with the
+scenario's ``[noise]`` (and ``[filter]``), which the log does not keep (:mod:`ftpf.run.noise`
+draws the same noise again from the run's seed; :func:`ftpf.analysis.diagnosis.residual` does).
 
 ``success`` is False when the run stopped early (divergence, a state or torque bound, an
 error in the plant); ``message`` says when and why. The data up to that point is kept.
