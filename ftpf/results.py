@@ -17,8 +17,8 @@ name                  shape        meaning
 ====================  ===========  ==========================================================
 
 The logged q, v and f_c are the plant's true values: the controller sees them with the
-scenario's ``[noise]`` (and ``[filter]``), which the log does not keep (:mod:`ftpf.run.noise`
-draws the same noise again from the run's seed; :func:`ftpf.analysis.diagnosis.residual` does).
+scenario's ``[noise]`` (and ``[filter]``), which the log does not keep (the diagnosis,
+``ftpf.analysis.diagnosis.residual``, draws it again from the run's seed and stream).
 
 ``success`` is False when the run stopped early (divergence, a state or torque bound, an
 error in the plant); ``message`` says when and why. The data up to that point is kept.
