@@ -69,27 +69,33 @@ def main(argv=None) -> int:
     ap.add_argument("--clean-seeds", type=int, default=10)
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--clean-duration", type=float, default=60.0)
-    ap.add_argument("--sizes", nargs="+", default=["campaign"], choices=sorted(FAULT_SETS),
-                    help="campaign: the campaign file's faults; small: the targets' smallest (1 N·m, kappa 0.2)")
+    ap.add_argument("--test-seeds", type=int, default=0,
+                    help="fault-free seeds per controller that count false alarms (default: the second half of "
+                         "--clean-seeds; the first half calibrates)")
+    ap.add_argument("--sizes", nargs="*", default=["campaign"], choices=sorted(FAULT_SETS),
+                    help="campaign: the campaign file's faults; small: the targets' smallest (1 N·m, kappa 0.2); none: fault-free runs only")
     ap.add_argument("--json", default="")
     args = ap.parse_args(argv)
     cases, summary = [], {}
     for name in args.scenarios:
         t_start = time.time()
-        clean = {c: [simulate(name, [], c, duration=args.clean_duration, seed=s) for s in range(args.clean_seeds)]
-                 for c in args.controllers}
         half = max(1, args.clean_seeds // 2)
-        train = [r for c in args.controllers for r in clean[c][:half]]
-        test = [r for c in args.controllers for r in clean[c][half:]]
+        train = [simulate(name, [], c, duration=args.clean_duration, seed=s) for c in args.controllers
+                 for s in range(half)]
         cal = calibrate(train)
+        nv = train[0].v.shape[1]
+        del train
         fa = {"calibrated": 0, "uncalibrated": 0}
-        hours = 0.0
-        for r in test:
-            hours += (r.t[-1] - cal.settings.armed_at) / 3600.0
-            fa["calibrated"] += diagnose(r, calibration=cal).detected
-            fa["uncalibrated"] += diagnose(r).detected
+        hours, tested = 0.0, 0
+        test_seeds = range(half, half + (args.test_seeds or args.clean_seeds - half))
+        for c in args.controllers:
+            for s in test_seeds:  # one run at a time: hours of fault-free runs do not fit in memory
+                r = simulate(name, [], c, duration=args.clean_duration, seed=s)
+                hours += (r.t[-1] - cal.settings.armed_at) / 3600.0
+                fa["calibrated"] += diagnose(r, calibration=cal).detected
+                fa["uncalibrated"] += diagnose(r).detected
+                tested += 1
         rng = np.random.default_rng(27)
-        nv = clean[args.controllers[0]][0].v.shape[1]
         two = dataclasses.replace(cal.settings, kind_window=2.0)
         for spec, size in ((f, n) for n in args.sizes for f in FAULT_SETS[n]):
             for joint in range(nv):
@@ -135,7 +141,7 @@ def main(argv=None) -> int:
         summary[name] = {
             "nv": nv, "calibration_hours": cal.hours, "thresholds": list(cal.thresholds),
             "false_alarms_calibrated": fa["calibrated"], "false_alarms_uncalibrated": fa["uncalibrated"],
-            "clean_runs": len(test), "clean_hours": hours,
+            "clean_runs": tested, "clean_hours": hours,
             "cases": len(mine), "redundant_locks": sum(c["redundant_lock"] for c in cases if c["scenario"] == name),
             "early_alarms": sum(c["early_alarm"] for c in mine),
             "detection_rate": len(det) / max(len(mine), 1),
