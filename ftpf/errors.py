@@ -11,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "FtpfError",
     "CampaignError",
+    "DiagnosisError",
     "ModelError",
     "AssemblyError",
     "DimensionError",
@@ -80,6 +81,10 @@ class VisualizationError(FtpfError, RuntimeError):
 
 class CampaignError(FtpfError, ValueError):
     """A campaign file, or a campaign output folder, that cannot be used as asked."""
+
+
+class DiagnosisError(FtpfError, ValueError):
+    """A run, a calibration or a setting the fault diagnosis cannot use."""
 
 
 class OutputError(FtpfError, OSError):

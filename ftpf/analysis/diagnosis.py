@@ -90,7 +90,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write_text
-from ..errors import FtpfError
+from ..errors import DiagnosisError, FtpfError
 
 __all__ = [
     "KINDS",
@@ -137,10 +137,6 @@ FIT_SAMPLES = 2000
 MIN_RAMP_TIME = 0.1
 #: s after the detection left out of the lock's velocity test (the impact and the lag)
 LOCK_SETTLE = 0.05
-
-
-class DiagnosisError(FtpfError, ValueError):
-    """A run, a calibration or a setting the diagnosis cannot use (what, where, a hint)."""
 
 
 # ---------------------------------------------------------------------------- settings
