@@ -16,6 +16,8 @@ the controller: rows of different controllers are never pooled.
   separate the controllers, e.g. an axis ``controller``);
 * ``figures/boxplot_fault_kind.png``: the metric per fault kind, one box per controller;
 * ``table.npz``: the table as numpy arrays (:func:`~ftpf.campaign.table.load_table`);
+* ``figures/diagnosis_CONTROLLER.png`` (a campaign with ``diagnose = true``): the ROC curve,
+  the detection delay per fault kind and the kind confusion matrix;
 * ``report.md``: counts by status, the summary tables, the figures and the failed runs.
 
 Figures carry full tick labels (long ones wrapped), units on every value axis and colour bar,
@@ -329,7 +331,9 @@ def write_report(out, *, plots: bool = True) -> Path:
             lines.append(f"| … | | | {len(failed) - 50} more in table.csv |")
         lines.append("")
     if rows and "diag_kind" in rows[0]:
-        lines += diagnosis_section(rows)
+        diag_figures = {c: _diagnosis_figure(rows, c, out / "figures" / f"diagnosis_{_slug(c)}.png")
+                        for c in dict.fromkeys(r["controller"] for r in rows)} if plots else {}
+        lines += diagnosis_section(rows, diag_figures)
     return atomic_write_text(out / "report.md", "\n".join(lines))
 
 
@@ -351,13 +355,85 @@ def _auc(pos, neg) -> float:
     return float(greater + 0.5 * ties)
 
 
-def diagnosis_section(rows: list[dict]) -> list[str]:
+def _diagnosed(rows: list[dict], controller: str) -> tuple[list[dict], list[dict]]:
+    """(the controller's diagnosed runs, those of them with a fault)."""
+    mine = [r for r in rows if r["controller"] == controller and r["diag_kind"] != "not diagnosed"]
+    return mine, [r for r in mine if r["diag_kind"] != "none"]
+
+
+def _roc_scores(mine: list[dict], faulty: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """(positives, negatives): the detector's largest |r_f| / level after the onset of each
+    faulty run, and before the onset of each run armed before it."""
+    neg = [numeric(r, "diag_score_pre") for r in mine if numeric(r, "diag_armed_pre") > 0]
+    pos = [numeric(r, "diag_score_post") for r in faulty]
+    return (np.array([x for x in pos if math.isfinite(x)]), np.array([x for x in neg if math.isfinite(x)]))
+
+
+def _confusion(faulty: list[dict]) -> tuple[list[str], list[str], np.ndarray]:
+    """(the faults' kinds, the kinds found and "missed", counts (len(true), len(found)))."""
+    # deferred: the diagnosis (Pinocchio) loads only for a campaign that diagnoses
+    from ..analysis.diagnosis import KINDS, SPEC_KIND
+
+    found = [*KINDS, "missed"]
+    true = list(dict.fromkeys(SPEC_KIND.get(r["fault_kind"], r["fault_kind"]) for r in faulty))
+    counts = np.array([[sum(SPEC_KIND.get(r["fault_kind"], r["fault_kind"]) == t and r["diag_kind"] == k
+                            for r in faulty) for k in found] for t in true], dtype=int).reshape(len(true), len(found))
+    return true, found, counts
+
+
+def _diagnosis_figure(rows: list[dict], controller: str, path: Path) -> Path:
+    """The controller's diagnosis in one figure: the ROC of the detector's scores (the
+    detector's own level marked), the detection delay per fault kind, and the kind confusion."""
+    # deferred: the diagnosis (Pinocchio) loads only for a campaign that diagnoses
+    from ..analysis.diagnosis import SPEC_KIND
+
+    plt = _pyplot()
+    mine, faulty = _diagnosed(rows, controller)
+    pos, neg = _roc_scores(mine, faulty)
+    fig, (roc, delay, conf) = plt.subplots(1, 3, figsize=(13.0, 4.2))
+    if pos.size and neg.size:
+        cuts = np.concatenate([[np.inf], np.sort(np.concatenate([pos, neg]))[::-1], [-np.inf]])
+        roc.step([np.mean(neg > c) for c in cuts], [np.mean(pos > c) for c in cuts], where="post", color="C0")
+        roc.plot([np.mean(neg > 1.0)], [np.mean(pos > 1.0)], "o", color="C3", label="the detector's level")
+        roc.legend(fontsize=7, loc="lower right")
+    roc.plot([0, 1], [0, 1], ":", color="grey", lw=0.8)
+    roc.set(xlim=(-0.02, 1.02), ylim=(-0.02, 1.02), xlabel="false-positive rate", ylabel="true-positive rate")
+    roc.set_title(f"ROC, AUC {_auc(pos, neg):.3f} ({pos.size} faulty, {neg.size} fault-free windows)", fontsize=9)
+    kinds = list(dict.fromkeys(SPEC_KIND.get(r["fault_kind"], r["fault_kind"]) for r in faulty))
+    data = [[numeric(r, "diag_delay") for r in faulty if SPEC_KIND.get(r["fault_kind"], r["fault_kind"]) == k
+             and numeric(r, "diag_detected") == 1] for k in kinds]
+    keep = [i for i, d in enumerate(data) if d]
+    if keep:
+        delay.boxplot([data[i] for i in keep], positions=keep, widths=0.6, manage_ticks=False)
+    delay.set_xticks(range(len(kinds)), [_wrap(k, 12) for k in kinds], fontsize=7, rotation=30)
+    delay.set(ylabel="detection delay [s]")
+    delay.set_title("delay from the onset, detected runs", fontsize=9)
+    true, found, counts = _confusion(faulty)
+    conf.imshow(counts if counts.size else np.zeros((1, len(found))), cmap="Blues", aspect="auto")
+    for i in range(counts.shape[0]):
+        for j in range(counts.shape[1]):
+            conf.text(j, i, str(counts[i, j]), ha="center", va="center", fontsize=8)
+    conf.set_xticks(range(len(found)), [_wrap(k, 12) for k in found], fontsize=7, rotation=30)
+    conf.set_yticks(range(len(true)), true, fontsize=7)
+    conf.set(xlabel="kind found", ylabel="the fault's kind")
+    conf.set_title("kind confusion", fontsize=9)
+    for ax in (roc, delay):
+        ax.grid(True, lw=0.3)
+    fig.suptitle(f"diagnosis: {controller}", fontsize=10)
+    fig.tight_layout()
+    _savefig(fig, path)
+    plt.close(fig)
+    return path
+
+
+def diagnosis_section(rows: list[dict], figures: dict | None = None) -> list[str]:
     """The lines of report.md's *Diagnosis* section (a campaign with ``diagnose = true``), per
     controller: false alarms per hour of armed time before the onsets (and in fault-free runs),
     per fault kind and joint the detections, misses, delay p50 / p95, isolation, kind and size,
     the kind confusion matrix and the ROC of the detector's scores (AUC and points at a few
-    threshold scales)."""
-    from ..analysis.diagnosis import KINDS, SPEC_KIND
+    threshold scales), and the controller's figure of ``figures`` (controller -> path)."""
+    # deferred: the diagnosis (Pinocchio) loads only for a campaign that diagnoses
+    from ..analysis.diagnosis import SPEC_KIND
 
     intro = ("`ftpf.diagnose` on every run (uncalibrated thresholds: docs/diagnosis.md). A false alarm is a finding "
              "more than 0.05 s before the onset (or any in a run without a fault), per hour of armed time before "
@@ -367,7 +443,7 @@ def diagnosis_section(rows: list[dict]) -> list[str]:
              "|r_f| / level before the onset (negatives) and after it (positives).")
     lines = ["## Diagnosis", "", intro, ""]
     for controller in dict.fromkeys(r["controller"] for r in rows):
-        mine = [r for r in rows if r["controller"] == controller and r["diag_kind"] != "not diagnosed"]
+        mine, faulty = _diagnosed(rows, controller)
         skipped = sum(r["controller"] == controller and r["diag_kind"] == "not diagnosed" for r in rows)
         alarms = sum(numeric(r, "diag_false_alarm") == 1 for r in mine)
         hours = sum(x for x in (numeric(r, "diag_armed_pre") for r in mine) if math.isfinite(x)) / 3600.0
@@ -377,7 +453,6 @@ def diagnosis_section(rows: list[dict]) -> list[str]:
                   + (f"; {skipped} runs not diagnosed (too short to arm)" if skipped else "") + ".", "",
                   ("| fault kind | joint | runs | detected | missed | delay p50 [s] | delay p95 [s] | isolated | "
                    "kind right | size error p50 | size error p95 |"), "|" + "---|" * 11]
-        faulty = [r for r in mine if r["diag_kind"] != "none"]
         groups = {}
         for r in faulty:
             groups.setdefault((r["fault_kind"], r["fault_joint"]), []).append(r)
@@ -391,22 +466,17 @@ def diagnosis_section(rows: list[dict]) -> list[str]:
                          f"{_fmt(_stat(delays, np.median))} | {_fmt(_stat(delays, lambda a: np.percentile(a, 95)))} | "
                          f"{_share(iso, len(det))} | {_share(right, len(det))} | {_fmt(_stat(sizes, np.median))} | "
                          f"{_fmt(_stat(sizes, lambda a: np.percentile(a, 95)))} |")
-        found = [*KINDS, "missed"]
-        true = list(dict.fromkeys(SPEC_KIND.get(r["fault_kind"], r["fault_kind"]) for r in faulty))
+        true, found, counts = _confusion(faulty)
         if true:
             lines += ["", "Kind confusion (rows: the fault's kind, columns: the kind found):", "",
                       "| fault \\ found | " + " | ".join(found) + " |", "|" + "---|" * (len(found) + 1)]
-            for t in true:
-                these = [r for r in faulty if SPEC_KIND.get(r["fault_kind"], r["fault_kind"]) == t]
-                lines.append(f"| {t} | " + " | ".join(str(sum(r["diag_kind"] == k for r in these)) for k in found)
-                             + " |")
-        neg = [numeric(r, "diag_score_pre") for r in mine if numeric(r, "diag_armed_pre") > 0]
-        pos = [numeric(r, "diag_score_post") for r in faulty]
-        neg, pos = [x for x in neg if math.isfinite(x)], [x for x in pos if math.isfinite(x)]
-        if neg and pos:
-            points = ", ".join(f"x{x:g}: TPR {np.mean(np.asarray(pos) > x):.0%}, FPR {np.mean(np.asarray(neg) > x):.0%}"
-                               for x in ROC_SCALES)
+            lines += [f"| {t} | " + " | ".join(str(c) for c in counts[i]) + " |" for i, t in enumerate(true)]
+        pos, neg = _roc_scores(mine, faulty)
+        if neg.size and pos.size:
+            points = ", ".join(f"x{x:g}: TPR {np.mean(pos > x):.0%}, FPR {np.mean(neg > x):.0%}" for x in ROC_SCALES)
             lines += ["", (f"ROC over {len(pos)} faulty and {len(neg)} fault-free windows: AUC {_auc(pos, neg):.3f}; "
                            f"thresholds scaled by {points}.")]
+        if figures and controller in figures:
+            lines += ["", f"![diagnosis {controller}](figures/{figures[controller].name})"]
         lines.append("")
     return lines
