@@ -60,12 +60,15 @@ def test_modules_resolve_as_attributes():
 
 def test_compile_notice_only_when_a_kernel_compiles(tmp_path):
     """With an empty cache folder the first kernel compile says so on stderr, once; with the
-    kernel cached, nothing is said."""
+    kernel cached, nothing is said. Kernels called from Python (their twins) say it apart, as the
+    few seconds they take, not the closed loop's compile."""
     code = ("import numpy as np; from ftpf._kernels import linalg; "
             "linalg.dot(np.ones(3), np.ones(3)); linalg.mv_to(np.eye(2), np.ones(2), np.zeros(2))")
     first = _python(code, NUMBA_CACHE_DIR=str(tmp_path))
     assert first.returncode == 0, first.stderr
-    assert first.stderr.count("ftpf: compiling the kernels once") == 1
+    assert first.stderr.count("ftpf: compiling") == 1
+    assert "ftpf: compiling dot and the other kernels Python calls once" in first.stderr
+    assert "compiling the kernels once" not in first.stderr  # the closed loop's notice is its own
     assert str(tmp_path) in first.stderr
     again = _python(code, NUMBA_CACHE_DIR=str(tmp_path))
     assert again.returncode == 0 and "compiling" not in again.stderr

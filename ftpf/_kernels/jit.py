@@ -55,10 +55,13 @@ class _CompileNotice(numba.core.event.Listener):
     """Says on standard error that the kernels are being compiled, once per process (numba
     announces a compile only on a cache miss, so a run that loads them says nothing); while a
     compile goes on, a line every :data:`PROGRESS_EVERY` s with the kernels done and the time
-    taken, and at its end the total when it took longer than that."""
+    taken, and at its end the total when it took longer than that. A kernel's twin (the form a
+    call from Python takes: the Python plant's shared laws, a test) is said apart, once: it
+    compiles in seconds, not the closed loop's minutes."""
 
     def __init__(self):
         self.said = False
+        self.said_twin = False
         self.depth = 0
         self.count = 0
         self.t0 = 0.0
@@ -77,7 +80,14 @@ class _CompileNotice(numba.core.event.Listener):
     def on_start(self, event):
         if not self._ours(event):
             return
-        if not self.said:
+        name = event.data["dispatcher"].py_func.__qualname__
+        if self.depth == 0 and name.endswith("__py"):
+            if not self.said_twin:
+                self.said_twin = True
+                where = f" into {CACHE_DIR}" if CACHE_DIR else ""
+                print(f"ftpf: compiling {name[:-4]} and the other kernels Python calls once{where} (the laws both "
+                      "backends share; seconds each, later runs load them)", file=sys.stderr, flush=True)
+        elif not self.said:
             self.said = True
             where = f" into {CACHE_DIR}" if CACHE_DIR else ""
             print(f"ftpf: compiling the kernels once{where} ({COMPILE_ESTIMATE} on a fresh install; later runs "
