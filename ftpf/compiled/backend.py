@@ -108,9 +108,7 @@ class Packed:
         refs = self.references(i0, i1)
         if self.noise is None:
             return refs, self.meas
-        nz = self.noise
-        z = nz.rng.standard_normal((i1 - i0, self.meas.noise.shape[1]))
-        return refs, self.meas._replace(noise=z * np.concatenate([nz.std_q, nz.std_v, nz.std_f]))
+        return refs, self.meas._replace(noise=self.noise.draws(i1 - i0))
 
 
 def pack(scenario, built) -> Packed:

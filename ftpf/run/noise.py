@@ -78,8 +78,13 @@ class MeasurementNoise:
             return None
         return cls(model, std_q, std_v, std_f, streams(seed)[2])
 
+    def draws(self, count: int) -> np.ndarray:
+        """The noise of the next ``count`` ticks, (count, 2 nv + k): the tangent noise of q, then
+        v's, then f_c's, from the run's stream in tick order (what every reader of the stream
+        takes: this call per tick, the compiled loop per chunk, the diagnosis per log)."""
+        z = self.rng.standard_normal((count, 2 * self.model.nv + self.std_f.size))
+        return z * np.concatenate([self.std_q, self.std_v, self.std_f])
+
     def __call__(self, q: np.ndarray, v: np.ndarray, f_c: np.ndarray):
-        n = self.rng.standard_normal(2 * self.model.nv + self.std_f.size)
-        nv = self.model.nv
-        q_m = pin.integrate(self.model, q, self.std_q * n[:nv])
-        return q_m, v + self.std_v * n[nv:2 * nv], f_c + self.std_f * n[2 * nv:]
+        d, nv = self.draws(1)[0], self.model.nv
+        return pin.integrate(self.model, q, d[:nv]), v + d[nv:2 * nv], f_c + d[2 * nv:]
