@@ -304,6 +304,7 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     """The compensated momentum residual of ``result`` (see the module docstring)."""
     import pinocchio as pin
 
+    from ..model.dynamics import symmetric_from_upper
     from ..run.build import build_environment, nominal_robot
     from ..run.noise import MeasurementNoise
     from ..run.violations import effort_limit
@@ -339,11 +340,11 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     if settings.measurement_noise:
         noise = MeasurementNoise.from_spec(scenario.noise, robot.model, constraint.k, scenario.simulation.seed)
         if noise is not None and k == constraint.k:
-            draw = noise.rng.standard_normal((n, 2 * nv + k))  # the draws of the loop's ticks, in order
-            dq = noise.std_q * draw[:, :nv]
+            draw = noise.draws(n)  # the draws of the loop's ticks, in order
+            dq = draw[:, :nv]
             q = q + dq if nq == nv else np.array([pin.integrate(robot.model, a, b) for a, b in zip(q, dq)])
-            v = v + noise.std_v * draw[:, nv:2 * nv]
-            f_c = f_c + noise.std_f * draw[:, 2 * nv:]
+            v = v + draw[:, nv:2 * nv]
+            f_c = f_c + draw[:, 2 * nv:]
             noise_v = np.asarray(noise.std_v, dtype=float).copy()
     limit = effort_limit(robot.model)
     u = np.clip(u_cmd, -limit, limit) if scenario.simulation.effort_limits == "saturate" else u_cmd
@@ -391,10 +392,7 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
         b[i] = pin.computeCoriolisMatrix(model, data, qi, vi).T @ vi - pin.computeGeneralizedGravity(model, data, qi)
         tau_body[i] = pin.computeJointTorqueRegressor(model, data, qi, vi, acc[i]) @ P
         tau_smooth[i] = pin.computeJointTorqueRegressor(model, data, qi, v_s[i], acc_s[i]) @ P
-    upper = np.triu(np.ones((nv, nv), dtype=bool))
-    strict = np.triu(upper, 1)
-    M_all = np.where(upper, M_upper, 0.0) + np.swapaxes(np.where(strict, M_upper, 0.0), 1, 2)
-    p = np.einsum("tij,tj->ti", M_all, v)
+    p = np.einsum("tij,tj->ti", symmetric_from_upper(M_upper), v)  # the momentum M(q) v
     x = np.empty((n, nv))
     x[:-1] = ext[:-1] + b[:-1] - np.diff(p, axis=0) / np.diff(t)[:, None]
     x[-1] = x[-2] if n > 1 else 0.0

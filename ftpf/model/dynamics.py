@@ -29,8 +29,9 @@ def _v(model, v):
 
 def symmetric_from_upper(A: np.ndarray) -> np.ndarray:
     """The symmetric matrix whose upper triangle is A's (CRBA and computeMinverse fill only
-    the upper part). No input checks: for hot paths that already hold a valid matrix."""
-    return np.triu(A) + np.triu(A, 1).T
+    the upper part); of each matrix of a stack (..., n, n). No input checks: for hot paths
+    that already hold a valid matrix."""
+    return np.triu(A) + np.swapaxes(np.triu(A, 1), -1, -2)
 
 
 def mass_matrix(model: pin.Model, data: pin.Data, q) -> np.ndarray:
