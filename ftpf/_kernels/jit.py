@@ -17,6 +17,14 @@ call, which allocate nothing.
   0.08 s without). A kernel is called from Python through its *twin*, a second dispatcher of
   the same function with the wrapper, made and compiled on the first call from Python (the
   Python backend's calls of the shared laws, the tests), and cached apart.
+* **No machine code of its own** (:class:`_LinkedLibrary`): numba links a callee's module into
+  each caller's and optimises the whole again before it makes machine code, so an internal
+  kernel's own module optimisation and machine code serve nothing. Its library only links its
+  callees in, and the cache keeps its bitcode; the entry (or a twin) optimises and compiles
+  everything once. Measured on paper A from an empty cache, two runs side by side: LLVM's share
+  of the compile went from 70.5 s to 51.9 s, the whole from 127 s to 110 s, and a warm process
+  loads one object instead of seventy. Should numba move the internals this relies on, a kernel
+  is compiled as numba does by default.
 * **IR-level inlining only where it was measured to pay** (``kernel(inline=True)``): numba's
   ``inline="always"`` re-types and re-lowers the callee at every call site (the loop had some
   110 of them, ten minutes of compile). LLVM inlines the small callees itself after numba
@@ -41,6 +49,16 @@ import numba.core.event
 from numba import njit
 from numba.core import types as nbtypes
 from numba.core.registry import CPUDispatcher
+
+try:
+    from numba.core.caching import CompileResultCacheImpl, FunctionCache
+    from numba.core.codegen import JITCodeLibrary, ll
+    from numba.core.compiler import Compiler
+
+    LINK_ONLY = all(hasattr(JITCodeLibrary, a) for a in ("_get_module_for_linking", "_finalize_dynamic_globals",
+                                                          "_raise_if_finalized", "_unserialize"))
+except ImportError:  # numba moved its internals: kernels keep numba's default library
+    LINK_ONLY = False
 
 from .cache import cache_dir
 
@@ -132,6 +150,89 @@ except ImportError:  # numba moved its internals
 _OPTIONS = dict(error_model="numpy", **({"_nrt": False} if NO_REFCOUNT else {}))
 
 
+#: the cache's name for a :class:`_LinkedLibrary`'s serialisation (its module's bitcode)
+_LINKED = "ftpf-linked-bitcode"
+
+
+class _LinkedLibrary(JITCodeLibrary if LINK_ONLY else object):
+    """The code library of an internal kernel. numba links a callee's module into each caller's
+    and optimises the whole again before making its machine code, so a kernel's own module
+    optimisation and machine code serve nothing when only kernels call it: it is finalised by
+    linking its callees' modules in, nothing more, and cached as that module's bitcode. The
+    entry that calls it (or a twin) optimises everything once."""
+
+    def finalize(self):
+        self._raise_if_finalized()
+        seen = set()
+        for library in self._linking_libraries:
+            if library not in seen:
+                seen.add(library)
+                self._reload_init.update(library._reload_init)
+                self._final_module.link_in(library._get_module_for_linking(), preserve=True)
+        self._finalize_dynamic_globals()
+        self._finalized = True
+
+    def get_pointer_to_function(self, name):
+        return 0  # no machine code: the kernel has no wrapper and runs inside its callers
+
+    @property
+    def codegen(self):
+        return _NoMachineCode(self._codegen)
+
+    def serialize_using_object_code(self):
+        self._ensure_finalized()
+        return (self.name, _LINKED, self._final_module.as_bitcode())
+
+    @classmethod
+    def _unserialize(cls, codegen, state):
+        name, kind, data = state
+        if kind != _LINKED:
+            return JITCodeLibrary._unserialize(codegen, state)
+        self = cls(codegen, name)
+        self._final_module = ll.parse_bitcode(data)
+        self._finalize_dynamic_globals()
+        self._finalized = True
+        return self
+
+
+class _NoMachineCode:
+    """A :class:`_LinkedLibrary`'s view of numba's codegen: the same, except that there is no
+    environment pointer to set (numba sets one in a library's machine code after compiling or
+    loading it; the kernel's callers carry their own)."""
+
+    def __init__(self, codegen):
+        self._codegen = codegen
+
+    def __getattr__(self, name):
+        return getattr(self._codegen, name)
+
+    def set_env(self, env_name, env):
+        pass
+
+
+class _KernelCompiler(Compiler if LINK_ONLY else object):
+    """numba's pipeline, with the kernel's code library a :class:`_LinkedLibrary`."""
+
+    def compile_extra(self, func):
+        self.state.library = _LinkedLibrary(self.state.targetctx.codegen(), func.__qualname__)
+        return super().compile_extra(func)
+
+
+class _KernelCacheImpl(CompileResultCacheImpl if LINK_ONLY else object):
+    def rebuild(self, target_context, payload):
+        # numba rebuilds a library through the codegen's library class: ours, for this call
+        codegen = target_context.codegen()
+        saved, codegen._library_class = codegen._library_class, _LinkedLibrary
+        try:
+            return super().rebuild(target_context, payload)
+        finally:
+            codegen._library_class = saved
+
+
+class _KernelCache(FunctionCache if LINK_ONLY else object):
+    _impl_class = _KernelCacheImpl
+
+
 class Kernel(CPUDispatcher):
     """The dispatcher of a :func:`kernel`: compiled without wrappers for the kernels that call
     it; a call from Python goes to its twin (:meth:`from_python`)."""
@@ -177,7 +278,11 @@ def kernel(func=None, *, inline=False):
     if func is None:
         return lambda f: kernel(f, inline=inline)
     extra = {"inline": "always"} if inline else {}
-    disp = Kernel(py_func=func, locals={}, targetoptions=dict(nopython=True, no_cpython_wrapper=True,
-                                                              no_cfunc_wrapper=True, **_OPTIONS, **extra))
-    disp.enable_caching()
+    options = dict(nopython=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, **_OPTIONS, **extra)
+    if not LINK_ONLY:
+        disp = Kernel(py_func=func, locals={}, targetoptions=options)
+        disp.enable_caching()
+        return disp
+    disp = Kernel(py_func=func, locals={}, targetoptions=options, pipeline_class=_KernelCompiler)
+    disp._cache = _KernelCache(func)
     return disp

@@ -151,26 +151,35 @@ def test_an_external_reference_replaces_the_scenarios():
 
 
 def test_update_allocates_nothing_after_warm_up():
-    """After a warm-up under tracemalloc (whose own start leaves a few hundred bytes in the
-    first thousands of calls), 20,000 more updates leave nothing allocated: at most one small
-    object (64 B), against 20,000 allocations if a call allocated one."""
+    """After a warm-up under tracemalloc, 20,000 more updates leave nothing allocated that a
+    call keeps: a call that kept one object would leave at least 320 kB (16 B each). Only the
+    memory held by allocations made inside ``ftpf.rt`` counts (the process's other threads,
+    pytest-xdist's channel, allocate meanwhile). numba's dispatcher keeps a pool of some 140
+    small objects (about 8 kB) made by its calls, whose size moves by up to about 1.2 kB from one
+    snapshot to the next (measured: +243 B alone, +1,197 B under pytest-xdist), so the bound is
+    4 kB: 80 times below one kept object per call."""
     s = ftpf.load_scenario("paper-a", {"controller.mode": "ftc", "simulation.duration": DURATION, "faults": FAULT})
     ctrl = rt.Controller.from_scenario(s)
     q, v, f, out = np.zeros(ctrl.nq), np.zeros(ctrl.nv), np.zeros(ctrl.k), np.zeros(ctrl.nv)
     ctrl.activate(q, v)
     times = [float(x) for x in np.arange(60_000) * ctrl.period]
     warm, measured = times[:40_000], times[40_000:]
-    tracemalloc.start()
+    inside = [tracemalloc.Filter(True, rt.__file__, all_frames=True)]
+
+    def held():
+        return sum(stat.size for stat in tracemalloc.take_snapshot().filter_traces(inside).statistics("filename"))
+
+    tracemalloc.start(64)
     try:
         for t in warm:
             ctrl.update(t, q, v, f, out)
-        before = tracemalloc.get_traced_memory()[0]
+        before = held()
         for t in measured:  # the floats exist already: the loop itself allocates nothing
             ctrl.update(t, q, v, f, out)
-        after = tracemalloc.get_traced_memory()[0]
+        after = held()
     finally:
         tracemalloc.stop()
-    assert after - before <= 64, f"{after - before} bytes still allocated after 20,000 updates"
+    assert after - before <= 4096, f"{after - before} bytes still allocated after 20,000 updates"
 
 
 def test_the_fault_estimate_and_the_stats():
