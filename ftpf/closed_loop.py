@@ -107,8 +107,9 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
         # deferred: each backend loads (its kernels, or MuJoCo) only when a run takes it
         from .compiled.backend import simulate_compiled
 
-        result = simulate_compiled(scenario, built, progress=progress, monitor=monitor)
-        return _finish(result, scenario, built)
+        watch = validity.Watch.of(scenario.simulation, built.robot.model)
+        result = simulate_compiled(scenario, built, watch, progress=progress, monitor=monitor)
+        return _finish(result, scenario, built, watch)
     robot, controller, ref = built.robot, built.controller, built.reference
     if sim_spec.engine == "mujoco":
         # deferred: each backend loads (its kernels, or MuJoCo) only when a run takes it
@@ -120,6 +121,7 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
     grid = ControlGrid.of(sim_spec, built.substeps)
     Tc, n_ticks = grid.Tc, grid.n_ticks
     log_ = new_log(grid, log_sizes(robot.nq, robot.nv, built.constraint.k, controller.n_critic))
+    watch = validity.Watch.of(sim_spec, robot.model)  # every tick, before the log's decimation
     rec = sim.reset(built.q0, built.v0)
     data = controller.create_data(built.q0, built.v0)
     noise, filt = built.noise, built.filter
@@ -156,9 +158,14 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
         log_["tau"][row] = u
         log_["fault_hat"][row] = controller.fault_estimate(data)
         log_["W_K"][row] = controller.critic_weights(data)
+        stop = watch.see(i, (t,), rec.q[None], u[None], rec.f_c[None])
         reason = divergence(u, rec.v, sim_spec)
-        if reason:
+        if reason:  # says more than a stop at the same tick
             success, message = False, f"diverged at t = {t:.4f} s: {reason}"
+            i += 1
+            break
+        if stop:
+            success, message = False, validity.stopped_message(t, stop[1])
             i += 1
             break
         if i == n_ticks:
@@ -182,7 +189,7 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
                         counts=getattr(sim, "contact_counts", None), wall_time=wall,
                         timing={"backend": "python", "controller_s": t_ctrl, "plant_s": t_plant, "ticks": i},
                         identified=_identified(controller, data.state))
-    return _finish(result, scenario, built)
+    return _finish(result, scenario, built, watch)
 
 
 def _with_bar(scenario: Scenario, monitor) -> Result:
@@ -233,12 +240,14 @@ def _identified(controller, state) -> dict:
     return fn(state) if fn is not None else {}
 
 
-def _finish(result: Result, scenario: Scenario, built) -> Result:
+def _finish(result: Result, scenario: Scenario, built, watch) -> Result:
+    """The run's result with what the loop's :class:`~ftpf.run.violations.Watch` noted, the
+    plant's timing choices, the manifold error and the user's robot."""
     model = built.robot.model
     result.timing["substeps"] = built.substeps  # the plant steps per tick it took (simulation.substeps = 0: chosen)
     if built.sim_params.contact == "compliant":  # and the compliant laws' damping (-1: from the damping ratio)
         result.timing["damping"], result.timing["dissipation"] = built.sim_params.damping, built.sim_params.dissipation
-    result = validity.apply(result, scenario.simulation, model)
+    result = watch.finish(result)
     if model.nq != model.nv:  # the joint error lives on the manifold: the run has the model, the Result not
         result.e_q_manifold = manifold_error(model, result.q_d, result.q)
     spec = scenario.robot

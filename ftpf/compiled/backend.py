@@ -22,6 +22,7 @@ from ..plant.simulator import Simulator, redundant_lock_note
 from ..results import Result
 from ..run.digital import CHUNK, ControlGrid, delay_buffers, divergence
 from ..run.log import log_sizes, new_log, run_result
+from ..run.violations import stopped_message
 from .controller_terms import ADP, ControllerRecord, record, terms_work
 from .loop import (
     Logs,
@@ -35,6 +36,9 @@ from .loop import (
 )
 from ..plant.events import lock_state, stop_state
 from .plant_terms import Status
+
+#: not a status of the kernel: a ``"stop"`` policy of ``ftpf.run.violations`` ended the run
+STOPPED = -1
 
 
 def unsupported(scenario, built) -> str:
@@ -140,10 +144,12 @@ def pack(scenario, built) -> Packed:
                   noise=built.noise)
 
 
-def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result:
+def simulate_compiled(scenario, built, watch, *, progress=None, monitor=None) -> Result:
     """The closed loop of :func:`ftpf.closed_loop.simulate` in the compiled kernel, run in
     chunks of at most :data:`CHUNK` ticks (fewer to call ``progress`` every 1 % or ``monitor``
-    at its rate); each chunk's logged rows are kept (``simulation.log_every``)."""
+    at its rate); ``watch`` (a :class:`~ftpf.run.violations.Watch`) checks every tick of a
+    chunk, and a ``"stop"`` it finds ends the run at that tick; each chunk's logged rows are
+    kept (``simulation.log_every``)."""
     spec = scenario.simulation
     t_wall = time.perf_counter()
     P = pack(scenario, built)
@@ -165,6 +171,10 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
         i0, i1 = i, min(T, i + chunk)
         ref, meas = P.chunk(i0, i1)
         i, status, t_fail, value = run(i0, i1, P.x, P.settings, P.plant, P.cmodel, P.ctrl, ref, meas, logs, P.work)
+        m = i - i0
+        stop = watch.see(i0, np.arange(i0, i) * Tc, logs.q[:m], logs.tau[:m], logs.f_c[:m])
+        if stop and (status == Status.OK or stop[0] < i - 1):  # a divergence at the same tick says more
+            i, status, stopped = stop[0] + 1, STOPPED, stop
         ticks = np.arange(i0, i)
         keep = grid.logged(ticks)
         rows, kept = grid.log_row(ticks[keep]), keep.nonzero()[0]
@@ -181,8 +191,11 @@ def simulate_compiled(scenario, built, *, progress=None, monitor=None) -> Result
     t_end = time.perf_counter()
     success = status == Status.OK
     used = grid.log_row(i - 1) + 1 if i else 0
-    message = f"completed {spec.duration:g} s" if success else _message(
-        status, (i - 1) * Tc, t_fail, value, out["q"][used - 1], out["tau"][used - 1], out["v"][used - 1], spec)
+    if status == STOPPED:
+        message = stopped_message(stopped[0] * Tc, stopped[1])
+    else:
+        message = f"completed {spec.duration:g} s" if success else _message(
+            status, (i - 1) * Tc, t_fail, value, out["q"][used - 1], out["tau"][used - 1], out["v"][used - 1], spec)
     locks = P.plant.locks
     events = min(int(locks.count[1]), locks.event_t.shape[0])
     notes = [redundant_lock_note(int(j), float(t)) for j, t in zip(locks.event_joint[:events], locks.event_t[:events])]

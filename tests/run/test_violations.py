@@ -131,3 +131,26 @@ def test_saturation_applies_before_the_fault():
         "faults": [{"kind": "loss_of_effectiveness", "joint": 0, "kappa": 0.5, "onset": 0.0}]})
     r = ftpf.simulate(s)
     assert abs(r.tau[0, 0]) > 87.0 and abs(r.fault[0, 0]) == pytest.approx(0.5 * 87.0)
+
+
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+@pytest.mark.parametrize("name, every", [("paper-a", 10), ("planar-3-wall", 50)])
+def test_a_violation_between_two_logged_samples_is_seen(name, every, backend):
+    """With simulation.log_every = N the checks see every tick, not only the logged ones: the
+    tensile ticks at the start of these runs fall between logged samples, and the decimated run
+    notes them as the full run does, and stops at the first one's own tick."""
+    s = ftpf.load_scenario(name, overrides={"simulation.duration": 0.1, "simulation.backend": backend})
+    full = ftpf.simulate(s)
+    first = int(np.argmax(full.f_c[:, 0] < 0))
+    assert first > 0 and first % every != 0
+    decimated = ftpf.simulate(with_overrides(s, {"simulation.log_every": every}))
+    assert decimated.success and (decimated.f_c[:, 0] >= 0).all()  # no logged sample shows it
+    summary = full.message.split("; ", 1)[1]
+    assert summary.startswith("the contact was tensile") and summary in decimated.message
+    assert f"logged one tick in {every}; the checks saw every tick" in decimated.message
+    stopped = ftpf.simulate(with_overrides(s, {"simulation.log_every": every, "simulation.tensile_contact": "stop"}))
+    assert not stopped.success
+    assert stopped.message.startswith(f"stopped at t = {full.t[first]:.4f} s: the contact became tensile")
+    assert len(stopped) == -(-first // every) + 1  # the stop tick's row is the last
+    assert stopped.t[-1] == pytest.approx(full.t[first]) and stopped.f_c[-1, 0] == full.f_c[first, 0] < 0
+    np.testing.assert_array_equal(stopped.q[:-1], full.q[:first:every])
