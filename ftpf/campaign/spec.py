@@ -12,8 +12,9 @@ Special axis keys besides the scenario's dotted keys:
 
 * ``scenario``: the base scenario itself (shipped names or files), e.g. one axis over robots;
 * ``faults``: a list of fault tables or of lists of fault tables (several faults at once);
+  an empty list ``[]`` is a fault-free run (the hours a false-alarm rate is counted over);
 * ``faults.FIELD``: sets ``FIELD`` (``joint``, ``onset``, ``value``, ...) on every fault of
-  the run;
+  the run; a fault-free run has none to set, so it is run once, not once per value;
 * ``controller``: tables of ``[controller]`` keys set together, e.g.
   ``[{kind = "adp", mode = "ftc"}, {kind = "baseline"}]`` (one axis over controllers, without
   the baseline repeated for every ADP mode);
@@ -277,6 +278,8 @@ def label(value) -> str:
         return f"{value['kind']}(" + ",".join(f"{k}={label(v)}" for k, v in value.items() if k != "kind") + ")"
     if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
         return "+".join(label(v) for v in value)
+    if isinstance(value, list) and not value:
+        return "none"  # the faults of a fault-free run
     return _canonical(value)
 
 
@@ -296,8 +299,10 @@ def expand(campaign: CampaignSpec) -> list[Run]:
             over.update(dict(campaign.fixed))
             over.update({a.key: v for a, v in zip(axes, point)})
             over["simulation.seed"] = seed
+            if over.get("faults") == []:  # fault-free: no fault to set a field of
+                over = {k: v for k, v in over.items() if not k.startswith("faults.")}
             run_id = hashlib.sha1(_canonical(over).encode()).hexdigest()[:12]
-            if run_id in seen:  # a random campaign drew the same point twice
+            if run_id in seen:  # a random campaign drew the same point twice, or a fault-free one again
                 continue
             seen.add(run_id)
             runs.append(Run(run_id, len(runs), tuple(over.items())))

@@ -19,6 +19,7 @@ from ftpf.campaign import (
     METRIC_COLUMNS,
     campaign_from_dict,
     expand,
+    label,
     load_campaign,
     load_table,
     read_table,
@@ -92,6 +93,22 @@ def test_fault_axes_set_every_fault_of_the_run():
     assert [len(s.faults) for s in scenarios] == [1, 1, 2, 2]
     assert all(f["onset"] == 2.0 for s in scenarios for f in s.faults)
     assert [s.faults[0]["joint"] for s in scenarios] == [0, 1, 0, 1]
+
+
+def test_an_empty_fault_list_is_one_fault_free_run_per_seed():
+    """faults = [] in the axis: a fault-free run (the hours of a false-alarm rate), run once per
+    seed and controller, not once per value of the faults.* axes it has no fault to set."""
+    c = campaign_from_dict({"base": "paper-a", "seeds": 2, "axes": {
+        "controller.kind": ["adp", "baseline"], "faults": [[], {"kind": "bias", "value": 1.0}],
+        "faults.joint": [0, 1], "faults.onset": [2.0, 4.0]}})
+    runs = expand(c)
+    assert len(runs) == 2 * 2 * (1 + 2 * 2) and len({r.run_id for r in runs}) == len(runs)
+    free = [r for r in runs if dict(r.overrides)["faults"] == []]
+    assert len(free) == 2 * 2 and all(not k.startswith("faults.") for r in free for k, _ in r.overrides)
+    assert all(scenario_of(r).faults == () or list(scenario_of(r).faults) == [] for r in free)
+    faulty = [scenario_of(r) for r in runs if r not in free]
+    assert all(len(s.faults) == 1 for s in faulty)
+    assert label([]) == "none"
 
 
 @pytest.mark.parametrize("text,msg", [
