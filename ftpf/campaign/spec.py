@@ -293,13 +293,14 @@ def expand(campaign: CampaignSpec) -> list[Run]:
         rng = np.random.default_rng(campaign.sampling_seed)
         points = [tuple(a.draw(rng) for a in axes) for _ in range(campaign.samples)]
     runs, seen = [], set()
+    free_points = any(a.key == "faults" for a in axes)  # faults = [] in the axis: fault-free points among faulty ones
     for seed in campaign.seeds:
         for point in points:
             over = {"scenario": campaign.base} if campaign.base else {}
             over.update(dict(campaign.fixed))
             over.update({a.key: v for a, v in zip(axes, point)})
             over["simulation.seed"] = seed
-            if over.get("faults") == []:  # fault-free: no fault to set a field of
+            if free_points and over.get("faults") == []:  # fault-free: no fault to set a field of
                 over = {k: v for k, v in over.items() if not k.startswith("faults.")}
             run_id = hashlib.sha1(_canonical(over).encode()).hexdigest()[:12]
             if run_id in seen:  # a random campaign drew the same point twice, or a fault-free one again
