@@ -40,8 +40,8 @@ def test_a_decimated_log_is_the_full_log_sampled(backend, name, duration):
     assert len(dec) == len(rows) < len(full) / 6
     for array in ARRAY_NAMES:
         np.testing.assert_array_equal(getattr(dec, array), getattr(full, array)[rows], err_msg=array)
-    assert dec.message.startswith(full.message.split(";")[0] + "; ")
-    assert dec.message.endswith(f"logged one tick in {every} (the validity checks read the logged ticks only)")
+    # the checks saw every tick: the decimated run notes what the full run notes, and says so
+    assert "; " in full.message and dec.message == full.message + f"; logged one tick in {every}; the checks saw every tick"
 
 
 def test_a_diverging_run_logs_its_last_tick():
