@@ -30,6 +30,7 @@ _SOURCES = {
     "RobotSpec": "scenario", "EnvironmentSpec": "scenario", "ReferenceSpec": "scenario",
     "ControllerSpec": "scenario", "ADPParams": "control.adp", "FtcSpec": "scenario", "BaselineParams": "control.baseline",
     "SimulationSpec": "scenario", "NoiseSpec": "scenario", "FilterSpec": "scenario",
+    "SensorSpec": "scenario",
     "ADP": "scenario.compose", "Baseline": "scenario.compose", "compose": "scenario.compose",
     "simulate": "closed_loop", "Result": "results", "build": "run.build", "Built": "run.build",
     "diagnose": "analysis.diagnosis", "calibrate_diagnosis": "analysis.diagnosis",

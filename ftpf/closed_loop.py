@@ -48,7 +48,7 @@ _DEFAULT = _DefaultScenario()
 
 
 def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=None, faults=None, controller=None,
-             noise=None, filter=None, name=None, progress=None, monitor=None, **simulation) -> Result:
+             noise=None, filter=None, sensor=None, name=None, progress=None, monitor=None, **simulation) -> Result:
     """Run one scenario, given as a :class:`~ftpf.scenario.Scenario` or as the objects
     themselves (:func:`ftpf.scenario.compose.compose`).
 
@@ -57,14 +57,14 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
     scenario : Scenario or Robot, optional
         The scenario (default: ``Scenario()``, the paper's configuration A, corrected ADP); or
         the robot (a :class:`~ftpf.model.robot.Robot`, a name or a path), the rest given by keyword.
-    robot, environment, reference, faults, controller, noise, filter, name
+    robot, environment, reference, faults, controller, noise, filter, sensor, name
         Each replaces its part of the scenario: a Robot (from a file, example-robot-data,
         ``ftpf.assemble`` or a URDF string: the run records how to build it again, and refuses
         one that record would not build, e.g. a ``pin.Model`` edited in place) or a name; a constraint object
         (``ftpf.Plane(robot, ...)``, ``ftpf.Sphere``, ``ftpf.Cylinder``, the paper's) or an
         ``EnvironmentSpec``; a ``ReferenceSpec``; a list of ``ftpf.make_fault(...)``;
         ``ftpf.ADP(...)``, ``ftpf.Baseline(...)`` or a ``ControllerSpec``; ``NoiseSpec``,
-        ``FilterSpec`` (or a dict of a section's keys for any of them).
+        ``FilterSpec``, ``SensorSpec`` (the force sensor) (or a dict of a section's keys for any of them).
     **simulation
         ``[simulation]`` keys, e.g. ``duration=20.0``, ``control_rate=500.0``.
     progress : callable or bool, optional
@@ -89,7 +89,7 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
                                 hint="ftpf.simulate(robot, environment=..., ...) or ftpf.simulate(scenario)")
         scenario, robot = None, scenario
     parts = dict(robot=robot, environment=environment, reference=reference, faults=faults, controller=controller,
-                 noise=noise, filter=filter, name=name)
+                 noise=noise, filter=filter, sensor=sensor, name=name)
     if simulation or any(v is not None for v in parts.values()):
         scenario = compose(scenario, **parts, **simulation)
     if isinstance(robot, Robot):  # the run records the robot by its source: that source must build it
@@ -124,8 +124,9 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
     watch = validity.Watch.of(sim_spec, robot.model)  # every tick, before the log's decimation
     rec = sim.reset(built.q0, built.v0)
     data = controller.create_data(built.q0, built.v0)
-    noise, filt = built.noise, built.filter
+    noise, filt, sensor = built.noise, built.filter, built.sensor
     filt_data = filt.create_data() if filt is not None else None
+    sensor_data = sensor.create_data() if sensor is not None else None
     delay, taken = int(sim_spec.measurement_delay), []  # the measurements of the last `delay` + 1 ticks
     success, message = True, f"completed {sim_spec.duration:g} s"
     every = max(1, n_ticks // 100)
@@ -138,7 +139,8 @@ def simulate(scenario=_DEFAULT, /, *, robot=None, environment=None, reference=No
         r = ref.evaluate(t)
         try:
             c0 = time.perf_counter()
-            q_m, v_m, f_m = (rec.q, rec.v, rec.f_c) if noise is None else noise(rec.q, rec.v, rec.f_c)
+            f_s = rec.f_c if sensor is None else sensor.read(sensor_data, i, t, rec.f_c)  # the force sensor's reading
+            q_m, v_m, f_m = (rec.q, rec.v, f_s) if noise is None else noise(rec.q, rec.v, f_s)
             if delay:  # the measurement taken `delay` ticks ago reaches the controller now
                 taken.append((q_m, v_m, f_m))
                 q_m, v_m, f_m = taken[delayed_tick(i, delay) - max(0, i - delay)]

@@ -52,7 +52,8 @@ ARRAY_NAMES = ("t", "q", "v", "q_d", "v_d", "tau", "f_c", "f_d", "fault", "fault
 #: the sections of a saved scenario and the JSON type each is (the fields of
 #: ftpf.scenario.Scenario, which tests/scenario checks against this table: the leaf cannot import it)
 SCENARIO_SECTIONS = {"name": str, "robot": dict, "environment": dict, "reference": dict, "faults": list,
-                     "controller": dict, "simulation": dict, "noise": dict, "filter": dict}
+                     "controller": dict, "simulation": dict, "noise": dict, "filter": dict,
+                     "sensor": dict}
 
 
 @dataclass

@@ -137,9 +137,16 @@ def pack(scenario, built) -> Packed:
     plant = Plant(chain_arrays(sim.model, frame), env, built.faults.table,
                   np.array(p.effort_limit, dtype=float), lock_state(nv), sim.friction, sim.contact, contact,
                   stop_state(lower, upper, p.stop_restitution))
+    sensor = built.sensor
+    if sensor is not None:  # the force sensor's constants and its state (ftpf.run.sensor)
+        state = sensor.create_data()
+        sensed = (sensor.a, sensor.bias, sensor.drift, state.y, state.line)
+    else:
+        sensed = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((1, 0)))
+    meas = Measurement(*sensed, noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k),
+                       *delay_buffers(spec.measurement_delay, robot.nq, nv, k))
     return Packed(settings=settings, plant=plant, cmodel=chain_arrays(ctrl.model, frame), work=loop_work(plant, ctrl.model),
-                  ctrl=record(ctrl, built.q0, built.v0), meas=Measurement(noise, fa, np.zeros(robot.nq), np.zeros(nv), np.zeros(k),
-                                                      *delay_buffers(spec.measurement_delay, robot.nq, nv, k)),
+                  ctrl=record(ctrl, built.q0, built.v0), meas=meas,
                   x=np.concatenate([rec.q, rec.v, rec.f_c[:1], rec.phi[:1], [rec.t]]), grid=grid, reference=ref,
                   noise=built.noise)
 

@@ -24,6 +24,7 @@ from ..plant.faults import FaultKind, fault_torque
 from ..plant.integrators import euler_increment, rk4_increment, rk4_stage
 from ..run.digital import delayed_tick
 from ..run.filtering import low_pass, low_pass_tangent
+from ..run.sensor import sense
 from .controller_terms import ADP, controller_step, terms_work
 from .plant_terms import (
     Status,
@@ -79,12 +80,21 @@ class Reference(NamedTuple):
 
 
 class Measurement(NamedTuple):
-    """What stands between the plant and the controller: additive noise (C, 2 nv + k, a
+    """What stands between the plant and the controller: the force sensor
+    (:func:`ftpf.run.sensor.sense`: s_a (k,) its low-pass coefficients, empty: the ideal sensor;
+    s_bias, s_drift (k,); s_y (k,) its low-pass state and s_line (D + 1, k) its delay line, kept
+    across chunks), additive noise (C, 2 nv + k, a
     chunk's rows as the reference's, the q part a tangent vector; empty: none), the
     measurement delay (ring buffers d_q (N + 1, nq), d_v (N + 1, nv), d_f (N + 1, k) of the
     last N + 1 measurements, kept across chunks; one row: no delay) and the filter
     (coefficients a (2 nv + k,): 1 passes, empty: no filter; y_q (nq,), y_v (nv,), y_f (k,):
     its last outputs, kept across chunks)."""
+
+    s_a: np.ndarray
+    s_bias: np.ndarray
+    s_drift: np.ndarray
+    s_y: np.ndarray
+    s_line: np.ndarray
 
     noise: np.ndarray
     a: np.ndarray
@@ -166,7 +176,7 @@ def _delay(i, meas, q_m, v_m, f_m):
 class LoopWork(NamedTuple):
     """The loop's work arrays, allocated once per run (:func:`loop_work`): the plant's chain
     data and evaluation arrays, the controller's model terms', configurations (4, nq),
-    vectors (6, nv), forces (2, 1), and the RK4 stages' velocities and accelerations (4, nv)
+    vectors (6, nv), forces (3, 1: f_c, the measured, the sensed), and the RK4 stages' velocities and accelerations (4, nv)
     each (row 0: the step's start)."""
 
     chain: tuple
@@ -184,7 +194,7 @@ def loop_work(plant, cmodel_pin) -> LoopWork:
     chain model and the controller's ``pin.Model``."""
     n, nq = plant.model.parent.shape[0], plant.model.nq
     return LoopWork(chain_data(n), plant_data(n), terms_work(cmodel_pin), np.zeros((4, nq)), np.zeros((6, n)),
-                    np.zeros((2, 1)), np.zeros((4, n)), np.zeros((4, n)))
+                    np.zeros((3, 1)), np.zeros((4, n)), np.zeros((4, n)))
 
 
 #: the evaluations of the plant in a step (:func:`run`): at its start, the RK4 stages 1-3, at its end
@@ -216,13 +226,14 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
     adp = ctrl.kind == ADP
     F_fault, W_K = ctrl.adp.data.regressor.F_fault, ctrl.adp.data.critic.W  # what is logged of the ADP law
     noise, filtered, delayed = meas.noise, meas.a.shape[0] > 0, meas.d_q.shape[0] > 1
+    sensing = meas.s_a.shape[0] > 0
     n, nq = model.parent.shape[0], model.nq
     cd, pd, tw = work.chain, work.plant, work.terms
     qbuf, buf, vel, acc = work.qbuf, work.buf, work.vel, work.acc
     q, q_m, qs, q0 = qbuf[0], qbuf[1], qbuf[2], qbuf[3]
     v_m, u, u_app, v_new, dv, dq = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5]  # u_app: u saturated
     v, a1 = vel[0], acc[0]
-    f_c, f_m = work.fbuf[0], work.fbuf[1]
+    f_c, f_m, f_read = work.fbuf[0], work.fbuf[1], work.fbuf[2]
     for c in range(nq):
         q[c] = x[c]
     for c in range(n):
@@ -243,16 +254,20 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
     for i in range(i0, i1):
         t = i * Tc
         j = i - i0  # the chunk's row
+        f_s = f_c
+        if sensing:  # the force sensor's reading
+            sense(i, t, f_c, meas.s_a, meas.s_bias, meas.s_drift, meas.s_y, meas.s_line, f_read)
+            f_s = f_read
         if noise.shape[0] > 0:
             for c in range(n):
                 dq[c] = noise[j, c]
                 v_m[c] = v[c] + noise[j, n + c]
             integrate(model, q, dq, q_m)
-            f_m[0] = f_c[0] + noise[j, 2 * n]
+            f_m[0] = f_s[0] + noise[j, 2 * n]
         else:
             copy_to(q, q_m)
             copy_to(v, v_m)
-            f_m[0] = f_c[0]
+            f_m[0] = f_s[0]
         if delayed:
             _delay(i, meas, q_m, v_m, f_m)
         if filtered:

@@ -58,6 +58,7 @@ class Built:
     noise: object = None  # ftpf.run.noise.MeasurementNoise, or None without measurement noise
     filter: object = None  # ftpf.run.filtering.FilterParams, or None without a measurement filter
     substeps: int = 1  # plant steps per control tick (simulation.substeps, or chosen: plant_substeps)
+    sensor: object = None  # ftpf.run.sensor.SensorParams, or None for the ideal force sensor
 
 
 #: omega h below which each integrator is stable on an undamped spring (RK4: its stability
@@ -570,7 +571,9 @@ def build(scenario: Scenario) -> Built:
     # deferred: Pinocchio and the kernels of what the scenario uses load when it is built
     from .filtering import FilterParams
     from .noise import MeasurementNoise
+    from .sensor import SensorParams
 
     noise = MeasurementNoise.from_spec(scenario.noise, robot.model, constraint.k, sim.seed)
     filt = FilterParams.from_spec(scenario.filter, robot.model, constraint.k, sim.control_rate)
-    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise, filt, substeps)
+    sensor = SensorParams.from_spec(scenario.sensor, constraint.k, sim.control_rate)
+    return Built(robot, constraint, reference, faults, controller, sim_params, q0, v0, noise, filt, substeps, sensor)

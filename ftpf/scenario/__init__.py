@@ -26,6 +26,7 @@ from .schema import (
                      ReferenceSpec,
                      RobotSpec,
                      Scenario,
+                     SensorSpec,
                      SimulationSpec,
                      from_result,
                      load_scenario,
@@ -39,7 +40,7 @@ from .schema import (
 )
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpec", "BaselineParams", "ControllerSpec",
-           "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
+           "SimulationSpec", "NoiseSpec", "FilterSpec", "SensorSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "paper_scenario",
            "with_overrides", "load_scenario", "resolve_scenario_path",
            "shipped_scenarios", "parse_override", "from_result"]

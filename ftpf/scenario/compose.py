@@ -28,6 +28,7 @@ from .schema import (
     FtcSpec,
     NoiseSpec,
     ReferenceSpec,
+    SensorSpec,
     RobotSpec,
     Scenario,
     SimulationSpec,
@@ -181,7 +182,8 @@ def _faults(faults) -> tuple:
 
 
 def compose(scenario: Scenario | None = None, *, robot=None, environment=None, reference=None, faults=None,
-            controller=None, noise=None, filter=None, name: str | None = None, **simulation) -> Scenario:
+            controller=None, noise=None, filter=None, sensor=None, name: str | None = None,
+            **simulation) -> Scenario:
     """``scenario`` (default ``Scenario()``) with each given part replacing its section; the
     keyword arguments left over are ``[simulation]`` keys (``duration=20.0``). The result is
     checked as a scenario file is (a bad value names its dotted key)."""
@@ -206,6 +208,8 @@ def compose(scenario: Scenario | None = None, *, robot=None, environment=None, r
         parts["noise"] = _spec(NoiseSpec, noise, "noise")
     if filter is not None:
         parts["filter"] = _spec(FilterSpec, filter, "filter")
+    if sensor is not None:
+        parts["sensor"] = _spec(SensorSpec, sensor, "sensor")
     if simulation:
         table = scenario_to_dict(Scenario(simulation=base.simulation))["simulation"]
         parts["simulation"] = _spec(SimulationSpec, {**table, **simulation}, "simulation")

@@ -42,7 +42,7 @@ from ..settings.fields import (
 
 __all__ = ["RobotSpec", "EnvironmentSpec", "ReferenceSpec", "ADPParams", "FtcSpec", "BaselineParams", "ControllerSpec",
            "MODELS", "ENVIRONMENTS", "REFERENCES",
-           "SimulationSpec", "NoiseSpec", "FilterSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
+           "SimulationSpec", "NoiseSpec", "FilterSpec", "SensorSpec", "Scenario", "scenario_from_dict", "scenario_to_dict",
            "with_overrides", "parse_override", "load_scenario", "resolve_scenario_path", "shipped_scenarios",
            "default_scenarios_dir", "paper_scenario", "check_value", "absolute_paths", "is_robot_file", "urdf_file"]
 
@@ -280,6 +280,18 @@ class FilterSpec(Checked):
 
 
 @dataclass(frozen=True)
+class SensorSpec(Checked):
+    """The force sensor between the contact and what the controller measures (ftpf.run.sensor):
+    its bandwidth, bias, drift and delay, in that order; the white noise of [noise] f_c is added
+    to its reading. All zero: the ideal sensor, and the run is the one without it."""
+
+    bandwidth: float = nonnegative(0.0, vector=True)  # Hz, a first-order low-pass on the contact force (0: none)
+    bias: float = setting(0.0, vector=True)  # a constant offset of the reading (N for a normalised Phi)
+    drift: float = setting(0.0, vector=True)  # per s: the offset grows by this every second from t = 0
+    delay: int = nonnegative(0)  # control ticks from the contact's force to the sensor's reading
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One closed-loop run."""
 
@@ -292,6 +304,7 @@ class Scenario:
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     noise: NoiseSpec = field(default_factory=NoiseSpec)
     filter: FilterSpec = field(default_factory=FilterSpec)
+    sensor: SensorSpec = field(default_factory=SensorSpec)
 
 
 # ---------------------------------------------------------------------------- dict <-> tree
