@@ -11,6 +11,7 @@ from __future__ import annotations
 import difflib
 import logging
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +45,20 @@ _TOOL_NAME_HINTS = ("tcp", "tool0", "tool", "end_effector", "ee_link")
 #: base, and the SO-ARM100/101 are clamped to a table): ftpf builds them from the same URDF with
 #: a fixed base, so that nq = nv = 6 are the arm's joints.
 _EXAMPLE_FIXED_BASE = frozenset({"so100", "so101"})
+
+
+def _mesh_owner(urdf: str, filename: str) -> str:
+    """Which elements of ``urdf`` name the mesh file ``filename``: "link 'l1' visual", ..."""
+    import xml.etree.ElementTree as ET  # deferred: read only to name a missing mesh
+
+    try:
+        root = ET.fromstring(urdf)
+    except ET.ParseError:
+        return "named in the URDF"
+    owners = [f"link '{link.get('name')}' {part.tag}" for link in root.iter("link") for part in link
+              if part.tag in ("visual", "collision")
+              and any(m.get("filename") == filename for m in part.iter("mesh"))]
+    return ", ".join(owners) or "named in the URDF"
 #: Tolerance of :meth:`Robot.differences`, relative to each value and absolute: a model built again
 #: from the same description is equal to the last bit; this leaves room for the round-off of a
 #: URDF written and read back, far below any edit that would change a run.
@@ -117,8 +132,15 @@ class Robot:
             collision = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.COLLISION,
                                                     package_dirs=dirs)
         except (ValueError, RuntimeError) as exc:
+            missing = re.fullmatch(r"Mesh (.+) could not be found\.?", str(exc).strip())
+            if missing:
+                raise ModelError(f"mesh file '{missing[1]}' ({_mesh_owner(urdf, missing[1])}) is not found in "
+                                 f"{list(dict.fromkeys(dirs))}", where=source or "<urdf>",
+                                 hint="put the mesh file there, correct the <mesh filename> (a path relative to "
+                                      "the URDF's folder, or package://PACKAGE/... under one of those folders), "
+                                      "or pass package_dirs= where the package:// roots live") from None
             raise ModelError(f"geometry could not be loaded ({exc})", where=source or "<urdf>",
-                             hint="pass package_dirs= where the meshes' package:// roots live")
+                             hint="pass package_dirs= where the meshes' package:// roots live") from None
         return cls(model, visual, collision, urdf=urdf, name=name or (info.name if info else model.name) or "robot",
                    tool_frame=tool_frame, source=source, modules=modules, module_dirs=module_dirs)
 

@@ -506,11 +506,22 @@ def urdf_file(text: str) -> Path:
 def from_result(result) -> Scenario:
     """The :class:`Scenario` of a finished run (a :class:`~ftpf.results.Result`), to replay or
     re-run it from any folder: the saved (resolved) scenario, its robot the URDF the run used
-    when the result holds it (``result.robot_urdf``, :func:`urdf_file`), else the shipped or
+    when the result holds it (``result.robot_urdf``): the run's own file while it still holds
+    that text, so that the meshes it names resolve beside it as they did for the run, else a
+    copy in ftpf's cache folder (:func:`urdf_file`); without it, the shipped or
     example-robot-data model, or the shipped kit's modules, it names."""
     scenario = scenario_from_dict(result.scenario)
     if not result.robot_urdf:
         return scenario
     spec = scenario.robot
-    return dataclasses.replace(scenario, robot=RobotSpec(urdf=str(urdf_file(result.robot_urdf)),
-                                                         tool_frame=spec.tool_frame, lock=spec.lock))
+    if not (spec.urdf and _holds(Path(spec.urdf), result.robot_urdf)):
+        spec = RobotSpec(urdf=str(urdf_file(result.robot_urdf)), tool_frame=spec.tool_frame, lock=spec.lock)
+    return dataclasses.replace(scenario, robot=spec)
+
+
+def _holds(path: Path, text: str) -> bool:
+    """Whether the file ``path`` exists and holds ``text``."""
+    try:
+        return path.is_file() and path.read_text() == text
+    except (OSError, UnicodeDecodeError):
+        return False

@@ -34,13 +34,14 @@ view RESULT.npz``).
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import FtpfError, VisualizationError
+from ..errors import FtpfError, ModelError, VisualizationError
 from ..scenario import from_result
 from .base import _ON_TOP, RecordingWindow, _kinds, _meshcat, _translate
 from .camera import _camera_distance, _planar_axis, _set_camera, _view_direction
@@ -132,7 +133,18 @@ def build_scene(result, vis=None, *, constraint=None) -> Scene:
     if len(result) == 0:
         raise VisualizationError("the run has no samples", where="scene", hint="run it again")
     scenario = from_result(result)  # its robot as the run had it, from any folder
-    robot = robot_from_spec(scenario.robot)
+    try:
+        robot = robot_from_spec(scenario.robot)
+    except ModelError as exc:  # a mesh the scene would embed is gone since the run
+        if not exc.what.startswith("mesh file"):
+            raise
+        original = _robot_file(result)
+        gone = "" if scenario.robot.urdf == original else (
+            f"; the run's URDF {original} is gone or changed since the run, so its paths are looked up beside "
+            "ftpf's copy of it")
+        raise VisualizationError(f"the run's robot cannot be drawn: {exc.what}{gone}", where=original,
+                                 hint="a page or a view reads every mesh when it is made (the HTML page embeds "
+                                      "them): put the URDF and its meshes back where the run had them") from None
     for name, width in (("q", robot.nq), ("v", robot.nv)):
         if getattr(result, name).shape[1] != width:
             raise FtpfError(f"{name} has {getattr(result, name).shape[1]} columns, the run's robot '{robot.name}' "
@@ -144,7 +156,7 @@ def build_scene(result, vis=None, *, constraint=None) -> Scene:
         vis = meshcat.Visualizer(window=RecordingWindow())
     viz = MeshcatVisualizer(robot.model, robot.collision_model, robot.visual_model)
     viz.initViewer(viewer=vis)
-    viz.loadViewerModel(rootNodeName="robot")
+    _load_robot(viz, robot, where=_robot_file(result))
     tool_id = robot.frame_id(scenario.robot.tool_frame or robot.tool_frame)
     stride = max(1, len(result) // 200)
     q_first = np.asarray(result.q_d[0], dtype=float)
@@ -193,6 +205,39 @@ def build_scene(result, vis=None, *, constraint=None) -> Scene:
                   eye=eye, planar_axis=planar, f_ref=f_ref, faulty=faulty, readout=readout)
     set_state(scene, result, 0)
     return scene
+
+
+def _robot_file(result) -> str:
+    """The robot file a run names (its URDF or assembly), or its robot's name, for messages."""
+    robot = result.scenario.get("robot", {}) if isinstance(result.scenario, dict) else {}
+    return str(robot.get("urdf") or robot.get("assembly") or robot.get("example") or "the run's robot")
+
+
+def _load_robot(viz, robot, *, where: str) -> None:
+    """Send the robot's visual geometry to the viewer. Each mesh file (STL, OBJ, Collada and its
+    textures) is read now and its contents go in the commands, so that an HTML page holds every
+    mesh it draws; a mesh file gone since the robot was loaded, or one that cannot be read, is a
+    VisualizationError naming it (pinocchio's visualizer would warn and draw the robot without
+    it)."""
+    import warnings  # deferred: used only here
+
+    from pinocchio.visualize.meshcat_visualizer import hasMeshFileInfo
+
+    hint = "put the mesh file back where the run's URDF names it (the page embeds the meshes when it is written)"
+    for g in robot.visual_model.geometryObjects:
+        if hasMeshFileInfo(g) and not os.path.isfile(g.meshPath):
+            raise VisualizationError(f"the mesh file {g.meshPath} of the visual '{g.name}' is gone since the robot "
+                                     "was loaded", where=where, hint=hint)
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        viz.loadViewerModel(rootNodeName="robot")
+    for w in said:
+        text = str(w.message)
+        if text.startswith("Error while loading geometry object"):
+            name, _, why = text.partition(":")[2].partition("\n")
+            raise VisualizationError(f"the visual '{name.strip()}' cannot be drawn ({why.replace('Error message:', '').strip()})",
+                                     where=where, hint="check its mesh file (and a Collada file's textures)")
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def _place(node, T: np.ndarray, scale, animated: bool) -> None:
