@@ -147,6 +147,79 @@ def test_a_live_view_and_a_campaign_listen_on_loopback_only(tmp_path, monkeypatc
                                                             wanted["meshcat command socket (zmq)"]}
 
 
+# ------------------------------------------------------------------ free ports, and what is said
+def _ephemeral_ports() -> range:
+    """The ports the system hands out for port 0 (Linux), else skip."""
+    try:
+        low, high = map(int, open("/proc/sys/net/ipv4/ip_local_port_range").read().split())
+    except OSError:
+        pytest.skip("no /proc/sys/net/ipv4/ip_local_port_range: not Linux")
+    return range(low, high + 1)
+
+
+def test_the_meshcat_server_takes_free_ports_and_serves_at_its_url():
+    """Both sockets on ports the system picks (meshcat's own are the first free ones from 7000
+    and 6000, which another user of the machine can guess); two servers at once; the page is at
+    the URL said, and the command socket where the Visualizer connected."""
+    import urllib.request
+
+    free = _ephemeral_ports()
+    first, second = V.start_viewer(), V.start_viewer()
+    try:
+        ports = [(_port(vis.url()), _port(vis.window.zmq_url)) for vis in (first, second)]
+        assert all(web in free and zmq in free for web, zmq in ports), (ports, free)
+        assert len({p for pair in ports for p in pair}) == 4
+        for vis in (first, second):
+            mine = {(ip, port) for ip, port, pid in listening() if pid == vis.window.server_proc.pid}
+            assert mine == {("127.0.0.1", _port(vis.url())), ("127.0.0.1", _port(vis.window.zmq_url))}
+            with urllib.request.urlopen(vis.url(), timeout=10) as page:
+                assert page.status == 200 and b"meshcat" in page.read().lower()
+            assert V.browsers(vis) == 0  # the command socket answers
+    finally:
+        V.stop_viewer(first)
+        V.stop_viewer(second)
+
+
+def test_the_dashboard_link_said_is_where_the_dashboard_listens(tmp_path, monkeypatch, capsys, caplog):
+    """--dashboard-address 127.0.0.2:0 (another loopback address): Dask's own link names the
+    scheduler's host, 127.0.0.1, where nothing listens on that port; ftpf's line names
+    127.0.0.2, which is listening, and Dask's own line ("dashboard at:") is not logged."""
+    import logging
+    import socket
+
+    try:
+        with socket.socket() as s:
+            s.bind(("127.0.0.2", 0))
+    except OSError:
+        pytest.skip("127.0.0.2 is not an address of this machine (not Linux)")
+    monkeypatch.setattr(runner, "_has_bokeh", lambda: True)  # the line as it is with bokeh installed
+    caplog.set_level(logging.INFO)  # Dask's INFO lines, as ftpf -v shows them
+    seen = {}
+    real_start = runner._Progress.start
+
+    def campaign_started(self):
+        seen["sockets"] = listening()
+        real_start(self)
+
+    monkeypatch.setattr(runner._Progress, "start", campaign_started)
+    path = tmp_path / "tiny.toml"
+    path.write_text(CAMPAIGN)
+    assert main(["campaign", str(path), "--workers", "1", "--dashboard-address", "127.0.0.2:0",
+                 "--out", str(tmp_path / "c"), "--no-plots"]) == 0
+    out, err = capsys.readouterr()
+    link = re.search(r"^Dask dashboard: (http://127\.0\.0\.2:(\d+)/status)$", out + err, re.M)
+    assert link, out + err
+    port = int(link[2])
+    listens = {(ip, p) for ip, p, _ in seen["sockets"]}
+    assert ("127.0.0.2", port) in listens and ("127.0.0.1", port) not in listens
+    logged = [r.getMessage() for r in caplog.records if r.name.startswith("distributed")]
+    assert any("Scheduler at:" in m for m in logged), logged  # Dask's INFO lines were there to see
+    assert not any("dashboard at:" in m for m in logged), logged
+    said = out + err + "\n".join(logged)
+    for host, p in re.findall(r"https?://([\w.]+):(\d+)", said):
+        assert (host, int(p)) in listens, (host, p)
+
+
 # ------------------------------------------------------------------ another address, said so
 def test_a_non_loopback_host_warns_and_keeps_the_command_socket_local(saved_run, monkeypatch, capsys):
     seen = {}

@@ -26,6 +26,7 @@ time left and the diverged and failed runs so far, all on stderr.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import sys
@@ -34,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._io import atomic_write_text
+from .._net import LOOPBACK
 from ..scenario import scenario_from_dict, scenario_to_dict
 from .spec import (
     METRIC_COLUMNS,
@@ -62,8 +64,6 @@ __all__ = ["execute", "run_campaign", "CampaignOutcome"]
 def execute(task: dict) -> dict:
     """Run one campaign task and return its row (the Dask task; never raises for the run's
     own failures: a diverged run has status ``diverged``, an exception status ``error``)."""
-    import logging
-
     # deferred: the kernels load in the workers that run, not in the driver
     from ..closed_loop import simulate
 
@@ -148,13 +148,42 @@ def _probe_dashboard(link: str) -> str:
     return "no-bokeh" if "needs bokeh" in page else "ok"
 
 
-def _dashboard(client, cluster) -> tuple[str, str]:
+def _local_link(port: int, dashboard_address: str) -> str:
+    """The link of a local cluster's dashboard listening on ``dashboard_address`` (HOST:PORT)
+    at ``port``: on HOST (a wildcard one, 0.0.0.0, as 127.0.0.1), formatted by Dask's
+    ``distributed.dashboard.link`` template. Dask's own link (``client.dashboard_link``, and its
+    log line "dashboard at:") names the scheduler's host, 127.0.0.1, wherever the dashboard
+    listens: no page is there when ``--dashboard-address`` names another address."""
+    from distributed.utils import format_dashboard_link
+
+    host = dashboard_address.rsplit(":", 1)[0]
+    return format_dashboard_link({"0.0.0.0": LOOPBACK, "": LOOPBACK}.get(host, host), port)
+
+
+class _WithoutDashboardLine(logging.Filter):
+    """Drops the "dashboard at: LINK" line a local cluster's scheduler logs (with ``ftpf -v``):
+    its LINK names the scheduler's host, not the dashboard's (:func:`_local_link`), and it is
+    logged even where the dashboard is not available (no bokeh); ftpf's own line says where the
+    dashboard is, or why there is none."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        args = record.args if isinstance(record.args, tuple) else ()
+        return not (args[:1] == ("dashboard",) and str(record.msg).strip().startswith("%11s at:"))
+
+
+_WITHOUT_DASHBOARD_LINE = _WithoutDashboardLine()
+
+
+def _dashboard(client, cluster, dashboard_address: str | None = None) -> tuple[str, str]:
     """(URL, line): the Dask dashboard's address ("" when there is none) and the one line
     saying where it is, or why there is none (a LocalCluster's scheduler runs in this process,
-    so bokeh is looked for here; a running scheduler is asked over HTTP)."""
+    so bokeh is looked for here, and its dashboard listens on ``dashboard_address``; a running
+    scheduler is asked over HTTP)."""
     try:
         services = client.scheduler_info().get("services", {})
         link = (client.dashboard_link or "") if "dashboard" in services else ""
+        if link and cluster is not None:
+            link = _local_link(int(services["dashboard"]), dashboard_address or LOCAL_DASHBOARD)
     except Exception:  # noqa: BLE001 - the line is information only
         link = ""
     if not link:
@@ -199,8 +228,6 @@ def _client(workers: int, scheduler: str | None, dashboard_address: str | None =
         from dask.distributed import Client, LocalCluster
     except ImportError:
         _fail("dask.distributed is not installed", "ftpf campaign", "pip install 'dask[distributed]'")
-    import logging
-
     # Dask's own INFO lines only with ftpf -v (the root logger's level)
     logging.getLogger("distributed").setLevel(logging.getLogger().getEffectiveLevel())
     if scheduler:
@@ -218,6 +245,7 @@ def _client(workers: int, scheduler: str | None, dashboard_address: str | None =
                   "Dask's TLS settings)")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         _fail(f"workers = {workers!r} must be an integer >= 1", "ftpf campaign", "e.g. --workers 2")
+    logging.getLogger("distributed.scheduler").addFilter(_WITHOUT_DASHBOARD_LINE)  # once: the same filter
     try:  # the scheduler, workers, nannies and dashboard on this machine only, on free ports (two campaigns
         # never collide); the dashboard elsewhere only when asked (ftpf campaign --dashboard-address)
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -402,7 +430,7 @@ def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, dashboa
     progress = _Progress(mode, campaign.name, len(tasks))
     try:
         outcome.workers = len(client.scheduler_info().get("workers", {}))
-        outcome.dashboard, line = _dashboard(client, cluster)
+        outcome.dashboard, line = _dashboard(client, cluster, dashboard_address)
         where = f"the scheduler {scheduler}" if scheduler else "a local cluster"
         before = f" ({outcome.done_before} already in the table)" if outcome.done_before else ""
         progress.say(f"{campaign.name}: {len(tasks)} of {outcome.total} runs{before} on {outcome.workers} "

@@ -1,19 +1,21 @@
 """The live meshcat server and its zmq bridge.
 
 :func:`~ftpf.viz.scene.replay` plays a Result in a running meshcat server (``ftpf view
-RESULT.npz``). The server (:func:`start_viewer`) has two sockets: its web port (the page and
-its websocket) listens on 127.0.0.1 only unless ``host=`` (``--host``) names another address,
-and its command socket (zmq, which this process drives) on 127.0.0.1 whatever ``host`` is
-(meshcat 0.3's own server binds its web port on every interface whatever its host, and its
-command socket on that host); ``ftpf view`` prints its address once, waits for a browser
-(:func:`wait_for_browser`), replays, and keeps serving until Ctrl-C (exit 130).
-"""
+RESULT.npz``). The server (:func:`start_viewer`) has two sockets, each on a port the system
+picks free when it starts: its web port (the page and its websocket) listens on 127.0.0.1 only
+unless ``host=`` (``--host``) names another address, and its command socket (zmq, which this
+process drives) on 127.0.0.1 whatever ``host`` is (meshcat 0.3's own server binds its web port
+on every interface whatever its host, and its command socket on that host, on the first free
+ports from 7000 and 6000); ``ftpf view`` prints its address once, waits for a browser
+(:func:`wait_for_browser`), replays, and keeps serving until Ctrl-C (exit 130). Neither socket
+asks who connects: docs/viewer.md says what another user of the machine can do with them."""
 
 from __future__ import annotations
 
 import atexit
 import contextlib
 import io
+import logging
 import os
 import subprocess
 import sys
@@ -23,21 +25,34 @@ import time
 from ..errors import VisualizationError
 from .base import _meshcat
 
+log = logging.getLogger(__name__)
+
 #: Run by ``python -c`` in the server process: meshcat's own bridge (zmqserver), its web port
 #: bound to the one address ``host`` (meshcat 0.3 binds it on every interface and has no option
-#: for it) and its command socket (zmq) to 127.0.0.1 whatever ``host`` is, with one more request,
-#: ``ftpf_browsers`` (how many pages are connected), answered at once: meshcat's own ``wait``
-#: answers from a timer, after which the server never reads the next command. Its ``web_url``
-#: names ``host`` (the loopback address for a wildcard one: 0.0.0.0, ::). The process ends when
-#: its parent does.
+#: for it) and its command socket (zmq) to 127.0.0.1 whatever ``host`` is, each on a port the
+#: system picks free (meshcat's own are the first free ones from 7000 and 6000: ports another
+#: user of the machine could guess), with one more request, ``ftpf_browsers`` (how many pages
+#: are connected), answered at once: meshcat's own ``wait`` answers from a timer, after which the
+#: server never reads the next command. Its ``web_url`` names ``host`` (the loopback address for
+#: a wildcard one: 0.0.0.0, ::). The process ends when its parent does.
 _SERVER = r"""
 import os, sys, threading, time
-import tornado.web
+import tornado.httpserver, tornado.netutil, tornado.web
+import zmq
 from meshcat.servers import zmqserver
 
 host, parent = sys.argv[1], os.getppid()
-_listen = tornado.web.Application.listen
-tornado.web.Application.listen = lambda self, port, address=host, **kw: _listen(self, port, address, **kw)
+
+
+def listen(self, port, address=None, **kw):  # on host only, port 0: a free one (every socket the same)
+    sockets = tornado.netutil.bind_sockets(port, host)
+    server = tornado.httpserver.HTTPServer(self, **kw)
+    server.add_sockets(sockets)
+    self.ftpf_port = sockets[0].getsockname()[1]
+    return server
+
+
+tornado.web.Application.listen = listen
 
 
 class Bridge(zmqserver.ZMQWebSocketBridge):
@@ -54,7 +69,9 @@ def orphaned():
     os._exit(0)
 
 threading.Thread(target=orphaned, daemon=True).start()
-bridge = Bridge(host="127.0.0.1")  # the command socket: this machine only
+bridge = Bridge(zmq_url="tcp://127.0.0.1:*", port=0)  # the command socket: this machine only
+bridge.zmq_url = bridge.zmq_socket.getsockopt_string(zmq.LAST_ENDPOINT)
+bridge.fileserver_port = bridge.app.ftpf_port
 url_host = {"0.0.0.0": "127.0.0.1", "::": "::1"}.get(host, host)
 url_host = "[" + url_host + "]" if ":" in url_host else url_host
 bridge.web_url = "http://%s:%d/static/" % (url_host, bridge.fileserver_port)
@@ -101,9 +118,10 @@ def _kill(proc) -> None:
 def start_viewer(open_browser: bool = False, *, host: str = "127.0.0.1"):
     """A meshcat Visualizer connected to a new server on this machine (its web page at
     ``vis.url()``, listening on ``host`` only: 127.0.0.1, this machine only, by default; its
-    command socket always on 127.0.0.1), a VisualizationError if none starts. Nothing is
-    printed: the caller says where the viewer is (and warns when ``host`` is not a loopback
-    address: ``ftpf view --host``)."""
+    command socket, ``vis.window.zmq_url``, always on 127.0.0.1; both on ports the system picks
+    free), a VisualizationError if none starts. Nothing is printed: the caller says where the
+    viewer is (and warns when ``host`` is not a loopback address: ``ftpf view --host``); both
+    addresses are logged at INFO."""
     meshcat = _meshcat()
     proc = None
     try:
@@ -116,6 +134,7 @@ def start_viewer(open_browser: bool = False, *, host: str = "127.0.0.1"):
         raise VisualizationError(f"the meshcat server could not start ({type(exc).__name__}: {exc})",
                                  where="meshcat", hint="use --html OUT.html for a file that needs no server") from None
     vis.window.server_proc = proc
+    log.info("meshcat server: its page at %s, its command socket at %s", vis.url(), zmq_url)
     if open_browser:
         vis.open()
     return vis
