@@ -1,9 +1,13 @@
 # The documentation site: `pip install ".[docs]" && mkdocs build --strict` (CI builds it so).
 # The pages are docs/*.md; the API reference (docs/api/) is read from the docstrings by
 # mkdocstrings, statically (griffe), so building imports none of ftpf's dependencies.
+# The docstrings' Sphinx roles (:class:`~ftpf.x.Y`, :func:`f`, ...) become links to their API
+# entries, or code where no page shows the target: docs/hooks/rst_roles.py, a griffe extension.
 site_name: ftpf
 site_description: Fault-tolerant position-force control of constrained reconfigurable manipulators
 docs_dir: docs
+exclude_docs: |
+  hooks/
 strict: true
 theme:
   name: material
@@ -23,6 +27,8 @@ plugins:
         python:
           paths: [.]
           options:
+            # Sphinx roles (:class:`~ftpf.x.Y`, :func:`f`, ...) as cross-references or code
+            extensions: [docs/hooks/rst_roles.py:RstRoles]
             docstring_style: numpy
             show_source: false
             show_root_heading: true
