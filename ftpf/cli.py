@@ -247,6 +247,27 @@ def _cmd_campaign(args) -> int:
     return 0 if outcome.complete else 1
 
 
+def _cmd_design(args) -> int:
+    from .design import load_task, run_design
+
+    task = load_task(args.file)
+    out = Path(args.out or Path("designs") / task.name)
+    outcome = run_design(task, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                         progress=False if args.quiet else None, plots=not args.no_plots, html=not args.no_html)
+    rejected = ", ".join(f"{k} {v}" for k, v in outcome.rejected.items() if v) or "none"
+    print(f"{task.name}: {outcome.enumerated} chain(s) {'enumerated' if task.search.method == 'enumerate' else 'tried'}, "
+          f"rejected before simulation: {rejected}; {len(outcome.survivors)} simulated in {outcome.runs} run(s) "
+          f"({outcome.ran} this call, {outcome.wall_s:.1f} s)")
+    for s in outcome.scores[:3]:
+        print(f"  #{s.rank} {s.chain_id} ({s.controller}): survives {s.survived}/{s.faults}, worst e_q "
+              f"{s.worst_joint:.3g} rad, worst force error {s.worst_force:.3g} N, {s.mass:.3g} kg, {s.joints} joints")
+    print(f"wrote {outcome.report}")
+    if outcome.interrupted:
+        print("interrupted: every finished run is in the table; --resume runs the rest", file=sys.stderr)
+        return 130
+    return 0 if outcome.complete else 1
+
+
 def _result_files(paths) -> list[Path]:
     """The .npz files of ``paths``: files as given, folders searched (a campaign folder keeps its
     runs in results/ when save_results = true)."""
@@ -535,6 +556,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true",
                    help="no progress bar or lines, no start and dashboard lines")
     p.set_defaults(func=_cmd_campaign)
+
+    p = sub.add_parser("design", help="rank module chains for a task by how well they survive each actuator fault",
+                       description="Enumerate the kit chains a design task allows (docs/design.md), reject the "
+                                   "infeasible ones before any simulation (IK on the constraint along the path, "
+                                   "singular paths, static torque beyond the effort limits, duplicates), run the "
+                                   "survivors' fault campaign on Dask (OUT/runs/, resumable like ftpf campaign) and "
+                                   "write OUT/table.csv, table.npz, report.md, figures/, top/ and the meshcat HTML "
+                                   "of the best chain under its worst fault. Exit 0 when every run has its row, 1 "
+                                   "when some are missing, 130 when interrupted.")
+    p.add_argument("file", help="design task file (.toml), e.g. examples/design/wall_polish.toml")
+    p.add_argument("--workers", type=int, default=2,
+                   help="worker processes of the local Dask cluster (default 2; ignored with --scheduler)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (as ftpf campaign)")
+    p.add_argument("--out", default=None, help="output folder (default designs/<task name>/)")
+    p.add_argument("--resume", action="store_true",
+                   help="reuse the filters' verdicts and the runs already in OUT and run only the missing runs")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--no-html", action="store_true", help="skip the meshcat HTML of the best chain")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or lines")
+    p.set_defaults(func=_cmd_design)
     for p in sub.choices.values():
         # the global flag again on every sub-command, so that it works anywhere on the line
         # (SUPPRESS: when absent there, the value given before the sub-command stands)

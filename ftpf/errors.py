@@ -11,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "FtpfError",
     "CampaignError",
+    "DesignError",
     "DiagnosisError",
     "ModelError",
     "AssemblyError",
@@ -81,6 +82,11 @@ class VisualizationError(FtpfError, RuntimeError):
 
 class CampaignError(FtpfError, ValueError):
     """A campaign file, or a campaign output folder, that cannot be used as asked."""
+
+
+class DesignError(FtpfError, ValueError):
+    """A design task (``ftpf design``: the chains, the path, the fault set) that cannot be searched
+    as asked, or a design output folder that holds another task's search."""
 
 
 class DiagnosisError(FtpfError, ValueError):

@@ -53,9 +53,9 @@ __all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict",
            "scenario_of", "label", "METRIC_COLUMNS", "METRIC_UNITS", "TOP_KEYS", "REPORT_KEYS", "SAMPLING"]
 
 TOP_KEYS = ("name", "description", "base", "sampling", "samples", "sampling_seed", "seeds",
-            "save_results", "diagnose", "settle", "post_delay", "set", "axes", "report")
+            "save_results", "diagnose", "settle", "post_delay", "set", "axes", "points", "report")
 REPORT_KEYS = ("heatmap", "metric")
-SAMPLING = ("factorial", "random")
+SAMPLING = ("factorial", "random", "list")
 
 #: Metric columns of every row (max over joints / contact rows / faulty joints), see
 #: docs/campaigns.md. Pre-fault window [settle, onset], post-fault [onset + post_delay, end]
@@ -137,6 +137,7 @@ class CampaignSpec:
     metric: str = "joint_max_post"  # the metric of the heat map and the box plots
     description: str = ""
     source: str = ""                # the file it was read from
+    points: tuple = ()              # sampling = "list": the points, each a tuple of values in axis order
 
 
 def _axis(key: str, raw, where: str) -> Axis:
@@ -206,6 +207,11 @@ def campaign_from_dict(data: dict, source: str = "campaign") -> CampaignSpec:
     if not isinstance(raw_axes, dict):
         _fail("[axes] must be a table of dotted keys", where, '"controller.kind" = ["adp", "baseline"]')
     axes = tuple(_axis(k, v, where) for k, v in raw_axes.items())
+    points = ()
+    if sampling == "list":
+        axes, points = _list_points(data.get("points"), axes, where)
+    elif "points" in data:
+        _fail("points are the runs of sampling = 'list'", where, "set sampling = 'list', or drop points")
     keys = [a.key for a in axes]
     if "simulation.seed" in keys or "simulation.seed" in fixed:
         _fail("simulation.seed is set by the top-level 'seeds'", where, "write seeds = [...] instead")
@@ -236,7 +242,31 @@ def campaign_from_dict(data: dict, source: str = "campaign") -> CampaignSpec:
                         save_results=typed("save_results", bool, False), diagnose=typed("diagnose", bool, False),
                         fixed=tuple(fixed.items()),
                         axes=axes, heatmap=tuple(heatmap), metric=metric,
-                        description=typed("description", str, ""), source=where)
+                        description=typed("description", str, ""), source=where, points=points)
+
+
+def _list_points(raw, axes: tuple, where: str) -> tuple[tuple, tuple]:
+    """(axes, points) of ``sampling = "list"``: ``points`` is a list of tables with the same
+    keys (the axes, in the first point's order; each axis's values are those the points take),
+    one point per table; ``[axes]`` must be empty (the points are the axes)."""
+    if axes:
+        _fail("sampling = 'list' takes its axes from 'points', not from [axes]", where,
+              "move the swept values into the point tables, or use sampling = 'factorial'")
+    if not isinstance(raw, list) or not raw or not all(isinstance(p, dict) and p for p in raw):
+        _fail(f"points = {raw!r} must be a non-empty list of tables of dotted keys", where,
+              'e.g. points = [{scenario = "a.toml", "faults.joint" = 0}, {scenario = "b.toml", "faults.joint" = 2}]')
+    keys = list(raw[0])
+    for i, point in enumerate(raw):
+        if sorted(point) != sorted(keys):
+            _fail(f"points[{i}] has the keys {sorted(point)}, points[0] has {sorted(keys)}", where,
+                  "every point sets the same keys")
+    values = {k: [] for k in keys}
+    for point in raw:
+        for k in keys:
+            if point[k] not in values[k]:
+                values[k].append(point[k])
+    return (tuple(Axis(k, values=tuple(values[k])) for k in keys),
+            tuple(tuple(point[k] for k in keys) for point in raw))
 
 
 def load_campaign(path) -> CampaignSpec:
@@ -289,6 +319,8 @@ def expand(campaign: CampaignSpec) -> list[Run]:
     axes = campaign.axes
     if campaign.sampling == "factorial":
         points = list(itertools.product(*(a.grid() for a in axes)))
+    elif campaign.sampling == "list":
+        points = list(campaign.points)
     else:
         rng = np.random.default_rng(campaign.sampling_seed)
         points = [tuple(a.draw(rng) for a in axes) for _ in range(campaign.samples)]
