@@ -53,6 +53,7 @@ nav:
       - example-robot-data arms: robots.md
       - Campaigns: campaigns.md
       - Fault diagnosis: diagnosis.md
+      - Design for fault tolerance: design.md
       - Contact, stops, friction, delay: contact.md
       - Viewing runs: viewer.md
       - On a real robot: realtime.md
@@ -65,6 +66,7 @@ nav:
       - Real-time controller: api/realtime.md
       - Campaigns: api/campaign.md
       - Fault diagnosis: api/diagnosis.md
+      - Design: api/design.md
       - Viewer and figures: api/viewer.md
       - Errors: api/errors.md
   - Changelog: changelog.md
