@@ -1,9 +1,12 @@
-"""The task-space reference's inverse kinematics (``ftpf.control.references.TaskSpaceReference``) as
-one numba kernel for chains with nq == nv (revolute and prismatic joints; the reference checks
-it): the same projected Gauss-Newton steps, warm start, stopping rule and differential
-kinematics as the Python path, with the pseudo-inverse from a one-sided Jacobi SVD of the
-3 x n task Jacobian instead of LAPACK's. ``tests/compiled/test_compiled.py``
-checks that both give the same reference.
+"""The task-space reference's inverse kinematics (``ftpf.control.references.TaskSpaceReference``),
+the one implementation of it: a numba kernel over the chain model (``ftpf.model.chain``: 1-DoF
+revolute, prismatic and continuous joints), on the configuration manifold (the chain's
+``integrate`` / ``difference``, so a continuous joint's (cos, sin) stays on its circle).
+Projected Gauss-Newton steps with a null-space pull towards the posture, a warm start from
+the linear extrapolation of the last two solutions, and the differential kinematics of v_d
+and a_d, with the pseudo-inverse from a one-sided Jacobi SVD of the 3 x n task Jacobian.
+``tests/reference/ik.py`` is a plain Pinocchio/NumPy solve of the same steps (LAPACK's SVD,
+``pin.integrate``) that ``tests/control/test_task_reference.py`` holds it against.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from .._kernels.jit import kernel
-from ..model.chain import forward_kinematics, tool_point
+from ..model.chain import difference, forward_kinematics, integrate, tool_point
 
 OK, SINGULAR, UNREACHABLE = range(3)
 
@@ -23,7 +26,7 @@ def pinv3(J, Jp, A, V, s, rank_tol, singular):
     scratch; V (3, 3) and s (3,) scratch): A V = U S with orthogonal columns, so J = V S U^T and
     J+ = U S+ V^T over the singular values above ``rank_tol`` times the largest. Returns the
     smallest kept singular value, or -(that value) (0 for rank 0) when it is below ``singular``
-    times max(1, the largest): the test of ``TaskSpaceReference._pinv``."""
+    times max(1, the largest) (the path counts as singular there)."""
     n = J.shape[1]
     for i in range(n):
         for k in range(3):
@@ -101,7 +104,7 @@ def _jv(J, x, out):
 @kernel
 def _at(q, target, model, cd, J, Jp, A, V, s, r, zero, rank_tol, singular):
     """J, J+ and the residual r = target - p(q) at q; returns (|r|^2, the pinv3 value)."""
-    n = q.shape[0]
+    n = J.shape[1]
     forward_kinematics(q, model, cd)
     tool_point(zero, model, cd)
     for a in range(3):
@@ -118,10 +121,10 @@ def _at(q, target, model, cd, J, Jp, A, V, s, r, zero, rank_tol, singular):
 @kernel
 def _ik_sample(q, target, q_post, null_gain, max_iter, tol, model, cd, J, Jp, A, V, s, w3, w_n, rank_tol,
                singular):
-    """The IK solution for one path point from the guess q (in place), with J and J+ at it
-    into J, Jp; returns (status, value): the smallest singular value when SINGULAR, the
+    """The IK solution for one path point from the guess q (nq,; in place), with J and J+ at
+    it into J, Jp; returns (status, value): the smallest singular value when SINGULAR, the
     distance left when UNREACHABLE."""
-    n = q.shape[0]
+    n = J.shape[1]
     zero = w_n[4]  # never written
     r, Jdq = w3[0], w3[1]
     dq, null, step = w_n[0], w_n[1], w_n[2]
@@ -129,8 +132,7 @@ def _ik_sample(q, target, q_post, null_gain, max_iter, tol, model, cd, J, Jp, A,
         rr, sm = _at(q, target, model, cd, J, Jp, A, V, s, r, zero, rank_tol, singular)
         if sm <= 0.0:
             return SINGULAR, -sm
-        for i in range(n):
-            dq[i] = q_post[i] - q[i]
+        difference(model, q, q_post, dq)
         _jv(J, dq, Jdq)
         _mv3(Jp, Jdq, step)
         nn = 0.0
@@ -141,7 +143,8 @@ def _ik_sample(q, target, q_post, null_gain, max_iter, tol, model, cd, J, Jp, A,
             return OK, 0.0
         _mv3(Jp, r, step)
         for i in range(n):
-            q[i] = q[i] + (step[i] + null[i])
+            step[i] += null[i]
+        integrate(model, q, step, q)
     rr, sm = _at(q, target, model, cd, J, Jp, A, V, s, r, zero, rank_tol, singular)
     if sm <= 0.0:
         return SINGULAR, -sm
@@ -156,17 +159,26 @@ def _ik_sample(q, target, q_post, null_gain, max_iter, tol, model, cd, J, Jp, A,
 
 
 @kernel
-def _derivatives(i, Q, Vd, Ad, dP, ddP, J, Jp, h, model, cd, w3, w_n):
-    """v_d and a_d of sample i (J, J+ at Q[i]; Q[i - 1] and Q[i + 1] solved), as
-    ``TaskSpaceReference._derivatives``."""
-    n = Q.shape[1]
+def _derivatives(i, Q, Vd, Ad, dP, ddP, J, Jp, h, model, cd, w3, w_n, w_d):
+    """v_d and a_d of sample i (J, J+ at Q[i]; Q[i - 1] and Q[i + 1] solved): the central
+    differences of q_d on the manifold, dq = (Q[i+1] - Q[i-1]) / 2h and ddq = ((Q[i+1] - Q[i]) -
+    (Q[i] - Q[i-1])) / h^2 (one-sided, and 0, at the ends), corrected by the differential
+    kinematics v_d = dq + J+ (dp - J dq), a_d = ddq + J+ (ddp - Jdot v_d - J ddq). w_d (2, n)
+    is scratch."""
+    n = Vd.shape[1]
     last = Q.shape[0] - 1
     lo, hi = max(i - 1, 0), min(i + 1, last)
     dq, ddq, v, tmp = w_n[0], w_n[1], w_n[2], w_n[3]
+    fwd, back = w_d[0], w_d[1]
     x3, y3 = w3[0], w3[1]
+    if hi > lo:
+        difference(model, Q[lo], Q[hi], dq)
+    if hi - lo == 2:
+        difference(model, Q[i], Q[hi], fwd)
+        difference(model, Q[lo], Q[i], back)
     for c in range(n):
-        dq[c] = (Q[hi, c] - Q[lo, c]) / ((hi - lo) * h) if hi > lo else 0.0
-        ddq[c] = ((Q[hi, c] - Q[i, c]) - (Q[i, c] - Q[lo, c])) / h ** 2 if hi - lo == 2 else 0.0
+        dq[c] = dq[c] / ((hi - lo) * h) if hi > lo else 0.0
+        ddq[c] = (fwd[c] - back[c]) / h ** 2 if hi - lo == 2 else 0.0
     _jv(J, dq, y3)
     for a in range(3):
         x3[a] = dP[i, a] - y3[a]
@@ -186,19 +198,22 @@ def _derivatives(i, Q, Vd, Ad, dP, ddP, J, Jp, h, model, cd, w3, w_n):
 
 @njit(cache=True)
 def solve_path(model, cd, P, dP, ddP, q_post, null_gain, max_iter, tol, rate, rank_tol, singular, Q, Vd, Ad):
-    """The whole task-space reference: Q, Vd, Ad (T, n) from the path samples P, dP, ddP
-    (T, 3), with the chain data ``cd`` (:func:`~ftpf.model.chain.chain_data`) as work.
-    Returns (status, sample, value); on a failure Q[sample] holds the last iterate."""
-    T, n = Q.shape
+    """The whole task-space reference: Q (T, nq), Vd, Ad (T, n) from the path samples P, dP,
+    ddP (T, 3) and the posture q_post (nq,), with the chain data ``cd``
+    (:func:`~ftpf.model.chain.chain_data`) as work. Each sample starts from the linear
+    extrapolation Q[i-1] (+) (Q[i-1] (-) Q[i-2]) of the last two (the posture for the first
+    two). Returns (status, sample, value); on a failure Q[sample] holds the last iterate."""
+    T = Q.shape[0]
+    n = Vd.shape[1]
     J, Jp = np.zeros((2, 3, n)), np.zeros((2, n, 3))
     A, V, s = np.zeros((n, 3)), np.zeros((3, 3)), np.zeros(3)
-    w3, w_n = np.zeros((2, 3)), np.zeros((5, n))
+    w3, w_n, w_d = np.zeros((2, 3)), np.zeros((5, n)), np.zeros((2, n))
     q = q_post.copy()
     h = 1.0 / rate
     for i in range(T):
         if i >= 2:
-            for c in range(n):
-                q[c] = Q[i - 1, c] + (Q[i - 1, c] - Q[i - 2, c])
+            difference(model, Q[i - 2], Q[i - 1], w_d[0])
+            integrate(model, Q[i - 1], w_d[0], q)
         cur = i % 2
         status, value = _ik_sample(q, P[i], q_post, null_gain, max_iter, tol, model, cd, J[cur], Jp[cur], A, V, s,
                                    w3, w_n, rank_tol, singular)
@@ -206,6 +221,6 @@ def solve_path(model, cd, P, dP, ddP, q_post, null_gain, max_iter, tol, rate, ra
         if status != OK:
             return status, i, value
         if i >= 1:
-            _derivatives(i - 1, Q, Vd, Ad, dP, ddP, J[1 - cur], Jp[1 - cur], h, model, cd, w3, w_n)
-    _derivatives(T - 1, Q, Vd, Ad, dP, ddP, J[(T - 1) % 2], Jp[(T - 1) % 2], h, model, cd, w3, w_n)
+            _derivatives(i - 1, Q, Vd, Ad, dP, ddP, J[1 - cur], Jp[1 - cur], h, model, cd, w3, w_n, w_d)
+    _derivatives(T - 1, Q, Vd, Ad, dP, ddP, J[(T - 1) % 2], Jp[(T - 1) % 2], h, model, cd, w3, w_n, w_d)
     return OK, T - 1, 0.0

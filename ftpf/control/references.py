@@ -164,6 +164,19 @@ class PathSample:
     ddp: np.ndarray
 
 
+def path_samples(path, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """p, dp, ddp (T, 3) of ``path`` at ``times`` (T,): by its ``samples`` method when it has
+    one (no object per sample), else one call per time."""
+    times = np.asarray(times, dtype=float)
+    if hasattr(path, "samples"):
+        return tuple(np.ascontiguousarray(x, dtype=float) for x in path.samples(times))
+    P, dP, ddP = (np.empty((len(times), 3)) for _ in range(3))
+    for i, t in enumerate(times):
+        s = path(float(t))
+        P[i], dP[i], ddP[i] = s.p, s.dp, s.ddp
+    return P, dP, ddP
+
+
 class LinePath:
     """p(t) = centre + amplitude sin(omega t) u: a back-and-forth line through ``centre`` along
     the unit direction ``u`` (m, rad/s). On a plane when ``centre`` is and ``u`` is tangent."""
@@ -175,9 +188,14 @@ class LinePath:
         self.A, self.w = float(amplitude), float(omega)
 
     def __call__(self, t: float) -> PathSample:
-        s, c = np.sin(self.w * t), np.cos(self.w * t)
-        return PathSample(self.c + self.A * s * self.u, self.A * self.w * c * self.u,
-                          -self.A * self.w**2 * s * self.u)
+        P, dP, ddP = self.samples(np.array([float(t)]))
+        return PathSample(P[0], dP[0], ddP[0])
+
+    def samples(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """p, dp, ddp (T, 3) at ``times`` (T,), s."""
+        wt = self.w * np.asarray(times, dtype=float)[:, None]
+        s, c = np.sin(wt), np.cos(wt)
+        return self.c + self.A * s * self.u, self.A * self.w * c * self.u, -self.A * self.w**2 * s * self.u
 
 
 class CirclePath:
@@ -192,10 +210,16 @@ class CirclePath:
         self.r, self.w = float(radius), float(omega)
 
     def __call__(self, t: float) -> PathSample:
-        c, s = np.cos(self.w * t), np.sin(self.w * t)
+        P, dP, ddP = self.samples(np.array([float(t)]))
+        return PathSample(P[0], dP[0], ddP[0])
+
+    def samples(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """p, dp, ddp (T, 3) at ``times`` (T,), s."""
+        wt = self.w * np.asarray(times, dtype=float)[:, None]
+        c, s = np.cos(wt), np.sin(wt)
         rw = self.r * self.w
-        return PathSample(self.c + self.r * (c * self.e1 + s * self.e2), rw * (-s * self.e1 + c * self.e2),
-                          -rw * self.w * (c * self.e1 + s * self.e2))
+        return (self.c + self.r * (c * self.e1 + s * self.e2), rw * (-s * self.e1 + c * self.e2),
+                -rw * self.w * (c * self.e1 + s * self.e2))
 
 
 #: IK convergence: position residual, m.
@@ -220,16 +244,12 @@ def _unreachable_error(target, t: float, dist: float, max_iter: int) -> Scenario
                          where="task-space reference", hint="shrink the path or move it closer to the base")
 
 
-def _compiled_ik_unsupported(robot) -> str:
-    """Why the compiled IK cannot solve for ``robot`` ('' when it can)."""
-    try:
-        # deferred: the compiled IK loads its kernels only for a task-space reference
-        from ..model.chain import unsupported_joint
-    except ImportError as exc:  # numba missing
-        return f"numba is not installed ({exc})"
-    if robot.nq != robot.nv:
-        return f"nq = {robot.nq} != nv = {robot.nv}"
-    return unsupported_joint(robot.model)
+def _ik_unsupported(robot) -> str:
+    """Why the IK kernel cannot solve for ``robot`` ('' when it can)."""
+    # deferred: the IK kernel loads only for a task-space reference
+    from ..model.chain import unsupported_joint
+
+    return unsupported_joint(robot.model, continuous=True)
 
 
 class TaskSpaceReference(Reference):
@@ -246,126 +266,52 @@ class TaskSpaceReference(Reference):
     two samples. v_d and a_d are the differential-kinematics solutions ``J+ (dp)`` and
     ``J+ (ddp - Jdot v_d)`` plus the null-space part of the numerical derivative of q_d (so v_d
     follows dq_d/dt while J v_d = dp holds exactly). The whole path is solved on the control
-    grid at construction, with the Jacobians of the IK's last step reused for v_d and a_d: an
-    unreachable point or a singular configuration fails before the run, saying where on the
-    path, and :meth:`evaluate` and :meth:`grid` only look the samples up.
+    grid at construction by one kernel (:func:`ftpf.control.ik.solve_path`, on the chain model:
+    1-DoF revolute, prismatic and continuous joints), with the Jacobians of the IK's last step
+    reused for v_d and a_d: an unreachable point or a singular configuration fails before the
+    run, saying where on the path, and :meth:`evaluate` and :meth:`grid` only look the samples
+    up. The reference keeps q_d (nq), v_d and a_d (nv) per control tick and nothing else (the
+    path's samples live only during the solve).
 
-    ``compiled``: on robots whose joints are all 1-DoF revolute the solve runs as one numba
-    kernel (``ftpf.control.ik``, the same steps; about 15x faster) unless False; None takes it
-    where it applies, True requires it. :attr:`backend` says which ran.
+    ``path`` is a :class:`LinePath`, a :class:`CirclePath` or any callable ``path(t) ->
+    PathSample``; one with a ``samples(times)`` method gives the whole grid at once.
     """
 
     def __init__(self, robot, path, *, duration: float, rate: float, q_posture, f_d, k: int = 1,
-                 frame: str | None = None, null_gain: float = 1.0, max_iter: int = 100, compiled=None):
+                 frame: str | None = None, null_gain: float = 1.0, max_iter: int = 100):
         self.robot, self.model = robot, robot.model
         self.nq, self.nv, self.k = robot.nq, robot.nv, k
         self.fid = robot.frame_id(frame or robot.tool_frame)
         self.path, self.rate = path, float(rate)
         self.f_d = np.broadcast_to(np.asarray(f_d, dtype=float), (k,)).copy()
-        self.q_post = np.asarray(q_posture, dtype=float)
+        self.q_post = np.ascontiguousarray(q_posture, dtype=float)
         if self.q_post.shape != (self.nq,):
             raise ScenarioError(f"posture has {self.q_post.size} values, the robot has nq = {self.nq}",
                                 where="task-space reference", hint="one angle per joint, rad")
-        self._data = robot.create_data()
+        reason = _ik_unsupported(robot)
+        if reason:
+            raise ScenarioError(f"the IK of a task-space reference cannot solve for this robot: {reason}",
+                                where="task-space reference", hint="use a joint-space reference (hold, paper_a, "
+                                                                   "paper_b)")
         n = int(round(duration * rate)) + 1
         self._q = np.empty((n, self.nq))
         self._v = np.empty((n, self.nv))
         self._a = np.empty((n, self.nv))
-        samples = [path(i / rate) for i in range(n)]
-        self._P, self._dP, self._ddP = (np.array([getattr(s, name) for s in samples]) for name in ("p", "dp", "ddp"))
-        reason = _compiled_ik_unsupported(robot) if compiled is not False else "not asked for"
-        if compiled and reason:
-            raise ScenarioError(f"the compiled IK cannot solve this reference: {reason}",
-                                where="task-space reference", hint="compiled=None takes the Python path then")
-        self.backend = "python" if reason else "compiled"
-        if reason:
-            self._solve_python(null_gain, max_iter)
-        else:
-            self._solve_compiled(null_gain, max_iter)
+        P, dP, ddP = path_samples(path, np.arange(n) / self.rate)
+        self._solve(P, dP, ddP, null_gain, max_iter)
 
-    def _solve_python(self, null_gain, max_iter):
-        import pinocchio as pin
-
-        q = self.q_post.copy()
-        jac = []  # (J, J+) at the last two samples: sample i's derivatives need q[i + 1]
-        for i in range(len(self._q)):
-            if i >= 2:  # start from the linear extrapolation of the last two solutions
-                q = pin.integrate(self.model, self._q[i - 1], pin.difference(self.model, self._q[i - 2],
-                                                                             self._q[i - 1]))
-            q, J, Jp = self._solve(i, q, null_gain, max_iter)
-            self._q[i] = q
-            jac = jac[-1:] + [(J, Jp)]
-            if i >= 1:
-                self._derivatives(i - 1, *jac[0])
-        self._derivatives(len(self._q) - 1, *jac[-1])
-
-    def _solve_compiled(self, null_gain, max_iter):
-        # deferred: the compiled IK loads its kernels only for a task-space reference
+    def _solve(self, P, dP, ddP, null_gain, max_iter):
+        # deferred: the IK kernel loads its kernels only for a task-space reference
         from ..model.chain import chain_arrays, chain_data
         from .ik import OK, SINGULAR, solve_path
 
-        status, i, value = solve_path(chain_arrays(self.model, self.fid), chain_data(self.model.nv), self._P, self._dP, self._ddP, self.q_post,
-                                      float(null_gain), int(max_iter), IK_TOL, self.rate, IK_RANK, IK_SINGULAR,
-                                      self._q, self._v, self._a)
+        status, i, value = solve_path(chain_arrays(self.model, self.fid), chain_data(self.model.nv), P, dP, ddP,
+                                      self.q_post, float(null_gain), int(max_iter), IK_TOL, self.rate, IK_RANK,
+                                      IK_SINGULAR, self._q, self._v, self._a)
         if status == SINGULAR:
             raise _singular_error(i / self.rate, value, self._q[i])
         if status != OK:
-            raise _unreachable_error(self._P[i], i / self.rate, value, max_iter)
-
-    # -- kinematics helpers
-    def _pos_jac(self, q):
-        import pinocchio as pin
-
-        pin.framesForwardKinematics(self.model, self._data, q)
-        p = self._data.oMf[self.fid].translation.copy()
-        J = pin.computeFrameJacobian(self.model, self._data, q, self.fid,
-                                     pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).reshape(6, self.nv)[:3]
-        return p, J
-
-    def _pinv(self, J, t, q):
-        U, s, Vt = np.linalg.svd(J, full_matrices=False)
-        rank = int(np.sum(s > IK_RANK * max(s[0], 1e-12)))
-        if rank == 0 or s[rank - 1] < IK_SINGULAR * max(s[0], 1.0):
-            raise _singular_error(t, s[rank - 1] if rank else 0.0, q)
-        return (Vt[:rank].T / s[:rank]) @ U[:, :rank].T
-
-    def _solve(self, i, q, null_gain, max_iter):
-        """(q, J, J+) at the IK solution for path sample i, from the guess q."""
-        import pinocchio as pin
-
-        t, target = i / self.rate, self._P[i]
-        for _ in range(max_iter):
-            p, J = self._pos_jac(q)
-            Jp = self._pinv(J, t, q)
-            r = target - p
-            dq = pin.difference(self.model, q, self.q_post)
-            null = null_gain * (dq - Jp @ (J @ dq))
-            if r @ r < IK_TOL**2 and null @ null < 1e-20:
-                return q, J, Jp
-            q = pin.integrate(self.model, q, Jp @ r + null)
-        p, J = self._pos_jac(q)
-        r = target - p
-        if np.linalg.norm(r - J @ (self._pinv(J, t, q) @ r)) > 1e-9 or np.linalg.norm(r) > 1e-9:
-            raise _unreachable_error(target, t, float(np.linalg.norm(r)), max_iter)
-        return q, J, self._pinv(J, t, q)
-
-    def _derivatives(self, i, J, Jp):
-        """v_d and a_d of sample i (J, J+ at q[i]; the neighbours q[i - 1], q[i + 1] solved)."""
-        import pinocchio as pin
-
-        q, h, last = self._q[i], 1.0 / self.rate, len(self._q) - 1
-        lo, hi = max(i - 1, 0), min(i + 1, last)
-        dq_fd = pin.difference(self.model, self._q[lo], self._q[hi]) / ((hi - lo) * h) if hi > lo \
-            else np.zeros(self.nv)
-        ddq_fd = (pin.difference(self.model, q, self._q[hi]) - pin.difference(self.model, self._q[lo], q)) / h**2 \
-            if hi - lo == 2 else np.zeros(self.nv)
-        v = dq_fd + Jp @ (self._dP[i] - J @ dq_fd)
-        pin.forwardKinematics(self.model, self._data, q, v, np.zeros(self.nv))
-        pin.updateFramePlacement(self.model, self._data, self.fid)
-        acc0 = pin.getFrameClassicalAcceleration(self.model, self._data, self.fid,
-                                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
-        self._v[i] = v
-        self._a[i] = ddq_fd + Jp @ (self._ddP[i] - acc0 - J @ ddq_fd)
+            raise _unreachable_error(P[i], i / self.rate, value, max_iter)
 
     def _index(self, times) -> np.ndarray:
         t = np.atleast_1d(np.asarray(times, dtype=float))

@@ -1,5 +1,6 @@
 """Task-space references by IK (docs/assemblies.md): consistency with the constraint on random
-kit robots, and clear failures for unreachable or singular paths."""
+kit robots, the kernel against the plain Pinocchio solve of tests/reference/ik.py (a
+continuous-joint arm among them), and clear failures for unreachable or singular paths."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from ftpf.errors import ScenarioError
 from ftpf.plant.constraints import Plane
 
 from ..conftest import random_chain
+from ..reference import ik as reference_ik
 
 #: The bound for Phi(q_d), J v_d and J a_d + Jdot v_d; measured ~1e-15 (round-off).
 CONSISTENCY_TOL = 1e-8
@@ -29,9 +31,8 @@ def _plane_through_tool(robot, q):
     return p, U[:, 0], U[:, 1] if J.shape[1] > 1 else None
 
 
-@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
 @pytest.mark.parametrize("n", [3, 4, 5, 6, 7])
-def test_ik_reference_is_consistent_on_random_robots(n, compiled):
+def test_ik_reference_is_consistent_on_random_robots(n):
     """(Two-joint random chains are left out: a non-planar 2R arm reaches only a curved 2-D
     patch, which no straight line stays on; the paper's planar arm is tested below.)"""
     rng = np.random.default_rng(40 + n)
@@ -40,8 +41,7 @@ def test_ik_reference_is_consistent_on_random_robots(n, compiled):
     p0, normal, tangent = _plane_through_tool(robot, q0)
     constraint = Plane(robot, normal=normal, offset=float(normal @ p0))
     path = LinePath(p0, tangent, 0.02, 1.5)
-    ref = TaskSpaceReference(robot, path, duration=1.0, rate=500.0, q_posture=q0, f_d=5.0, compiled=compiled)
-    assert ref.backend == ("compiled" if compiled else "python")
+    ref = TaskSpaceReference(robot, path, duration=1.0, rate=500.0, q_posture=q0, f_d=5.0)
     data = robot.create_data()
     grid = np.arange(0, 501) / 500.0
     qs = []
@@ -88,50 +88,70 @@ def test_circle_on_the_6_joint_arm():
         assert abs(table.evaluate(data, s.q_d, s.v_d).phi[0]) < CONSISTENCY_TOL
 
 
-@pytest.mark.parametrize("n", [2, 5, 7])
-def test_compiled_ik_is_the_python_ik(n, paper_a):
-    """The numba solve (ftpf.control.ik) against the Python one, 4 s at 1 kHz: a_d carries
-    the second difference of q_d over h^2 = 1e-6, hence its looser bound."""
+def _kinova_line():
+    """A line in the plane the tool can move in at a kinova posture: continuous joints, nq = 9
+    != nv = 6."""
+    robot = ftpf.Robot.from_example("kinova")
+    q0 = pin.integrate(robot.model, pin.neutral(robot.model), np.array([0.1, 2.9, 1.2, -0.3, 0.8, 0.2]))
+    p0, _, tangent = _plane_through_tool(robot, q0)
+    return robot, q0, LinePath(p0, tangent, 0.01, 1.0)
+
+
+@pytest.mark.parametrize("n", [2, 5, 7, "kinova"])
+def test_the_ik_kernel_is_the_plain_pinocchio_solve(n, paper_a):
+    """The kernel (ftpf.control.ik) against tests/reference/ik.py, 4 s at 1 kHz (2 s for the
+    kinova): a_d carries the second difference of q_d over h^2 = 1e-6, hence its looser bound.
+    The reference keeps q_d, v_d, a_d and nothing else (the preflight counts those)."""
+    duration = 4.0
     if n == 2:
         robot, q0 = paper_a, np.array([0.0, 1.2])
         path = LinePath([1.0, 0.8, 0.0], [0.0, 1.0, 0.0], 0.5, 1.0)
+    elif n == "kinova":
+        robot, q0, path = _kinova_line()
+        duration = 2.0
     else:
         rng = np.random.default_rng(40 + n)
         robot = ftpf.assemble(random_chain(rng, n))
         q0 = robot.random_configuration(rng)
         p0, _, tangent = _plane_through_tool(robot, q0)
         path = LinePath(p0, tangent, 0.02, 1.5)
-    refs = [TaskSpaceReference(robot, path, duration=4.0, rate=1000.0, q_posture=q0, f_d=5.0, compiled=c)
-            for c in (False, True)]
-    assert [r.backend for r in refs] == ["python", "compiled"]
-    (q0_, v0, a0, _), (q1, v1, a1, _) = (r.grid(np.arange(4001) / 1000.0) for r in refs)
-    assert np.max(np.abs(q0_ - q1)) < 1e-12 and np.max(np.abs(v0 - v1)) < 1e-10 and np.max(np.abs(a0 - a1)) < 1e-7
+    ref = TaskSpaceReference(robot, path, duration=duration, rate=1000.0, q_posture=q0, f_d=5.0)
+    Q, V, A = reference_ik.solve(robot, path, duration=duration, rate=1000.0, q_posture=q0,
+                                 frame_id=robot.tool_frame_id)
+    q1, v1, a1, _ = ref.grid(np.arange(len(Q)) / 1000.0)
+    assert q1.shape == (len(Q), robot.nq) and v1.shape == (len(Q), robot.nv)
+    assert np.max(np.abs(Q - q1)) < 1e-12 and np.max(np.abs(V - v1)) < 1e-10 and np.max(np.abs(A - a1)) < 1e-7
+    kept = {name: value.nbytes for name, value in vars(ref).items() if isinstance(value, np.ndarray)}
+    assert sum(kept.values()) - ref.q_post.nbytes - ref.f_d.nbytes == len(Q) * 8 * (robot.nq + 2 * robot.nv), kept
 
 
-def test_compiled_ik_refuses_what_it_cannot_solve():
-    robot = ftpf.Robot.from_example("kinova")  # continuous joints: nq != nv
-    path = LinePath([0.3, 0.0, 0.5], [0.0, 1.0, 0.0], 0.01, 1.0)
-    with pytest.raises(ScenarioError, match=r"compiled IK cannot solve.*nq = 9 != nv = 6"):
-        TaskSpaceReference(robot, path, duration=0.1, rate=100.0, q_posture=robot.neutral(), f_d=5.0, compiled=True)
+def test_the_ik_refuses_a_joint_the_chain_does_not_take():
+    from types import SimpleNamespace
+
+    model = pin.Model()
+    j = model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    model.appendBodyToJoint(j, pin.Inertia.FromBox(1.0, 0.1, 0.1, 0.1), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tool", j, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, 1.0])), pin.FrameType.OP_FRAME))
+    robot = SimpleNamespace(model=model, nq=model.nq, nv=model.nv, tool_frame="tool", frame_id=model.getFrameId)
+    path = LinePath([0.0, 0.0, 1.0], [0.0, 1.0, 0.0], 0.01, 1.0)
+    with pytest.raises(ScenarioError, match=r"IK of a task-space reference cannot solve.*'ball' is a JointModelSpherical"):
+        TaskSpaceReference(robot, path, duration=0.1, rate=100.0, q_posture=pin.neutral(model), f_d=5.0)
 
 
-@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
-def test_unreachable_path_fails_before_the_run_saying_where(compiled):
+def test_unreachable_path_fails_before_the_run_saying_where():
     robot = ftpf.load_assembly("planar_3")
     q0 = np.array([0.3, 0.8, 0.6])
     far = LinePath([2.0, 0.0, 0.0], [1.0, 0.0, 0.0], 1.0, 1.0)  # reaches x = 3 > 2.5 m of links
     with pytest.raises(ScenarioError, match=r"at t = 0\.5\d s is not reachable|singular configuration at t = "):
-        TaskSpaceReference(robot, far, duration=2.0, rate=100.0, q_posture=q0, f_d=5.0, compiled=compiled)
+        TaskSpaceReference(robot, far, duration=2.0, rate=100.0, q_posture=q0, f_d=5.0)
 
 
-@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
-def test_singular_path_fails_with_its_time(compiled):
+def test_singular_path_fails_with_its_time():
     robot = ftpf.load_assembly("planar_3")
     # a line that runs out to the fully stretched arm (|p| = 2.5 m) at t = pi/2
     path = LinePath([1.5, 0.0, 0.0], [1.0, 0.0, 0.0], 1.0, 1.0)
     with pytest.raises(ScenarioError, match=r"t = 1\.\d+ s"):
-        TaskSpaceReference(robot, path, duration=2.0, rate=100.0, q_posture=np.array([0.0, 0.6, 0.6]), f_d=5.0,
-                           compiled=compiled)
+        TaskSpaceReference(robot, path, duration=2.0, rate=100.0, q_posture=np.array([0.0, 0.6, 0.6]), f_d=5.0)
 
 
 def test_scenario_with_a_line_on_a_table_runs_the_baseline_at_1khz():
