@@ -112,9 +112,10 @@ def summarize(rows: list[dict], axes: list[str]) -> list[dict]:
     return out
 
 
-def _fmt(value) -> str:
+def _fmt(value, spec: str = ".3g") -> str:
+    """A cell of report.md: a float in ``spec`` ("–" for NaN: nothing to report), else str."""
     if isinstance(value, float):
-        return "–" if math.isnan(value) else f"{value:.3g}"
+        return "–" if math.isnan(value) else format(value, spec)
     return str(value)
 
 
@@ -317,8 +318,7 @@ def write_report(out, *, plots: bool = True) -> Path:
                                                                         line["controller"]]
             lines.append("| " + " | ".join([*first, str(line["runs"]), f"{line['success_rate']:.0%}",
                                             *(_fmt(line[c]) for c in SUMMARY_COLUMNS[5:10]),
-                                            "–" if math.isnan(line["locked_rate"])
-                                            else f"{line['locked_rate']:.0%}"]) + " |")
+                                            _fmt(float(line["locked_rate"]), ".0%")]) + " |")
         lines.append("")
     for fig in figures:
         lines += [f"![{fig.stem}](figures/{fig.name})", ""]

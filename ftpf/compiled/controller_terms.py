@@ -22,14 +22,10 @@ from .._kernels.linalg import copy_matrix_to
 from ..control import adp as controllers
 from ..control import baseline as baselines
 from ..model.chain import body_torques, chain_data, difference, dynamics, integrate
-from .plant_terms import constraint
+from .plant_terms import constraint, constraint_jdot
 
 __all__ = ["ControllerRecord", "LawRecord", "ADP", "BASELINE", "TermsWork", "terms_work", "adp_inputs", "baseline_inputs", "controller_step",
-           "record", "JDOT_STEP"]
-
-#: step of the central difference of J_Phi along v (the Python path's
-#: Constraint.jacobian_derivative uses the same)
-JDOT_STEP = 1e-6
+           "record"]
 
 
 #: ControllerRecord.kind: the ADP law (ftpf.control.adp) or the baseline (ftpf.control.baseline)
@@ -56,23 +52,20 @@ class ControllerRecord(NamedTuple):
 
 
 class TermsWork(NamedTuple):
-    """Scratch of the model terms: the controller's chain data, the neutral configuration and a
-    shifted one (nq,), a tangent step and two Jacobian rows (nv,), a zero vector."""
+    """Scratch of the model terms: the controller's chain data, the neutral configuration (nq,),
+    a tangent step (nv,), the tool point's Jacobian derivative (3, nv), a zero vector (nv,)."""
 
     chain: tuple
     q0: np.ndarray
-    qs: np.ndarray
     dq: np.ndarray
-    Jp: np.ndarray
-    Jm: np.ndarray
+    Jl_dot: np.ndarray
     zero: np.ndarray
 
 
 def terms_work(model) -> TermsWork:
     """The :class:`TermsWork` of a controller on the ``pin.Model`` ``model``."""
     n = model.nv
-    return TermsWork(chain_data(n), pin.neutral(model), np.zeros(model.nq), np.zeros(n), np.zeros(n), np.zeros(n),
-                     np.zeros(n))
+    return TermsWork(chain_data(n), pin.neutral(model), np.zeros(n), np.zeros((3, n)), np.zeros(n))
 
 
 @kernel
@@ -91,9 +84,9 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
         inp.a_d[c] = a_d[c]
     inp.f_c[0] = f_c[0]
     inp.f_d[0] = f_d[0]
-    need_M = p.inertia_scaling or p.projection
+    need_M, need_Y = controllers.needs_mass_matrix(p), controllers.needs_body_torques(p)
     at_q = False  # the kinematics at q are in cd (for the constraint)
-    if p.motion_ff > 0 or p.regressor.enabled:  # the body torques at (q, v, a_d), and M(q) with them
+    if need_Y:  # the body torques at (q, v, a_d), and M(q) with them
         body_torques(q, v, a_d, cmodel, cd)
         copy_matrix_to(cd.Yb, inp.Y_ff)
         if need_M:
@@ -104,14 +97,8 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
         copy_matrix_to(cd.M, inp.M)
         at_q = True
     constraint(env, q, v, cmodel, cd, inp.J[0], not at_q)
-    if p.fusion.scalar_integral:  # dJ/dt along v by a central difference
-        for sign, row in ((1.0, tw.Jp), (-1.0, tw.Jm)):
-            for c in range(n):
-                tw.dq[c] = sign * JDOT_STEP * v[c]
-            integrate(cmodel, q, tw.dq, tw.qs)
-            constraint(env, tw.qs, v, cmodel, cd, row, True)
-        for c in range(n):
-            inp.Jdot[0, c] = (tw.Jp[c] - tw.Jm[c]) / (2.0 * JDOT_STEP)
+    if p.fusion.scalar_integral:  # dJ/dt along v, from the tool point that constraint left in cd
+        constraint_jdot(env, q, v, cmodel, cd, tw.Jl_dot, inp.Jdot[0])
     if p.observer.rigid_model:
         dynamics(obs.x1, obs.x2, tw.zero, cmodel, cd, True, False)
         copy_matrix_to(cd.M, inp.M_obs)

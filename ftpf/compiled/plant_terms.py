@@ -24,8 +24,8 @@ import numpy as np
 
 from .._kernels.jit import kernel
 from .._kernels.linalg import chol_solve_to, cholesky_to, dot
-from ..model.chain import dynamics, forward_kinematics, tool_point
-from ..plant.constraints import ConstraintKind, joint_space_row, surface_row
+from ..model.chain import dynamics, forward_kinematics, tool_jacobian_dot, tool_point
+from ..plant.constraints import ConstraintKind, joint_space_jdot_row, joint_space_row, surface_jdot_row, surface_row
 from ..plant.contact import ContactKind, compliant_force
 from ..plant.events import (
     add_locks,
@@ -87,6 +87,21 @@ def constraint(env, q, v, model, cd, J, need_fk):
         forward_kinematics(q, model, cd)
     tool_point(v, model, cd)
     return surface_row(env, cd.pt[0], cd.pt[1], cd.pt[2], cd.Jt, J, cd.s3)
+
+
+@kernel
+def constraint_jdot(env, q, v, model, cd, Jl_dot, Jd):
+    """dJ/dt along v (n,) of the scalar environment ``env`` into Jd: ``ftpf.plant.constraints``'
+    kernels (:func:`~ftpf.plant.constraints.joint_space_jdot_row`,
+    :func:`~ftpf.plant.constraints.surface_jdot_row`), for a surface with the tool point's
+    Jacobian derivative from the chain (:func:`~ftpf.model.chain.tool_jacobian_dot`; the
+    tool point at (q, v) must be in ``cd``: call :func:`constraint` first). Jl_dot (3, n) is
+    scratch."""
+    if env.kind <= ConstraintKind.PAPER_B_LITERAL:
+        joint_space_jdot_row(env, q, v, Jd)
+        return
+    tool_jacobian_dot(v, model, cd, Jl_dot)
+    surface_jdot_row(env, cd.pt[0], cd.pt[1], cd.Jt, Jl_dot, Jd, cd.s3)
 
 
 @kernel(inline=True)

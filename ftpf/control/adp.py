@@ -36,6 +36,7 @@ import pinocchio as pin
 from .._kernels.jit import kernel
 from .._kernels.linalg import cholesky_to, mtv_to, mv_to, solve_lower_to
 from ..errors import ScenarioError
+from ..model.chain import body_torques, chain_arrays, chain_data, unsupported_joint
 from ..model.dynamics import effort_limit, symmetric_from_upper
 from ..plant.constraints import constraint_inertia, project_tangent
 from . import critic as critic_mod
@@ -57,7 +58,7 @@ from .observer import ObserverParams, ObserverWork
 from .regressor import RegressorConstants, RegressorData
 
 __all__ = ["ADPSwitches", "ADPParams", "GAIN_SCALINGS", "ControllerData", "ADPController", "MODES", "switches_for_mode",
-           "ADPConstants", "ADPState", "ADPInputs", "ADPWork", "law"]
+           "ADPConstants", "ADPState", "ADPInputs", "ADPWork", "law", "needs_mass_matrix", "needs_body_torques"]
 
 
 
@@ -165,6 +166,21 @@ class ADPWork(NamedTuple):
                    np.zeros((nv, n_centres)), *(np.zeros(nv) for _ in range(15)),
                    *(np.zeros((nv, nv)) for _ in range(3)), *(np.zeros(nv) for _ in range(5)), np.zeros((nv, nv)),
                    np.zeros((k, nv)), *(np.zeros((k, k)) for _ in range(3)), np.zeros(k), np.zeros(k), np.zeros(nv))
+
+
+@kernel
+def needs_mass_matrix(params):
+    """Whether the law reads M_hat(q) (``ADPInputs.M``): the inertia scaling or the projected
+    feedback. Both backends ask it (the Python controller once, through ``py_func``)."""
+    return params.inertia_scaling or params.projection
+
+
+@kernel
+def needs_body_torques(params):
+    """Whether the law reads the body torques at (q, v, a_d) (``ADPInputs.Y_ff``,
+    :func:`ftpf.model.chain.body_torques`): the motion feedforward or the model-error
+    identifier. Both backends ask it."""
+    return params.motion_ff > 0 or params.regressor.enabled
 
 
 @kernel
@@ -355,6 +371,15 @@ class ADPController:
                                       bool(sw.fresh_force), feedback_cost, bool(sw.feedback_projection),
                                       bool(sw.observer_velocity), effort_limit(robot.model))
         self._q0 = pin.neutral(robot.model)
+        self._need_M = bool(needs_mass_matrix.py_func(self.constants))
+        self._need_Y = bool(needs_body_torques.py_func(self.constants))
+        if self._need_Y:  # the body torques: the chain kernel, the one the compiled loop calls
+            reason = unsupported_joint(robot.model, continuous=True)
+            if reason:
+                raise ScenarioError(f"the motion feedforward and the model-error identifier need the body torques, "
+                                    f"which the chain kernels compute: {reason}", where="controller.switches",
+                                    hint="motion_ff = 'none' and model_error = 'none' (the corrected mode)")
+            self._chain, self._chain_data = chain_arrays(robot.model, 0), chain_data(nv)
 
     def create_state(self, q0, v0) -> ADPState:
         return ADPState(self.fusion.create_data(), self.observer.create_data(q0, v0),
@@ -384,11 +409,12 @@ class ADPController:
         inp.f_d[:] = ref.f_d
         inp.J[:] = self.constraint.calc(pdata, q, v).J
         if c.fusion.scalar_integral:
-            inp.Jdot[:] = self.constraint.jacobian_derivative(pdata, model, q, v)
-        if c.inertia_scaling or c.projection:
+            inp.Jdot[:] = self.constraint.jacobian_derivative(pdata, q, v)
+        if self._need_M:
             inp.M[:] = symmetric_from_upper(pin.crba(model, pdata, q))
-        if c.motion_ff or c.regressor.enabled:
-            inp.Y_ff[:] = regressor_mod.body_torques(model, pdata, q, v, ref.a_d)
+        if self._need_Y:
+            body_torques(q, v, np.ascontiguousarray(ref.a_d, dtype=float), self._chain, self._chain_data)
+            inp.Y_ff[:] = self._chain_data.Yb
         if c.observer.rigid_model:
             inp.M_obs[:] = symmetric_from_upper(pin.crba(model, pdata, obs.x1))
             inp.h_obs[:] = pin.nonLinearEffects(model, pdata, obs.x1, obs.x2)

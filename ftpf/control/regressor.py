@@ -10,7 +10,8 @@ inverse dynamics is linear in the parameters, ``tau = Y(q, v, a) pi`` (Pinocchio
     tau = sum_i (1 + delta_i) Y_i(q, v, a),     Y_i = Y_block_i(q, v, a) pi_nom,i,
 
 where the column Y_i (nv,) is the joint torque of body i's own motion on the nominal model
-(``ftpf.model.chain.body_torques``; :func:`body_torques` from Pinocchio's regressor). The
+(``ftpf.model.chain.body_torques``, which both backends call; ``tests/reference/regressor.py``
+forms it from Pinocchio's regressor to test it). The
 observer on the nominal model (``ftpf.control.observer``, inertia gain) estimates the lumped
 disturbance ``d = F_a + Y delta`` through ``H(s) = gamma_F / (s^2 + alpha2 s + gamma_F)``
 in every direction: F_hat ~ H[F_a] + H[Y] delta. The identifier
@@ -50,12 +51,11 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
 from .._kernels.jit import kernel
 from .config import RegressorParams  # noqa: F401 - this module's API
 
-__all__ = ["RegressorParams", "RegressorConstants", "RegressorData", "body_torques", "update"]
+__all__ = ["RegressorParams", "RegressorConstants", "RegressorData", "update"]
 
 
 class RegressorConstants(NamedTuple):
@@ -81,18 +81,6 @@ class RegressorData(NamedTuple):
     HY: np.ndarray
     clock: np.ndarray
     F_fault: np.ndarray
-
-
-def body_torques(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
-    """(nv, nv): column i is the joint torque of body i's own motion on ``model`` (the
-    regressor's block of body i times its inertial parameters), from Pinocchio; the columns
-    sum to ``pin.rnea(model, data, q, v, a)``."""
-    n = model.njoints - 1
-    Y = np.asarray(pin.computeJointTorqueRegressor(model, data, q, v, a)).reshape(model.nv, 10 * n)  # 1-D for nv = 1
-    out = np.empty((model.nv, n))
-    for i in range(n):
-        out[:, i] = Y[:, 10 * i:10 * i + 10] @ model.inertias[i + 1].toDynamicParameters()
-    return out
 
 
 @kernel

@@ -17,6 +17,8 @@ origin (angular part first), so no frame transforms are needed between bodies:
 * :func:`tool_point`: the tool point (a point fixed on a body) from the data's kinematics:
   position, translational Jacobian (LOCAL_WORLD_ALIGNED), velocity and classical acceleration
   at zero joint acceleration (J̇ v);
+* :func:`tool_jacobian_dot`: the time derivative J̇ (3, n) of that translational Jacobian
+  along v;
 * :func:`integrate`, :func:`difference`, :func:`neutral`: the configuration space's
   operations, as ``pin.integrate``, ``pin.difference`` and ``pin.neutral``.
 
@@ -26,7 +28,8 @@ Joints (``ChainModel.kind``): :data:`REVOLUTE` (RX, RY, RZ, RevoluteUnaligned: q
 with one velocity. Body i is the child of joint i + 1 of the ``pin.Model``; there are n = nv
 bodies, q has ``model.nq`` entries (joint i's from ``model.idx_q[i]``) and v, a have n.
 
-:func:`mass_matrix`, :func:`rnea`, :func:`mass_and_bias` and :func:`point_kinematics` are
+:func:`mass_matrix`, :func:`rnea`, :func:`mass_and_bias`, :func:`point_kinematics` and
+:func:`point_jacobian_dot` are
 allocating conveniences over them (for tests and one-off calls).
 
 Each is tested against Pinocchio (``tests/model/test_chain.py``).
@@ -121,8 +124,8 @@ def _joint(model, j):
 def unsupported_joint(model, continuous: bool = False) -> str:
     """'' when the kernels can take every joint of ``model``, else why not (the first joint
     that they cannot take, and its type). They take 1-DoF revolute, prismatic and continuous
-    joints; continuous ones (nq = 2 != nv = 1) only with ``continuous=True``: the closed loop
-    takes them, the compiled IK (``ftpf.control.ik``, guarded with the default) does not."""
+    joints; continuous ones (nq = 2 != nv = 1) only with ``continuous=True`` (which every
+    caller of ftpf passes: the closed loop, the IK of ``ftpf.control.ik``)."""
     for j in range(1, model.njoints):
         name = model.joints[j].shortname()
         entry = _joint(model, j)
@@ -130,8 +133,8 @@ def unsupported_joint(model, continuous: bool = False) -> str:
             return (f"joint '{model.names[j]}' is a {name} (nq = {model.joints[j].nq}, nv = {model.joints[j].nv}): "
                     f"the compiled kernels take 1-DoF revolute, prismatic and continuous joints only")
         if entry[0] == CONTINUOUS and not continuous:
-            return (f"joint '{model.names[j]}' is a {name}, a continuous joint (nq = 2 != nv = 1), which the "
-                    f"compiled IK does not take")
+            return (f"joint '{model.names[j]}' is a {name}, a continuous joint (nq = 2 != nv = 1), which this "
+                    f"caller does not take")
     return ""
 
 
@@ -341,6 +344,58 @@ def tool_point(v, model, data):
     and classical acceleration at zero joint acceleration (J̇ v) into the rows of ``data.pt``,
     its translational Jacobian (3, n) into ``data.Jt`` (columns of joints off its path are 0)."""
     _tool_point(v, model, data, not _revolute_only(model.kind))
+
+
+@kernel
+def tool_jacobian_dot(v, model, data, out):
+    """J̇ (3, n) of the tool point's translational Jacobian along v into ``out``, from the
+    kinematics in ``data`` (call :func:`tool_point` at (q, v) first: it leaves the tool
+    point's position and velocity in ``data.pt``). Column j of a rotational joint on the
+    tool's path, J_j = z_j x (p - p_j), gives ż_j x (p - p_j) + z_j x (ṗ - ṗ_j) with ż_j =
+    w_j x z_j and ṗ_j = vo_j + w_j x p_j (w_j, vo_j: the spatial velocity of body j at the
+    origin); a prismatic one, J_j = z_j, gives w_j x z_j; joints off the path give 0
+    (Pinocchio's ``getFrameJacobianTimeVariation``, LOCAL_WORLD_ALIGNED, linear rows)."""
+    parent, kind, body = model.parent, model.kind, model.tool_joint
+    p, z, pt, path = data.p, data.z, data.pt, data.path
+    pos, vel = pt[0], pt[1]
+    general = not _revolute_only(kind)
+    out[:, :] = 0.0
+    m = 0
+    j = body
+    while j >= 0:
+        path[m] = j
+        m += 1
+        j = parent[j]
+    w0 = w1 = w2 = 0.0
+    vo0 = vo1 = vo2 = 0.0
+    for idx in range(m - 1, -1, -1):
+        i = path[idx]
+        z0, z1, z2 = z[i, 0], z[i, 1], z[i, 2]
+        prismatic = general and kind[i] == PRISMATIC
+        if prismatic:
+            vo0 += z0 * v[i]
+            vo1 += z1 * v[i]
+            vo2 += z2 * v[i]
+        else:
+            sw0, sw1, sw2 = z0 * v[i], z1 * v[i], z2 * v[i]
+            w0 += sw0
+            w1 += sw1
+            w2 += sw2
+            vo0 += p[i, 1] * sw2 - p[i, 2] * sw1
+            vo1 += p[i, 2] * sw0 - p[i, 0] * sw2
+            vo2 += p[i, 0] * sw1 - p[i, 1] * sw0
+        dz0, dz1, dz2 = w1 * z2 - w2 * z1, w2 * z0 - w0 * z2, w0 * z1 - w1 * z0
+        if prismatic:
+            out[0, i], out[1, i], out[2, i] = dz0, dz1, dz2
+            continue
+        d0, d1, d2 = pos[0] - p[i, 0], pos[1] - p[i, 1], pos[2] - p[i, 2]
+        # the velocity of the joint origin, a point of body i: vo + w x p_i
+        e0 = vel[0] - (vo0 + w1 * p[i, 2] - w2 * p[i, 1])
+        e1 = vel[1] - (vo1 + w2 * p[i, 0] - w0 * p[i, 2])
+        e2 = vel[2] - (vo2 + w0 * p[i, 1] - w1 * p[i, 0])
+        out[0, i] = (dz1 * d2 - dz2 * d1) + (z1 * e2 - z2 * e1)
+        out[1, i] = (dz2 * d0 - dz0 * d2) + (z2 * e0 - z0 * e2)
+        out[2, i] = (dz0 * d1 - dz1 * d0) + (z0 * e1 - z1 * e0)
 
 
 @kernel(inline=True)
@@ -554,6 +609,17 @@ def mass_and_bias(q, v, model):
     data = chain_data(n)
     dynamics(*(np.ascontiguousarray(x, dtype=float) for x in (q, v)), np.zeros(n), model, data, True, False)
     return data.M.copy(), data.h.copy()
+
+
+def point_jacobian_dot(q, v, model):
+    """J̇ (3, n) of the tool point at (q, v) (allocating)."""
+    data = chain_data(model.parent.shape[0])
+    v = np.ascontiguousarray(v, dtype=float)
+    forward_kinematics(np.ascontiguousarray(q, dtype=float), model, data)
+    tool_point(v, model, data)
+    out = np.zeros((3, model.parent.shape[0]))
+    tool_jacobian_dot(v, model, data, out)
+    return out
 
 
 def point_kinematics(q, v, model):

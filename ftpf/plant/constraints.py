@@ -35,7 +35,8 @@ from ..settings.shapes import as_vector
 
 __all__ = ["ConstraintValue", "Constraint", "JointSpaceConstraint", "paper_constraint_a",
            "paper_constraint_b", "Plane", "Sphere", "Cylinder", "ConstraintStack",
-           "ConstraintKind", "ConstraintModel", "joint_space_row", "surface_row", "constraint_inertia",
+           "ConstraintKind", "ConstraintModel", "joint_space_row", "surface_row", "joint_space_jdot_row",
+           "surface_jdot_row", "constraint_inertia",
            "project_tangent"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -141,6 +142,61 @@ def surface_row(env, pos, vel, acc, Jl, J, s3):
     return dist - r, dot(un, Pa) + (dot(dd, dd) - dot(un, dd) ** 2) / dist
 
 
+@kernel
+def joint_space_jdot_row(env, q, v, Jd):
+    """J̇ = dJ/dt along v (nv,) of the paper's joint-space constraints at (q, v), into Jd (the
+    time derivative of :func:`joint_space_row`'s J)."""
+    Jd[:] = 0.0
+    if env.kind == ConstraintKind.PAPER_A:
+        j = env.j
+        Jd[j] = -env.l2 * np.cos(q[j]) * v[j]
+        return
+    i, j, l1, l2 = env.i, env.j, env.l1, env.l2
+    rel = env.kind == ConstraintKind.PAPER_B
+    b = q[i] + q[j] if rel else q[j]
+    db = v[i] + v[j] if rel else v[j]
+    Jd[i] = -l1 * np.cos(q[i]) * v[i] - (l2 * np.cos(b) * db if rel else 0.0)
+    Jd[j] = -l2 * np.cos(b) * db
+
+
+@kernel
+def surface_jdot_row(env, pos, vel, Jl, Jl_dot, Jd, s3):
+    """J̇ = dJ/dt along v (nv,) of :func:`surface_row`'s row J = g(p)^T Jl into Jd: ġ^T Jl +
+    g^T Jl_dot, with the point's position ``pos`` and velocity ``vel`` (3,), its translational
+    Jacobian ``Jl`` and that Jacobian's time derivative ``Jl_dot`` (3, nv), world axes; s3
+    (5, 3) is scratch. Plane: g = n, ġ = 0; radial, d = P (p - c): squared form g = P^T d, ġ
+    = P^T P ṗ; distance form g = P^T u, u = d / |d|, ġ = P^T (ḋ - u (u . ḋ)) / |d|."""
+    n = Jd.shape[0]
+    if env.kind == ConstraintKind.PLANE:
+        nrm = env.normal
+        for c in range(n):
+            Jd[c] = nrm[0] * Jl_dot[0, c] + nrm[1] * Jl_dot[1, c] + nrm[2] * Jl_dot[2, c]
+        return
+    d, dd, un, uP, duP = s3[0], s3[1], s3[2], s3[3], s3[4]
+    cP, ctr = env.P, env.center
+    for k in range(3):
+        sd = sv = 0.0
+        for m in range(3):
+            sd += cP[k, m] * (pos[m] - ctr[m])
+            sv += cP[k, m] * vel[m]
+        d[k], dd[k] = sd, sv
+    if env.kind == ConstraintKind.RADIAL_SQUARED:
+        mtv_to(cP, d, uP)
+        mtv_to(cP, dd, duP)
+    else:
+        dist = np.sqrt(dot(d, d))
+        for k in range(3):
+            un[k] = d[k] / dist
+        mtv_to(cP, un, uP)
+        along = dot(un, dd)
+        for k in range(3):
+            un[k] = (dd[k] - un[k] * along) / dist  # du/dt
+        mtv_to(cP, un, duP)
+    for c in range(n):
+        Jd[c] = duP[0] * Jl[0, c] + duP[1] * Jl[1, c] + duP[2] * Jl[2, c] \
+            + uP[0] * Jl_dot[0, c] + uP[1] * Jl_dot[1, c] + uP[2] * Jl_dot[2, c]
+
+
 @dataclass(frozen=True)
 class ConstraintValue:
     """Phi (k,), J = dPhi/dq (k, nv) in the velocity space, and Jdot v (k,)."""
@@ -168,13 +224,11 @@ class Constraint:
         """As :meth:`evaluate`, without the input checks (the simulator's hot path)."""
         raise NotImplementedError
 
-    def jacobian_derivative(self, data: pin.Data, model: pin.Model, q: np.ndarray, v: np.ndarray,
-                            h: float = 1e-6) -> np.ndarray:
-        """Jdot = dJ/dt along v, shape (k, nv), by a central difference on the manifold
-        (used only where the matrix, not Jdot v, is needed: the scalar force integral)."""
-        Jp = self.calc(data, pin.integrate(model, q, h * v), v).J
-        Jm = self.calc(data, pin.integrate(model, q, -h * v), v).J
-        return (Jp - Jm) / (2.0 * h)
+    def jacobian_derivative(self, data: pin.Data, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Jdot = dJ/dt along v, shape (k, nv), analytic (used only where the matrix, not
+        Jdot v, is needed: the scalar force integral). ``tests/plant/test_constraints.py``
+        holds it against a central difference of J on the configuration manifold."""
+        raise NotImplementedError
 
     def phi(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
         """Phi(q) alone."""
@@ -195,18 +249,28 @@ class JointSpaceConstraint(Constraint):
         ``phi(q) -> (k,)``, ``jacobian(q) -> (k, nv)``, ``jdot_v(q, v) -> (k,)``.
     k : int
         Number of rows.
+    jacobian_dot : callable, optional
+        ``jacobian_dot(q, v) -> (k, nv)``, dJ/dt along v: needed by a controller with the
+        scalar force integral (:meth:`jacobian_derivative`); without it that call raises.
     """
 
     def __init__(self, nv: int, phi: Callable, jacobian: Callable, jdot_v: Callable, *, k: int = 1,
-                 name: str = "joint-space"):
+                 name: str = "joint-space", jacobian_dot: Callable | None = None):
         self.nq = self.nv = int(nv)
         self.k, self.name = int(k), name
-        self._phi, self._jac, self._jdv = phi, jacobian, jdot_v
+        self._phi, self._jac, self._jdv, self._jd = phi, jacobian, jdot_v, jacobian_dot
 
     def calc(self, data, q, v) -> ConstraintValue:
         return ConstraintValue(np.asarray(self._phi(q), dtype=float).reshape(self.k),
                                np.asarray(self._jac(q), dtype=float).reshape(self.k, self.nv),
                                np.asarray(self._jdv(q, v), dtype=float).reshape(self.k))
+
+    def jacobian_derivative(self, data, q, v) -> np.ndarray:
+        if self._jd is None:
+            raise ConstraintError(f"the joint-space constraint '{self.name}' has no jacobian_dot",
+                                  where="JointSpaceConstraint",
+                                  hint="give jacobian_dot(q, v) -> dJ/dt (k, nv): the scalar force integral needs it")
+        return np.asarray(self._jd(q, v), dtype=float).reshape(self.k, self.nv)
 
 
 def _paper_joints(robot, joints):
@@ -236,6 +300,12 @@ class PaperConstraint(Constraint):
         phi, jdv = joint_space_row(self.record, np.ascontiguousarray(q, dtype=float),
                                    np.ascontiguousarray(v, dtype=float), J[0])
         return ConstraintValue(np.array([phi]), J, np.array([jdv]))
+
+    def jacobian_derivative(self, data, q, v) -> np.ndarray:
+        Jd = np.zeros((1, self.nv))
+        joint_space_jdot_row(self.record, np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float),
+                             Jd[0])
+        return Jd
 
 
 def paper_constraint_a(robot, *, l1: float = 1.0, l2: float = 1.0, offset: float = 1.5,
@@ -300,6 +370,20 @@ class _FrameConstraint(Constraint):
         J = np.zeros((1, self.nv))
         phi, jdv = surface_row(self.record, p, pdot, acc, Jl, J[0], self._s3)
         return ConstraintValue(np.array([phi]), J, np.array([jdv]))
+
+    def jacobian_derivative(self, data, q, v) -> np.ndarray:
+        """dJ/dt of the row g(p)^T J_p (:func:`surface_jdot_row`), with J_p's time derivative
+        from Pinocchio (``computeJointJacobiansTimeVariation``, then
+        ``getFrameJacobianTimeVariation`` in LOCAL_WORLD_ALIGNED)."""
+        pin.computeJointJacobiansTimeVariation(self.model, data, q, v)
+        pin.updateFramePlacement(self.model, data, self.frame_id)
+        p = data.oMf[self.frame_id].translation.copy()
+        J = np.ascontiguousarray(pin.getFrameJacobian(self.model, data, self.frame_id, _LWA).reshape(6, self.nv)[:3])
+        Jd_p = np.ascontiguousarray(pin.getFrameJacobianTimeVariation(self.model, data, self.frame_id, _LWA)
+                                    .reshape(6, self.nv)[:3])
+        Jd = np.zeros((1, self.nv))
+        surface_jdot_row(self.record, p, J @ v, J, Jd_p, Jd[0], self._s3)
+        return Jd
 
 
 def _unit(vec, what: str, where: str) -> np.ndarray:
@@ -410,6 +494,9 @@ class ConstraintStack(Constraint):
         vals = [c.calc(data, q, v) for c in self.parts]
         return ConstraintValue(np.concatenate([x.phi for x in vals]), np.vstack([x.J for x in vals]),
                                np.concatenate([x.Jdot_v for x in vals]))
+
+    def jacobian_derivative(self, data, q, v) -> np.ndarray:
+        return np.vstack([c.jacobian_derivative(data, q, v) for c in self.parts])
 
 
 # ---------------------------------------------------------------------------- the constraint's inertia

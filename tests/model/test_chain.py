@@ -11,7 +11,6 @@ import pytest
 pytest.importorskip("numba")
 
 import ftpf
-from ftpf.control import regressor
 from ftpf.model.chain import (
     CONTINUOUS,
     PRISMATIC,
@@ -27,13 +26,16 @@ from ftpf.model.chain import (
     mass_and_bias,
     mass_matrix,
     neutral,
+    point_jacobian_dot,
     point_kinematics,
     rnea,
+    tool_jacobian_dot,
     tool_point,
     unsupported_joint,
 )
 
 from ..conftest import random_chain
+from ..reference import regressor
 
 # M, the tool point's position, Jacobian and velocity: a few products of O(1) lengths,
 # masses and inertias per entry, summed over at most 7 bodies: round-off is ~1e-14.
@@ -161,6 +163,15 @@ def _check_against_pinocchio(model, frame_id, rng):
         np.testing.assert_allclose(cd.h, tau, rtol=0, atol=DYNAMICS_TOL)
         np.testing.assert_allclose(cd.Jt, Jt, rtol=0, atol=KINEMATICS_TOL)
         np.testing.assert_allclose(cd.pt, [pos, vel, Jdv], rtol=0, atol=DYNAMICS_TOL)
+
+        # the time derivative of the tool point's Jacobian, against Pinocchio's
+        pin.computeJointJacobiansTimeVariation(model, d, q, v)
+        dJ = pin.getFrameJacobianTimeVariation(model, d, frame_id, pin.LOCAL_WORLD_ALIGNED).reshape(6, model.nv)[:3]
+        Jd = np.full((3, model.nv), np.nan)
+        tool_jacobian_dot(v, chain, cd, Jd)
+        np.testing.assert_allclose(Jd, dJ, rtol=0, atol=DYNAMICS_TOL)
+        np.testing.assert_allclose(point_jacobian_dot(q, v, chain), dJ, rtol=0, atol=DYNAMICS_TOL)
+        np.testing.assert_allclose(Jd @ v, Jdv, rtol=0, atol=DYNAMICS_TOL)
 
         # the inverse dynamics by body: Pinocchio's joint-torque regressor times each body's parameters
         body_torques(q, v, a, chain, cd)

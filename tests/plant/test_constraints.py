@@ -139,3 +139,68 @@ def test_constraint_errors(paper_a, spatial_6):
         Plane(paper_a, normal=[1, 0, 0], offset=1).evaluate(paper_a.create_data(), np.zeros(3), np.zeros(2))
     with pytest.raises(ConstraintError, match="different robots"):
         ConstraintStack([Plane(paper_a, normal=[1, 0, 0], offset=1), Plane(spatial_6, normal=[1, 0, 0], offset=1)])
+
+
+# ---------------------------------------------------------------------------- dJ/dt, analytic
+#: The analytic dJ/dt (Constraint.jacobian_derivative) against the central difference of J
+#: along v (tests/reference/constraints.py, step 1e-6): its truncation (h^2 |d^3 J|) and round-off
+#: (eps |J| / h) are each ~1e-10 on these metre-long arms; measured max error 2e-10 relative to
+#: 1 + |J| |v|, so 1e-7 leaves a margin and still catches a wrong term (a missing dg/dt or a
+#: sign is O(|J| |v|)).
+JDOT_TOL = 1e-7
+
+
+def _jdot_robots():
+    """(id, robot factory, constraints factory) over the robots of every joint kind: the paper's
+    2-joint planar arm (its joint-space constraints and a wall), a 7-joint kit assembly, the
+    6-joint spatial arm and the kinova (continuous joints, nq != nv), each with every surface
+    and a stack of two."""
+    def paper(robot, rng):
+        return [paper_constraint_a(robot), paper_constraint_b(robot), paper_constraint_b(robot, relative=False),
+                Plane(robot, normal=[1, 0, 0], offset=1.0)]
+
+    def surfaces(robot, rng):
+        parts = _surfaces(robot, rng)
+        return parts + [ConstraintStack(parts[:2])]
+
+    return [("paper_a", lambda: ftpf.load_assembly("paper_a"), paper),
+            ("kit7", lambda: ftpf.assemble(random_chain(np.random.default_rng(107), 7)), surfaces),
+            ("spatial_6", lambda: ftpf.load_assembly("spatial_6"), surfaces),
+            ("kinova", lambda: ftpf.Robot.from_example("kinova"), surfaces)]
+
+
+@pytest.mark.parametrize("make_robot,make_constraints", [c[1:] for c in _jdot_robots()],
+                         ids=[c[0] for c in _jdot_robots()])
+def test_the_analytic_jacobian_derivative_is_the_finite_difference(make_robot, make_constraints):
+    from ..reference.constraints import jacobian_derivative
+
+    robot = make_robot()
+    rng = np.random.default_rng(robot.nv)
+    data = robot.create_data()
+    worst = 0.0
+    for constraint in make_constraints(robot, rng):
+        for _ in range(4):
+            q = robot.random_configuration(rng) if robot.nq != 2 else rng.uniform(-3, 3, 2)
+            v = rng.standard_normal(robot.nv)
+            Jd = constraint.jacobian_derivative(data, q, v)
+            fd = jacobian_derivative(constraint, data, robot.model, q, v)
+            assert Jd.shape == (constraint.k, robot.nv)
+            scale = 1.0 + np.abs(constraint.evaluate(data, q, v).J).max() * (1 + np.abs(v).max())
+            worst = max(worst, np.abs(Jd - fd).max() / scale)
+            np.testing.assert_allclose(Jd, fd, rtol=0, atol=JDOT_TOL * scale)
+            # and Jdot v, the drift term the plant uses, is the matrix times v
+            np.testing.assert_allclose(Jd @ v, constraint.evaluate(data, q, v).Jdot_v, rtol=0, atol=1e-9 * scale)
+    assert worst > 0.0  # the two are computed apart
+
+
+def test_a_joint_space_constraint_without_its_derivative_says_so(paper_a):
+    from ftpf.plant.constraints import JointSpaceConstraint
+
+    c = JointSpaceConstraint(2, lambda q: [q[0]], lambda q: [[1.0, 0.0]], lambda q, v: [0.0])
+    with pytest.raises(ConstraintError, match="has no jacobian_dot"):
+        c.jacobian_derivative(None, np.zeros(2), np.ones(2))
+    c = JointSpaceConstraint(2, lambda q: [np.sin(q[0])], lambda q: [[np.cos(q[0]), 0.0]],
+                             lambda q, v: [-np.sin(q[0]) * v[0] ** 2],
+                             jacobian_dot=lambda q, v: [[-np.sin(q[0]) * v[0], 0.0]])
+    np.testing.assert_allclose(c.jacobian_derivative(None, np.array([0.3, 0.0]), np.array([2.0, 1.0])),
+                               [[-np.sin(0.3) * 2.0, 0.0]])

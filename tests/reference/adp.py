@@ -10,10 +10,11 @@ import numpy as np
 import pinocchio as pin
 
 from ftpf.control import adp as controllers
-from ftpf.control.regressor import body_torques
 from ftpf.model.dynamics import symmetric_from_upper
 
 from . import critic, fusion, identifier, observer, regressor
+from .constraints import jacobian_derivative
+from .regressor import body_torques
 
 
 class ADPController:
@@ -48,7 +49,7 @@ class ADPController:
         if sw.observer_velocity:
             de = data.observer.x2 - ref.v_d
         J = self.constraint.calc(data.pdata, q, v).J
-        Jdot = self.constraint.jacobian_derivative(data.pdata, model, q, v) if fu.force_integral == "scalar" else None
+        Jdot = jacobian_derivative(self.constraint, data.pdata, model, q, v) if fu.force_integral == "scalar" else None
         if sw.fresh_force:
             data.fusion.I = data.fusion.I + dt * fusion.integral_rate(fu, J, f_c, ref.f_d)
         D = identifier.activations(self.identifier, pin.difference(model, self._q0, q))

@@ -5,6 +5,20 @@ the isolated fault estimate, over the settings of ftpf.control.regressor.Regress
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
+
+
+def body_torques(model, data, q, v, a) -> np.ndarray:
+    """(nv, nv): column i is the joint torque of body i's own motion on ``model`` (the
+    regressor's block of body i times its inertial parameters), from Pinocchio's
+    ``computeJointTorqueRegressor``; the columns sum to ``pin.rnea(model, data, q, v, a)``.
+    The oracle of ``ftpf.model.chain.body_torques``."""
+    n = model.njoints - 1
+    Y = np.asarray(pin.computeJointTorqueRegressor(model, data, q, v, a)).reshape(model.nv, 10 * n)  # 1-D for nv = 1
+    out = np.empty((model.nv, n))
+    for i in range(n):
+        out[:, i] = Y[:, 10 * i:10 * i + 10] @ model.inertias[i + 1].toDynamicParameters()
+    return out
 
 
 def update(p, s, Y, F_hat, *, dt) -> None:
