@@ -11,13 +11,13 @@ kernels read, import their module when first called.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import DimensionError, ScenarioError
-from ..settings.fields import Checked, choice, internal, nonnegative, numbers, positive
+from ..errors import ScenarioError
+from ..settings.fields import Checked, check_array, choice, count, internal, nonnegative, numbers, positive, setting
 
 if TYPE_CHECKING:  # the records the kernels read, named in annotations only
     from .critic import CriticConstants, CriticData
@@ -35,8 +35,9 @@ OBSERVER_GAINS = ("paper", "inertia")
 OBSERVER_MODELS = ("rigid", "nn")
 
 @dataclass(frozen=True)
-class ObserverParams:
-    """Gains of the observer (Table 1 defaults; gamma_F = 56 ~ alpha2^2 / 4).
+class ObserverParams(Checked):
+    """Gains of the observer (Table 1 defaults; gamma_F = 56 ~ alpha2^2 / 4), checked when made
+    (:class:`~ftpf.settings.fields.Checked`: a ScenarioError names ``ObserverParams.<field>``).
 
     Attributes
     ----------
@@ -52,20 +53,12 @@ class ObserverParams:
         ``"rigid"`` or ``"nn"``.
     """
 
-    alpha1: float = 18.0
-    alpha2: float = 15.0
-    gain: str = "inertia"
-    alpha_F: float = 0.05
-    gamma_F: float = 56.0
-    model: str = "rigid"
-
-    def __post_init__(self):
-        if self.gain not in OBSERVER_GAINS:
-            raise ScenarioError(f"observer gain '{self.gain}'", where="observer",
-                                hint=f"use one of {OBSERVER_GAINS}")
-        if self.model not in OBSERVER_MODELS:
-            raise ScenarioError(f"observer model '{self.model}'", where="observer",
-                                hint=f"use one of {OBSERVER_MODELS}")
+    alpha1: float = positive(18.0)  # 1/s
+    alpha2: float = positive(15.0)  # 1/s
+    gain: str = choice("inertia", OBSERVER_GAINS)  # paper | inertia
+    alpha_F: float = nonnegative(0.05)  # the paper's adaptation gain
+    gamma_F: float = positive(56.0)  # 1/s^2
+    model: str = choice("rigid", OBSERVER_MODELS)  # rigid | nn
 
     def create_data(self, q0: np.ndarray, v0: np.ndarray) -> ObserverData:
         # deferred: the implementation (numba kernels) loads when a controller is built
@@ -83,8 +76,9 @@ class ObserverParams:
 
 
 @dataclass(frozen=True)
-class CriticParams:
-    """Constants of the critic (Table 1 values as defaults).
+class CriticParams(Checked):
+    """Constants of the critic (Table 1 values as defaults), checked when made
+    (:class:`~ftpf.settings.fields.Checked`; W0 has n(n+1)/2 values or none).
 
     Attributes
     ----------
@@ -111,24 +105,25 @@ class CriticParams:
         Its regularisation (dimensionless; it bounds the step where h vanishes for m != 0).
     """
 
-    n: int
-    Q: float = 0.19
-    R: float = 0.34
-    rho: float = 0.02
-    alpha_K: float = 0.027
-    W0: tuple = field(default=())
+    n: int = count()  # joints
+    Q: float = positive(0.19)
+    R: float = positive(0.34)
+    rho: float = nonnegative(0.02)
+    alpha_K: float = nonnegative(0.027)
+    W0: tuple = numbers(())
     projection: bool = False
-    p_min: float = 11.5
-    p_max: float = 200.0
+    p_min: float = positive(11.5)
+    p_max: float = positive(200.0)
     normalised: bool = False
-    eps: float = 1e-3
+    eps: float = positive(1e-3)
 
     def __post_init__(self):
+        super().__post_init__()
         # deferred: the implementation (numba kernels) loads when a controller is built
-        from .critic import initial_weights
+        from .critic import basis_size, initial_weights
 
-        if self.n < 1:
-            raise DimensionError(f"n = {self.n} joints", where="CriticParams", hint="n >= 1")
+        if self.W0:
+            check_array(self.W0, "CriticParams.W0", size=basis_size(self.n))
         W0 = initial_weights(self.n, self.W0 if len(self.W0) else None)
         object.__setattr__(self, "W0", tuple(float(w) for w in W0))
 
@@ -151,8 +146,8 @@ class CriticParams:
 G_MODES = ("adapt", "frozen", "projected", "unit")
 
 @dataclass(frozen=True)
-class IdentifierParams:
-    """Constants of the RBF nets.
+class IdentifierParams(Checked):
+    """Constants of the RBF nets, checked when made (:class:`~ftpf.settings.fields.Checked`).
 
     Attributes
     ----------
@@ -171,26 +166,21 @@ class IdentifierParams:
         Initial value of every weight (Table 1: 1).
     """
 
-    nv: int
-    centres: tuple = (-1.0, 0.0, 1.0)
-    width: float = 1.5
-    alpha_f: float = 0.48
-    alpha_g: float = 2.3
-    g_mode: str = "adapt"
-    g_min: float = 0.5
-    g_max: float = 10.0
-    W0: float = 1.0
+    nv: int = count()  # joints
+    centres: tuple = numbers((-1.0, 0.0, 1.0))  # rad
+    width: float = positive(1.5)  # rad
+    alpha_f: float = nonnegative(0.48)
+    alpha_g: float = nonnegative(2.3)
+    g_mode: str = choice("adapt", G_MODES)  # adapt | frozen | projected | unit
+    g_min: float = positive(0.5)
+    g_max: float = positive(10.0)
+    W0: float = setting(1.0)
 
     def __post_init__(self):
-        if self.g_mode not in G_MODES:
-            raise ScenarioError(f"g_mode '{self.g_mode}'", where="identifier", hint=f"use one of {G_MODES}")
-        c = np.asarray(self.centres, dtype=float)
-        if c.ndim != 1 or c.size < 1 or not np.all(np.isfinite(c)):
-            raise ScenarioError(f"centres {self.centres!r} must be a non-empty list of finite angles",
-                                where="identifier", hint="e.g. [-1, 0, 1] rad")
-        if not (self.width > 0 and np.isfinite(self.width)):
-            raise ScenarioError(f"width {self.width} must be > 0", where="identifier", hint="rad")
-        object.__setattr__(self, "centres", tuple(float(x) for x in c))
+        super().__post_init__()
+        if not self.centres:
+            raise ScenarioError(f"IdentifierParams.centres = {list(self.centres)!r} must be a non-empty list",
+                                where="scenario", hint="the RBF centres, e.g. [-1, 0, 1] rad")
 
     def create_data(self) -> IdentifierData:
         # deferred: the implementation (numba kernels) loads when a controller is built
@@ -209,8 +199,9 @@ class IdentifierParams:
 
 
 @dataclass(frozen=True)
-class RegressorParams:
-    """Settings of the identifier (see the module docstring).
+class RegressorParams(Checked):
+    """Settings of the identifier (see the module docstring), checked when made
+    (:class:`~ftpf.settings.fields.Checked`).
 
     Attributes
     ----------
@@ -227,19 +218,15 @@ class RegressorParams:
     """
 
     enabled: bool = True
-    t_start: float = 0.5
-    t_warmup: float = 3.0
-    threshold: float = 0.25
-    p0: float = 1.0
-    alpha2: float = 60.0
-    gamma_F: float = 900.0
+    t_start: float = nonnegative(0.5)  # s
+    t_warmup: float = nonnegative(3.0)  # s
+    threshold: float = nonnegative(0.25)  # N·m
+    p0: float = nonnegative(1.0)  # prior variance of each delta_i
+    alpha2: float = nonnegative(60.0)  # 1/s
+    gamma_F: float = nonnegative(900.0)  # 1/s^2
 
     def __post_init__(self):
-        for name in ("t_start", "t_warmup", "threshold", "p0", "alpha2", "gamma_F"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ScenarioError(f"{name} = {value!r} must be finite and >= 0", where="model-error identifier",
-                                    hint="times in s, the threshold in N·m, p0 a variance")
+        super().__post_init__()
         if self.t_warmup < self.t_start:
             raise ScenarioError(f"t_warmup = {self.t_warmup} s is before t_start = {self.t_start} s",
                                 where="model-error identifier", hint="the fit starts, then detection is armed")

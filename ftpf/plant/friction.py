@@ -24,14 +24,19 @@ import math
 import numpy as np
 
 from .._kernels.jit import kernel
+from ..settings.fields import check_array
 
 __all__ = ["friction_table", "friction_torque", "friction_power"]
 
 
-def friction_table(viscous, coulomb, velocity: float, nv: int) -> np.ndarray:
-    """The (3, nv) table the plant reads (rows b, F_c, v_s), or (0, nv) without friction."""
-    b = np.broadcast_to(np.asarray(viscous, dtype=float), (nv,))
-    fc = np.broadcast_to(np.asarray(coulomb, dtype=float), (nv,))
+def friction_table(viscous, coulomb, velocity: float, nv: int, *, where: str = "SimulatorParams") -> np.ndarray:
+    """The (3, nv) table the plant reads (rows b, F_c, v_s), or (0, nv) without friction.
+    ``viscous`` and ``coulomb`` are a scalar or nv values, finite and >= 0, ``velocity`` > 0:
+    checked with the messages of :class:`~ftpf.settings.fields.Checked`, naming
+    ``<where>.viscous_friction``, ... (a ScenarioError)."""
+    b = check_array(viscous, f"{where}.viscous_friction", size=nv, scalar=True, ge=0.0)
+    fc = check_array(coulomb, f"{where}.coulomb_friction", size=nv, scalar=True, ge=0.0)
+    velocity = float(check_array(velocity, f"{where}.friction_velocity", size=1, scalar=True, gt=0.0)[0])
     if not (np.any(b) or np.any(fc)):
         return np.zeros((0, nv))
     return np.ascontiguousarray(np.stack([b, fc, np.full(nv, float(velocity))]))

@@ -374,27 +374,36 @@ def _check_settings(scenario: Scenario) -> None:
 
 def memory_estimate(scenario: Scenario, robot) -> dict:
     """Bytes a run of ``scenario`` on ``robot`` keeps, by part: ``log`` (one row of every logged
-    array per logged tick: ``simulation.log_every``), ``reference`` (a tool-path reference
-    solves its whole path on the control grid before the run; the others are evaluated tick by
-    tick), ``chunk`` (the compiled loop's work rows). The bound is rough on the side of caution:
-    it counts 6 constraint rows and nv (nv + 1) / 2 critic weights."""
+    array per logged tick: ``simulation.log_every``), ``reference`` (what a tool-path reference
+    keeps: q_d, v_d, a_d on the whole control grid, solved before the run; the others are
+    evaluated tick by tick), ``path`` (the path's samples p, dp, ddp, which live only while the
+    reference is solved, before the log exists), ``chunk`` (the compiled loop's work rows). The
+    bound is rough on the side of caution: it counts 6 constraint rows and nv (nv + 1) / 2
+    critic weights. :func:`memory_need` adds the parts that live at the same time."""
     sim = scenario.simulation
     ticks = int(round(sim.duration * sim.control_rate)) + 1
     rows = -(-(ticks - 1) // int(sim.log_every)) + 1
     k = 6
     width = 1 + 2 * robot.nq + 5 * robot.nv + 3 * k + robot.nv * (robot.nv + 1) // 2
-    path = scenario.reference.kind in ("line", "circle")
-    # a path's samples: q (nq), v, a (nv) and p, dp, ddp (3 each), plus a Python object per sample
-    reference = ticks * (8.0 * (robot.nq + 2 * robot.nv + 9) + 400.0) if path else 0.0
-    return {"log": rows * width * 8.0, "reference": reference, "chunk": min(ticks, CHUNK) * 2 * width * 8.0}
+    tool_path = scenario.reference.kind in ("line", "circle")
+    reference = ticks * 8.0 * (robot.nq + 2 * robot.nv) if tool_path else 0.0
+    path = ticks * 8.0 * 9 if tool_path else 0.0
+    return {"log": rows * width * 8.0, "reference": reference, "path": path,
+            "chunk": min(ticks, CHUNK) * 2 * width * 8.0}
+
+
+def memory_need(parts: dict) -> float:
+    """The peak bytes of a run from its :func:`memory_estimate`: the reference throughout, with
+    the path's samples while it is solved, then the log and the work rows."""
+    return parts["reference"] + max(parts["path"], parts["log"] + parts["chunk"])
 
 
 def _check_log_size(scenario: Scenario, robot) -> None:
-    """Refuse, before allocating anything, a run whose memory (:func:`memory_estimate`) would
+    """Refuse, before allocating anything, a run whose memory (:func:`memory_need`) would
     exceed :data:`LOG_MEMORY_SHARE` of the machine's memory."""
     sim = scenario.simulation
     parts = memory_estimate(scenario, robot)
-    need = sum(parts.values())
+    need = memory_need(parts)
     try:
         total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # not on every platform
@@ -402,7 +411,7 @@ def _check_log_size(scenario: Scenario, robot) -> None:
     if need > LOG_MEMORY_SHARE * total:
         what = ", ".join(f"{name} {size / 2**30:.3g} GiB" for name, size in parts.items() if size)
         hint = "a shorter duration, a lower control rate"
-        if parts["log"] > parts["reference"]:
+        if parts["log"] > parts["reference"] + parts["path"]:
             every = int(sim.log_every) * max(2, int(np.ceil(parts["log"] / (0.1 * total))))
             hint += f", or decimated logging (simulation.log_every = {every} keeps one tick in {every})"
         else:

@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from .._kernels.jit import kernel
 from ..errors import ScenarioError
+from ..settings.fields import check_array
 from ..settings.shapes import per_channel
 
 __all__ = ["FilterParams", "FilterData", "coefficient", "low_pass", "low_pass_tangent"]
@@ -60,13 +61,24 @@ def low_pass_tangent(a, dq):
 
 @dataclass(frozen=True)
 class FilterParams:
-    """The filter's coefficients per channel: a_q (nv,), a_v (nv,), a_f (k,); 1.0 passes the
-    channel through unchanged."""
+    """The filter's coefficients per channel: a_q (nv,), a_v (nv,), a_f (k,), each in (0, 1];
+    1.0 passes the channel through unchanged. Checked when made, with the messages of
+    :class:`~ftpf.settings.fields.Checked` (a ScenarioError naming ``FilterParams.a_q``, ...);
+    the arrays are kept as read-only copies."""
 
     model: pin.Model
     a_q: np.ndarray
     a_v: np.ndarray
     a_f: np.ndarray
+
+    def __post_init__(self):
+        nv = self.model.nv
+        for name, size in (("a_q", nv), ("a_v", nv), ("a_f", None)):
+            object.__setattr__(self, name, check_array(getattr(self, name), f"FilterParams.{name}", size=size,
+                                                       gt=0.0, le=1.0))
+        if self.a_f.size < 1:
+            raise ScenarioError("FilterParams.a_f = [] has 0 value(s), expected at least 1", where="scenario",
+                                hint="one coefficient per contact row")
 
     @classmethod
     def from_spec(cls, spec, model: pin.Model, k: int, rate: float) -> "FilterParams | None":

@@ -9,7 +9,10 @@ class that derives from :class:`Checked` checks and normalises every field when 
 from a file or in Python: a value of the wrong type or outside its range raises a
 :class:`~ftpf.errors.ScenarioError` naming the setting (its dotted key when read from a
 scenario file), the value and the allowed range. Fields marked ``internal`` are set by ftpf,
-not by a scenario file (they are not scenario keys).
+not by a scenario file (they are not scenario keys); a ``count`` (a size such as the number of
+joints) has no default. A component's settings that hold arrays sized from the robot (a
+filter's coefficients, the friction table) check them with :func:`check_array`, which raises
+the same messages.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import numpy as np
 from ..errors import ScenarioError
 
 __all__ = ["setting", "positive", "nonnegative", "numbers", "vector3", "joint", "names", "choice", "internal",
-           "coerce", "check_value", "Checked", "is_internal"]
+           "count", "coerce", "check_value", "check_array", "Checked", "is_internal"]
 
 _HINT = "every key's unit and range: `ftpf keys` (docs/scenario-keys.md)"
 
@@ -66,6 +69,12 @@ def joint(default: int = 0):
 def names(default: tuple = ()):
     """A field holding a list of names (strings)."""
     return field(default=default, metadata={"strings": True})
+
+
+def count(*, ge: int = 1):
+    """A field holding a size (an integer >= ``ge``, e.g. the number of joints), with no default:
+    ftpf sets it from the robot."""
+    return field(metadata={"ge": ge, "count": True})
 
 
 def internal(**kw):
@@ -141,6 +150,32 @@ def check_value(value, f: dataclasses.Field, key: str) -> None:
                                 hint=_HINT)
 
 
+def check_array(value, key: str, *, size: int | None = None, scalar: bool = False, gt=None, ge=None,
+                le=None) -> np.ndarray:
+    """``value`` as a finite float vector (a read-only copy), checked as a field of
+    :class:`Checked` is and with its messages (:class:`ScenarioError` naming ``key``): each
+    entry a finite number, ``size`` entries (``scalar``: or one, broadcast to ``size``), each
+    in the range ``gt`` / ``ge`` / ``le``."""
+    raw = value.tolist() if isinstance(value, np.ndarray) else value
+    bounds = field(metadata={"gt": gt, "ge": ge, "le": le})
+    if isinstance(raw, (list, tuple)):
+        values = coerce(raw, (), key, numbers=True)
+    elif scalar:
+        one = coerce(raw, 0.0, key)
+        check_value(one, bounds, key)  # a scalar's message shows the scalar
+        values = (one,) * (size or 1)
+    else:
+        raise ScenarioError(f"{key} = {value!r} must be a list", where="scenario", hint="e.g. [1, 0, 0]")
+    if size is not None and len(values) != size:
+        expected = f"1 or {size}" if scalar else f"{size}"
+        raise ScenarioError(f"{key} = {list(values)!r} has {len(values)} value(s), expected {expected}",
+                            where="scenario", hint="one value per joint (or channel), sized from the robot")
+    check_value(values, bounds, key)
+    out = np.array(values, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
 def _check_shape(value, f: dataclasses.Field, key: str) -> None:
     """The checks of a field's form beyond its type (:func:`coerce`'s): a 3-vector's length and
     a direction's non-zero length (``length``, ``direction``), a list of names (``strings``),
@@ -200,6 +235,8 @@ class Checked:
                                         hint=_HINT)
                 continue
             meta = f.metadata
+            if meta.get("count"):
+                default = 0
             value = coerce(value, default, key, meta.get("vector", False), meta.get("numbers", False),
                            meta.get("joint", False))
             check_value(value, f, key)

@@ -13,7 +13,7 @@ import pytest
 import ftpf
 from ftpf.errors import ScenarioError
 from ftpf.results import ARRAY_NAMES
-from ftpf.run.build import memory_estimate
+from ftpf.run.build import memory_estimate, memory_need
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -86,6 +86,26 @@ def test_a_tool_path_is_counted_whole():
     scenario = ftpf.load_scenario("ur5-table-line", {"simulation.duration": 1e8, "simulation.log_every": 10**6})
     with pytest.raises(ScenarioError, match="a tool path is solved on the whole control grid"):
         ftpf.run.build.build(scenario)
+
+
+def test_a_tool_path_reference_is_counted_once():
+    """The estimate of a line reference is what the built reference keeps (q_d, v_d, a_d per
+    tick: the IK kernel's output, nothing of the solve), and the path's samples, which live only
+    while it is solved, count against the peak with the reference, not on top of the log."""
+    scenario = ftpf.load_scenario("ur5-table-line", {"simulation.duration": 0.5})
+    built = ftpf.run.build.build(scenario)
+    robot, ref = built.robot, built.reference
+    parts = memory_estimate(scenario, robot)
+    ticks = 501
+    kept = sum(value.nbytes for value in vars(ref).values() if isinstance(value, np.ndarray) and len(value) == ticks)
+    assert kept == ticks * 8 * (robot.nq + 2 * robot.nv) == parts["reference"]
+    assert parts["path"] == ticks * 8 * 9
+    assert memory_need(parts) == parts["reference"] + max(parts["path"], parts["log"] + parts["chunk"])
+    # the estimate before (the path's samples and a Python object per sample on top of the reference)
+    assert memory_need(parts) < sum(parts.values()) < ticks * (8 * (robot.nq + 2 * robot.nv + 9) + 400) + \
+        parts["log"] + parts["chunk"]
+    joint = memory_estimate(ftpf.load_scenario("paper-a", {"simulation.duration": 0.5}), robot)
+    assert joint["reference"] == joint["path"] == 0
 
 
 _MEASURE = """
