@@ -14,12 +14,16 @@ import ftpf
 from ftpf.errors import ScenarioError
 from ftpf.run.build import build
 from ftpf.scenario import Scenario, with_overrides
+from ftpf.settings.fields import is_internal
 
 
 def _ranged(cls=Scenario, prefix=""):
-    """(dotted key, field) of every field of the tree with a range."""
+    """(dotted key, field) of every field of the tree with a range (internal fields, set by
+    ftpf, are not keys: ADPParams.regressor is Checked itself, but not a scenario table)."""
     defaults = cls()
     for f in dataclasses.fields(cls):
+        if is_internal(f):
+            continue
         value = getattr(defaults, f.name)
         key = f"{prefix}{f.name}"
         if dataclasses.is_dataclass(value):
