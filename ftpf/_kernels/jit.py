@@ -19,12 +19,14 @@ call, which allocate nothing.
   Python backend's calls of the shared laws, the tests), and cached apart.
 * **No machine code of its own** (:class:`_LinkedLibrary`): numba links a callee's module into
   each caller's and optimises the whole again before it makes machine code, so an internal
-  kernel's own module optimisation and machine code serve nothing. Its library only links its
-  callees in, and the cache keeps its bitcode; the entry (or a twin) optimises and compiles
-  everything once. Measured on paper A from an empty cache, two runs side by side: LLVM's share
-  of the compile went from 70.5 s to 51.9 s, the whole from 127 s to 110 s, and a warm process
-  loads one object instead of seventy. Should numba move the internals this relies on, a kernel
-  is compiled as numba does by default.
+  kernel's own machine code serves nothing. Its library links its callees in and optimises that
+  module as numba does (so that its callers' inliner sees it as small as it is: without that
+  step the 7-joint corrected ADP step was 26 % slower, for a compile no shorter beyond this
+  machine's noise), and the cache keeps its bitcode; the entry (or a twin) alone makes machine
+  code. Measured from an empty cache on paper A (benchmarks/bench_compile.py, the same machine
+  20 minutes apart): 129.7 s before, 113.7 s after, and a warm process loads one object instead
+  of seventy. Should numba move the internals this relies on,
+  a kernel is compiled as numba does by default.
 * **IR-level inlining only where it was measured to pay** (``kernel(inline=True)``): numba's
   ``inline="always"`` re-types and re-lowers the callee at every call site (the loop had some
   110 of them, ten minutes of compile). LLVM inlines the small callees itself after numba
@@ -155,11 +157,9 @@ _LINKED = "ftpf-linked-bitcode"
 
 
 class _LinkedLibrary(JITCodeLibrary if LINK_ONLY else object):
-    """The code library of an internal kernel. numba links a callee's module into each caller's
-    and optimises the whole again before making its machine code, so a kernel's own module
-    optimisation and machine code serve nothing when only kernels call it: it is finalised by
-    linking its callees' modules in, nothing more, and cached as that module's bitcode. The
-    entry that calls it (or a twin) optimises everything once."""
+    """The code library of an internal kernel: finalised by linking its callees' modules in and
+    optimising the result, without machine code (only kernels call it, and they link it in),
+    and cached as that module's bitcode (see the module docstring)."""
 
     def finalize(self):
         self._raise_if_finalized()
@@ -169,6 +169,8 @@ class _LinkedLibrary(JITCodeLibrary if LINK_ONLY else object):
                 seen.add(library)
                 self._reload_init.update(library._reload_init)
                 self._final_module.link_in(library._get_module_for_linking(), preserve=True)
+        # optimised as numba does, so that the callers' inliner sees the callees as small as they are
+        self._optimize_final_module()
         self._finalize_dynamic_globals()
         self._finalized = True
 

@@ -168,14 +168,14 @@ class ADPWork(NamedTuple):
                    np.zeros((k, nv)), *(np.zeros((k, k)) for _ in range(3)), np.zeros(k), np.zeros(k), np.zeros(nv))
 
 
-@kernel
+@kernel(inline=True)  # over the law's large record: a call that is not inlined passes all of it
 def needs_mass_matrix(params):
     """Whether the law reads M_hat(q) (``ADPInputs.M``): the inertia scaling or the projected
     feedback. Both backends ask it (the Python controller once, through ``py_func``)."""
     return params.inertia_scaling or params.projection
 
 
-@kernel
+@kernel(inline=True)
 def needs_body_torques(params):
     """Whether the law reads the body torques at (q, v, a_d) (``ADPInputs.Y_ff``,
     :func:`ftpf.model.chain.body_torques`): the motion feedforward or the model-error

@@ -181,6 +181,18 @@ def test_resume_runs_nothing_and_another_task_is_refused(small_design, tmp_path)
         run_design(other, o.out, resume=True, progress=False)
 
 
+def test_an_interrupted_design_resumes_where_it_stopped(small_design, tmp_path):
+    """A search stopped after some of its runs (``limit``: as a kill leaves it, every finished
+    run in the table) resumes with the missing runs only, and ranks as the uninterrupted one."""
+    task, o = small_design
+    first = run_design(task, tmp_path / "cut", workers=1, progress=False, plots=False, html=False, limit=4)
+    assert not first.complete and first.ran == 4
+    rest = run_design(task, tmp_path / "cut", workers=2, resume=True, progress=False, plots=False, html=False)
+    assert rest.complete and rest.ran == o.runs - 4
+    assert [(s.chain_id, s.survived, s.worst_joint) for s in rest.scores] == \
+        [(s.chain_id, s.survived, s.worst_joint) for s in o.scores]
+
+
 def test_optuna_finds_the_enumerated_optimum(small_design, tmp_path):
     pytest.importorskip("optuna")
     task, o = small_design

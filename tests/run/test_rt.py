@@ -169,7 +169,7 @@ def test_update_allocates_nothing_after_warm_up():
     def held():
         return sum(stat.size for stat in tracemalloc.take_snapshot().filter_traces(inside).statistics("filename"))
 
-    tracemalloc.start(64)
+    tracemalloc.start(2)  # the innermost frames: the allocation's Python frame is ftpf.rt's
     try:
         for t in warm:
             ctrl.update(t, q, v, f, out)
