@@ -32,7 +32,7 @@ from ftpf.scenario import load_scenario
 NOISE = {"noise.q": 1e-4, "noise.v": 1e-3, "noise.f_c": 0.02, "noise.initial_offset": 0.01, "noise.mass_error": 0.05}
 ONSET = 3.5  # s, after the detector is armed (3 s)
 DURATION = 6.0  # s
-#: the issue's targets: size within 10 %, detection within 0.2 s of the onset
+#: the diagnosis's targets (docs/diagnosis.md): size within 10 %, detection within 0.2 s of the onset
 SIZE_TOL = 0.10
 DELAY_MAX = 0.2
 #: the estimated onset within this of the true one (s): the change point refined by the fit
