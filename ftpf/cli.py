@@ -13,9 +13,10 @@ import logging
 import shlex
 import time
 import sys
+from functools import partial
 from pathlib import Path
 
-from . import _net
+from . import _fork, _net
 from ._io import output_folder
 from .errors import FtpfError, VisualizationError
 
@@ -100,7 +101,7 @@ def _paper_config(scenario) -> str:
 
 
 def _cmd_run(args) -> int:
-    from .analysis.report import console_table, write_report
+    from .analysis.report import console_table, diagnosis_of, write_report
     from .scenario import load_scenario, parse_override
 
     if args.host is not None and not args.view:
@@ -137,11 +138,16 @@ def _cmd_run(args) -> int:
             viewer.wait_for_browser(vis)
         _simulate_plan(args, base, plan, out, results, vis)
         config = _paper_config(base)
-        write_report(out, results, scenario_name=base.name, config=config, onset=onset, command=args.command_line)
+        # the runs' diagnoses (the longest jobs, first) and the figures, side by side on the cores
+        names = list(results)
+        jobs = [partial(diagnosis_of, results[n]) for n in names]
         if not args.no_plots:
-            from .analysis.plots import paper_figures
+            from .analysis.plots import figure_jobs
 
-            paper_figures(results, out / "figures", config=config, scenario_name=base.name, fault_onset=onset)
+            jobs += figure_jobs(results, out / "figures", config=config, scenario_name=base.name, fault_onset=onset)
+        done = _fork.fork_map(jobs)
+        write_report(out, results, scenario_name=base.name, config=config, onset=onset, command=args.command_line,
+                     diagnoses=dict(zip(names, done)))
         print(f"{base.name}: {base.simulation.duration:g} s, results in {out}/")
         print(console_table(results, onset=onset))
         print(f"report: {out / 'report.md'}")

@@ -26,7 +26,8 @@ hold of the torque,
 
     r_k = a r_{k-1} + (1 - a) [ b_{k-1} - (p_k - p_{k-1}) / dt ],   b = tau_s - J_Phi^T f_c + C^T v - g,
 
-with M, C, g of the nominal model at every sample (Pinocchio) and J_Phi of the run's environment
+with M and C^T v - g (the Lagrangian's gradient) of the nominal model at every sample (the
+compiled chain kernels, :mod:`ftpf.analysis.momentum`) and J_Phi of the run's environment
 (evaluated every ``jacobian_period`` and interpolated: it changes slowly with q). The log holds
 the plant's true states; the diagnosis first adds the scenario's measurement noise
 (``[noise]``: q, v, f_c, drawn from the run's seed) so that it sees what the sensors would.
@@ -39,8 +40,8 @@ each body's inertial parameters, so
 
     r = K_O/(s + K_O) [ F_a + sum_i c_i tau_i(q, v, a) ] + noise,   c_i = 1/s_i - 1,
 
-with tau_i the joint torque body i's own motion needs on the nominal model (Pinocchio's
-joint-torque regressor times body i's parameters). The c_i are fitted by ridge least squares (the
+with tau_i the joint torque body i's own motion needs on the nominal model (:func:`ftpf.model.chain.body_torques`,
+Pinocchio's joint-torque regressor times body i's parameters). The c_i are fitted by ridge least squares (the
 prior c_i ~ N(0, 0.3^2)) on a window taken as fault-free, [arm_time, arm_time + fit_duration)
 (the start-up transient left out), with the regressors evaluated on a zero-phase low-pass of v
 (an instrument: on the noisy v their noise M_i dv/dt is the residual's own, and the fit would
@@ -91,6 +92,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ..errors import DiagnosisError, FtpfError
+from . import momentum
 
 __all__ = [
     "KINDS",
@@ -233,30 +235,24 @@ class Residual:
 
 def _observe(x: np.ndarray, a: float) -> np.ndarray:
     """x (T, ...) through the observer's lag as the residual sees it: y_k = a y_{k-1} + (1 - a) x_{k-1}, y_0 = 0."""
-    from scipy.signal import lfilter
-
     shifted = np.concatenate([np.zeros_like(x[:1]), x[:-1]], axis=0)
-    return lfilter([1.0 - a], [1.0, -a], shifted, axis=0)
+    return momentum.lfilter([1.0 - a], [1.0, -a], shifted)
 
 
 def _smooth(x: np.ndarray, cutoff: float, dt: float) -> np.ndarray:
     """x (T, ...) through a zero-phase second-order Butterworth low-pass at ``cutoff`` Hz (x itself
     when the cutoff is at or above the log's Nyquist frequency or the log is too short)."""
-    from scipy.signal import butter, filtfilt
-
     nyquist = 0.5 / dt
     if cutoff >= 0.95 * nyquist or len(x) < 16:
         return x.copy()
-    b, a = butter(2, cutoff / nyquist)
-    return filtfilt(b, a, x, axis=0, padlen=min(len(x) - 1, 3 * max(len(a), len(b))))
+    b, a = momentum.butter2(cutoff / nyquist)
+    return momentum.filtfilt(b, a, x, padlen=min(len(x) - 1, 3 * max(len(a), len(b))))
 
 
 def _low_pass(x: np.ndarray, cutoff: float, dt: float) -> np.ndarray:
-    from scipy.signal import lfilter
-
     b = math.exp(-2.0 * math.pi * cutoff * dt)
     zi = (x[:1] * b)  # start at the first sample's value
-    return lfilter([1.0 - b], [1.0, -b], x, axis=0, zi=zi)[0]
+    return momentum.lfilter([1.0 - b], [1.0, -b], x, zi=zi)
 
 
 def robot_identity(robot, constraint) -> dict:
@@ -304,7 +300,7 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     """The compensated momentum residual of ``result`` (see the module docstring)."""
     import pinocchio as pin
 
-    from ..model.dynamics import symmetric_from_upper
+    from ..model.chain import unsupported_joint
     from ..run.build import build_environment, nominal_robot
     from ..run.noise import MeasurementNoise
     from ..run.violations import effort_limit
@@ -321,6 +317,10 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     robot, constraint = build_environment(scenario)
     nominal = nominal_robot(scenario, robot)
     model = nominal.model
+    reason = unsupported_joint(model, continuous=True)
+    if reason:
+        raise DiagnosisError(f"the residual's kernels cannot take the robot '{robot.name}': {reason}", where=where,
+                             hint="the diagnosis takes chains and trees of 1-DoF joints, as the compiled backend")
     nq, nv = model.nq, model.nv
     if result.q.shape[1] != nq or result.v.shape[1] != nv:
         raise DiagnosisError(f"q has {result.q.shape[1]} and v {result.v.shape[1]} columns, the scenario's robot "
@@ -366,11 +366,6 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     ext = u - np.einsum("tkv,tk->tv", J, f_held)
 
     # the nominal model's momentum and b = C^T v - g, and each body's inverse dynamics
-    data = model.createData()
-    bodies = model.njoints - 1
-    params = np.array([model.inertias[j].toDynamicParameters() for j in range(1, model.njoints)])  # (nb, 10)
-    b = np.empty((n, nv))
-    tau_body = np.empty((n, nv, bodies))
     # each body's inverse dynamics twice: on the measured v (a from its forward difference, as the
     # momentum's), which is subtracted, and on a zero-phase low-pass of v, on which the c_i are fitted
     # (an instrument: on the noisy v the regressors' noise M_i dv / dt is the residual's own, and the
@@ -380,19 +375,9 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     acc_s = np.gradient(v_s, t, axis=0)
     acc = np.zeros((n, nv))
     acc[:-1] = np.diff(v, axis=0) / np.diff(t)[:, None]
-    tau_smooth = np.empty((n, nv, bodies))
-    # the regressor's columns times each body's parameters, as one matrix (10 nb, nb)
-    P = np.zeros((10 * bodies, bodies))
-    for i in range(bodies):
-        P[10 * i:10 * i + 10, i] = params[i]
-    M_upper = np.empty((n, nv, nv))  # CRBA fills the upper triangle
-    for i in range(n):
-        qi, vi = q[i], v[i]
-        M_upper[i] = pin.crba(model, data, qi)
-        b[i] = pin.computeCoriolisMatrix(model, data, qi, vi).T @ vi - pin.computeGeneralizedGravity(model, data, qi)
-        tau_body[i] = pin.computeJointTorqueRegressor(model, data, qi, vi, acc[i]) @ P
-        tau_smooth[i] = pin.computeJointTorqueRegressor(model, data, qi, v_s[i], acc_s[i]) @ P
-    p = np.einsum("tij,tj->ti", symmetric_from_upper(M_upper), v)  # the momentum M(q) v
+    # the nominal model's M, b = C^T v - g and body torques at every sample, in one kernel call
+    M, b, tau_body, tau_smooth = momentum.sample_terms(model, q, v, acc, v_s, acc_s)
+    p = np.einsum("tij,tj->ti", M, v)  # the momentum M(q) v
     x = np.empty((n, nv))
     x[:-1] = ext[:-1] + b[:-1] - np.diff(p, axis=0) / np.diff(t)[:, None]
     x[-1] = x[-2] if n > 1 else 0.0

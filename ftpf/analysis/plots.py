@@ -19,18 +19,17 @@ every sample), and legends sit in a fixed corner (:data:`LEGEND_LOC`).
 
 from __future__ import annotations
 
-import multiprocessing
-import os
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
+from .. import _fork
 from .._io import atomic_write, output_folder
 from ..errors import FtpfError
 from . import metrics
 
-__all__ = ["paper_figures", "overview_figure", "thin", "FIGURE_NAMES", "first_figure_number", "SETTLE",
+__all__ = ["paper_figures", "figure_jobs", "overview_figure", "thin", "FIGURE_NAMES", "first_figure_number", "SETTLE",
            "MAX_POINTS"]
 
 #: Figure stems in the paper's order (the number is added per configuration).
@@ -53,38 +52,6 @@ def _pyplot():
         raise FtpfError("matplotlib is not installed", where="ftpf.analysis.plots",
                         hint="pip install matplotlib (or run with --no-plots)") from exc
     return plt
-
-
-#: processes drawing the figure set at most (matplotlib draws on one core; a figure costs
-#: about 0.3 s, so the set of 11 on two cores takes half the time)
-MAX_DRAW_WORKERS = 4
-_JOBS: list = []
-
-
-def _draw_job(i: int):
-    return _JOBS[i]()
-
-
-def _workers(jobs: list) -> int:
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return min(len(jobs), MAX_DRAW_WORKERS, cores)
-
-
-def _draw(jobs: list) -> list[Path]:
-    """Run the figure functions ``jobs`` (each draws and saves one figure and returns its
-    path) and return their paths in order: on forked processes, one per core up to
-    :data:`MAX_DRAW_WORKERS`, where the system forks (the children inherit the runs, so
-    nothing is copied); one after the other elsewhere, or on one core."""
-    global _JOBS
-    workers = _workers(jobs)
-    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
-        return [job() for job in jobs]
-    _JOBS = jobs
-    try:
-        with multiprocessing.get_context("fork").Pool(workers) as pool:
-            return pool.map(_draw_job, range(len(jobs)), chunksize=1)
-    finally:
-        _JOBS = []
 
 
 def _label(name: str, result) -> str:
@@ -224,8 +191,18 @@ def _plot_joints(ref, nv: int) -> list[int]:
 
 def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: str = "",
                   fault_onset: float | None = None) -> list[Path]:
-    """Write the figure set; ``results`` maps run names (``"adp-corrected"``, ``"adp-paper"``,
-    ``"adp-ftc"``, ``"baseline"``) to Results of one scenario. Figures whose runs are missing
+    """Write the figure set of :func:`figure_jobs` and return the paths, drawn on forked
+    processes where the machine has several cores (:func:`ftpf._fork.fork_map`)."""
+    return _fork.fork_map(figure_jobs(results, out_dir, config=config, scenario_name=scenario_name,
+                                      fault_onset=fault_onset))
+
+
+def figure_jobs(results: dict, out_dir, *, config: str = "a", scenario_name: str = "",
+                fault_onset: float | None = None) -> list:
+    """The figure set as jobs: a function of no argument per figure, which draws it, writes it
+    and returns its path (the caller runs them, alone or besides other work). ``results`` maps
+    run names (``"adp-corrected"``, ``"adp-paper"``, ``"adp-ftc"``, ``"baseline"``) to Results
+    of one scenario. Figures whose runs are missing
     are skipped. The actual fault, q_d and f_d are drawn from the longest run (they are the
     scenario's); axes are scaled from the completed runs after SETTLE; files carry the paper's
     figure numbers on the paper's configurations (``config`` "a" or "b") only; ``overview.png``
@@ -355,7 +332,7 @@ def paper_figures(results: dict, out_dir, *, config: str = "a", scenario_name: s
     jobs += [partial(torque, j) for j in (range(min(nv, 2)) if paper else _plot_joints(ref, nv))]
     jobs.append(partial(overview_figure, results, out / "overview.png", scenario_name=scenario_name,
                         fault_onset=fault_onset))
-    return _draw(jobs)
+    return jobs
 
 
 def overview_figure(results: dict, path=None, *, scenario_name: str = "", fault_onset: float | None = None):

@@ -197,11 +197,13 @@ def console_table(results: dict, *, onset: float | None) -> str:
 
 
 def write_report(out_dir, results: dict, *, scenario_name: str, config: str, onset: float | None,
-                 command: str, diagnose: bool = True) -> tuple:
+                 command: str, diagnose: bool = True, diagnoses: dict | None = None) -> tuple:
     """Write ``report.md`` and ``report.json`` in ``out_dir`` (atomically): the paper's claims
     against the runs on the paper's configurations (``config`` "a" or "b"), the measured
     metrics of the runs on any other scenario (``config`` ""), and (``diagnose``) each run's
-    fault diagnosis (:func:`ftpf.analysis.diagnosis.diagnose`, uncalibrated)."""
+    fault diagnosis (:func:`diagnosis_of`: :func:`ftpf.analysis.diagnosis.diagnose`,
+    uncalibrated), taken from ``diagnoses`` (run name -> :func:`diagnosis_of`'s value) where the
+    caller made it already."""
     from pathlib import Path
 
     out = Path(out_dir)
@@ -238,7 +240,8 @@ def write_report(out_dir, results: dict, *, scenario_name: str, config: str, ons
         r = results[n]
         lines.append(f"* `{n}`: {'completed' if r.success else 'stopped'}: {r.message} "
                      f"({len(r)} samples, {r.wall_time:.1f} s wall)")
-    diagnoses = {n: diagnosis_of(results[n]) for n in runs} if diagnose else {}
+    given = diagnoses or {}
+    diagnoses = {n: given[n] if n in given else diagnosis_of(results[n]) for n in runs} if diagnose else {}
     if diagnoses:
         lines += ["", "## Diagnosis", "",
                   ("Each run diagnosed by `ftpf.diagnose` (the momentum residual on the nominal model, independent "

@@ -14,6 +14,8 @@ origin (angular part first), so no frame transforms are needed between bodies:
   + G(q) by recursive Newton-Euler, from one forward-kinematics pass;
 * :func:`body_torques`: the same inverse dynamics split into the torque of each body's own
   motion (a column per body);
+* :func:`lagrangian_gradient`: dL/dq = C(q, v)^T v - g(q) (the generalized-momentum
+  observer's term), from the same pass;
 * :func:`tool_point`: the tool point (a point fixed on a body) from the data's kinematics:
   position, translational Jacobian (LOCAL_WORLD_ALIGNED), velocity and classical acceleration
   at zero joint acceleration (J̇ v);
@@ -524,6 +526,53 @@ def body_torques(q, v, a, model, data):
     dynamics with respect to a scale of body i's mass and rotational inertia
     (``ftpf.control.regressor``)."""
     dynamics(q, v, a, model, data, True, True)
+
+
+@kernel
+def lagrangian_gradient(model, data, out):
+    """out (n,) = dL/dq = C(q, v)^T v - g(q), L = T - U the Lagrangian, from the kinematics
+    and velocities that :func:`dynamics` (with ``bias``) or :func:`body_torques` left in
+    ``data`` at (q, v); C^T v = dT/dq holds for Pinocchio's Coriolis matrix (Mdot = C + C^T).
+    Moving q_i with v held moves the subtree of joint i by the screw S_i, so with V_i the
+    spatial velocity of body i, H_i the spatial momentum of its subtree and G_i the gravity
+    wrench on it (about the origin), dT/dq_i = -S_i . (V_i x* H_i) and -dU/dq_i = S_i . G_i.
+    Overwrites ``data.Fn``, ``data.Ff`` (H) and ``data.Jv``, ``data.Iz`` (G): the dynamics
+    has finished with them."""
+    parent, mass, gravity = model.parent, model.mass, model.gravity
+    w, vo, c, Iw, zw, pz = data.w, data.vo, data.c, data.Iw, data.zw, data.pz
+    Hn, Hf, Gn, Gf = data.Fn, data.Ff, data.Jv, data.Iz
+    t1, t2 = data.s3[0], data.s3[1]
+    n = parent.shape[0]
+    for k in range(n):
+        _cross_to(w[k], c[k], t1)
+        for r in range(3):
+            Hf[k, r] = mass[k] * (vo[k, r] + t1[r])     # linear momentum
+            Gf[k, r] = mass[k] * gravity[r]
+        _matvec3(Iw[k], w[k], t1)
+        _cross_to(c[k], Hf[k], t2)
+        for r in range(3):
+            Hn[k, r] = t1[r] + t2[r]                     # angular momentum about the origin
+        _cross_to(c[k], Gf[k], Gn[k])
+    for i in range(n - 1, -1, -1):
+        j = parent[i]
+        if j >= 0:
+            for r in range(3):
+                Hn[j, r] += Hn[i, r]
+                Hf[j, r] += Hf[i, r]
+                Gn[j, r] += Gn[i, r]
+                Gf[j, r] += Gf[i, r]
+    for i in range(n):
+        # V x* H = (w x Hn + vo x Hf, w x Hf)
+        _cross_to(w[i], Hn[i], t1)
+        _cross_to(vo[i], Hf[i], t2)
+        s = 0.0
+        for r in range(3):
+            s += zw[i, r] * (t1[r] + t2[r])
+        _cross_to(w[i], Hf[i], t1)
+        for r in range(3):
+            s += pz[i, r] * t1[r]
+        out[i] = zw[i, 0] * Gn[i, 0] + zw[i, 1] * Gn[i, 1] + zw[i, 2] * Gn[i, 2] \
+            + pz[i, 0] * Gf[i, 0] + pz[i, 1] * Gf[i, 1] + pz[i, 2] * Gf[i, 2] - s
 
 
 # ---------------------------------------------------------------------------- configuration space

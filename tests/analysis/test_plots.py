@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ftpf import _fork
 from ftpf.analysis import plots as plotting
 from ftpf.closed_loop import simulate
 from ftpf.scenario import load_scenario
@@ -37,7 +38,7 @@ def _drawn(monkeypatch, runs, tmp_path, **kw):
         return finish(fig, ax_list, path, title)
 
     monkeypatch.setattr(plotting, "_finish", record)
-    monkeypatch.setattr(plotting, "MAX_DRAW_WORKERS", 1)  # drawn here, where they are recorded
+    monkeypatch.setattr(_fork, "MAX_WORKERS", 1)  # drawn here, where they are recorded
     paths = plotting.paper_figures(runs, tmp_path, fault_onset=0.6, **kw)
     assert all(p.stat().st_size > 1000 for p in paths)
     return seen, [p.name for p in paths]
@@ -85,10 +86,10 @@ def test_figures_drawn_on_several_processes_are_the_ones_drawn_on_one(monkeypatc
     files in the same order, the same images as drawn one after the other."""
     if "fork" not in __import__("multiprocessing").get_all_start_methods():
         pytest.skip("this system does not fork")
-    monkeypatch.setattr(plotting, "MAX_DRAW_WORKERS", 1)
+    monkeypatch.setattr(_fork, "MAX_WORKERS", 1)
     one = plotting.paper_figures(paper_b_runs, tmp_path / "one", config="b", fault_onset=0.6)
-    monkeypatch.setattr(plotting, "MAX_DRAW_WORKERS", 2)
-    monkeypatch.setattr(plotting, "_workers", lambda jobs: 2)  # two processes even on one core
+    monkeypatch.setattr(_fork, "MAX_WORKERS", 2)
+    monkeypatch.setattr(_fork, "workers", lambda jobs: 2)  # two processes even on one core
     two = plotting.paper_figures(paper_b_runs, tmp_path / "two", config="b", fault_onset=0.6)
     assert [p.name for p in one] == [p.name for p in two] and len(one) >= 10
     assert all(a.read_bytes() == b.read_bytes() for a, b in zip(one, two))

@@ -23,6 +23,7 @@ from ftpf.model.chain import (
     difference,
     dynamics,
     integrate,
+    lagrangian_gradient,
     mass_and_bias,
     mass_matrix,
     neutral,
@@ -179,6 +180,12 @@ def _check_against_pinocchio(model, frame_id, rng):
         np.testing.assert_allclose(cd.Yb, Yb, rtol=0, atol=DYNAMICS_TOL)
         np.testing.assert_allclose(Yb.sum(axis=1), tau, rtol=0, atol=DYNAMICS_TOL)
         np.testing.assert_allclose(cd.h, tau, rtol=0, atol=DYNAMICS_TOL)
+
+        # the Lagrangian's gradient C^T v - g from the same pass, against Pinocchio's C and g
+        b = np.full(model.nv, np.nan)
+        lagrangian_gradient(chain, cd, b)
+        b_ref = pin.computeCoriolisMatrix(model, d, q, v).T @ v - pin.computeGeneralizedGravity(model, d, q)
+        np.testing.assert_allclose(b, b_ref, rtol=0, atol=DYNAMICS_TOL)
 
 
 @pytest.mark.parametrize("seed,n", TREES, ids=[f"tree{n}-seed{s}" for s, n in TREES])

@@ -1,0 +1,41 @@
+"""Independent jobs (functions of no argument) on forked processes: the figure set of a run
+and its reports' diagnoses. Forked children inherit the parent's runs and imports, so nothing
+but the jobs' return values is copied (pickled back)."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+
+__all__ = ["fork_map", "workers", "MAX_WORKERS"]
+
+#: processes at most (matplotlib draws on one core, a figure costs about 0.3 s and a run's
+#: diagnosis about half a second)
+MAX_WORKERS = 4
+_JOBS: list = []
+
+
+def _job(i: int):
+    return _JOBS[i]()
+
+
+def workers(jobs: list) -> int:
+    """The processes for ``jobs``: one per core up to :data:`MAX_WORKERS` and the jobs."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return min(len(jobs), MAX_WORKERS, cores)
+
+
+def fork_map(jobs: list) -> list:
+    """The return values of ``jobs``, in order: on forked processes (:func:`workers` of them),
+    where the system forks and there is more than one core; one after the other elsewhere.
+    Put the longest jobs first: they are handed out in order, one at a time."""
+    global _JOBS
+    count = workers(jobs)
+    if count < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return [job() for job in jobs]
+    _JOBS = jobs
+    try:
+        with multiprocessing.get_context("fork").Pool(count) as pool:
+            return pool.map(_job, range(len(jobs)), chunksize=1)
+    finally:
+        _JOBS = []
