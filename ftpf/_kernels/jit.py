@@ -27,6 +27,12 @@ call, which allocate nothing.
   20 minutes apart): 129.7 s before, 113.7 s after, and a warm process loads one object instead
   of seventy. Should numba move the internals this relies on,
   a kernel is compiled as numba does by default.
+* **No loop vectoriser** (:class:`_ScalarLoops`, every library of ftpf's kernels, entries and
+  twins included): the kernels' loops run over n = 2 to 7 joints, where the vectorised copy of
+  a loop with its run-time checks and remainder serves nothing and LLVM spends its time making
+  it. Measured on this 2-core machine (benchmarks/bench_compile.py, bench_closed_loop.py): the
+  cold compile 121.6 s with it, 110.5 s without; the controller step 7.3 -> 4.4 us on paper A,
+  15.4 -> 10.9 us on Panda (the corrected ADP law).
 * **IR-level inlining only where it was measured to pay** (``kernel(inline=True)``): numba's
   ``inline="always"`` re-types and re-lowers the callee at every call site (the loop had some
   110 of them, ten minutes of compile). LLVM inlines the small callees itself after numba
@@ -156,7 +162,41 @@ _OPTIONS = dict(error_model="numpy", **({"_nrt": False} if NO_REFCOUNT else {}))
 _LINKED = "ftpf-linked-bitcode"
 
 
-class _LinkedLibrary(JITCodeLibrary if LINK_ONLY else object):
+class _ScalarLoops:
+    """A code library whose LLVM passes leave out the loop vectoriser (see the module
+    docstring): numba reads the switch from its config when it builds a pass manager, so it is
+    off for the length of this library's optimisation only (numba compiles under one lock)."""
+
+    def _optimize_functions(self, ll_module):
+        with _no_loop_vectorizer(self._codegen):
+            super()._optimize_functions(ll_module)
+
+    def _optimize_final_module(self):
+        with _no_loop_vectorizer(self._codegen):
+            super()._optimize_final_module()
+
+
+class _no_loop_vectorizer:
+    def __init__(self, codegen):
+        self.codegen = codegen
+
+    def __enter__(self):
+        self.saved = numba.config.LOOP_VECTORIZE, getattr(self.codegen, "_loopvect", None)
+        numba.config.LOOP_VECTORIZE = 0
+        if self.saved[1] is not None:
+            self.codegen._loopvect = False
+
+    def __exit__(self, *exc):
+        numba.config.LOOP_VECTORIZE = self.saved[0]
+        if self.saved[1] is not None:
+            self.codegen._loopvect = self.saved[1]
+
+
+class _EntryLibrary(_ScalarLoops, JITCodeLibrary if LINK_ONLY else object):
+    """The code library of an entry or a twin: numba's, without the loop vectoriser."""
+
+
+class _LinkedLibrary(_ScalarLoops, JITCodeLibrary if LINK_ONLY else object):
     """The code library of an internal kernel: finalised by linking its callees' modules in and
     optimising the result, without machine code (only kernels call it, and they link it in),
     and cached as that module's bitcode (see the module docstring)."""
@@ -220,6 +260,19 @@ class _KernelCompiler(Compiler if LINK_ONLY else object):
         return super().compile_extra(func)
 
 
+class _EntryCompiler(Compiler if LINK_ONLY else object):
+    """numba's pipeline, with the code library an :class:`_EntryLibrary`."""
+
+    def compile_extra(self, func):
+        self.state.library = _EntryLibrary(self.state.targetctx.codegen(), func.__qualname__)
+        self.state.library.enable_object_caching()  # as numba's lowering does for a library it makes
+        return super().compile_extra(func)
+
+
+#: the pipeline of entries and twins
+_ENTRY_PIPELINE = {"pipeline_class": _EntryCompiler} if LINK_ONLY else {}
+
+
 class _KernelCacheImpl(CompileResultCacheImpl if LINK_ONLY else object):
     def rebuild(self, target_context, payload):
         # numba rebuilds a library through the codegen's library class: ours, for this call
@@ -254,7 +307,7 @@ class Kernel(CPUDispatcher):
             twin = types.FunctionType(f.__code__, f.__globals__, f.__name__, f.__defaults__, f.__closure__)
             twin.__qualname__ = f"{f.__qualname__}__py"
             twin.__module__, twin.__doc__ = f.__module__, f.__doc__
-            self._twin = njit(cache=True, **_OPTIONS)(twin)
+            self._twin = njit(cache=True, **_OPTIONS, **_ENTRY_PIPELINE)(twin)
         return self._twin
 
     def __call__(self, *args, **kwargs):
@@ -269,7 +322,7 @@ def entry(func=None, *, refcount=False):
     if func is None:
         return lambda f: entry(f, refcount=refcount)
     options = {"error_model": "numpy"} if refcount else _OPTIONS
-    return njit(cache=True, **options)(func)
+    return njit(cache=True, **options, **_ENTRY_PIPELINE)(func)
 
 
 def kernel(func=None, *, inline=False):
