@@ -72,7 +72,7 @@ from .cache import cache_dir
 
 #: what a cold start compiles, as measured (benchmarks/bench_compile.py, a 2-core machine):
 #: the closed loop, once for every controller and plant
-COMPILE_ESTIMATE = "about two minutes"
+COMPILE_ESTIMATE = "about a minute and a half"
 #: s between the progress lines of a long compile
 PROGRESS_EVERY = 15.0
 
