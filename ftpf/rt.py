@@ -23,6 +23,16 @@ late. :attr:`Controller.stats` gives the update's time as p50 / p99 / p99.9 / ma
 What it leaves to the caller: the measurement filter and delay of a scenario (a real sensor
 has its own), and the real-time loop itself (a thread or process at the control rate, its
 garbage collector off: ``gc.disable()`` around the loop, as ``ftpf bench-rt`` measures).
+
+:class:`Plant` is the other side, for testing such a loop without an arm: the scenario's true
+arm with its fault against its environment, stepped one control period at a time with the
+torque given, on the closed loop's own compiled plant step (its controller is the torque
+given): fed the torques a run logged, it reproduces that run's states.
+
+::
+
+    plant = ftpf.rt.Plant.from_scenario(scenario)
+    status = plant.step(tau)                              # one period; plant.q, .v, .f_c, .t
 """
 
 from __future__ import annotations
@@ -34,8 +44,9 @@ import numba
 import numpy as np
 
 from .compiled.backend import pack, unsupported
-from .compiled.controller_terms import ADP, record
-from .compiled.loop import Reference
+from .compiled.controller_terms import ADP, EXTERNAL, record
+from .compiled.loop import Logs, Reference, run
+from .compiled.plant_terms import Status as PlantStatus
 from .compiled.rt_terms import (
     CALLS,
     LATE,
@@ -52,11 +63,12 @@ from .compiled.rt_terms import (
 from .errors import DimensionError, ScenarioError, SimulationError
 from .model.dynamics import effort_limit
 from .run.build import build
+from .run.log import log_sizes
 from .scenario import Scenario, with_overrides
 from .settings.fields import Checked, choice, nonnegative
 from .settings.shapes import as_vector
 
-__all__ = ["Controller", "Safety", "Status", "STATUS_MESSAGES"]
+__all__ = ["Controller", "Plant", "PlantStatus", "Safety", "Status", "STATUS_MESSAGES"]
 
 #: update times kept for the statistics (a ring buffer; 100 s at 1 kHz)
 TIMES_KEPT = 100_000
@@ -246,6 +258,75 @@ class Controller:
         if not out.flags.writeable:
             raise DimensionError("out is read-only", where="ftpf.rt.Controller.update", hint="pass a writable array")
         self._checked = True
+
+
+class Plant:
+    """The plant of a scenario stepped one control period at a time with the caller's torque (see
+    the module docstring): the true arm (not the controllers' nominal model) with the scenario's
+    faults, effort saturation and environment, at ``simulation.substeps`` sub-steps a period.
+    Made by :meth:`from_scenario`; the state after each :meth:`step` is :attr:`q`, :attr:`v`,
+    :attr:`f_c` (read-only views, updated in place) at time :attr:`t`."""
+
+    def __init__(self, scenario: Scenario, built):
+        self.scenario, self._built = scenario, built
+        self.nq, self.nv, self.k = built.robot.nq, built.robot.nv, built.constraint.k
+        self.period = 1.0 / scenario.simulation.control_rate
+        sizes = log_sizes(self.nq, self.nv, self.k, built.controller.n_critic)
+        self._logs = Logs(*(np.full((1, sizes[name]), np.nan) for name in Logs._fields))
+        self._checked = False
+        self.reset()
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> "Plant":
+        """The plant of ``scenario``, at its initial state. Raises
+        :class:`~ftpf.errors.ScenarioError` for a scenario the compiled loop does not take."""
+        if not isinstance(scenario, Scenario):
+            raise ScenarioError(f"a {type(scenario).__name__} is not a scenario", where="ftpf.rt.Plant.from_scenario",
+                                hint="pass ftpf.load_scenario(...) or ftpf.Scenario(...)")
+        built = build(scenario)
+        reason = unsupported(scenario, built)
+        if reason:
+            raise ScenarioError(f"the plant steps on the compiled kernels, and {reason}",
+                                where=f"ftpf.rt.Plant.from_scenario('{scenario.name}')",
+                                hint="see docs/realtime.md for what it supports")
+        return cls(scenario, built)
+
+    def reset(self) -> None:
+        """Back to the scenario's initial state at t = 0 (its records made again: allocates)."""
+        P = pack(self.scenario, self._built)
+        # the loop's records with the torque given for a controller, and no last tick
+        self._ctrl = P.ctrl._replace(kind=EXTERNAL)
+        self._settings = P.settings._replace(n_ticks=np.iinfo(np.int64).max)
+        self._ref, self._meas = P.chunk(0, 1)
+        self._P, self._tick = P, 0
+        x = P.x
+        self.q, self.v, self.f_c = (x[a:b].view() for a, b in ((0, self.nq), (self.nq, self.nq + self.nv),
+                                                                (self.nq + self.nv, self.nq + self.nv + self.k)))
+        for a in (self.q, self.v, self.f_c):
+            a.flags.writeable = False
+
+    @property
+    def t(self) -> float:
+        """The time of the state (s): the periods stepped times the period."""
+        return self._tick * self.period
+
+    def step(self, tau) -> PlantStatus:
+        """Apply ``tau`` (nv,), N·m, for one control period; a :class:`PlantStatus` (``OK``, or
+        why the plant stopped: a non-finite torque, a divergence, a rank loss of the contact).
+        The shape and dtype are checked at the first call; allocates nothing after it."""
+        if not self._checked:
+            if not isinstance(tau, np.ndarray) or tau.dtype != np.float64 or tau.shape != (self.nv,):
+                got = f"{tau.dtype} array of shape {tau.shape}" if isinstance(tau, np.ndarray) else type(tau).__name__
+                raise DimensionError(f"tau is a {got}, expected a float64 array of shape ({self.nv},)",
+                                     where="ftpf.rt.Plant.step", hint="allocate it once, before the loop: np.zeros(nv)")
+            self._checked = True
+        self._ctrl.torque[:] = tau
+        P, i = self._P, self._tick
+        nxt, status, _, _ = run(i, i + 1, P.x, self._settings, P.plant, P.cmodel, self._ctrl, self._ref, self._meas,
+                                self._logs, P.work)
+        if status == PlantStatus.OK:
+            self._tick = nxt
+        return PlantStatus(status)
 
 
 def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = None) -> list[dict]:

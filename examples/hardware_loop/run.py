@@ -1,7 +1,8 @@
 """A real-time loop across two processes: the "robot" and the controller.
 
-The robot is ftpf's plant (``ftpf.Simulator``: the true arm with its fault, against its
-environment). It runs in real time at the control rate in one process. The controller is
+The robot is ftpf's plant (``ftpf.rt.Plant``: the true arm with its fault, against its
+environment, on the compiled loop's plant step). It runs in real time at the control rate in
+one process. The controller is
 ``ftpf.rt`` and runs in another process. Each period the robot sends its measured state (q, v,
 f_c) to the controller as a UDP datagram on 127.0.0.1, waits for the torque until the end of
 the period, and applies it for one period. On a late or missing packet it holds the last
@@ -52,17 +53,17 @@ def _scenario(args):
 
 def robot(args) -> int:
     """The robot's process: the plant in real time; prints its port, then its summary (JSON)."""
+    from ftpf import rt
+
     scenario = _scenario(args)
-    built = ftpf.build(scenario)
-    sim = ftpf.Simulator(built.robot, constraint=built.constraint, faults=built.faults, params=built.sim_params)
-    nq, nv, k = built.robot.nq, built.robot.nv, built.constraint.k
-    Tc = 1.0 / scenario.simulation.control_rate
-    substeps = built.substeps  # simulation.substeps, or chosen from the contact
+    plant = rt.Plant.from_scenario(scenario)
+    nq, nv, k = plant.nq, plant.nv, plant.k
+    Tc = plant.period
     n = int(round(scenario.simulation.duration / Tc)) + 1
-    for _ in range(WARM_UP):  # every code path of a step run before the clock starts (0.05 s)
-        sim.reset(built.q0, built.v0)
-        sim.hold(np.zeros(nv), Tc, substeps)
-    rec = sim.reset(built.q0, built.v0)
+    u = np.zeros(nv)
+    for _ in range(WARM_UP):  # the kernel loaded and run before the clock starts
+        plant.step(u)
+    plant.reset()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     print(sock.getsockname()[1], flush=True)
@@ -71,9 +72,9 @@ def robot(args) -> int:
     state = bytearray(HEADER.size + 8 * (1 + nq + nv + k))
     values = np.frombuffer(state, dtype=np.float64, offset=HEADER.size)
     tau_in = np.frombuffer(reply, dtype=np.float64, offset=HEADER.size)
-    log = {name: np.zeros((n, w)) for name, w in (("q", nq), ("v", nv), ("f_c", k), ("tau", nv))}
-    u = np.zeros(nv)
-    latency = np.zeros(n)
+    # written now, so that no page of them is first touched inside the clocked loop
+    log = {name: np.full((n, w), np.nan) for name, w in (("q", nq), ("v", nv), ("f_c", k), ("tau", nv))}
+    latency = np.full(n, np.nan)
     missing = late_deadlines = stale = 0
     gc.disable()
     start = time.perf_counter() + 0.1
@@ -83,7 +84,7 @@ def robot(args) -> int:
             pass
         HEADER.pack_into(state, 0, i)
         values[0] = i * Tc
-        values[1:1 + nq], values[1 + nq:1 + nq + nv], values[1 + nq + nv:] = rec.q, rec.v, rec.f_c
+        values[1:1 + nq], values[1 + nq:1 + nq + nv], values[1 + nq + nv:] = plant.q, plant.v, plant.f_c
         sock.sendto(state, peer)
         got, reply_by = False, np.inf if args.lockstep else deadline + REPLY_BY * Tc
         while not got and time.perf_counter() < reply_by:  # poll: waking from a sleep costs a VM ~0.5 ms
@@ -98,8 +99,8 @@ def robot(args) -> int:
             u[:] = tau_in
         else:
             missing += 1  # hold the last torque, as a drive does
-        log["q"][i], log["v"][i], log["f_c"][i], log["tau"][i] = rec.q, rec.v, rec.f_c, u
-        rec = sim.hold(u, Tc, substeps)
+        log["q"][i], log["v"][i], log["f_c"][i], log["tau"][i] = plant.q, plant.v, plant.f_c, u
+        plant.step(u)
         if not args.lockstep and time.perf_counter() > deadline + Tc:
             late_deadlines += 1
     gc.enable()

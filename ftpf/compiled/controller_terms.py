@@ -24,12 +24,13 @@ from ..control import baseline as baselines
 from ..model.chain import body_torques, chain_data, difference, dynamics, integrate
 from .plant_terms import constraint, constraint_jdot
 
-__all__ = ["ControllerRecord", "LawRecord", "ADP", "BASELINE", "TermsWork", "terms_work", "adp_inputs", "baseline_inputs", "controller_step",
+__all__ = ["ControllerRecord", "LawRecord", "ADP", "BASELINE", "EXTERNAL", "TermsWork", "terms_work", "adp_inputs", "baseline_inputs", "controller_step",
            "record"]
 
 
-#: ControllerRecord.kind: the ADP law (ftpf.control.adp) or the baseline (ftpf.control.baseline)
-ADP, BASELINE = 0, 1
+#: ControllerRecord.kind: the ADP law (ftpf.control.adp), the baseline (ftpf.control.baseline),
+#: or no law: the torque the caller sets in ``ControllerRecord.torque`` (:class:`ftpf.rt.Plant`)
+ADP, BASELINE, EXTERNAL = 0, 1, 2
 
 
 class LawRecord(NamedTuple):
@@ -44,11 +45,13 @@ class LawRecord(NamedTuple):
 
 class ControllerRecord(NamedTuple):
     """The controller of a run: ``kind`` (:data:`ADP` or :data:`BASELINE`) says which of the
-    two laws runs; the other is a blank of the same types, never read."""
+    two laws runs; the other is a blank of the same types, never read. With :data:`EXTERNAL`
+    neither runs and the torque is ``torque`` (nv,), which the caller sets between ticks."""
 
     kind: int
     adp: LawRecord
     baseline: LawRecord
+    torque: np.ndarray
 
 
 class TermsWork(NamedTuple):
@@ -137,10 +140,13 @@ def controller_step(ctrl, cmodel, env, tw, u, q, v, f_c, q_d, v_d, a_d, f_d, dt)
         for c in range(dx1.shape[0]):
             tw.dq[c] = dt * dx1[c]
         integrate(cmodel, x1, tw.dq, x1)  # x1 <- x1 + dt dx1 on the manifold
-    else:
+    elif ctrl.kind == BASELINE:
         baseline = ctrl.baseline
         baseline_inputs(baseline, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d)
         baselines.law(baseline.params, baseline.data, baseline.inputs, baseline.work, u, dt)
+    else:  # EXTERNAL: the caller's torque
+        for c in range(u.shape[0]):
+            u[c] = ctrl.torque[c]
 
 
 def _law_record(controller, q0, v0) -> LawRecord:
@@ -152,8 +158,9 @@ def record(controller, q0, v0) -> ControllerRecord:
     """A Python controller (``ADPController`` or ``RobustHybridController``) as the kernel's
     record, its state initialised at (q0, v0); the other law is a blank with its default
     settings on the same model and environment."""
+    torque = np.zeros(controller.robot.nv)
     if controller.kind == "baseline":
         blank = controllers.ADPController(controller.robot, controller.constraint)
-        return ControllerRecord(BASELINE, _law_record(blank, q0, v0), _law_record(controller, q0, v0))
+        return ControllerRecord(BASELINE, _law_record(blank, q0, v0), _law_record(controller, q0, v0), torque)
     blank = baselines.RobustHybridController(controller.robot, controller.constraint)
-    return ControllerRecord(ADP, _law_record(controller, q0, v0), _law_record(blank, q0, v0))
+    return ControllerRecord(ADP, _law_record(controller, q0, v0), _law_record(blank, q0, v0), torque)

@@ -30,8 +30,8 @@ def test_the_two_process_loop_tracks_and_reports(tmp_path, capsys):
     assert robot["ticks"] == 2001 and robot["missing_packets"] == 0 and ctrl["calls"] == 2001
     data = np.load(log)
     assert np.all(np.isfinite(data["q"])) and np.all(np.isfinite(data["tau"]))
-    # the Python plant fed ftpf.rt over the socket against the compiled closed loop, over 2 s
-    # with the fault at 1 s: the backends' parity tolerance (3.6e-15 measured)
-    assert summary["max_q_difference"] < 1e-9, summary
+    # ftpf.rt.Plant fed ftpf.rt over the socket against the compiled closed loop, over 2 s with
+    # the fault at 1 s: the same kernels on both sides (0.0 measured)
+    assert summary["max_q_difference"] < 1e-12, summary
     real, offline = summary["errors"]["real"], summary["errors"]["offline"]
     assert real == pytest.approx(offline, rel=1e-6)
