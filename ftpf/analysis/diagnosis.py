@@ -104,6 +104,7 @@ __all__ = [
     "Residual",
     "calibrate",
     "calibrate_diagnosis",
+    "calibration_from_dict",
     "detector_scores",
     "diagnose",
     "diagnose_run",
@@ -512,6 +513,14 @@ def load_calibration(path) -> Calibration:
     except (OSError, ValueError) as exc:
         raise DiagnosisError(f"not a readable calibration ({type(exc).__name__}: {exc})", where=str(path),
                              hint=hint) from None
+    return calibration_from_dict(data, str(path))
+
+
+def calibration_from_dict(data, source: str = "calibration") -> Calibration:
+    """The calibration of :meth:`Calibration.to_dict`'s ``data`` (the file's JSON), checked;
+    ``source`` names it in errors and in the diagnoses made with it."""
+    path = source
+    hint = "give a file written by ftpf diagnose --calibrate"
     if not isinstance(data, dict) or data.get("format") != CALIBRATION_FORMAT:
         raise DiagnosisError(f"not a diagnosis calibration (format {data.get('format') if isinstance(data, dict) else None!r}, "
                              f"expected {CALIBRATION_FORMAT!r})", where=str(path), hint=hint)

@@ -333,7 +333,7 @@ def write_report(out, *, plots: bool = True) -> Path:
     if rows and "diag_kind" in rows[0]:
         diag_figures = {c: _diagnosis_figure(rows, c, out / "figures" / f"diagnosis_{_slug(c)}.png")
                         for c in dict.fromkeys(r["controller"] for r in rows)} if plots else {}
-        lines += diagnosis_section(rows, diag_figures)
+        lines += diagnosis_section(rows, diag_figures, calibration=meta.get("calibration", ""))
     return atomic_write_text(out / "report.md", "\n".join(lines))
 
 
@@ -426,22 +426,26 @@ def _diagnosis_figure(rows: list[dict], controller: str, path: Path) -> Path:
     return path
 
 
-def diagnosis_section(rows: list[dict], figures: dict | None = None) -> list[str]:
+def diagnosis_section(rows: list[dict], figures: dict | None = None, calibration: str = "") -> list[str]:
     """The lines of report.md's *Diagnosis* section (a campaign with ``diagnose = true``), per
     controller: false alarms per hour of armed time before the onsets (and in fault-free runs),
     per fault kind and joint the detections, misses, delay p50 / p95, isolation, kind and size,
     the kind confusion matrix and the ROC of the detector's scores (AUC and points at a few
-    threshold scales), and the controller's figure of ``figures`` (controller -> path)."""
+    threshold scales), and the controller's figure of ``figures`` (controller -> path);
+    ``calibration`` the file of the thresholds ("": uncalibrated)."""
     # deferred: the diagnosis (Pinocchio) loads only for a campaign that diagnoses
     from ..analysis.diagnosis import SPEC_KIND
 
-    intro = ("`ftpf.diagnose` on every run (uncalibrated thresholds: docs/diagnosis.md). A false alarm is a finding "
+    thresholds = (f"the thresholds of the calibration `{Path(calibration).name}`" if calibration
+                  else "uncalibrated thresholds")
+    intro = (f"`ftpf.diagnose` on every run ({thresholds}: docs/diagnosis.md). A false alarm is a finding "
              "more than 0.05 s before the onset (or any in a run without a fault), per hour of armed time before "
              "the onsets; a detection is the first finding from the onset on; isolation: its joint is the faulty one; "
              "kind: its kind is the fault's (bias and step are constant); size: the relative error of value, rate, "
              "amplitude or kappa (a lock: the held angle's error, rad). The ROC's scores are the detector's largest "
              "|r_f| / level before the onset (negatives) and after it (positives).")
     lines = ["## Diagnosis", "", intro, ""]
+    why = "too short to arm" + (", or of another robot than the calibration's" if calibration else "")
     for controller in dict.fromkeys(r["controller"] for r in rows):
         mine, faulty = _diagnosed(rows, controller)
         skipped = sum(r["controller"] == controller and r["diag_kind"] == "not diagnosed" for r in rows)
@@ -450,7 +454,7 @@ def diagnosis_section(rows: list[dict], figures: dict | None = None) -> list[str
         rate = f"{alarms / hours:.3g}" if hours > 0 else "n/a"
         lines += [f"### {controller}", "",
                   f"False alarms: {alarms} in {hours * 60:.3g} min armed before the onsets ({rate} per hour)"
-                  + (f"; {skipped} runs not diagnosed (too short to arm)" if skipped else "") + ".", "",
+                  + (f"; {skipped} runs not diagnosed ({why})" if skipped else "") + ".", "",
                   ("| fault kind | joint | runs | detected | missed | delay p50 [s] | delay p95 [s] | isolated | "
                    "kind right | size error p50 | size error p95 |"), "|" + "---|" * 11]
         groups = {}

@@ -80,7 +80,7 @@ def execute(task: dict) -> dict:
             result.save(task["save"])
         row.update(_row_metrics(result, scenario, task["settle"], task["post_delay"]))
         if task.get("diagnose"):
-            row.update(diagnosis_metrics(result, scenario))
+            row.update(diagnosis_metrics(result, scenario, task.get("calibration")))
         row["status"] = "ok" if result.success else "diverged"
         row["message"] = result.message
     except Exception as exc:  # a run's failure is a row, not a lost campaign
@@ -314,6 +314,7 @@ def run_campaign(campaign: CampaignSpec | str | Path, out, *, workers: int = 2,
         "sampling": campaign.sampling, "axes": [a.key for a in campaign.axes],
         "heatmap": list(campaign.heatmap), "metric": campaign.metric,
         "settle": campaign.settle, "post_delay": campaign.post_delay, "diagnose": campaign.diagnose,
+        "calibration": campaign.calibration,
         "runs": {r.run_id: dict(r.overrides) for r in runs}}, indent=1, default=str))
     outcome = CampaignOutcome(out=out, total=len(runs), done_before=len(done))
     table = _Table(table_path, columns)
@@ -419,12 +420,17 @@ def _submit_all(campaign, todo, out, table, outcome, workers, scheduler, dashboa
 
     cells = {}
     tasks = []
+    calibration = None  # the thresholds travel with each task, so that a remote worker needs no file
+    if campaign.calibration:
+        from ..analysis.diagnosis import load_calibration
+
+        calibration = load_calibration(campaign.calibration).to_dict()
     for run in todo:
         scenario = scenario_of(run, campaign.source)
         cells[run.run_id] = _describe(run, scenario)
         tasks.append({"run_id": run.run_id, "index": run.index, "scenario": scenario_to_dict(scenario),
                       "settle": campaign.settle, "post_delay": campaign.post_delay, "diagnose": campaign.diagnose,
-                      "save": str((out / "results" / f"{run.run_id}.npz").resolve())
+                      "calibration": calibration, "save": str((out / "results" / f"{run.run_id}.npz").resolve())
                       if campaign.save_results else None})
     client, cluster = _client(workers, scheduler, dashboard_address)
     progress = _Progress(mode, campaign.name, len(tasks))

@@ -53,7 +53,7 @@ __all__ = ["CampaignSpec", "Axis", "Run", "load_campaign", "campaign_from_dict",
            "scenario_of", "label", "METRIC_COLUMNS", "METRIC_UNITS", "TOP_KEYS", "REPORT_KEYS", "SAMPLING"]
 
 TOP_KEYS = ("name", "description", "base", "sampling", "samples", "sampling_seed", "seeds",
-            "save_results", "diagnose", "settle", "post_delay", "set", "axes", "points", "report")
+            "save_results", "diagnose", "calibration", "settle", "post_delay", "set", "axes", "points", "report")
 REPORT_KEYS = ("heatmap", "metric")
 SAMPLING = ("factorial", "random", "list")
 
@@ -129,6 +129,7 @@ class CampaignSpec:
     seeds: tuple = (0,)             # simulation.seed values, crossed with every point
     save_results: bool = False      # keep every run's Result as OUT/results/RUN_ID.npz
     diagnose: bool = False          # diagnose every run (ftpf.diagnose): the diag_* columns and the report's section
+    calibration: str = ""           # with diagnose: the thresholds of ftpf diagnose --calibrate (a file; "" uncalibrated)
     settle: float = 5.0             # s, errors are measured from here (the start-up transient is left out)
     post_delay: float = 1.0         # s, the post-fault window starts this long after the onset
     fixed: tuple = ()               # ((dotted key, value), ...) from [set]
@@ -234,12 +235,23 @@ def campaign_from_dict(data: dict, source: str = "campaign") -> CampaignSpec:
     metric = report.get("metric", "joint_max_post")
     if metric not in METRIC_COLUMNS:
         _fail(f"report.metric = {metric!r} is not a metric column", where, f"use one of {list(METRIC_COLUMNS)}")
+    diagnose = typed("diagnose", bool, False)
+    calibration = typed("calibration", str, "")
+    if calibration:
+        if not diagnose:
+            _fail(f"calibration = {calibration!r} without diagnose = true", where,
+                  "the calibration sets the diagnosis's thresholds: add diagnose = true, or drop it")
+        from ..analysis.diagnosis import load_calibration
+
+        beside = Path(where).parent / calibration if where != "campaign" else Path(calibration)
+        calibration = str(beside.resolve())
+        load_calibration(calibration)  # a missing or malformed file is an error now, not in every run
     settle = typed("settle", (int, float), 5.0, lambda v: math.isfinite(v) and v >= 0, "seconds, >= 0")
     post_delay = typed("post_delay", (int, float), 1.0, lambda v: math.isfinite(v) and v >= 0, "seconds, >= 0")
     return CampaignSpec(name=name, settle=float(settle), post_delay=float(post_delay), base=base, sampling=sampling,
                         samples=samples,
                         sampling_seed=typed("sampling_seed", int, 0), seeds=tuple(seeds),
-                        save_results=typed("save_results", bool, False), diagnose=typed("diagnose", bool, False),
+                        save_results=typed("save_results", bool, False), diagnose=diagnose, calibration=calibration,
                         fixed=tuple(fixed.items()),
                         axes=axes, heatmap=tuple(heatmap), metric=metric,
                         description=typed("description", str, ""), source=where, points=points)

@@ -96,22 +96,25 @@ SIZE_FIELD = {"bias": "value", "step": "value", "ramp": "rate", "sinusoid": "amp
               "loss_of_effectiveness": "kappa", "lock": "angle"}
 
 
-def diagnosis_metrics(result, scenario) -> dict:
-    """A run's diagnosis columns (:data:`DIAGNOSIS_COLUMNS`), from ``ftpf.diagnose`` (uncalibrated):
+def diagnosis_metrics(result, scenario, calibration=None) -> dict:
+    """A run's diagnosis columns (:data:`DIAGNOSIS_COLUMNS`), from ``ftpf.diagnose`` (with the
+    thresholds of ``calibration``, a calibration's dict, or uncalibrated when None):
     the true faulty joint; whether the first finding from the onset on was made (1/0), its delay
     (s), joint, kind and size error (relative; a lock's angle in rad); a false alarm (1/0: a
     finding before the onset, or any in a run without a fault) and the armed seconds before the
     onset it was looked for in; the detector's largest ratio |r_f| / level before and after the
-    onset (the scores of the campaign's ROC). A run the diagnosis refuses (too short to arm) has
-    ``diag_kind`` = "not diagnosed" and empty numbers."""
-    from ..analysis.diagnosis import SPEC_KIND, detector_scores, diagnose_run
+    onset (the scores of the campaign's ROC). A run the diagnosis refuses (too short to arm, or
+    of a robot the calibration was not made on) has ``diag_kind`` = "not diagnosed" and empty
+    numbers."""
+    from ..analysis.diagnosis import SPEC_KIND, calibration_from_dict, detector_scores, diagnose_run
     from ..errors import FtpfError
 
     row = {c: math.nan for c in DIAGNOSIS_COLUMNS}
     faults = [f for f in scenario.faults if isinstance(f, dict)]
     onset = min((float(f.get("onset", 0.0)) for f in faults), default=None)
     try:
-        d, first_pass, levels = diagnose_run(result)
+        cal = calibration_from_dict(calibration, "the campaign's calibration") if calibration else None
+        d, first_pass, levels = diagnose_run(result, calibration=cal)
     except FtpfError as exc:
         row["diag_kind"] = "not diagnosed"
         logging.getLogger(__name__).info(f"not diagnosed: {exc}")
