@@ -313,7 +313,8 @@ class Plant:
     def step(self, tau) -> PlantStatus:
         """Apply ``tau`` (nv,), N·m, for one control period; a :class:`PlantStatus` (``OK``, or
         why the plant stopped: a non-finite torque, a divergence, a rank loss of the contact).
-        The shape and dtype are checked at the first call; allocates nothing after it."""
+        The shape and dtype are checked at the first call; no array is allocated after it. A step
+        that does not end OK leaves the state as it was."""
         if not self._checked:
             if not isinstance(tau, np.ndarray) or tau.dtype != np.float64 or tau.shape != (self.nv,):
                 got = f"{tau.dtype} array of shape {tau.shape}" if isinstance(tau, np.ndarray) else type(tau).__name__
