@@ -19,17 +19,34 @@ def _job(i: int):
     return _JOBS[i]()
 
 
+class _Returning:
+    """A job that returns its exception instead of raising it."""
+
+    def __init__(self, job):
+        self.job = job
+
+    def __call__(self):
+        try:
+            return self.job()
+        except Exception as exc:  # noqa: BLE001 - handed back to the caller, who decides
+            return exc
+
+
 def workers(jobs: list) -> int:
     """The processes for ``jobs``: one per core up to :data:`MAX_WORKERS` and the jobs."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     return min(len(jobs), MAX_WORKERS, cores)
 
 
-def fork_map(jobs: list) -> list:
+def fork_map(jobs: list, *, return_exceptions: bool = False) -> list:
     """The return values of ``jobs``, in order: on forked processes (:func:`workers` of them),
     where the system forks and there is more than one core; one after the other elsewhere.
-    Put the longest jobs first: they are handed out in order, one at a time."""
+    Put the longest jobs first: they are handed out in order, one at a time. With
+    ``return_exceptions`` a job that raises gives its exception as its value, and the others
+    still run."""
     global _JOBS
+    if return_exceptions:
+        jobs = [_Returning(job) for job in jobs]
     count = workers(jobs)
     if count < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return [job() for job in jobs]

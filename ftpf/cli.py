@@ -145,9 +145,14 @@ def _cmd_run(args) -> int:
             from .analysis.plots import figure_jobs
 
             jobs += figure_jobs(results, out / "figures", config=config, scenario_name=base.name, fault_onset=onset)
-        done = _fork.fork_map(jobs)
+        done = _fork.fork_map(jobs, return_exceptions=True)
+        failed = [x for x in done if isinstance(x, BaseException)]
+        diagnoses = {n: {"error": f"{type(d).__name__}: {d}"} if isinstance(d, BaseException) else d
+                     for n, d in zip(names, done)}
         write_report(out, results, scenario_name=base.name, config=config, onset=onset, command=args.command_line,
-                     diagnoses=dict(zip(names, done)))
+                     diagnoses=diagnoses)
+        if failed:  # the runs and the report are written; then the first job's own error
+            raise failed[0]
         print(f"{base.name}: {base.simulation.duration:g} s, results in {out}/")
         print(console_table(results, onset=onset))
         print(f"report: {out / 'report.md'}")

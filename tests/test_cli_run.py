@@ -171,3 +171,22 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 def test_per_joint_gains_are_accepted():
     s = ftpf.load_scenario("paper-a", overrides={"controller.adp.k_eq": [6.4, 6.4], "simulation.duration": 0.1})
     assert ftpf.simulate(s).success
+
+
+def _failing_figure():
+    raise RuntimeError("the figure could not be drawn")
+
+
+def test_a_figure_that_fails_loses_neither_the_runs_nor_the_report(tmp_path, monkeypatch):
+    """The figures and the diagnoses share the forked pool: a figure that raises still lets every
+    run and report.md be written, then its error is the command's."""
+    from ftpf.analysis import plots
+
+    real = plots.figure_jobs
+    monkeypatch.setattr(plots, "figure_jobs", lambda *a, **k: [_failing_figure] + real(*a, **k))
+    out = tmp_path / "run"
+    with pytest.raises(RuntimeError, match="could not be drawn"):
+        main(["run", "paper-a", "--duration", "0.3", "--out", str(out), "-q"])
+    assert (out / "report.md").is_file() and (out / "report.json").is_file()
+    assert Result.load(out / "adp-corrected.npz").success
+    assert (out / "figures" / "overview.png").is_file()  # the other figures were drawn
