@@ -92,7 +92,6 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ..errors import DiagnosisError, FtpfError
-from . import momentum
 
 __all__ = [
     "KINDS",
@@ -236,6 +235,9 @@ class Residual:
 
 def _observe(x: np.ndarray, a: float) -> np.ndarray:
     """x (T, ...) through the observer's lag as the residual sees it: y_k = a y_{k-1} + (1 - a) x_{k-1}, y_0 = 0."""
+    # the kernels are imported here and below, with the first residual: not with the module
+    from . import momentum
+
     shifted = np.concatenate([np.zeros_like(x[:1]), x[:-1]], axis=0)
     return momentum.lfilter([1.0 - a], [1.0, -a], shifted)
 
@@ -243,6 +245,8 @@ def _observe(x: np.ndarray, a: float) -> np.ndarray:
 def _smooth(x: np.ndarray, cutoff: float, dt: float) -> np.ndarray:
     """x (T, ...) through a zero-phase second-order Butterworth low-pass at ``cutoff`` Hz (x itself
     when the cutoff is at or above the log's Nyquist frequency or the log is too short)."""
+    from . import momentum
+
     nyquist = 0.5 / dt
     if cutoff >= 0.95 * nyquist or len(x) < 16:
         return x.copy()
@@ -251,6 +255,8 @@ def _smooth(x: np.ndarray, cutoff: float, dt: float) -> np.ndarray:
 
 
 def _low_pass(x: np.ndarray, cutoff: float, dt: float) -> np.ndarray:
+    from . import momentum
+
     b = math.exp(-2.0 * math.pi * cutoff * dt)
     zi = (x[:1] * b)  # start at the first sample's value
     return momentum.lfilter([1.0 - b], [1.0, -b], x, zi=zi)
@@ -306,6 +312,7 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     from ..run.noise import MeasurementNoise
     from ..run.violations import effort_limit
     from ..scenario.schema import from_result
+    from . import momentum
 
     settings = settings or DiagnosisSettings()
     _check_result(result)
