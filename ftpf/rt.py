@@ -93,6 +93,23 @@ class Safety(Checked):
         return cls(saturate=False, rate_limit=0.0, v_max=0.0, f_max=0.0)
 
 
+def _compiled_build(scenario, where: str, what: str, *, one_row: bool = False):
+    """The Built of ``scenario`` for this module's classes: a ScenarioError (naming ``where``,
+    ``what`` runs on the compiled kernels) for a non-scenario or a scenario the compiled loop
+    does not take (``one_row``: nor an environment of more than one row)."""
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"a {type(scenario).__name__} is not a scenario", where=where,
+                            hint="pass ftpf.load_scenario(...) or ftpf.Scenario(...)")
+    built = build(scenario)
+    reason = unsupported(scenario, built)
+    if not reason and one_row and built.constraint.k != 1:
+        reason = f"the environment has {built.constraint.k} rows (one is supported)"
+    if reason:
+        raise ScenarioError(f"{what} on the compiled kernels, and {reason}", where=f"{where}('{scenario.name}')",
+                            hint="see docs/realtime.md for what it supports")
+    return built
+
+
 def _bound(x: float) -> float:
     return float(x) if x > 0 else np.inf
 
@@ -124,17 +141,8 @@ class Controller:
         """Configure the controller of ``scenario`` (a :class:`~ftpf.scenario.Scenario`): its
         robot, environment, reference and controller, on the compiled kernels. Raises
         :class:`~ftpf.errors.ScenarioError` for a scenario the compiled controller does not take."""
-        if not isinstance(scenario, Scenario):
-            raise ScenarioError(f"a {type(scenario).__name__} is not a scenario", where="ftpf.rt.Controller.from_scenario",
-                                hint="pass ftpf.load_scenario(...) or ftpf.Scenario(...)")
-        built = build(scenario)
-        reason = unsupported(scenario, built)
-        if not reason and built.constraint.k != 1:
-            reason = f"the environment has {built.constraint.k} rows (one is supported)"
-        if reason:
-            raise ScenarioError(f"the real-time controller runs on the compiled kernels, and {reason}",
-                                where=f"ftpf.rt.Controller.from_scenario('{scenario.name}')",
-                                hint="see docs/realtime.md for what it supports")
+        built = _compiled_build(scenario, "ftpf.rt.Controller.from_scenario", "the real-time controller runs",
+                                one_row=True)
         return cls(scenario, built, pack(scenario, built), safety or Safety())
 
     # ---------------------------------------------------------------- lifecycle
@@ -280,16 +288,7 @@ class Plant:
     def from_scenario(cls, scenario: Scenario) -> "Plant":
         """The plant of ``scenario``, at its initial state. Raises
         :class:`~ftpf.errors.ScenarioError` for a scenario the compiled loop does not take."""
-        if not isinstance(scenario, Scenario):
-            raise ScenarioError(f"a {type(scenario).__name__} is not a scenario", where="ftpf.rt.Plant.from_scenario",
-                                hint="pass ftpf.load_scenario(...) or ftpf.Scenario(...)")
-        built = build(scenario)
-        reason = unsupported(scenario, built)
-        if reason:
-            raise ScenarioError(f"the plant steps on the compiled kernels, and {reason}",
-                                where=f"ftpf.rt.Plant.from_scenario('{scenario.name}')",
-                                hint="see docs/realtime.md for what it supports")
-        return cls(scenario, built)
+        return cls(scenario, _compiled_build(scenario, "ftpf.rt.Plant.from_scenario", "the plant steps"))
 
     def reset(self) -> None:
         """Back to the scenario's initial state at t = 0 (its records made again: allocates)."""
