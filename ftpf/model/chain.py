@@ -274,6 +274,18 @@ def forward_kinematics(q, model, data):
     _forward_kinematics(q, model, data, not _revolute_only(model.kind))
 
 
+@kernel
+def _root_path(parent, body, path):
+    """The bodies from ``body`` to the root into ``path`` (body first); returns their count."""
+    m = 0
+    j = body
+    while j >= 0:
+        path[m] = j
+        m += 1
+        j = parent[j]
+    return m
+
+
 @kernel(inline=True)
 def _tool_point(v, model, data, general):
     parent, kind, body, point_p = model.parent, model.kind, model.tool_joint, model.tool_p
@@ -303,12 +315,7 @@ def _tool_point(v, model, data, general):
     al0 = al1 = al2 = 0.0
     ao0 = ao1 = ao2 = 0.0
     path = data.path
-    m = 0
-    j = body
-    while j >= 0:
-        path[m] = j
-        m += 1
-        j = parent[j]
+    m = _root_path(parent, body, path)
     for idx in range(m - 1, -1, -1):
         i = path[idx]
         if general and kind[i] == PRISMATIC:
@@ -362,12 +369,7 @@ def tool_jacobian_dot(v, model, data, out):
     pos, vel = pt[0], pt[1]
     general = not _revolute_only(kind)
     out[:, :] = 0.0
-    m = 0
-    j = body
-    while j >= 0:
-        path[m] = j
-        m += 1
-        j = parent[j]
+    m = _root_path(parent, body, path)
     w0 = w1 = w2 = 0.0
     vo0 = vo1 = vo2 = 0.0
     for idx in range(m - 1, -1, -1):
