@@ -40,6 +40,12 @@ call, which allocate nothing.
   large record to a call it does not inline (every array's fields, some 600 scalars for the
   plant's), so the plant evaluation, at its one call site in the loop, and the small kernels
   over the large records, at their few, are inlined.
+* **Two cores for a cold start** (:func:`compile_aside`): numba compiles on one core. When
+  the loop is not in the cache, the controller's kernels compile in a forked process while
+  this one compiles the plant's, which the loop's typing reaches first; a kernel the other
+  process has finished is loaded from the cache. Measured on paper A, alternating on one
+  machine: 117 and 125 s without, 96 and 101 s with.
+* **Uncoloured messages while compiling** (:class:`_plain_messages`).
 * **One specialisation per argument type**: numba types a constant argument as its literal
   value first, so ``contact_event(c, 1, ...)`` and ``contact_event(c, 2, ...)`` would be two
   compiles; a kernel is compiled for its arguments' types alone.
@@ -53,6 +59,7 @@ import time
 import types
 
 import numba
+import numba.core.errors
 import numba.core.event
 from numba import njit
 from numba.core import types as nbtypes
@@ -252,12 +259,40 @@ class _NoMachineCode:
         pass
 
 
+class _PlainMessages(getattr(numba.core.errors, "_DummyColorScheme", object)):
+    """numba's error messages without terminal colours (see :class:`_plain_messages`)."""
+
+    def code(self, msg):
+        return msg
+
+    errmsg = filename = indicate = highlight = reset = code
+
+
+class _plain_messages:
+    """numba's messages uncoloured for the length of a kernel's compile. Its overload
+    resolution formats a message for every template it tries and rejects, and colouring one
+    (colorama wraps the terminal's streams each time) was 3 s of a profiled cold start. The
+    process-wide switch (``NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING``) is read at numba's import,
+    and is the user's."""
+
+    def __enter__(self):
+        self.saved = getattr(numba.core.errors, "_termcolor_inst", None)
+        numba.core.errors._termcolor_inst = _PLAIN
+
+    def __exit__(self, *exc):
+        numba.core.errors._termcolor_inst = self.saved
+
+
+_PLAIN = _PlainMessages()
+
+
 class _KernelCompiler(Compiler if LINK_ONLY else object):
     """numba's pipeline, with the kernel's code library a :class:`_LinkedLibrary`."""
 
     def compile_extra(self, func):
         self.state.library = _LinkedLibrary(self.state.targetctx.codegen(), func.__qualname__)
-        return super().compile_extra(func)
+        with _plain_messages():
+            return super().compile_extra(func)
 
 
 class _EntryCompiler(Compiler if LINK_ONLY else object):
@@ -266,7 +301,8 @@ class _EntryCompiler(Compiler if LINK_ONLY else object):
     def compile_extra(self, func):
         self.state.library = _EntryLibrary(self.state.targetctx.codegen(), func.__qualname__)
         self.state.library.enable_object_caching()  # as numba's lowering does for a library it makes
-        return super().compile_extra(func)
+        with _plain_messages():
+            return super().compile_extra(func)
 
 
 #: the pipeline of entries and twins
@@ -341,3 +377,72 @@ def kernel(func=None, *, inline=False):
     disp = Kernel(py_func=func, locals={}, targetoptions=options, pipeline_class=_KernelCompiler)
     disp._cache = _KernelCache(func)
     return disp
+
+
+def is_ready(dispatcher, args) -> bool:
+    """Whether a call of ``dispatcher`` with ``args`` would find its code compiled in this
+    process or in the kernel cache (False: the call compiles). True when the cache cannot be
+    read, so that a doubt never starts a second compile (:func:`compile_aside`)."""
+    try:
+        sig = tuple(nbtypes.unliteral(numba.typeof(a)) for a in args)
+        if sig in dispatcher.overloads:
+            return True
+        cache = dispatcher._cache
+        key = cache._index_key(sig, dispatcher.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 - numba's internals moved: assume ready, compile as usual
+        return True
+
+
+class Aside:
+    """A compile going on in a forked process (:func:`compile_aside`); :meth:`stop` ends it."""
+
+    def __init__(self, pid: int):
+        self.pid = pid
+
+    def stop(self) -> None:
+        """End the process (its finished kernels are in the cache) and reap it."""
+        import os
+        import signal
+
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        try:
+            os.waitpid(self.pid, 0)
+        except ChildProcessError:
+            pass
+
+
+#: s after which a compile aside ends itself, whatever it was doing
+ASIDE_LIMIT = 600
+
+
+def compile_aside(dispatcher, args) -> Aside | None:
+    """Compile ``dispatcher`` for ``args``' types in a forked process, into the kernel cache,
+    while this process goes on: a kernel this process reaches later is then loaded from the
+    cache instead of compiled here, so that a cold start uses two cores (numba compiles on one).
+    The caller stops it (:meth:`Aside.stop`) when its own compile is done. None (nothing
+    started) on one core, without ``fork`` or a writable cache, or when the code is ready
+    (:func:`is_ready`). The process is silent and ends itself after :data:`ASIDE_LIMIT` s."""
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    if cores < 2 or not hasattr(os, "fork") or CACHE_DIR is None or is_ready(dispatcher, args):
+        return None
+    sig = tuple(nbtypes.unliteral(numba.typeof(a)) for a in args)
+    pid = os.fork()
+    if pid:
+        return Aside(pid)
+    try:  # the child: compile, say nothing, leave without the parent's exit handlers
+        import signal
+
+        signal.alarm(ASIDE_LIMIT)
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        os.nice(5)
+        dispatcher.compile(sig)
+    finally:
+        os._exit(0)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._kernels.jit import compile_aside, is_ready
 from ..model.chain import chain_arrays, unsupported_joint
 from ..plant.contact import EVENT_KINDS
 from ..plant.simulator import Simulator, redundant_lock_note
@@ -23,7 +24,7 @@ from ..results import Result
 from ..run.digital import CHUNK, ControlGrid, delay_buffers, divergence
 from ..run.log import log_sizes, new_log, run_result
 from ..run.violations import stopped_message
-from .controller_terms import ADP, ControllerRecord, record, terms_work
+from .controller_terms import ADP, ControllerRecord, controller_step, record, terms_work
 from .loop import (
     Logs,
     LoopSettings,
@@ -173,11 +174,17 @@ def simulate_compiled(scenario, built, watch, *, progress=None, monitor=None) ->
         chunk = min(chunk, max(1, int(round(spec.control_rate / getattr(monitor, "rate", 30.0)))))
     logs = Logs(*(np.full((chunk, sizes[name]), np.nan) for name in Logs._fields))
     i, status, t_fail, value = 0, Status.OK, 0.0, 0.0
+    aside = _controller_aside(P, logs)
     t_loop = time.perf_counter()
     while i < T and status == Status.OK:
         i0, i1 = i, min(T, i + chunk)
         ref, meas = P.chunk(i0, i1)
-        i, status, t_fail, value = run(i0, i1, P.x, P.settings, P.plant, P.cmodel, P.ctrl, ref, meas, logs, P.work)
+        try:
+            i, status, t_fail, value = run(i0, i1, P.x, P.settings, P.plant, P.cmodel, P.ctrl, ref, meas, logs, P.work)
+        finally:
+            if aside is not None:  # the loop is compiled: what the other process did is in the cache
+                aside.stop()
+                aside = None
         m = i - i0
         stop = watch.see(i0, np.arange(i0, i) * Tc, logs.q[:m], logs.tau[:m], logs.f_c[:m])
         if stop and (status == Status.OK or stop[0] < i - 1):  # a divergence at the same tick says more
@@ -214,6 +221,17 @@ def simulate_compiled(scenario, built, watch, *, progress=None, monitor=None) ->
                       wall_time=t_end - t_wall, timing={"backend": "compiled", "loop_s": t_end - t_loop,
                                                         "setup_s": t_loop - t_wall, "ticks": i},
                       identified=built.controller.identified(P.ctrl.adp.data) if P.ctrl.kind == ADP else {})
+
+
+def _controller_aside(P: Packed, logs: Logs):
+    """On a cold kernel cache (the loop not compiled yet): the controller's kernels (both laws
+    and their inputs) compile in a forked process (:func:`~ftpf._kernels.jit.compile_aside`)
+    while this one compiles the plant's, which the loop's typing reaches first; None when the
+    loop is ready or nothing was started."""
+    if is_ready(run, (0, 1, P.x, P.settings, P.plant, P.cmodel, P.ctrl, P.references(0, 1), P.meas, logs, P.work)):
+        return None
+    vec = np.zeros(1)  # the arrays' types only: u, q, v, f_c and the references' rows
+    return compile_aside(controller_step, (P.ctrl, P.cmodel, P.plant.env, P.work.terms, *(vec,) * 8, P.settings.Tc))
 
 
 def controller_step_seconds(scenario, built, result) -> float:
