@@ -359,12 +359,18 @@ def residual(result, settings: DiagnosisSettings | None = None) -> Residual:
     dt = float(np.median(np.diff(t)))
     a_lag = math.exp(-settings.observer_gain * dt)
 
-    # J_Phi every jacobian_period, interpolated (the constraint's calc is the slow call)
+    # J_Phi every jacobian_period, interpolated (it changes slowly with q)
     every = max(1, round(settings.jacobian_period / dt))
     idx = np.unique(np.r_[np.arange(0, n, every), n - 1])
-    cdata = robot.create_data()
-    Js = np.array([np.asarray(constraint.calc(cdata, q[i], v[i]).J, dtype=float).reshape(constraint.k, nv)
-                   for i in idx]) if k else np.zeros((len(idx), 0, nv))
+    if k and getattr(constraint, "record", None) is not None:  # a scalar kind: one kernel call
+        frame = getattr(constraint, "frame_id", robot.tool_frame_id)
+        Js = momentum.sample_jacobians(robot.model, frame, constraint.record, q[idx], v[idx])[:, None, :]
+    elif k:
+        cdata = robot.create_data()
+        Js = np.array([np.asarray(constraint.calc(cdata, q[i], v[i]).J, dtype=float).reshape(constraint.k, nv)
+                       for i in idx])
+    else:
+        Js = np.zeros((len(idx), 0, nv))
     J = np.empty((n, k, nv))
     for r_ in range(k):
         for c_ in range(nv):

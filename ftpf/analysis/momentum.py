@@ -7,6 +7,8 @@ Pinocchio calls per sample:
 * :func:`terms`: at every sample, M(q), b = C(q, v)^T v - g(q) and each body's inverse
   dynamics on two velocity and acceleration series, from :mod:`ftpf.model.chain`
   (:func:`~ftpf.model.chain.body_torques`, :func:`~ftpf.model.chain.lagrangian_gradient`);
+* :func:`constraint_jacobians`: the environment's Jacobian row J_Phi at every sample, from
+  the compiled plant's constraint (:func:`ftpf.compiled.plant_terms.constraint`);
 * :func:`biquad` and :func:`lfilter`, :func:`filtfilt`, :func:`butter2`: the residual's
   linear filters (the observer's lag, its low-pass, the zero-phase Butterworth of v), the
   same recursions as SciPy's ``lfilter``, ``filtfilt`` and ``butter`` (whose module costs two
@@ -23,9 +25,11 @@ import math
 import numpy as np
 
 from .._kernels.jit import kernel
+from ..compiled.plant_terms import constraint
 from ..model.chain import body_torques, chain_arrays, chain_data, lagrangian_gradient
 
-__all__ = ["terms", "sample_terms", "biquad", "lfilter", "filtfilt", "butter2"]
+__all__ = ["terms", "sample_terms", "constraint_jacobians", "sample_jacobians", "biquad", "lfilter", "filtfilt",
+           "butter2"]
 
 
 @kernel
@@ -58,6 +62,25 @@ def sample_terms(model, q, v, acc, v_s, acc_s):
     args = (np.ascontiguousarray(x, dtype=float) for x in (q, v, acc, v_s, acc_s))
     terms(*args, chain, chain_data(n), M, b, tau_body, tau_smooth)
     return M, b, tau_body, tau_smooth
+
+
+@kernel
+def constraint_jacobians(env, q, v, model, data, J):
+    """J[t] (n,) = the Jacobian row of the scalar environment ``env`` (a
+    :class:`~ftpf.plant.constraints.ConstraintModel`) at (q_t, v_t), on the chain ``model``."""
+    for t in range(q.shape[0]):
+        constraint(env, q[t], v[t], model, data, J[t], True)
+
+
+def sample_jacobians(model, frame_id: int, env, q, v) -> np.ndarray:
+    """(T, nv) the rows of :func:`constraint_jacobians` on the ``pin.Model`` ``model`` with its
+    tool point at frame ``frame_id`` (allocating; ValueError for a joint the kernels do not
+    take)."""
+    chain = chain_arrays(model, frame_id)
+    J = np.empty((len(q), model.nv))
+    constraint_jacobians(env, np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float), chain,
+                         chain_data(model.nv), J)
+    return J
 
 
 @kernel

@@ -41,6 +41,24 @@ def test_terms_match_pinocchio(which):
         np.testing.assert_allclose(a, b, rtol=0, atol=TOL, err_msg=name)
 
 
+@pytest.mark.parametrize("name", ["paper-a", "paper-b", "planar-4-wall", "spatial-6-circle", "ur5-table-line",
+                                  "panda-table-line"])
+def test_constraint_jacobians_match_the_plants_constraint(name):
+    """J_Phi at every sample, one kernel call, against the constraint's own evaluation (the
+    paper's joint-space rows, planes and cylinders through Pinocchio's frame Jacobians), on
+    robots of 2 to 7 joints."""
+    from ftpf.run.build import build_environment
+
+    robot, constraint = build_environment(ftpf.load_scenario(name))
+    q, v = _states(robot.model, 20, seed=len(name))[:2]
+    frame = getattr(constraint, "frame_id", robot.tool_frame_id)
+    got = momentum.sample_jacobians(robot.model, frame, constraint.record, q, v)
+    data = robot.create_data()
+    want = np.array([constraint.calc(data, a, b).J[0] for a, b in zip(q, v)])
+    assert got.shape == (20, robot.nv)
+    np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+
+
 @pytest.mark.parametrize("cutoff", [0.002, 0.05, 0.4])
 def test_filters_match_scipy(cutoff):
     rng = np.random.default_rng(7)
