@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ._kernels.jit import entry_point
 from .compiled.backend import pack, unsupported
 from .compiled.controller_terms import ADP, EXTERNAL, record
 from .compiled.loop import Logs, Reference, run
@@ -298,6 +299,7 @@ class Plant:
         self._settings = P.settings._replace(n_ticks=np.iinfo(np.int64).max)
         self._ref, self._meas = P.chunk(0, 1)
         self._P, self._tick = P, 0
+        self._run = run  # the loop's dispatcher, then its compiled entry (step)
         x = P.x
         self.q, self.v, self.f_c = (x[a:b].view() for a, b in ((0, self.nq), (self.nq, self.nq + self.nv),
                                                                 (self.nq + self.nv, self.nq + self.nv + self.k)))
@@ -322,8 +324,11 @@ class Plant:
             self._checked = True
         self._ctrl.torque[:] = tau
         P, i = self._P, self._tick
-        nxt, status, _, _ = run(i, i + 1, P.x, self._settings, P.plant, P.cmodel, self._ctrl, self._ref, self._meas,
-                                self._logs, P.work)
+        nxt, status, _, _ = self._run(i, i + 1, P.x, self._settings, P.plant, P.cmodel, self._ctrl, self._ref,
+                                      self._meas, self._logs, P.work)
+        if self._run is run:  # compiled or loaded now: the records' types are fixed until reset
+            self._run = entry_point(run, (i, i + 1, P.x, self._settings, P.plant, P.cmodel, self._ctrl, self._ref,
+                                          self._meas, self._logs, P.work))
         if status == PlantStatus.OK:
             self._tick = nxt
         return PlantStatus(status)

@@ -446,3 +446,15 @@ def compile_aside(dispatcher, args) -> Aside | None:
         dispatcher.compile(sig)
     finally:
         os._exit(0)
+
+
+def entry_point(dispatcher, args):
+    """The compiled code's own entry for ``args``' types, which a call from Python then reaches
+    without the dispatcher's matching of the arguments' types (for the loop's records of named
+    tuples, about 100 µs of a call that does 20 µs of work); the dispatcher itself when it has
+    no code for them. Only for arguments whose types cannot change between the calls: the
+    entry does not check them."""
+    try:
+        return dispatcher.overloads[tuple(nbtypes.unliteral(numba.typeof(a)) for a in args)].entry_point
+    except Exception:  # noqa: BLE001 - not compiled for these types, or numba moved: the dispatcher
+        return dispatcher
