@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ._kernels.jit import entry_point
+from ._kernels.dispatch import entry_point
 from .compiled.backend import pack, unsupported
 from .compiled.controller_terms import ADP, EXTERNAL, record
 from .compiled.loop import Logs, Reference, run

@@ -16,9 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.jit import compile_aside, is_ready
+from .._kernels.dispatch import compile_aside, is_ready
 from ..model.chain import chain_arrays, unsupported_joint
 from ..plant.contact import EVENT_KINDS
+from ..plant.events import lock_state, stop_state
 from ..plant.simulator import Simulator, redundant_lock_note
 from ..results import Result
 from ..run.digital import CHUNK, ControlGrid, delay_buffers, divergence
@@ -35,7 +36,6 @@ from .loop import (
     run,
     time_controller,
 )
-from ..plant.events import lock_state, stop_state
 from .plant_terms import Status
 
 #: not a status of the kernel: a ``"stop"`` policy of ``ftpf.run.violations`` ended the run

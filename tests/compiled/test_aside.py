@@ -1,4 +1,4 @@
-"""A kernel compiled in a forked process (ftpf._kernels.jit.compile_aside) lands in the
+"""A kernel compiled in a forked process (ftpf._kernels.dispatch.compile_aside) lands in the
 kernel cache, where this process then finds it without compiling."""
 
 from __future__ import annotations
@@ -15,25 +15,25 @@ pytest.importorskip("numba")
 SCRIPT = textwrap.dedent("""
     import os
     import numpy as np
-    from ftpf._kernels import jit
+    from ftpf._kernels import dispatch, jit
     from ftpf._kernels.linalg import dot
 
     x = np.zeros(3)
-    assert not jit.is_ready(dot, (x, x)), "an empty cache has it"
-    aside = jit.compile_aside(dot, (x, x))
+    assert not dispatch.is_ready(dot, (x, x)), "an empty cache has it"
+    aside = dispatch.compile_aside(dot, (x, x))
     assert aside is not None, "nothing started on two cores"
     pid, status = os.waitpid(aside.pid, 0)
     assert status == 0, status
     aside.stop()  # after the process ended: nothing to do, no error
-    assert jit.is_ready(dot, (x, x)), "the other process's compile is not in the cache"
-    assert jit.compile_aside(dot, (x, x)) is None, "started although the kernel is ready"
+    assert dispatch.is_ready(dot, (x, x)), "the other process's compile is not in the cache"
+    assert dispatch.compile_aside(dot, (x, x)) is None, "started although the kernel is ready"
     count = jit.COMPILE_NOTICE.count
-    dot.compile(tuple(jit.nbtypes.float64[::1] for _ in range(2)))
+    dot.compile(tuple(dispatch.nbtypes.float64[::1] for _ in range(2)))
     assert jit.COMPILE_NOTICE.count == count, "compiled here instead of loading it"
     os.sched_setaffinity(0, {0})
     y = np.zeros(3, dtype=np.int64)  # a signature not compiled yet
-    assert not jit.is_ready(dot, (y, y))
-    assert jit.compile_aside(dot, (y, y)) is None, "started on one core"
+    assert not dispatch.is_ready(dot, (y, y))
+    assert dispatch.compile_aside(dot, (y, y)) is None, "started on one core"
     print("ok")
 """)
 
