@@ -397,8 +397,13 @@ def _cmd_bench_rt(args) -> int:
     print("| gc | p50 µs | p99 µs | p99.9 µs | max µs | overruns | bytes allocated |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
+        extra = ("", "") if r["overruns"] is None else (r["overruns"], r["allocated_bytes"])
         print(f"| {r['gc']} | {r['p50_us']:.1f} | {r['p99_us']:.1f} | {r['p999_us']:.1f} | {r['max_us']:.1f} | "
-              f"{r['overruns']} | {r['allocated_bytes']} |")
+              f"{extra[0]} | {extra[1]} |")
+    ref, upd = rows[-1], rows[0]
+    print(f"reference: a fixed compiled workload of the update's p50, timed the same way with the collector off; "
+          f"its p99 is {ref['p99_us'] / ref['p50_us']:.1f}x its p50 on this machine, the update's "
+          f"{upd['p99_us'] / upd['p50_us']:.1f}x")
     return 0
 
 
@@ -455,7 +460,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Time ftpf.rt.Controller.update over --calls updates fed the measurements of "
                                    "a closed-loop run of the scenario, with the garbage collector off during the "
                                    "loop and on, and print p50, p99, p99.9 and max (µs), the overruns of the "
-                                   "control period and the bytes still allocated after a warm-up (tracemalloc).")
+                                   "control period and the bytes still allocated after a warm-up (tracemalloc); then "
+                                   "the same percentiles of a fixed compiled workload of the update's p50, the "
+                                   "spread this machine gives any fixed piece of work.")
     p.add_argument("scenario", help="scenario file or shipped name (paper-a, paper-b, panda-table-line, ...)")
     p.add_argument("--calls", type=_positive_int, default=100_000, help="updates to time (default 100000)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

@@ -59,6 +59,7 @@ from .compiled.rt_terms import (
     RTState,
     Status,
     make_box,
+    reference_work,
     rt_update,
 )
 from .errors import DimensionError, ScenarioError, SimulationError
@@ -340,7 +341,9 @@ def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = N
     collector off during the loop (how a real-time loop runs) and once with it on. Each row:
     ``gc``, the update's p50 / p99 / p99.9 / max (µs), the overruns of the period and the
     bytes the updates leave allocated (tracemalloc, in a pass of its own after a warm-up of a
-    tenth of the calls; negative when they freed more than they kept)."""
+    tenth of the calls; negative when they freed more than they kept). A last row, ``gc`` =
+    ``"reference"``, times a fixed compiled workload of the same p50 in the same way: the
+    spread this machine gives any fixed piece of work (no overruns or bytes: None)."""
     import gc
     import tracemalloc
 
@@ -387,4 +390,33 @@ def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = N
         tracemalloc.stop()
     for row in rows:
         row["allocated_bytes"] = int(allocated)
+    rows.append(_reference_row(rows[0]["p50_us"], calls))
     return rows
+
+
+def _reference_row(p50_us: float, calls: int) -> dict:
+    """The machine's own spread: a fixed compiled workload (:func:`~ftpf.compiled.rt_terms.reference_work`)
+    sized to the update's p50 and timed as the update is, over ``calls`` calls with the
+    collector off. Its p99 / p50 is what this machine makes of a piece of work that does not
+    change from call to call."""
+    import gc
+
+    x = np.linspace(0.0, 1.0, 8)
+    reference_work(x, 1)  # compiled or loaded outside the timing
+    t0 = time.perf_counter_ns()
+    reference_work(x, 20_000)
+    per_round = max((time.perf_counter_ns() - t0) / 20_000, 1e-3)  # ns
+    n = max(1, int(round(p50_us * 1e3 / per_round)))
+    took = np.empty(calls)
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        for i in range(calls):
+            start = time.perf_counter_ns()
+            reference_work(x, n)
+            took[i] = time.perf_counter_ns() - start
+    finally:
+        (gc.enable if was else gc.disable)()
+    p50, p99, p999 = (float(np.percentile(took, p)) / 1e3 for p in (50, 99, 99.9))
+    return {"gc": "reference", "calls": calls, "p50_us": p50, "p99_us": p99, "p999_us": p999,
+            "max_us": float(took.max()) / 1e3, "overruns": None, "run_ticks": None, "allocated_bytes": None}

@@ -21,8 +21,8 @@ from numba.experimental import structref
 from .._kernels.jit import entry
 from .controller_terms import controller_step
 
-__all__ = ["Status", "RTSafety", "RTState", "RTBox", "make_box", "rt_update", "STATUS_MESSAGES", "STATUSES",
-           "CALLS", "OVERRUNS", "LATE", "LAST_NS", "PERIOD_NS", "LATE_PERIODS"]
+__all__ = ["Status", "RTSafety", "RTState", "RTBox", "make_box", "rt_update", "reference_work", "STATUS_MESSAGES",
+           "STATUSES", "CALLS", "OVERRUNS", "LATE", "LAST_NS", "PERIOD_NS", "LATE_PERIODS"]
 
 
 class Status(IntEnum):
@@ -180,3 +180,16 @@ def rt_update(box, t, q, v, f_c, out, start, took):
         status = _LIMITED
     st.counts[status] += 1
     return status
+
+
+@entry
+def reference_work(x, n):
+    """A fixed piece of arithmetic, ``n`` rounds over the small array x (updated in place, so
+    that nothing is optimised away), with no branch on the data and no allocation: what
+    ``ftpf bench-rt`` times beside the update to show the machine's own spread of the time of
+    a fixed piece of work (:func:`ftpf.rt.bench`)."""
+    m = x.shape[0]
+    for r in range(n):
+        for c in range(m):
+            x[c] = 0.999 * x[c] + 0.001 * x[(c + 1) % m] + 1e-9 * r
+    return x[0]

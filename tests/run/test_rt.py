@@ -207,8 +207,12 @@ def test_bench_rt_prints_the_percentiles_with_the_collector_off_and_on(capsys):
 
     assert main(["bench-rt", "paper-b", "--calls", "400", "--set", "controller.mode=ftc"]) == 0
     out = capsys.readouterr().out
-    rows = [line for line in out.splitlines() if line.startswith("| o")]
-    assert [r.split("|")[1].strip() for r in rows] == ["off", "on"], out
+    rows = [line for line in out.splitlines() if line.startswith(("| o", "| r"))]
+    assert [r.split("|")[1].strip() for r in rows] == ["off", "on", "reference"], out
     for r in rows:
         p50, p99, p999, top = (float(x) for x in r.split("|")[2:6])
         assert 0 < p50 <= p99 <= p999 <= top
+    # the reference is sized to the update's median: the same order of magnitude
+    update_p50, reference_p50 = (float(rows[i].split("|")[2]) for i in (0, 2))
+    assert 0.2 < reference_p50 / update_p50 < 5, out
+    assert "its p99 is" in out
