@@ -225,7 +225,7 @@ def simulate_compiled(scenario, built, watch, *, progress=None, monitor=None) ->
 
 def _controller_aside(P: Packed, logs: Logs):
     """On a cold kernel cache (the loop not compiled yet): the controller's kernels (both laws
-    and their inputs) compile in a forked process (:func:`~ftpf._kernels.jit.compile_aside`)
+    and their inputs) compile in a forked process (:func:`~ftpf._kernels.dispatch.compile_aside`)
     while this one compiles the plant's, which the loop's typing reaches first; None when the
     loop is ready or nothing was started."""
     if is_ready(run, (0, 1, P.x, P.settings, P.plant, P.cmodel, P.ctrl, P.references(0, 1), P.meas, logs, P.work)):
