@@ -325,11 +325,10 @@ class Plant:
             self._checked = True
         self._ctrl.torque[:] = tau
         P, i = self._P, self._tick
-        nxt, status, _, _ = self._run(i, i + 1, P.x, self._settings, P.plant, P.cmodel, self._ctrl, self._ref,
-                                      self._meas, self._logs, P.work)
+        args = (i, i + 1, P.x, self._settings, P.plant, P.cmodel, self._ctrl, self._ref, self._meas, self._logs, P.work)
+        nxt, status, _, _ = self._run(*args)
         if self._run is run:  # compiled or loaded now: the records' types are fixed until reset
-            self._run = entry_point(run, (i, i + 1, P.x, self._settings, P.plant, P.cmodel, self._ctrl, self._ref,
-                                          self._meas, self._logs, P.work))
+            self._run = entry_point(run, args)
         if status == PlantStatus.OK:
             self._tick = nxt
         return PlantStatus(status)

@@ -17,12 +17,17 @@ from .jit import CACHE_DIR
 __all__ = ["is_ready", "Aside", "compile_aside", "ASIDE_LIMIT", "entry_point"]
 
 
+def _signature(args) -> tuple:
+    """The types numba compiles a call with ``args`` for (without literal values)."""
+    return tuple(nbtypes.unliteral(numba.typeof(a)) for a in args)
+
+
 def is_ready(dispatcher, args) -> bool:
     """Whether a call of ``dispatcher`` with ``args`` would find its code compiled in this
     process or in the kernel cache (False: the call compiles). True when the cache cannot be
     read, so that a doubt never starts a second compile (:func:`compile_aside`)."""
     try:
-        sig = tuple(nbtypes.unliteral(numba.typeof(a)) for a in args)
+        sig = _signature(args)
         if sig in dispatcher.overloads:
             return True
         cache = dispatcher._cache
@@ -69,7 +74,7 @@ def compile_aside(dispatcher, args) -> Aside | None:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     if cores < 2 or not hasattr(os, "fork") or CACHE_DIR is None or is_ready(dispatcher, args):
         return None
-    sig = tuple(nbtypes.unliteral(numba.typeof(a)) for a in args)
+    sig = _signature(args)
     pid = os.fork()
     if pid:
         return Aside(pid)
@@ -93,6 +98,6 @@ def entry_point(dispatcher, args):
     no code for them. Only for arguments whose types cannot change between the calls: the
     entry does not check them."""
     try:
-        return dispatcher.overloads[tuple(nbtypes.unliteral(numba.typeof(a)) for a in args)].entry_point
+        return dispatcher.overloads[_signature(args)].entry_point
     except Exception:  # noqa: BLE001 - not compiled for these types, or numba moved: the dispatcher
         return dispatcher
