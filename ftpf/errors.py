@@ -22,6 +22,7 @@ __all__ = [
     "ScenarioError",
     "VisualizationError",
     "OutputError",
+    "RealtimeError",
 ]
 
 
@@ -96,3 +97,8 @@ class DiagnosisError(FtpfError, ValueError):
 class OutputError(FtpfError, OSError):
     """An output that cannot be written where it was asked: a folder where a file is wanted (or
     the reverse), a parent that does not exist or cannot be written, a full disk."""
+
+
+class RealtimeError(FtpfError, ValueError):
+    """A real-time setting this process cannot be given as asked: a core it may not run on, a
+    scheduler priority out of the system's range."""

@@ -22,7 +22,8 @@ late. :attr:`Controller.stats` gives the update's time as p50 / p99 / p99.9 / ma
 
 What it leaves to the caller: the measurement filter and delay of a scenario (a real sensor
 has its own), and the real-time loop itself (a thread or process at the control rate, its
-garbage collector off: ``gc.disable()`` around the loop, as ``ftpf bench-rt`` measures).
+garbage collector off: ``gc.disable()`` around the loop, as ``ftpf bench-rt`` measures), which
+:func:`realtime_process` and :func:`wait_until` help to set up.
 
 :class:`Plant` is the other side, for testing such a loop without an arm: the scenario's true
 arm with its fault against its environment, stepped one control period at a time with the
@@ -33,10 +34,17 @@ given): fed the torques a run logged, it reproduces that run's states.
 
     plant = ftpf.rt.Plant.from_scenario(scenario)
     status = plant.step(tau)                              # one period; plant.q, .v, .f_c, .t
+
+:func:`realtime_process` prepares the process a loop runs in (its own core, the FIFO
+scheduler, its memory locked) and says what the system granted; :func:`wait_until` waits for a
+period's start by sleeping, then spinning the last fraction of a millisecond.
 """
 
 from __future__ import annotations
 
+import ctypes
+import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -62,7 +70,7 @@ from .compiled.rt_terms import (
     reference_work,
     rt_update,
 )
-from .errors import DimensionError, ScenarioError, SimulationError
+from .errors import DimensionError, RealtimeError, ScenarioError, SimulationError
 from .model.dynamics import effort_limit
 from .run.build import build
 from .run.log import log_sizes
@@ -70,7 +78,8 @@ from .scenario import Scenario, with_overrides
 from .settings.fields import Checked, choice, nonnegative
 from .settings.shapes import as_vector
 
-__all__ = ["Controller", "Plant", "PlantStatus", "Safety", "Status", "STATUS_MESSAGES"]
+__all__ = ["Controller", "Plant", "PlantStatus", "ProcessSetup", "Safety", "Status", "STATUS_MESSAGES",
+           "realtime_process", "wait_until"]
 
 #: update times kept for the statistics (a ring buffer; 100 s at 1 kHz)
 TIMES_KEPT = 100_000
@@ -136,6 +145,7 @@ class Controller:
         self._box = None
         self._state = None
         self._checked = False
+        self._arrays = self._entry = None  # the arrays of the first update, and the kernel's compiled entry
         self._external = False  # set_reference's, kept across activate
 
     @classmethod
@@ -192,10 +202,18 @@ class Controller:
         if box is None:
             raise SimulationError("update before activate", where="ftpf.rt.Controller.update",
                                   hint="call ctrl.activate(q0, v0) first (and again after deactivate)")
-        if not self._checked:
-            self._check(t, q, v, f_c, out)
         start = time.perf_counter_ns()
-        status = rt_update(box, t, q, v, f_c, out, start, self._took)  # the kernel keeps the watchdog's counts
+        arrays = self._arrays
+        if arrays is not None and q is arrays[0] and v is arrays[1] and f_c is arrays[2] and out is arrays[3] \
+                and type(t) is float:  # the arrays checked before: the compiled entry, without the typing
+            status = self._entry(box, t, q, v, f_c, out, start, self._took)
+        else:
+            self._check(t, q, v, f_c, out)  # the shapes at the first call; later the kernel's BAD_SHAPE
+            start = time.perf_counter_ns()
+            args = (box, t, q, v, f_c, out, start, self._took)
+            status = rt_update(*args)  # typed by numba's dispatcher; the kernel keeps the watchdog's counts
+            if self._arrays is None and isinstance(t, float):
+                self._entry, self._arrays = entry_point(rt_update, args), (q, v, f_c, out)
         self._took = time.perf_counter_ns() - start
         return STATUSES[status]
 
@@ -254,13 +272,16 @@ class Controller:
         return as_vector(a, n, name, where=f"ftpf.rt.Controller.{where}")
 
     def _check(self, t, q, v, f_c, out) -> None:
-        """The first update's arrays: float64, C-contiguous, of the robot's sizes (the kernel is
-        compiled for these; another dtype would compile it again inside the loop)."""
+        """An update's arrays other than the first call's: float64, C-contiguous, and at the first
+        call of the robot's sizes (the kernel is compiled for these; another dtype would compile
+        it again inside the loop). After the first call a wrong size is the kernel's BAD_SHAPE."""
+        first = not self._checked
         if not isinstance(t, (float, int, np.floating, np.integer)) or isinstance(t, bool):
             raise DimensionError(f"t is a {type(t).__name__}, expected a float (s)", where="ftpf.rt.Controller.update",
                                  hint="the time of the measurement, s")
         for a, n, name in ((q, self.nq, "q"), (v, self.nv, "v"), (f_c, self.k, "f_c"), (out, self.nv, "out")):
-            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.shape != (n,) or not a.flags.c_contiguous:
+            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.ndim != 1 or (first and a.shape != (n,)) \
+                    or not a.flags.c_contiguous:
                 got = (f"{a.dtype} array of shape {a.shape}" if isinstance(a, np.ndarray) else type(a).__name__)
                 raise DimensionError(f"{name} is a {got}, expected a C-contiguous float64 array of shape ({n},)",
                                      where="ftpf.rt.Controller.update",
@@ -334,6 +355,79 @@ class Plant:
         return PlantStatus(status)
 
 
+@dataclass(frozen=True)
+class ProcessSetup:
+    """What :func:`realtime_process` obtained for the calling process."""
+
+    core: int | None  # the one core the process runs on; None: not pinned
+    priority: int  # its SCHED_FIFO priority; 0: the ordinary scheduler
+    memory_locked: bool  # its pages are locked in memory (mlockall), now and to come
+    refused: tuple[str, ...] = ()  # what was asked and not granted, and the system's reason
+
+
+#: mlockall's flags (Linux): the pages mapped now and those mapped later
+_MCL_CURRENT, _MCL_FUTURE = 1, 2
+
+
+def realtime_process(*, core: int | None = None, priority: int = 80, lock_memory: bool = True) -> ProcessSetup:
+    """Prepare the calling process for a control loop, as a real-time controller's process is:
+    pin it to ``core`` (None: leave it where it is), move it to the FIFO scheduler at
+    ``priority`` (0: leave it on the ordinary one) and lock its memory. Each part the system
+    refuses (no privilege, not Linux) is left as it was and named in
+    :attr:`ProcessSetup.refused`; a core the process may not use or a priority out of range is a
+    :class:`~ftpf.errors.RealtimeError`.
+
+    A FIFO process that never sleeps is throttled by Linux for 50 ms of every second (the
+    default ``kernel.sched_rt_runtime_us`` of 950,000): wait for each period with
+    :func:`wait_until`, which sleeps through most of it."""
+    where = "ftpf.rt.realtime_process"
+    linux = sys.platform.startswith("linux")
+    allowed = sorted(os.sched_getaffinity(0)) if linux else []
+    if core is not None and linux and (isinstance(core, bool) or not isinstance(core, int) or core not in allowed):
+        raise RealtimeError(f"core {core!r} is not one this process may run on", where=where,
+                            hint=f"one of {allowed}, or None")
+    if isinstance(priority, bool) or not isinstance(priority, int) or priority < 0:
+        raise RealtimeError(f"priority {priority!r} is not a scheduler priority", where=where,
+                            hint="0 (the ordinary scheduler), or a FIFO priority such as 80")
+    top = os.sched_get_priority_max(os.SCHED_FIFO) if linux else 0
+    if linux and priority > top:
+        raise RealtimeError(f"priority {priority} is above this system's FIFO maximum", where=where, hint=f"1 to {top}")
+    refused = []
+    if core is not None and linux:
+        os.sched_setaffinity(0, {core})
+    elif core is not None:
+        refused.append(f"core {core}: pinning a process needs Linux")
+        core = None
+    if priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (AttributeError, OSError) as e:
+            refused.append(f"FIFO priority {priority}: {e} (it needs root or CAP_SYS_NICE, or an rtprio limit "
+                           "in /etc/security/limits.conf)")
+            priority = 0
+    locked = False
+    if lock_memory and linux:
+        locked = ctypes.CDLL(None, use_errno=True).mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0
+        if not locked:
+            refused.append(f"locking the memory: {os.strerror(ctypes.get_errno())} (it needs root or "
+                           "CAP_IPC_LOCK, or a memlock limit)")
+    elif lock_memory:
+        refused.append("locking the memory: it needs Linux")
+    return ProcessSetup(core, priority, locked, tuple(refused))
+
+
+def wait_until(deadline: float, *, spin: float = 4e-4) -> None:
+    """Return at ``deadline`` (a :func:`time.perf_counter` time, s): sleep until ``spin``
+    seconds before it, then spin on the clock. A sleep alone wakes up to half a millisecond late
+    on a virtual machine; a spin alone keeps the core busy all the time, which a FIFO process
+    may not (see :func:`realtime_process`)."""
+    left = deadline - time.perf_counter() - spin
+    if left > 0:
+        time.sleep(left)
+    while time.perf_counter() < deadline:
+        pass
+
+
 def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = None) -> list[dict]:
     """Time :meth:`Controller.update` over ``calls`` updates fed the measurements of a closed
     loop run of ``scenario`` (``calls`` control periods of it, compiled): once with the garbage
@@ -358,9 +452,12 @@ def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = N
     times = [float(i * ctrl.period) for i in range(calls)]
     out = np.zeros(ctrl.nv)
 
+    q, v, f = np.zeros(ctrl.nq), np.zeros(ctrl.nv), np.zeros(ctrl.k)  # the loop's buffers, as a real loop's
+
     def loop(first: int, last: int):
         for i in range(first, last):
-            q, v, f = states[i % n]
+            q_i, v_i, f_i = states[i % n]
+            q[:], v[:], f[:] = q_i, v_i, f_i
             ctrl.update(times[i], q, v, f, out)
 
     rows = []

@@ -6,7 +6,9 @@ one process. The controller is
 ``ftpf.rt`` and runs in another process. Each period the robot sends its measured state (q, v,
 f_c) to the controller as a UDP datagram on 127.0.0.1, waits for the torque until the end of
 the period, and applies it for one period. On a late or missing packet it holds the last
-torque, as a real drive would. The run then reports:
+torque, as a real drive would. Each process runs on its own core under the FIFO scheduler,
+its memory locked (``ftpf.rt.realtime_process``; ``--no-realtime``: not), and waits with
+``ftpf.rt.wait_until`` (a sleep, then a spin). The run then reports:
 
 * the deadlines the robot missed (a period that ended late);
 * the late or missing torque packets;
@@ -22,8 +24,10 @@ Both processes listen on 127.0.0.1 only.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import json
+import os
 import socket
 import struct
 import subprocess
@@ -40,6 +44,8 @@ HEADER = struct.Struct("<q")
 #: the robot waits for the torque until this fraction of the period has passed
 REPLY_BY = 0.9
 STOP = -1
+#: the controller is back on the socket this fraction of a period before the next packet is due
+EARLY = 0.1
 #: steps of the plant and updates of the controller run before the clock starts
 WARM_UP = 200
 
@@ -76,12 +82,13 @@ def robot(args) -> int:
     log = {name: np.full((n, w), np.nan) for name, w in (("q", nq), ("v", nv), ("f_c", k), ("tau", nv))}
     latency = np.full(n, np.nan)
     missing = late_deadlines = stale = 0
+    setup = _realtime(args, core=1)
     gc.disable()
     start = time.perf_counter() + 0.1
     for i in range(n):
         deadline = start + i * Tc
-        while not args.lockstep and time.perf_counter() < deadline:  # the period's start, to the microsecond
-            pass
+        if not args.lockstep:
+            rt.wait_until(deadline, spin=args.spin * 1e-6)  # the period's start, to the microsecond
         HEADER.pack_into(state, 0, i)
         values[0] = i * Tc
         values[1:1 + nq], values[1 + nq:1 + nq + nv], values[1 + nq + nv:] = plant.q, plant.v, plant.f_c
@@ -111,7 +118,7 @@ def robot(args) -> int:
     p50, p99, top = np.percentile(latency, [50, 99, 100]) * 1e6
     print(json.dumps({"ticks": n, "missing_packets": missing, "stale_packets": stale,
                       "missed_deadlines": late_deadlines, "reply_p50_us": p50, "reply_p99_us": p99,
-                      "reply_max_us": top}), flush=True)
+                      "reply_max_us": top, "setup": setup}), flush=True)
     return 0
 
 
@@ -135,13 +142,24 @@ def controller(args) -> int:
     for i in range(WARM_UP):  # every kernel loaded and run once before the clock starts
         ctrl.update(i * ctrl.period, q0, v0, f0, tau)
     ctrl.activate(q0, v0)
+    setup = _realtime(args, core=0)
     sock.send(reply)  # hello: the robot's clock starts
     gc.disable()
+    got, skipped = None, 0
     while True:
-        try:  # poll, as the robot does: waking from a sleep costs a VM about half a millisecond
-            sock.recv_into(state, 0, socket.MSG_DONTWAIT)
-        except BlockingIOError:
+        fresh = 0
+        while True:  # every packet waiting, the newest kept: a state come late is not worth a torque
+            try:  # poll, as the robot does: waking from a sleep costs a VM about half a millisecond
+                sock.recv_into(state, 0, socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                break
+            fresh += 1
+        if not fresh:
+            if got is not None and not args.lockstep:  # sleep until shortly before the next packet is due
+                rt.wait_until(got + (1 - EARLY) * ctrl.period, spin=args.spin * 1e-6)
+                got = None
             continue
+        got, skipped = time.perf_counter(), skipped + fresh - 1
         tick = HEADER.unpack_from(state, 0)[0]
         if tick == STOP:
             break
@@ -150,8 +168,21 @@ def controller(args) -> int:
         sock.send(reply)
     gc.enable()
     stats = ctrl.stats
-    print(json.dumps({key: stats[key] for key in ("calls", "p50_us", "p99_us", "max_us", "overruns")}), flush=True)
+    out = {key: stats[key] for key in ("calls", "p50_us", "p99_us", "max_us", "overruns")}
+    print(json.dumps(dict(out, setup=setup, skipped_states=skipped)), flush=True)
     return 0
+
+
+def _realtime(args, core: int) -> dict:
+    """This process on its own core (when there are two), under the FIFO scheduler, its memory
+    locked, unless ``--no-realtime``: what was granted, as a dict."""
+    from ftpf import rt
+
+    if args.no_realtime or args.lockstep:
+        return {}
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    setup = rt.realtime_process(core=cores[core] if len(cores) >= 2 else None, priority=args.priority)
+    return dataclasses.asdict(setup)
 
 
 def _errors(t, q, q_d, f_c, f_d, onset):
@@ -167,6 +198,11 @@ def main(argv=None) -> int:
     parser.add_argument("--lockstep", action="store_true",
                         help="no clock: the robot waits for every torque (checks the exchange, not the timing)")
     parser.add_argument("--no-safety", action="store_true", help="the controller without its safety layer")
+    parser.add_argument("--no-realtime", action="store_true",
+                        help="leave both processes on the ordinary scheduler, unpinned, their memory unlocked")
+    parser.add_argument("--priority", type=int, default=80, help="the FIFO priority of both processes (default 80)")
+    parser.add_argument("--spin", type=float, default=400.0,
+                        help="each process sleeps until this long before its next event, then spins, us (default 400)")
     parser.add_argument("--role", choices=["robot", "controller"], help=argparse.SUPPRESS)
     parser.add_argument("--port", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--log", default="hardware_loop.npz", help="where the robot's log goes (npz)")
@@ -177,6 +213,7 @@ def main(argv=None) -> int:
         return controller(args)
     me = [sys.executable, str(Path(__file__).resolve()), "--scenario", args.scenario, "--duration", str(args.duration),
           "--log", str(Path(args.log).resolve())] + ([] if args.onset is None else ["--onset", str(args.onset)])
+    me += ["--priority", str(args.priority), "--spin", str(args.spin)] + ["--no-realtime"] * args.no_realtime
     me += ["--lockstep"] * args.lockstep + ["--no-safety"] * args.no_safety
     bot = subprocess.Popen(me + ["--role", "robot"], stdout=subprocess.PIPE, text=True)
     port = int(bot.stdout.readline())
@@ -198,9 +235,15 @@ def main(argv=None) -> int:
     print(f"{scenario.name}: {ticks} ticks at {scenario.simulation.control_rate:g} Hz over two processes")
     print(f"missed deadlines {robot_stats['missed_deadlines']} ({100 * robot_stats['missed_deadlines'] / ticks:.3f} %), "
           f"missing torque packets {robot_stats['missing_packets']} "
-          f"({100 * robot_stats['missing_packets'] / ticks:.3f} %), late {robot_stats['stale_packets']}")
+          f"({100 * robot_stats['missing_packets'] / ticks:.3f} %), late {robot_stats['stale_packets']}, "
+          f"states the controller skipped for a newer one {ctrl_stats['skipped_states']}")
     print(f"torque arrival after the period's start: p50 {robot_stats['reply_p50_us']:.0f} us, "
           f"p99 {robot_stats['reply_p99_us']:.0f} us, max {robot_stats['reply_max_us']:.0f} us")
+    for side, stats in (("robot", robot_stats), ("controller", ctrl_stats)):
+        if stats.get("setup"):
+            got = stats["setup"]
+            print(f"{side}: core {got['core']}, FIFO priority {got['priority']}, memory locked {got['memory_locked']}"
+                  + "".join(f"; refused {r}" for r in got["refused"]))
     print(f"update: p50 {ctrl_stats['p50_us']:.1f} us, p99 {ctrl_stats['p99_us']:.1f} us, "
           f"max {ctrl_stats['max_us']:.1f} us, {ctrl_stats['overruns']} overruns")
     print("| after the fault | two processes | offline closed loop | ratio |")

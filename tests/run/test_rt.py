@@ -23,9 +23,10 @@ def _replay(scenario, safety):
     ctrl = rt.Controller.from_scenario(scenario, safety=safety)
     ctrl.activate(run.q[0], run.v[0])
     out, taus, statuses = np.zeros(ctrl.nv), [], []
+    q, v, f_c = np.zeros(ctrl.nq), np.zeros(ctrl.nv), np.zeros(ctrl.k)  # the buffers of a real loop
     for i in range(len(run)):
-        statuses.append(ctrl.update(float(run.t[i]), np.ascontiguousarray(run.q[i]), np.ascontiguousarray(run.v[i]),
-                                    np.ascontiguousarray(run.f_c[i]), out))
+        q[:], v[:], f_c[:] = run.q[i], run.v[i], run.f_c[i]
+        statuses.append(ctrl.update(float(run.t[i]), q, v, f_c, out))
         taus.append(out.copy())
     return run, np.array(taus), statuses, ctrl
 
@@ -123,6 +124,11 @@ def test_wrong_use_is_a_clear_error():
     assert ctrl.update(0.0, q, v, f, out) in (rt.Status.OK, rt.Status.LIMITED)
     before = out.copy()
     assert ctrl.update(0.001, np.zeros(5), v, f, out) == rt.Status.BAD_SHAPE  # after the first call's check
+    np.testing.assert_array_equal(out, before)
+    with pytest.raises(DimensionError, match="v is a float32 array"):  # a new array after the first call
+        ctrl.update(0.002, q, v.astype(np.float32), f, out)
+    with pytest.raises(DimensionError, match="q is a float64 array of shape"):  # not C-contiguous
+        ctrl.update(0.002, np.zeros(4)[::2], v, f, out)
     np.testing.assert_array_equal(out, before)
     ctrl.deactivate()
     with pytest.raises(SimulationError, match="update before activate"):
