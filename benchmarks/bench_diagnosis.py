@@ -19,6 +19,10 @@ the baseline:
    kappa; a lock: the held angle's error in rad); ``--sizes small``: the targets' smallest faults
    (step 1 N·m, ramp 0.25 N·m/s to 1 N·m, sinusoid 1 N·m at 1 rad/s, intermittent 1 N·m, kappa 0.2).
 
+A faulty run where the controller lost the arm (it diverged, or ``|q - q_d|`` passed ``LOST``
+= 1 rad after the onset: the fault overwhelmed it) is counted as ``lost``, with how often its
+first finding still named the joint; ``--held-only`` leaves such runs out of the tables.
+
 It prints one table per scenario and the totals against the targets; ``--json`` keeps every case.
 """
 
@@ -48,6 +52,9 @@ SMALL = [{"kind": "step", "value": 1.0}, {"kind": "ramp", "rate": 0.25, "limit":
 FAULT_SETS = {"campaign": FAULTS, "small": SMALL}
 SIZE = {"bias": "value", "step": "value", "ramp": "rate", "sinusoid": "amplitude", "intermittent": "value",
         "loss_of_effectiveness": "kappa"}
+#: rad: a run whose tracking error after the onset passes this has lost the arm (the fault
+#: overwhelmed the controller), and its later residual is the arm's thrashing
+LOST = 1.0
 CONTROLLERS = {"adp": {"controller.kind": "adp", "controller.mode": "corrected"}, "baseline": {"controller.kind": "baseline"}}
 
 
@@ -74,6 +81,9 @@ def main(argv=None) -> int:
                          "--clean-seeds; the first half calibrates)")
     ap.add_argument("--sizes", nargs="*", default=["campaign"], choices=sorted(FAULT_SETS),
                     help="campaign: the campaign file's faults; small: the targets' smallest (1 N·m, kappa 0.2); none: fault-free runs only")
+    ap.add_argument("--held-only", action="store_true",
+                    help=f"the tables without the runs where the controller lost the arm (diverged, or |q - q_d| > "
+                         f"{LOST:g} rad after the onset); they are counted apart either way")
     ap.add_argument("--json", default="")
     args = ap.parse_args(argv)
     cases, summary = [], {}
@@ -112,8 +122,11 @@ def main(argv=None) -> int:
                         first = next((f for f in d.faults if f.detected_at >= onset - 0.05), None)
                         early = any(f.detected_at < onset - 0.05 for f in d.faults)
                         first2 = next((f for f in d2.faults if f.detected_at >= onset - 0.05), None)
+                        after = r.t >= onset
+                        err = np.abs(r.q - r.q_d)[after]
+                        lost = not r.success or not np.all(np.isfinite(err)) or float(np.max(err, initial=0.0)) > LOST
                         case = {"scenario": name, "controller": controller, "kind": spec["kind"], "joint": joint,
-                                "sizes": size,
+                                "sizes": size, "lost": lost,
                                 "seed": seed, "onset": onset, "redundant_lock": redundant, "early_alarm": early,
                                 "detected": first is not None, "wall": wall, "success": r.success,
                                 "findings": len(d.faults)}
@@ -132,7 +145,8 @@ def main(argv=None) -> int:
                                 if key in first.parameters:
                                     case["size_error"] = abs(first.parameters[key][0] / spec[key] - 1.0)
                         cases.append(case)
-        mine = [c for c in cases if c["scenario"] == name and not c["redundant_lock"]]
+        everything = [c for c in cases if c["scenario"] == name and not c["redundant_lock"]]
+        mine = [c for c in everything if not (args.held_only and c["lost"])]
         det = [c for c in mine if c["detected"]]
         delays = [c["delay"] for c in det if c["kind"] != "ramp"]
         ramp_delays = [c["delay"] for c in det if c["kind"] == "ramp"]
@@ -142,7 +156,9 @@ def main(argv=None) -> int:
             "nv": nv, "calibration_hours": cal.hours, "thresholds": list(cal.thresholds),
             "false_alarms_calibrated": fa["calibrated"], "false_alarms_uncalibrated": fa["uncalibrated"],
             "clean_runs": tested, "clean_hours": hours,
-            "cases": len(mine), "redundant_locks": sum(c["redundant_lock"] for c in cases if c["scenario"] == name),
+            "cases": len(mine), "lost": sum(c["lost"] for c in everything),
+            "lost_first_finding_right": sum(c["lost"] and c.get("isolated", False) for c in everything),
+            "redundant_locks": sum(c["redundant_lock"] for c in cases if c["scenario"] == name),
             "early_alarms": sum(c["early_alarm"] for c in mine),
             "detection_rate": len(det) / max(len(mine), 1),
             "delay_p50": pct(delays, 50), "delay_p95": pct(delays, 95),

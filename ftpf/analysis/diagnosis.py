@@ -158,6 +158,8 @@ class DiagnosisSettings:
     measurement_noise: bool = True    # add the scenario's [noise] to the logged (true) states
     jacobian_period: float = 0.01     # s, J_Phi evaluated this often, interpolated between
     basis_cutoff: float = 5.0         # Hz, zero-phase low-pass of v for the model-error regressors
+    lost_tracking: float = 1.0        # rad, a |q - q_d| beyond which the controller has lost the arm: no
+                                      # finding is reported from there on, and none is fitted on that data
 
     #: the fields a calibration's thresholds depend on (a diagnosis with a calibration uses its values)
     DETECTION = ("observer_gain", "filter_cutoff", "arm_time", "fit_duration", "persistence", "measurement_noise",
@@ -745,9 +747,23 @@ def diagnose_run(result, *, calibration=None, settings: DiagnosisSettings | None
                   f"t = [{settings.arm_time:g}, {settings.armed_at:g}) s")
     first_pass = res
     res, hits = _isolate(res, thresholds, noise)
+    lost = _lost_at(result, res, settings)
+    first = min(hits.values(), default=None)
     findings = []
     for j, hit in hits.items():
-        f = _finding(res, j, hit, float(thresholds[j]), float(max(noise[j], 1e-12)), settings)
+        after = lost is not None and hit >= lost
+        if after and hit != first:
+            notes.append(f"{res.joint_names[j]}: its detector fired at {res.t[hit]:.4g} s, after the controller lost "
+                         f"the arm at {res.t[lost]:.4g} s and after another joint's: not reported (the residual "
+                         "there is the arm's own violent motion)")
+            continue
+        f = _finding(res, j, hit, float(thresholds[j]), float(max(noise[j], 1e-12)), settings,
+                     until=None if after else lost)
+        if f is not None and after:  # the first detector to fire names the joint; what follows is the thrashing
+            f = replace(f, notes=f.notes + (f"detected {res.t[hit] - res.t[lost]:.3g} s after the controller lost the "
+                                            f"arm (|q - q_d| > {settings.lost_tracking:g} rad at {res.t[lost]:.4g} s): "
+                                            "the joint is the first to fire, its kind and size come from the arm's "
+                                            "violent motion and are not to be trusted",))
         if f is None:
             notes.append(f"{res.joint_names[j]}: the crossing at {res.t[hit]:.4g} s is explained by no fault "
                          "profile (a transient of another joint's fault, or noise): not reported")
@@ -760,6 +776,21 @@ def diagnose_run(result, *, calibration=None, settings: DiagnosisSettings | None
                   model_scale=tuple(float(x) for x in res.model_scale), joint_names=res.joint_names,
                   robot=res.robot_id, settings=settings, notes=tuple(notes))
     return d, first_pass, thresholds
+
+
+def _lost_at(result, res: Residual, settings: DiagnosisSettings) -> int | None:
+    """The first sample, once armed, where the arm is more than ``settings.lost_tracking`` from
+    its reference (|q - q_d|, any joint), or None: from there the fault (or the run's divergence)
+    has overwhelmed the controller, the arm moves violently, and the observer's error on the
+    log's grid grows with its accelerations (docs/diagnosis.md, Limits)."""
+    n = len(res.t)
+    q, q_d = np.asarray(result.q[:n], dtype=float), np.asarray(result.q_d[:n], dtype=float)
+    if q_d.shape != q.shape:
+        return None
+    off = np.max(np.abs(q - q_d), axis=1) > settings.lost_tracking
+    off &= res.t >= settings.armed_at
+    first = np.flatnonzero(off)
+    return int(first[0]) if first.size else None
 
 
 def detector_scores(res: Residual, thresholds, onset: float) -> tuple[float, float]:
@@ -912,10 +943,11 @@ def _intermittent_guess(t, y, t0, value):
 
 
 def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float,
-             settings: DiagnosisSettings) -> Finding | None:
+             settings: DiagnosisSettings, until: int | None = None) -> Finding | None:
     """The finding of joint j's detector firing at sample ``hit``: a lock from the kinematics,
     else the kind of the best BIC; None when the best profile stays below the threshold (the
-    crossing was a transient no fault explains: never reported as a finding)."""
+    crossing was a transient no fault explains: never reported as a finding). The data end at
+    sample ``until`` (the controller lost the arm there), else ``kind_window`` after the onset."""
     t, dt, a = res.t, res.dt, res.lag
     rf, r = res.r_f[:, j], res.r[:, j]
     notes = []
@@ -924,6 +956,10 @@ def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float,
     t_det = float(t[hit])
     lo = max(0, int(np.searchsorted(t, t_cp - PRE_ONSET)))
     hi = int(np.searchsorted(t, t_cp + settings.kind_window, side="right"))
+    if until is not None and until < hi:
+        hi = max(until, hit + 1)
+        notes.append(f"the controller lost the arm at t = {t[until]:.4g} s (|q - q_d| > {settings.lost_tracking:g} "
+                     "rad): the kind and size are fitted on the data before it")
     tw, yw, uw = t[lo:hi], r[lo:hi], res.u[lo:hi, j]
     # the lag's zero state at the window's start: subtract the free response of what came before
     yw = yw - r[lo] * a ** np.arange(len(yw))

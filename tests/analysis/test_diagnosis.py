@@ -119,6 +119,23 @@ def test_two_faults_on_two_joints_give_two_findings():
     assert abs(d.faults[1].parameters["amplitude"][0] / 1.5 - 1) <= SIZE_TOL
 
 
+@pytest.mark.parametrize(("name", "joint"), ROBOTS)
+def test_after_the_arm_is_lost_only_the_first_detector_is_reported(name, joint):
+    """Once |q - q_d| passes lost_tracking the residual is the arm's thrashing: the first joint to
+    fire is still named, with a note, and a later detector is a note, not a finding. A lost_tracking
+    below the noise marks the arm lost from the moment the detector is armed."""
+    normal = diagnose(_faulty(name, joint, "step"))
+    d = diagnose(_faulty(name, joint, "step"), settings=DiagnosisSettings(lost_tracking=1e-9))
+    assert [f.joint for f in d.faults] == [joint] and d.faults[0].detected_at == normal.faults[0].detected_at
+    assert any("after the controller lost the arm" in n for n in d.faults[0].notes)
+    assert not any("lost the arm" in n for f in normal.faults for n in f.notes)
+    faults = [{"kind": "step", "joint": 0, "value": 2.0, "onset": 3.5},
+              {"kind": "sinusoid", "joint": 3, "amplitude": 1.5, "omega": 3.0, "onset": 4.0}]
+    two = diagnose(_run("planar-4-wall", json.dumps(faults), "baseline"), settings=DiagnosisSettings(lost_tracking=1e-9))
+    assert [f.joint for f in two.faults] == [0]
+    assert any(n.startswith(f"{two.joint_names[3]}: its detector fired") for n in two.notes), two.notes
+
+
 def test_residual_is_the_fault_through_the_lag_without_noise_or_model_error():
     """With the exact model and no noise, r = K/(s + K) F_a (the observer's defining property),
     to the integration's and the zero-order hold's accuracy."""
