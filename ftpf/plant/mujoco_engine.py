@@ -16,10 +16,11 @@ that radius, so that the sphere touches the plane exactly where Phi(q) = 0:
 * ``environment.contact = "unilateral"``: MuJoCo's stiff contact, ``solref = (2 h, 1)`` (the
   time constant at MuJoCo's floor of two plant steps h, critically damped) and ``solimp =
   (0.99, 0.999, 1e-4)``: a near-rigid contact with a penetration of order 1e-5 m under 10 N;
-* ``environment.contact = "compliant"``: MuJoCo's direct form ``solref = (-k, -d)`` with ftpf's
-  stiffness and damping and an impedance of 0.999 (MuJoCo's soft constraint with reference
-  acceleration -d v - k r; it is not ftpf's spring-damper term for term: MuJoCo scales by the
-  constraint's inverse inertia and the impedance);
+* ``environment.contact = "compliant"`` (``compliance = "linear"`` only): MuJoCo's direct form
+  ``solref = (-k', -b')`` at a flat impedance of :data:`COMPLIANT_IMPEDANCE`, with k' and b'
+  ftpf's stiffness and damping scaled by MuJoCo's inverse weight of the contact and its
+  impedance (:func:`compliant_solref`), so that the force at rest is ftpf's k δ, and in motion
+  close to ftpf's k δ + d δ̇;
 * ``bilateral`` is refused (MuJoCo's contacts only push), and so are restitution (MuJoCo has
   no Newton impact law) and lock faults (they would need equality constraints).
 
@@ -45,10 +46,12 @@ from .constraints import ConstraintKind
 from .friction import friction_table, friction_torque
 from .simulator import StepRecord
 
-__all__ = ["MujocoSimulator", "TOOL_RADIUS"]
+__all__ = ["COMPLIANT_IMPEDANCE", "MujocoSimulator", "TOOL_RADIUS", "compliant_solref"]
 
 #: m, the tool sphere's radius (the plane is shifted by it: contact where Phi = 0)
 TOOL_RADIUS = 0.01
+#: MuJoCo's impedance d of a compliant contact, flat in the penetration (:func:`compliant_solref`)
+COMPLIANT_IMPEDANCE = 0.01
 _WHERE = "scenario [simulation] engine = 'mujoco'"
 
 
@@ -84,6 +87,21 @@ def _plane_of(robot, constraint) -> tuple[np.ndarray, float]:
     return normal, offset
 
 
+def compliant_solref(stiffness: float, damping: float, inverse_weight: float) -> np.ndarray:
+    """MuJoCo's direct ``solref = (-k', -b')`` whose contact, at the flat impedance
+    :data:`COMPLIANT_IMPEDANCE` = d, pushes with ftpf's ``stiffness · δ + damping · δ̇`` (N).
+
+    MuJoCo's constraint force is ``R⁻¹ (a_ref - J qacc)``, with ``a_ref = -(b'/d) δ̇ - (k'/d²) d δ``
+    and the regulariser ``R = (1 - d) / d · A``, where A is its approximation of the contact's
+    inverse inertia: the tool body's ``body_invweight0`` (made once, at the model's reference
+    pose; the plane is the world's). At rest the force is therefore ``k' δ / ((1 - d) A)``:
+    ``k' = (1 - d) A k`` and ``b' = (1 - d) A b`` make it ftpf's law at any pose, to the solver's
+    tolerance. In motion MuJoCo adds ``-R⁻¹ J qacc``, which a small d keeps small against the
+    spring (R is then large against the true inverse inertia)."""
+    scale = (1.0 - COMPLIANT_IMPEDANCE) * float(inverse_weight)
+    return np.array([-stiffness * scale, -damping * scale])
+
+
 class MujocoSimulator:
     """The plant on MuJoCo, with the interface of :class:`ftpf.plant.simulator.Simulator` that the
     closed loop uses (``reset``, ``hold``, ``step``, ``saturate``, ``notes``,
@@ -102,6 +120,10 @@ class MujocoSimulator:
         if params.contact == "unilateral" and params.restitution > 0.0:
             raise ScenarioError(f"environment.restitution = {params.restitution}: MuJoCo has no Newton impact law",
                                 where=_WHERE, hint="restitution 0 (MuJoCo's contact is critically damped)")
+        if params.contact == "compliant" and params.compliance != "linear":
+            raise ScenarioError(f"environment.compliance = '{params.compliance}': MuJoCo's soft contact is linear in "
+                                "the penetration and its rate", where=_WHERE,
+                                hint="environment.compliance = 'linear' (a stiffness and a damping)")
         if faults is not None and any(s.kind == "lock" for s in faults.specs):
             raise ScenarioError("lock faults need equality constraints, which the mujoco engine does not build",
                                 where=_WHERE, hint='set simulation.engine = "pinocchio"')
@@ -139,15 +161,16 @@ class MujocoSimulator:
         if body is None:
             raise ScenarioError(f"the tool frame '{frame.name}' is not a link of the URDF, where MuJoCo can attach "
                                 "the tool sphere", where=_WHERE, hint="name a link as robot.tool_frame")
-        if p.contact == "compliant":
-            solref, solimp = [-p.stiffness, -p.damping], [0.999, 0.999, 1e-4, 0.5, 2.0]
+        if p.contact == "compliant":  # the direct form, scaled below once the inverse weights are known
+            solref, solimp = [-p.stiffness, -p.damping], [COMPLIANT_IMPEDANCE, COMPLIANT_IMPEDANCE, 1e-4, 0.5, 2.0]
         else:
             solref, solimp = [2.0 * p.dt, 1.0], [0.99, 0.999, 1e-4, 0.5, 2.0]
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[TOOL_RADIUS, 0, 0], contype=1, conaffinity=0, condim=1,
+        body.add_geom(name="ftpf_tool", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[TOOL_RADIUS, 0, 0], contype=1,
+                      conaffinity=0, condim=1,
                       mass=0.0, friction=[0, 0, 0], solref=solref, solimp=solimp)
         # the plane's solid side is its local -z: the side Phi > 0, local z along -normal
         quat = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), -normal)
-        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=(offset + TOOL_RADIUS) * normal,
+        spec.worldbody.add_geom(name="ftpf_surface", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=(offset + TOOL_RADIUS) * normal,
                                 quat=[quat.w, quat.x, quat.y, quat.z], contype=0, conaffinity=1, condim=1, friction=[0, 0, 0], solref=solref,
                                 solimp=solimp)
         spec.option.timestep = p.dt
@@ -157,6 +180,9 @@ class MujocoSimulator:
         model = spec.compile()
         if not p.joint_stops:
             model.jnt_limited[:] = 0  # ftpf's plant has no stops unless asked
+        if p.contact == "compliant":
+            model.geom_solref[[model.geom("ftpf_tool").id, model.geom("ftpf_surface").id]] = \
+                compliant_solref(p.stiffness, p.damping, model.body_invweight0[model.body(frame.name).id, 0])
         model.dof_damping[:] = 0.0
         model.dof_armature[:] = 0.0
         model.dof_frictionloss[:] = 0.0

@@ -57,7 +57,32 @@ def test_the_paper_b_wall_agrees_with_mujoco():
     assert np.all(theirs.f_c >= 0.0)
 
 
+@pytest.mark.parametrize("name", ["planar-3-wall", "paper-b"])
+@pytest.mark.parametrize("stiffness", [1e3, 1e7])
+def test_a_compliant_contact_has_ftpfs_stiffness_on_mujoco(name, stiffness):
+    """environment.contact = "compliant" (linear, the damping from the physics) on both engines,
+    the baseline controller holding f_d for 1 s: MuJoCo's solref is scaled by its contact's
+    inverse weight and impedance (compliant_solref), so that at rest its force is k δ with ftpf's k
+    within 1 % (measured 0.0–0.2 %; the target is 5 %), and the force follows ftpf's law in motion
+    too: within 0.2 N of ftpf's plant from the first touch (measured 0.12 N at 1e3 N/m) and 0.05 N
+    after 0.1 s (measured 0.036 N). Without the scaling the force at rest was 2.4 to 32 times k δ
+    (planar-3-wall, 1e3 to 1e6 N/m)."""
+    scenario = ftpf.load_scenario(name, {"environment.contact": "compliant", "environment.compliance": "linear",
+                                         "environment.stiffness": stiffness, "controller.kind": "baseline",
+                                         "simulation.duration": 1.0})
+    ours = ftpf.simulate(with_overrides(scenario, {"simulation.engine": "pinocchio"}))
+    theirs = ftpf.simulate(with_overrides(scenario, {"simulation.engine": "mujoco"}))
+    assert ours.success and theirs.success, theirs.message
+    rest = theirs.t >= 0.8
+    ratio = theirs.f_c[rest, 0] / (stiffness * np.abs(theirs.phi[rest, 0]))
+    assert np.abs(ratio - 1.0).max() < 0.01, ratio
+    gap = np.abs(ours.f_c[:, 0] - theirs.f_c[:, 0])
+    assert gap.max() < 0.2 and gap[ours.t >= 0.1].max() < 0.05
+
+
 @pytest.mark.parametrize("over,fragment", [
+    ({"environment.contact": "compliant", "environment.compliance": "hunt_crossley"},
+     "MuJoCo's soft contact is linear"),
     ({"environment.contact": "bilateral"}, "MuJoCo's contacts only push"),
     ({"environment.restitution": 0.5}, "MuJoCo has no Newton impact law"),
     ({"faults": [{"kind": "lock", "joint": 0, "onset": 0.1}]}, "lock faults need equality constraints"),
