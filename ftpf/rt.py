@@ -433,11 +433,13 @@ def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = N
     loop run of ``scenario`` (``calls`` control periods of it, compiled): once with the garbage
     collector off during the loop (how a real-time loop runs) and once with it on. Each row:
     ``gc``, the update's p50 / p99 / p99.9 / max (µs), the overruns of the period and the
-    bytes the updates leave allocated (tracemalloc, in a pass of its own after a warm-up of a
-    tenth of the calls; negative when they freed more than they kept). A last row, ``gc`` =
+    bytes the updates leave allocated (tracemalloc, the allocations made within
+    :meth:`Controller.update`, in a pass of its own after a warm-up of a tenth of the calls; negative when they freed more
+    than they kept). A last row, ``gc`` =
     ``"reference"``, times a fixed compiled workload of the same p50 in the same way: the
     spread this machine gives any fixed piece of work (no overruns or bytes: None)."""
     import gc
+    import inspect
     import tracemalloc
 
     from .closed_loop import simulate
@@ -475,13 +477,20 @@ def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = N
     # the allocations apart (tracemalloc slows every allocation the timing would count):
     # after a warm-up of a tenth of the calls, what the rest leave allocated
     ctrl.activate(run.q[0], run.v[0])
-    tracemalloc.start()
+    source, first = inspect.getsourcelines(Controller.update)
+    lines = range(first, first + len(source))  # what update allocates, not this loop or the snapshots
+
+    def held() -> int:
+        return sum(trace.size for trace in tracemalloc.take_snapshot().traces
+                   if any(f.filename == __file__ and f.lineno in lines for f in trace.traceback))
+
+    tracemalloc.start(2)
     try:
         warm = max(1, calls // 10)
         loop(0, warm)
-        before = tracemalloc.get_traced_memory()[0]
+        before = held()
         loop(warm, calls)
-        allocated = tracemalloc.get_traced_memory()[0] - before
+        allocated = held() - before
     finally:
         tracemalloc.stop()
     for row in rows:
