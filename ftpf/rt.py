@@ -272,9 +272,10 @@ class Controller:
         return as_vector(a, n, name, where=f"ftpf.rt.Controller.{where}")
 
     def _check(self, t, q, v, f_c, out) -> None:
-        """An update's arrays other than the first call's: float64, C-contiguous, and at the first
-        call of the robot's sizes (the kernel is compiled for these; another dtype would compile
-        it again inside the loop). After the first call a wrong size is the kernel's BAD_SHAPE."""
+        """Arrays that are not the ones the first call checked: 1-D, float64, C-contiguous, and, at
+        the first call, of the robot's sizes (the kernel is compiled for these; another dtype would
+        compile it again inside the loop). After the first call a wrong size is the kernel's
+        BAD_SHAPE."""
         first = not self._checked
         if not isinstance(t, (float, int, np.floating, np.integer)) or isinstance(t, bool):
             raise DimensionError(f"t is a {type(t).__name__}, expected a float (s)", where="ftpf.rt.Controller.update",
@@ -434,8 +435,8 @@ def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = N
     collector off during the loop (how a real-time loop runs) and once with it on. Each row:
     ``gc``, the update's p50 / p99 / p99.9 / max (µs), the overruns of the period and the
     bytes the updates leave allocated (tracemalloc, the allocations made within
-    :meth:`Controller.update`, in a pass of its own after a warm-up of a tenth of the calls; negative when they freed more
-    than they kept). A last row, ``gc`` =
+    :meth:`Controller.update`, in a pass of its own after a warm-up of a tenth of the calls;
+    negative when they freed more than they kept). A last row, ``gc`` =
     ``"reference"``, times a fixed compiled workload of the same p50 in the same way: the
     spread this machine gives any fixed piece of work (no overruns or bytes: None)."""
     import gc
@@ -482,7 +483,7 @@ def bench(scenario: Scenario, *, calls: int = 100_000, safety: Safety | None = N
 
     def held() -> int:
         return sum(trace.size for trace in tracemalloc.take_snapshot().traces
-                   if any(f.filename == __file__ and f.lineno in lines for f in trace.traceback))
+                   if any(frame.filename == __file__ and frame.lineno in lines for frame in trace.traceback))
 
     tracemalloc.start(2)
     try:
