@@ -52,6 +52,8 @@ SMALL = [{"kind": "step", "value": 1.0}, {"kind": "ramp", "rate": 0.25, "limit":
 FAULT_SETS = {"campaign": FAULTS, "small": SMALL}
 SIZE = {"bias": "value", "step": "value", "ramp": "rate", "sinusoid": "amplitude", "intermittent": "value",
         "loss_of_effectiveness": "kappa"}
+#: the kinds whose torque grows from 0 (a ramp) or follows the command (kappa u): delays apart
+GROWING = ("ramp", "loss_of_effectiveness")
 #: rad: a run whose tracking error after the onset passes this has lost the arm (the fault
 #: overwhelmed the controller), and its later residual is the arm's thrashing
 LOST = 1.0
@@ -148,8 +150,11 @@ def main(argv=None) -> int:
         everything = [c for c in cases if c["scenario"] == name and not c["redundant_lock"]]
         mine = [c for c in everything if not (args.held_only and c["lost"])]
         det = [c for c in mine if c["detected"]]
-        delays = [c["delay"] for c in det if c["kind"] != "ramp"]
+        # a ramp starts at 0 N·m and a loss of effectiveness is kappa u, as large as the joint's command:
+        # their delays are counted apart
+        delays = [c["delay"] for c in det if c["kind"] not in GROWING]
         ramp_delays = [c["delay"] for c in det if c["kind"] == "ramp"]
+        loe_delays = [c["delay"] for c in det if c["kind"] == "loss_of_effectiveness"]
         sized = [c for c in det if c.get("kind_right") and "size_error" in c and c["kind"] != "lock"]
         locks = [c for c in det if c.get("kind_right") and "size_error" in c and c["kind"] == "lock"]
         summary[name] = {
@@ -163,6 +168,7 @@ def main(argv=None) -> int:
             "detection_rate": len(det) / max(len(mine), 1),
             "delay_p50": pct(delays, 50), "delay_p95": pct(delays, 95),
             "ramp_delay_p50": pct(ramp_delays, 50), "ramp_delay_p95": pct(ramp_delays, 95),
+            "loe_delay_p50": pct(loe_delays, 50), "loe_delay_p95": pct(loe_delays, 95),
             "isolation": sum(c["isolated"] for c in det) / max(len(det), 1),
             "kind": sum(c["kind_right"] for c in det) / max(len(det), 1),
             "kind_2s": sum(c["kind_right_2s"] for c in det) / max(len(det), 1),
@@ -192,9 +198,9 @@ def main(argv=None) -> int:
             print(f"  {kind} | {n} | {dd} | {iso} | {kr} | {kr2}")
         for size in args.sizes:
             these = [c for c in mine if c["sizes"] == size and c["detected"]]
-            d_ = [c["delay"] for c in these if c["kind"] != "ramp"]
+            d_ = [c["delay"] for c in these if c["kind"] not in GROWING]
             z_ = [c["size_error"] for c in these if c.get("kind_right") and "size_error" in c and c["kind"] != "lock"]
-            print(f"  {size}: delay p50 {pct(d_, 50):.4f} p95 {pct(d_, 95):.4f} s (ramps apart); size error p50 "
+            print(f"  {size}: delay p50 {pct(d_, 50):.4f} p95 {pct(d_, 95):.4f} s (ramps and kappa apart); size error p50 "
                   f"{pct(z_, 50):.2e} p95 {pct(z_, 95):.2e}, max {max(z_, default=float('nan')):.2e}", flush=True)
         wrong = [(c["kind"], c.get("kind_found"), c["joint"], c["controller"]) for c in mine
                  if c["detected"] and not c.get("kind_right")]

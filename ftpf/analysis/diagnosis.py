@@ -757,13 +757,7 @@ def diagnose_run(result, *, calibration=None, settings: DiagnosisSettings | None
                          f"the arm at {res.t[lost]:.4g} s and after another joint's: not reported (the residual "
                          "there is the arm's own violent motion)")
             continue
-        f = _finding(res, j, hit, float(thresholds[j]), float(max(noise[j], 1e-12)), settings,
-                     until=None if after else lost)
-        if f is not None and after:  # the first detector to fire names the joint; what follows is the thrashing
-            f = replace(f, notes=f.notes + (f"detected {res.t[hit] - res.t[lost]:.3g} s after the controller lost the "
-                                            f"arm (|q - q_d| > {settings.lost_tracking:g} rad at {res.t[lost]:.4g} s): "
-                                            "the joint is the first to fire, its kind and size come from the arm's "
-                                            "violent motion and are not to be trusted",))
+        f = _finding(res, j, hit, float(thresholds[j]), float(max(noise[j], 1e-12)), settings, lost=lost)
         if f is None:
             notes.append(f"{res.joint_names[j]}: the crossing at {res.t[hit]:.4g} s is explained by no fault "
                          "profile (a transient of another joint's fault, or noise): not reported")
@@ -943,11 +937,12 @@ def _intermittent_guess(t, y, t0, value):
 
 
 def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float,
-             settings: DiagnosisSettings, until: int | None = None) -> Finding | None:
+             settings: DiagnosisSettings, lost: int | None = None) -> Finding | None:
     """The finding of joint j's detector firing at sample ``hit``: a lock from the kinematics,
     else the kind of the best BIC; None when the best profile stays below the threshold (the
-    crossing was a transient no fault explains: never reported as a finding). The data end at
-    sample ``until`` (the controller lost the arm there), else ``kind_window`` after the onset."""
+    crossing was a transient no fault explains: never reported as a finding). ``lost``: the
+    sample where the controller lost the arm, said in a note when it falls in the fitted data
+    (cutting the data there made the kinds worse: 83 % right against 88 % on spatial-6-circle)."""
     t, dt, a = res.t, res.dt, res.lag
     rf, r = res.r_f[:, j], res.r[:, j]
     notes = []
@@ -956,10 +951,9 @@ def _finding(res: Residual, j: int, hit: int, threshold: float, sigma: float,
     t_det = float(t[hit])
     lo = max(0, int(np.searchsorted(t, t_cp - PRE_ONSET)))
     hi = int(np.searchsorted(t, t_cp + settings.kind_window, side="right"))
-    if until is not None and until < hi:
-        hi = max(until, hit + 1)
-        notes.append(f"the controller lost the arm at t = {t[until]:.4g} s (|q - q_d| > {settings.lost_tracking:g} "
-                     "rad): the kind and size are fitted on the data before it")
+    if lost is not None and lost < hi:
+        notes.append(f"the controller lost the arm at t = {t[lost]:.4g} s (|q - q_d| > {settings.lost_tracking:g} rad), "
+                     "within the data the kind and size are fitted on: they may be the arm's own violent motion")
     tw, yw, uw = t[lo:hi], r[lo:hi], res.u[lo:hi, j]
     # the lag's zero state at the window's start: subtract the free response of what came before
     yw = yw - r[lo] * a ** np.arange(len(yw))

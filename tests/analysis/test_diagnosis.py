@@ -127,7 +127,7 @@ def test_after_the_arm_is_lost_only_the_first_detector_is_reported(name, joint):
     normal = diagnose(_faulty(name, joint, "step"))
     d = diagnose(_faulty(name, joint, "step"), settings=DiagnosisSettings(lost_tracking=1e-9))
     assert [f.joint for f in d.faults] == [joint] and d.faults[0].detected_at == normal.faults[0].detected_at
-    assert any("after the controller lost the arm" in n for n in d.faults[0].notes)
+    assert any("the controller lost the arm at t = " in n for n in d.faults[0].notes)
     assert not any("lost the arm" in n for f in normal.faults for n in f.notes)
     faults = [{"kind": "step", "joint": 0, "value": 2.0, "onset": 3.5},
               {"kind": "sinusoid", "joint": 3, "amplitude": 1.5, "omega": 3.0, "onset": 4.0}]
