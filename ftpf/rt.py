@@ -63,11 +63,13 @@ from .compiled.rt_terms import (
     PERIOD_NS,
     STATUS_MESSAGES,
     STATUSES,
+    RTArrays,
     RTSafety,
     RTState,
     Status,
     make_box,
     reference_work,
+    rt_bound,
     rt_update,
 )
 from .errors import DimensionError, RealtimeError, ScenarioError, SimulationError
@@ -145,7 +147,7 @@ class Controller:
         self._box = None
         self._state = None
         self._checked = False
-        self._arrays = self._entry = None  # the arrays of the first update, and the kernel's compiled entry
+        self._arrays = self._entry = None  # the first update's arrays (the box holds them), rt_bound's entry
         self._external = False  # set_reference's, kept across activate
 
     @classmethod
@@ -172,13 +174,15 @@ class Controller:
                               watchdog)
         self._took = -1
         P = self._packed
-        self._box = make_box(ctrl, P.cmodel, P.plant.env, P.work.terms, np.zeros(self.nv), self._grid, self._ext,
-                             self._limit, self._kernel_safety, self._state)
+        self._members = (ctrl, P.cmodel, P.plant.env, P.work.terms, np.zeros(self.nv), self._grid, self._ext,
+                         self._limit, self._kernel_safety, self._state)
+        io = self._arrays or (np.zeros(self.nq), np.zeros(self.nv), np.zeros(self.k), np.zeros(self.nv))
+        self._box = make_box(*self._members, RTArrays(*io))  # the arrays of the first update, once known
         self._ctrl_record = ctrl
-        if not rt_update.signatures:  # load the kernel from numba's cache now, not in the first update
-            f64 = np.zeros(0)
-            rt_update.compile((numba.typeof(self._box), numba.float64, numba.typeof(f64), numba.typeof(f64),
-                               numba.typeof(f64), numba.typeof(f64), numba.int64, numba.int64))
+        if not rt_update.signatures:  # load the kernels from numba's cache now, not in the first update
+            box, f64, i64 = numba.typeof(self._box), numba.typeof(np.zeros(0)), numba.int64
+            rt_update.compile((box, numba.float64, f64, f64, f64, f64, i64, i64))
+            rt_bound.compile((box, numba.float64, i64, i64))
 
     def deactivate(self) -> None:
         """Stop: :meth:`update` raises until the next :meth:`activate`."""
@@ -205,15 +209,16 @@ class Controller:
         start = time.perf_counter_ns()
         arrays = self._arrays
         if arrays is not None and q is arrays[0] and v is arrays[1] and f_c is arrays[2] and out is arrays[3] \
-                and type(t) is float:  # the arrays checked before: the compiled entry, without the typing
-            status = self._entry(box, t, q, v, f_c, out, start, self._took)
+                and type(t) is float:  # the arrays the box holds: their compiled entry, no argument an array
+            status = self._entry(box, t, start, self._took)
         else:
             self._check(t, q, v, f_c, out)  # the shapes at the first call; later the kernel's BAD_SHAPE
             start = time.perf_counter_ns()
-            args = (box, t, q, v, f_c, out, start, self._took)
-            status = rt_update(*args)  # typed by numba's dispatcher; the kernel keeps the watchdog's counts
-            if self._arrays is None and isinstance(t, float):
-                self._entry, self._arrays = entry_point(rt_update, args), (q, v, f_c, out)
+            status = rt_update(box, t, q, v, f_c, out, start, self._took)  # typed by numba's dispatcher
+            if arrays is None and isinstance(t, float):  # the first call's arrays: the box holds them from now on
+                self._arrays = (q, v, f_c, out)
+                self._box = make_box(*self._members, RTArrays(q, v, f_c, out))
+                self._entry = entry_point(rt_bound, (self._box, t, start, self._took))
         self._took = time.perf_counter_ns() - start
         return STATUSES[status]
 

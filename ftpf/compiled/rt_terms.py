@@ -4,9 +4,10 @@ the same law, not a copy).
 
 The controller's records, the reference grid and the safety layer's settings and state travel
 as one ``numba.experimental.structref`` (:class:`RTBox`), made once when the controller is
-activated: a call of :func:`rt_update` then unboxes one pointer and the three measurement
-arrays, instead of the some 260 arrays of the records (a call of the closed loop's entry with
-them costs about 130 µs on this machine before any work).
+activated: a call of :func:`rt_update` then unboxes one pointer and the four arrays, instead
+of the some 260 arrays of the records (a call of the closed loop's entry with them costs about
+130 µs on this machine before any work). Once the caller's arrays are known the box holds them
+too, and :func:`rt_bound` unboxes nothing but the pointer.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from numba.experimental import structref
 from .._kernels.jit import entry
 from .controller_terms import controller_step
 
-__all__ = ["Status", "RTSafety", "RTState", "RTBox", "make_box", "rt_update", "reference_work", "STATUS_MESSAGES",
+__all__ = ["Status", "RTSafety", "RTState", "RTArrays", "RTBox", "make_box", "rt_update", "rt_bound", "reference_work",
+           "STATUS_MESSAGES",
            "STATUSES", "CALLS", "OVERRUNS", "LATE", "LAST_NS", "PERIOD_NS", "LATE_PERIODS"]
 
 
@@ -96,15 +98,27 @@ class RTBox(structref.StructRefProxy):
     """The real-time controller's records in one structref (made by :func:`make_box`)."""
 
 
-FIELDS = ("ctrl", "cmodel", "env", "tw", "u", "grid", "ext", "limit", "safety", "state")
+class RTArrays(NamedTuple):
+    """The caller's measurement and torque arrays, held by the box so that :func:`rt_bound`
+    unboxes none of them (numba wraps each array argument in a reference-counted record: four
+    allocations a call)."""
+
+    q: np.ndarray  # (nq,)
+    v: np.ndarray  # (nv,)
+    f_c: np.ndarray  # (k,)
+    out: np.ndarray  # (nv,) the torque, written
+
+
+FIELDS = ("ctrl", "cmodel", "env", "tw", "u", "grid", "ext", "limit", "safety", "state", "io")
 structref.define_proxy(RTBox, RTBoxType, list(FIELDS))
 
 
 @entry(refcount=True)
-def make_box(ctrl, cmodel, env, tw, u, grid, ext, limit, safety, state):
-    """The :class:`RTBox` of the records (made once, when the controller is activated; the
+def make_box(ctrl, cmodel, env, tw, u, grid, ext, limit, safety, state, io):
+    """The :class:`RTBox` of the records and the caller's arrays ``io`` (an :class:`RTArrays`;
+    made when the controller is activated and when it is first given its arrays; the
     constructor compiled and cached here, not in every process)."""
-    return RTBox(ctrl, cmodel, env, tw, u, grid, ext, limit, safety, state)
+    return RTBox(ctrl, cmodel, env, tw, u, grid, ext, limit, safety, state, io)
 
 
 @entry(refcount=True)
@@ -180,6 +194,15 @@ def rt_update(box, t, q, v, f_c, out, start, took):
         status = _LIMITED
     st.counts[status] += 1
     return status
+
+
+@entry(refcount=True)
+def rt_bound(box, t, start, took):
+    """:func:`rt_update` on the arrays the box holds (``box.io``): the caller writes its
+    measurements into them and reads the torque from ``io.out``. No argument is an array, so
+    the call allocates nothing."""
+    io = box.io
+    return rt_update(box, t, io.q, io.v, io.f_c, io.out, start, took)
 
 
 @entry

@@ -4,6 +4,10 @@ allocation in the loop."""
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import tracemalloc
 
 import numpy as np
@@ -186,6 +190,44 @@ def test_update_allocates_nothing_after_warm_up():
     finally:
         tracemalloc.stop()
     assert after - before <= 4096, f"{after - before} bytes still allocated after 20,000 updates"
+
+
+NRT_CHILD = """
+import json, numpy as np, ftpf
+from numba.core.runtime import rtsys
+from ftpf import rt
+out = {}
+for name in ("paper-a", "planar-4-wall"):
+    s = ftpf.load_scenario(name, {"controller.mode": "ftc", "simulation.duration": 0.3})
+    ctrl = rt.Controller.from_scenario(s)
+    q, v, f, tau = np.zeros(ctrl.nq), np.zeros(ctrl.nv), np.zeros(ctrl.k), np.zeros(ctrl.nv)
+    q[:], v[:] = ctrl.initial_state
+    ctrl.activate(q, v)
+    ctrl.update(0.0, q, v, f, tau)  # the first call binds the arrays
+    before = rtsys.get_allocation_stats()
+    for i in range(1, 2001):
+        q[0] += 1e-6
+        ctrl.update(i * ctrl.period, q, v, f, tau)
+    after = rtsys.get_allocation_stats()
+    ctrl.update(0.5, np.zeros(ctrl.nq), v, f, tau)  # a new array: the dispatcher, which wraps each array
+    third = rtsys.get_allocation_stats()
+    out[name] = [after.alloc - before.alloc, after.mi_alloc - before.mi_alloc, third.alloc - after.alloc]
+print(json.dumps(out))
+"""
+
+
+def test_update_makes_no_numba_allocation_on_the_first_calls_arrays():
+    """numba wraps each array argument in a reference-counted record it allocates (four a call
+    through rt_update); once the box holds the caller's arrays, 2,000 updates allocate nothing in
+    numba's runtime, on 2 and 4 joints. Counted with NUMBA_NRT_STATS in a child interpreter (the
+    switch is read when numba starts)."""
+    env = dict(os.environ, NUMBA_NRT_STATS="1")
+    done = subprocess.run([sys.executable, "-c", NRT_CHILD], env=env, check=True, capture_output=True, text=True,
+                          timeout=600)
+    counts = json.loads(done.stdout.splitlines()[-1])
+    for name, (alloc, meminfos, new_array) in counts.items():
+        assert alloc == 0 and meminfos == 0, (name, counts)
+        assert new_array > 0, (name, counts)  # the count would see an allocation
 
 
 def test_the_fault_estimate_and_the_stats():
