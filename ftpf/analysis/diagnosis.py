@@ -158,8 +158,8 @@ class DiagnosisSettings:
     measurement_noise: bool = True    # add the scenario's [noise] to the logged (true) states
     jacobian_period: float = 0.01     # s, J_Phi evaluated this often, interpolated between
     basis_cutoff: float = 5.0         # Hz, zero-phase low-pass of v for the model-error regressors
-    lost_tracking: float = 1.0        # rad, a |q - q_d| beyond which the controller has lost the arm: no
-                                      # finding is reported from there on, and none is fitted on that data
+    lost_tracking: float = 1.0        # rad, a |q - q_d| beyond which the controller has lost the arm: a
+                                      # detector firing later is a note, unless it is the first to fire
 
     #: the fields a calibration's thresholds depend on (a diagnosis with a calibration uses its values)
     DETECTION = ("observer_gain", "filter_cutoff", "arm_time", "fit_duration", "persistence", "measurement_noise",

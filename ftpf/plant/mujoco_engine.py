@@ -91,7 +91,7 @@ def compliant_solref(stiffness: float, damping: float, inverse_weight: float) ->
     """MuJoCo's direct ``solref = (-k', -b')`` whose contact, at the flat impedance
     :data:`COMPLIANT_IMPEDANCE` = d, pushes with ftpf's ``stiffness · δ + damping · δ̇`` (N).
 
-    MuJoCo's constraint force is ``R⁻¹ (a_ref - J qacc)``, with ``a_ref = -(b'/d) δ̇ - (k'/d²) d δ``
+    MuJoCo's constraint force is ``R⁻¹ (a_ref - J qacc)``, with ``a_ref = -(b'/d) δ̇ - (k'/d) δ``
     and the regulariser ``R = (1 - d) / d · A``, where A is its approximation of the contact's
     inverse inertia: the tool body's ``body_invweight0`` (made once, at the model's reference
     pose; the plane is the world's). At rest the force is therefore ``k' δ / ((1 - d) A)``:
