@@ -34,6 +34,7 @@ __all__ = [
     "force_error",
     "rms_force_error",
     "max_force_error",
+    "force_overshoot",
     "fault_estimate_error",
     "fault_lock_time",
     "first_within_time",
@@ -248,6 +249,23 @@ def max_force_error(result, t0: float = -np.inf, t1: float = np.inf) -> np.ndarr
     """
     mask = _window(result, t0, t1)
     return _max_abs(force_error(result), mask)
+
+
+def force_overshoot(result, t0: float = -np.inf, t1: float = np.inf) -> np.ndarray:
+    """The largest force overshoot per constraint row over ``[t0, t1]``: ``max (f_c - f_d) /
+    |f_d|`` over the samples where ``|f_d| > 0`` (0.2 is 20 % above the reference force; a run
+    that never pushes more than asked gives a negative number).
+
+    Returns
+    -------
+    numpy.ndarray
+        (k,) overshoot, a fraction of f_d; NaN if the window holds no sample with f_d ≠ 0.
+    """
+    e, f_d = force_error(result), _series(result, "f_d")
+    mask = _window(result, t0, t1)[:, None] & (np.abs(f_d) > 0.0) & np.isfinite(e)
+    ratio = np.where(mask, e / np.where(mask, np.abs(f_d), 1.0), -np.inf)
+    out = np.max(ratio, axis=0, initial=-np.inf)
+    return np.where(np.isfinite(out), out, np.nan)
 
 
 # --------------------------------------------------------------------------- fault estimate

@@ -62,7 +62,7 @@ SAMPLING = ("factorial", "random", "list")
 #: (campaign keys, default 5 s and 1 s); without a fault the "pre" window is [settle, end] and
 #: the post columns are empty.
 METRIC_COLUMNS = ("joint_rms_pre", "joint_max_pre", "joint_rms_post", "joint_max_post",
-                  "force_rms_pre", "force_max_pre", "force_rms_post", "force_max_post",
+                  "force_rms_pre", "force_max_pre", "force_rms_post", "force_max_post", "force_overshoot",
                   "fault_rms_error", "fault_lock_time", "peak_torque", "max_abs_phi", "sim_time",
                   "separations", "impacts", "no_push_time")
 
@@ -71,7 +71,7 @@ METRIC_COLUMNS = ("joint_rms_pre", "joint_max_pre", "joint_rms_post", "joint_max
 #: torques in N·m, times in s, the constraint violation in m (Phi's units for a distance).
 METRIC_UNITS = {"joint_rms_pre": "rad", "joint_max_pre": "rad", "joint_rms_post": "rad", "joint_max_post": "rad",
                 "force_rms_pre": "N", "force_max_pre": "N", "force_rms_post": "N", "force_max_post": "N",
-                "fault_rms_error": "N·m", "fault_lock_time": "s", "peak_torque": "N·m", "max_abs_phi": "m",
+                "force_overshoot": "", "fault_rms_error": "N·m", "fault_lock_time": "s", "peak_torque": "N·m", "max_abs_phi": "m",
                 "sim_time": "s", "separations": "", "impacts": "", "no_push_time": "s"}
 
 

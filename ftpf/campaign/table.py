@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write, atomic_write_text
-from ..analysis.metrics import fault_estimate_error, summary
+from ..analysis.metrics import fault_estimate_error, force_overshoot, summary
 from .spec import METRIC_COLUMNS, CampaignSpec, Run, _fail, label
 
 __all__ = ["TABLE", "NPZ", "ROW_COLUMNS", "TAIL_COLUMNS", "TEXT_COLUMNS", "NUMBER_COLUMNS", "DIAGNOSIS_COLUMNS",
@@ -79,6 +79,7 @@ def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
     locks = s["lock_time"]
     row["fault_lock_time"] = (math.nan if not locks or any(v is None for v in locks)
                               else max(float(v) for v in locks))
+    row["force_overshoot"] = _max(force_overshoot(result, settle)) if result.f_c.shape[1] else math.nan
     row["peak_torque"] = _max(s["peak_torque"])
     row["max_abs_phi"] = float(s["max_abs_phi"])
     row["separations"] = int(result.contact.get("separations", 0))

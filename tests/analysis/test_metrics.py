@@ -86,6 +86,27 @@ def test_rms_and_max_force_error_of_a_sine(nv, k):
     np.testing.assert_allclose(metrics.max_force_error(r0, t0, t1), amp, rtol=TOL_EXACT)
 
 
+@pytest.mark.parametrize("nv,k", SIZES)
+def test_force_overshoot_against_a_plain_loop(nv, k):
+    """max (f_c - f_d) / |f_d| over the window and the samples where f_d is not 0, per row; a
+    window without such a sample is NaN, and a force that never exceeds f_d is negative."""
+    rng = np.random.default_rng(nv + 10 * k)
+    T = 50
+    t = np.linspace(0.0, 5.0, T)
+    r = make_result(t, nv, k, e_f=rng.normal(scale=0.3, size=(T, k)), seed=nv)
+    r.f_d[::7] = 0.0  # samples without a reference force are left out
+    t0, t1 = 1.0, 4.0
+    got = metrics.force_overshoot(r, t0, t1)
+    assert got.shape == (k,)
+    for row in range(k):
+        ratios = [(r.f_c[i, row] - r.f_d[i, row]) / abs(r.f_d[i, row]) for i in range(T)
+                  if t0 <= t[i] <= t1 and r.f_d[i, row] != 0.0]
+        np.testing.assert_allclose(got[row], max(ratios), rtol=1e-12)
+    assert np.all(np.isnan(metrics.force_overshoot(r, 10.0, 11.0)))
+    under = make_result(t, nv, k, e_f=-np.ones((T, k)) * 1e-3)
+    assert np.all(metrics.force_overshoot(under) < 0)
+
+
 def test_rms_matches_a_plain_loop_on_random_sizes():
     rng = np.random.default_rng(3)
     for _ in range(5):

@@ -26,9 +26,11 @@ from ftpf.campaign import (
     run_campaign,
     scenario_of,
 )
+from ftpf.analysis import metrics
 from ftpf.campaign.report import summarize, write_report
 from ftpf.cli import main
 from ftpf.errors import CampaignError
+from ftpf.results import Result
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -182,6 +184,11 @@ def test_four_runs_on_two_workers_table_report_figures(tmp_path, capsys, monkeyp
     # the seeds vary the noise: same point, other seed, other numbers
     assert adp[0]["joint_max_post"] != adp[1]["joint_max_post"]
     assert sorted((out / "results").glob("*.npz")) and len(list((out / "results").glob("*.npz"))) == 4
+    for r in rows:  # the overshoot column is the run's own, after settle
+        saved = Result.load(out / "results" / f"{r['run_id']}.npz")
+        settle = float(json.loads((out / "campaign.json").read_text())["settle"])
+        expected = float(np.max(metrics.force_overshoot(saved, settle)))
+        assert float(r["force_overshoot"]) == pytest.approx(expected, rel=1e-5)  # the CSV keeps 6 digits
     report = write_report(out)
     text = report.read_text()
     assert "4 of 4 runs" in text and "## By controller.kind" in text
