@@ -19,6 +19,9 @@ the baseline:
    kappa; a lock: the held angle's error in rad); ``--sizes small``: the targets' smallest faults
    (step 1 N·m, ramp 0.25 N·m/s to 1 N·m, sinusoid 1 N·m at 1 rad/s, intermittent 1 N·m, kappa 0.2).
 
+The delays of ramps (they start at 0 N·m) and of losses of effectiveness (kappa u: as large as
+the joint's command) are counted apart from the others'.
+
 A faulty run where the controller lost the arm (it diverged, or ``|q - q_d|`` passed ``LOST``
 = 1 rad after the onset: the fault overwhelmed it) is counted as ``lost``, with how often its
 first finding still named the joint; ``--held-only`` leaves such runs out of the tables.
