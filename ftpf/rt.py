@@ -514,8 +514,9 @@ def _reference_row(p50_us: float, calls: int) -> dict:
 
     x = np.linspace(0.0, 1.0, 8)
     reference_work(x, 1)  # compiled or loaded outside the timing
+    work = entry_point(reference_work, (x, 1))  # called as update calls its kernel: no dispatcher
     t0 = time.perf_counter_ns()
-    reference_work(x, 20_000)
+    work(x, 20_000)
     per_round = max((time.perf_counter_ns() - t0) / 20_000, 1e-3)  # ns
     n = max(1, int(round(p50_us * 1e3 / per_round)))
     took = np.empty(calls)
@@ -524,7 +525,7 @@ def _reference_row(p50_us: float, calls: int) -> dict:
     try:
         for i in range(calls):
             start = time.perf_counter_ns()
-            reference_work(x, n)
+            work(x, n)
             took[i] = time.perf_counter_ns() - start
     finally:
         (gc.enable if was else gc.disable)()

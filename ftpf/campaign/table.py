@@ -79,7 +79,7 @@ def _row_metrics(result, scenario, settle: float, post_delay: float) -> dict:
     locks = s["lock_time"]
     row["fault_lock_time"] = (math.nan if not locks or any(v is None for v in locks)
                               else max(float(v) for v in locks))
-    row["force_overshoot"] = _max(force_overshoot(result, settle)) if result.f_c.shape[1] else math.nan
+    row["force_overshoot"] = _max(force_overshoot(result, settle))  # NaN without a contact row
     row["peak_torque"] = _max(s["peak_torque"])
     row["max_abs_phi"] = float(s["max_abs_phi"])
     row["separations"] = int(result.contact.get("separations", 0))

@@ -23,8 +23,7 @@ from .._kernels.jit import entry
 from .controller_terms import controller_step
 
 __all__ = ["Status", "RTSafety", "RTState", "RTArrays", "RTBox", "make_box", "rt_update", "rt_bound", "reference_work",
-           "STATUS_MESSAGES",
-           "STATUSES", "CALLS", "OVERRUNS", "LATE", "LAST_NS", "PERIOD_NS", "LATE_PERIODS"]
+           "STATUS_MESSAGES", "STATUSES", "CALLS", "OVERRUNS", "LATE", "LAST_NS", "PERIOD_NS", "LATE_PERIODS"]
 
 
 class Status(IntEnum):
