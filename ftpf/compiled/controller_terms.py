@@ -99,7 +99,8 @@ def adp_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
         dynamics(q, tw.zero, tw.zero, cmodel, cd, False, False)
         copy_matrix_to(cd.M, inp.M)
         at_q = True
-    constraint(env, q, v, cmodel, cd, inp.J[0], not at_q)
+    phi, _ = constraint(env, q, v, cmodel, cd, inp.J[0], not at_q)
+    inp.phi[0] = phi
     if p.fusion.scalar_integral:  # dJ/dt along v, from the tool point that constraint left in cd
         constraint_jdot(env, q, v, cmodel, cd, tw.Jl_dot, inp.Jdot[0])
     if p.observer.rigid_model:
@@ -120,9 +121,11 @@ def baseline_inputs(ctrl, cmodel, env, tw, q, v, f_c, q_d, v_d, a_d, f_d):
     for c in range(n):
         inp.h[c] = cd.h[c]
         inp.de[c] = v[c] - v_d[c]
+        inp.v[c] = v[c]
         inp.a_d[c] = a_d[c]
-    _, jdv = constraint(env, q, v, cmodel, cd, inp.J[0], False)
+    phi, jdv = constraint(env, q, v, cmodel, cd, inp.J[0], False)
     inp.Jdot_v[0] = jdv
+    inp.phi[0] = phi
     inp.f_c[0] = f_c[0]
     inp.f_d[0] = f_d[0]
 

@@ -40,6 +40,7 @@ from ..model.chain import body_torques, chain_arrays, chain_data, unsupported_jo
 from ..model.dynamics import effort_limit, symmetric_from_upper
 from ..plant.constraints import constraint_inertia, project_tangent
 from . import critic as critic_mod
+from . import damping as damping_mod
 from . import fusion as fusion_mod
 from . import identifier as identifier_mod
 from . import observer as observer_mod
@@ -81,6 +82,7 @@ class ADPConstants(NamedTuple):
     projection: bool        # feedback_projection
     observer_velocity: bool  # de = x2 - v_d in the motion feedback
     comp_limit: np.ndarray   # (nv,) N·m, the bound of the fault compensation (the model's effort limits)
+    damping: damping_mod.DampingConstants  # the normal damping (rate 0 without the switch)
 
 
 class ADPState(NamedTuple):
@@ -91,6 +93,7 @@ class ADPState(NamedTuple):
     identifier: identifier_mod.IdentifierData
     critic: critic_mod.CriticData
     regressor: RegressorData   # also holds the fault estimate the controller reports (F_fault)
+    damping: damping_mod.DampingData  # the filtered normal velocity
 
 
 class ADPInputs(NamedTuple):
@@ -109,6 +112,7 @@ class ADPInputs(NamedTuple):
     f_d: np.ndarray     # the desired contact force (k,)
     J: np.ndarray       # J_Phi(q)
     Jdot: np.ndarray    # dJ_Phi/dt along v (read with the scalar force integral)
+    phi: np.ndarray     # Phi(q) (k,): the penetration of the rigid surface model (the normal damping)
     M: np.ndarray       # M_hat(q) (read with the inertia gain scaling)
     M_obs: np.ndarray   # M_hat(x1) (read by the rigid observer)
     h_obs: np.ndarray   # h_hat(x1, x2) = C v + G at the observer's state (rigid observer)
@@ -117,8 +121,8 @@ class ADPInputs(NamedTuple):
     @classmethod
     def create(cls, nv: int, k: int) -> "ADPInputs":
         vec = [np.zeros(nv) for _ in range(6)]
-        return cls(*vec, np.zeros(k), np.zeros(k), np.zeros((k, nv)), np.zeros((k, nv)), np.zeros((nv, nv)),
-                   np.zeros((nv, nv)), np.zeros(nv), np.zeros((nv, nv)))
+        return cls(*vec, np.zeros(k), np.zeros(k), np.zeros((k, nv)), np.zeros((k, nv)), np.zeros(k),
+                   np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros(nv), np.zeros((nv, nv)))
 
 
 class ADPWork(NamedTuple):
@@ -170,9 +174,10 @@ class ADPWork(NamedTuple):
 
 @kernel(inline=True)  # over the law's large record: a call that is not inlined passes all of it
 def needs_mass_matrix(params):
-    """Whether the law reads M_hat(q) (``ADPInputs.M``): the inertia scaling or the projected
-    feedback. Both backends ask it (the Python controller once, through ``py_func``)."""
-    return params.inertia_scaling or params.projection
+    """Whether the law reads M_hat(q) (``ADPInputs.M``): the inertia scaling, the projected
+    feedback or the normal damping. Both backends ask it (the Python controller once, through
+    ``py_func``)."""
+    return params.inertia_scaling or params.projection or params.damping.rate > 0.0
 
 
 @kernel(inline=True)
@@ -203,7 +208,8 @@ def law(params, data, inp, work, u, dt):
     the force integral's fresh sample (before the torque), the projection of the motion part
     of the feedback onto the constraint's tangent space, the critic's feedback cost, the
     motion feedforward Y_ff (1 + delta), the contact feedforward J^T f_d and the fault
-    compensation; and after the observer, the model-error identifier (``ftpf.control.regressor``)."""
+    compensation. The normal damping (``ftpf.control.damping``, every mode but paper) is added
+    last, outside the critic's and the identifier's torque; and after the observer, the model-error identifier (``ftpf.control.regressor``)."""
     fu, ob, idn, cr = params.fusion, params.observer, params.identifier, params.critic
     w = work
     n = u.shape[0]
@@ -273,8 +279,9 @@ def law(params, data, inp, work, u, dt):
             mv_to(w.P, w.m_zm, w.t1)
             for c in range(n):
                 w.u_m[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]
-    if params.projection:  # u -= (I - P_c) u_m: the motion feedback leaves the contact force alone
+    if params.projection or params.damping.rate > 0.0:  # Lam = (J M_hat^-1 J^T)^-1
         constraint_inertia(inp.M, inp.J, w.Lc, w.MinvJt, w.A, w.LA, w.y1, w.Lam)
+    if params.projection:  # u -= (I - P_c) u_m: the motion feedback leaves the contact force alone
         project_tangent(inp.J, w.MinvJt, w.Lam, w.u_m, w.y1, w.proj, w.t1)
         for c in range(n):
             u[c] = u[c] - (w.u_m[c] - w.t1[c])
@@ -300,6 +307,7 @@ def law(params, data, inp, work, u, dt):
             for r in range(inp.J.shape[0]):
                 s += inp.J[r, c] * inp.f_d[r]
             u[c] = u[c] + s
+    damping_mod.normal_damping(params.damping, data.damping, inp.J, inp.v, inp.phi, inp.f_c, w.Lam, u, dt)
     observer_mod.update(ob, data.observer, inp.e_obs, inp.v, u, w.tau_ext, inp.M_obs, inp.h_obs, w.f_hat,
                         w.g_hat, dt, w.observer)
     regressor_mod.update(params.regressor, data.regressor, inp.Y_ff, F_hat, dt, w.Pphi)
@@ -369,7 +377,9 @@ class ADPController:
                                       params.gain_scaling == "inertia", float(params.m_ref), bool(sw.fault_ff),
                                       self.regressor.constants(), MOTION_FF.index(sw.motion_ff), bool(sw.contact_ff),
                                       bool(sw.fresh_force), feedback_cost, bool(sw.feedback_projection),
-                                      bool(sw.observer_velocity), effort_limit(robot.model))
+                                      bool(sw.observer_velocity), effort_limit(robot.model),
+                                      damping_mod.damping_constants(params.normal_damping if sw.normal_damping
+                                                                    else 0.0, params.normal_damping_corner))
         self._q0 = pin.neutral(robot.model)
         self._need_M = bool(needs_mass_matrix.py_func(self.constants))
         self._need_Y = bool(needs_body_torques.py_func(self.constants))
@@ -383,7 +393,8 @@ class ADPController:
 
     def create_state(self, q0, v0) -> ADPState:
         return ADPState(self.fusion.create_data(), self.observer.create_data(q0, v0),
-                        self.identifier.create_data(), self.critic.create_data(), self.regressor.create_data(self.nv))
+                        self.identifier.create_data(), self.critic.create_data(), self.regressor.create_data(self.nv),
+                        damping_mod.DampingData.create(self.k))
 
     def create_inputs(self) -> ADPInputs:
         return ADPInputs.create(self.nv, self.k)
@@ -407,7 +418,9 @@ class ADPController:
         inp.e_obs[:] = pin.difference(model, obs.x1, q)
         inp.f_c[:] = f_c
         inp.f_d[:] = ref.f_d
-        inp.J[:] = self.constraint.calc(pdata, q, v).J
+        cval = self.constraint.calc(pdata, q, v)
+        inp.J[:] = cval.J
+        inp.phi[:] = cval.phi
         if c.fusion.scalar_integral:
             inp.Jdot[:] = self.constraint.jacobian_derivative(pdata, q, v)
         if self._need_M:

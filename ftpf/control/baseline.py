@@ -13,6 +13,8 @@ The paper compares with a robust controller it cites as [19] (a hypersonic-vehic
 * a contact force ``J^T f_u`` with ``f_u = f_d + Lambda_c (J M_hat^-1 h_hat - Jdot v) +
   k_i int(f_d - f_c)``: the desired force, the constraint force the nominal motion needs, and
   an integral of the force error;
+* the normal damping ``-J^T Lam_hat b J v`` (``ftpf.control.damping``), which keeps the force
+  integral stable on a soft, lightly damped surface;
 * **no fault observer**: faults are rejected only by the sliding term and the integral.
 
 It follows the controller protocol of :mod:`ftpf.control.adp`.
@@ -29,6 +31,7 @@ from .._kernels.jit import kernel
 from .._kernels.linalg import mv_to
 from ..model.dynamics import symmetric_from_upper
 from ..plant.constraints import constraint_inertia, project_tangent
+from . import damping as damping_mod
 from .adp import ControllerData
 from .config import BaselineParams  # noqa: F401 - this module's API
 
@@ -46,12 +49,15 @@ class BaselineConstants(NamedTuple):
     k_i: float
     inertia_scaling: bool   # gain_scaling == "inertia"
     m_ref: float
+    damping: damping_mod.DampingConstants
 
 
 class BaselineData(NamedTuple):
-    """The baseline's state: the force integral (k,), changed in place."""
+    """The baseline's state: the force integral (k,) and the normal damping's filtered
+    velocity, changed in place."""
 
     I: np.ndarray
+    damping: damping_mod.DampingData
 
 
 class BaselineInputs(NamedTuple):
@@ -59,6 +65,7 @@ class BaselineInputs(NamedTuple):
 
     e: np.ndarray       # q - q_d (nv,)
     de: np.ndarray      # v - v_d (nv,)
+    v: np.ndarray       # the measured velocity (nv,)
     a_d: np.ndarray     # (nv,)
     f_c: np.ndarray     # (k,)
     f_d: np.ndarray     # (k,)
@@ -66,11 +73,12 @@ class BaselineInputs(NamedTuple):
     h: np.ndarray       # h_hat(q, v) = C v + G (nv,)
     J: np.ndarray       # J_Phi(q) (k, nv)
     Jdot_v: np.ndarray  # Jdot v (k,)
+    phi: np.ndarray     # Phi(q) (k,): the penetration of the rigid surface model (the normal damping)
 
     @classmethod
     def create(cls, nv: int, k: int) -> "BaselineInputs":
-        return cls(np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(k), np.zeros(k), np.zeros((nv, nv)),
-                   np.zeros(nv), np.zeros((k, nv)), np.zeros(k))
+        return cls(np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(k), np.zeros(k), np.zeros((nv, nv)),
+                   np.zeros(nv), np.zeros((k, nv)), np.zeros(k), np.zeros(k))
 
 
 class BaselineWork(NamedTuple):
@@ -104,7 +112,8 @@ def law(params, data, inp, work, u, dt):
     ``tau_m = M_hat (a_d - Lambda de) + h_hat - K_s s - k_r sat(s / phi)`` with
     ``s = de + Lambda e`` (the feedback through ``M_hat / m_ref`` with ``inertia_scaling``),
     projected by ``P_c = I - J^T Lam J M_hat^-1`` (``Lam = (J M_hat^-1 J^T)^-1``), plus
-    ``J^T f_u`` with ``f_u = f_d + Lam (J M_hat^-1 h_hat - Jdot v) + k_i int(f_d - f_c)``."""
+    ``J^T f_u`` with ``f_u = f_d + Lam (J M_hat^-1 h_hat - Jdot v) + k_i int(f_d - f_c)``, minus
+    the normal damping ``J^T Lam b J v``."""
     w = work
     n, k = u.shape[0], inp.J.shape[0]
     M, h, J = inp.M, inp.h, inp.J
@@ -134,6 +143,7 @@ def law(params, data, inp, work, u, dt):
         for r in range(k):
             sf += J[r, c] * w.f_u[r]
         u[c] = w.x[c] + sf
+    damping_mod.normal_damping(params.damping, data.damping, J, inp.v, inp.phi, inp.f_c, w.Lam, u, dt)
 
 
 class RobustHybridController:
@@ -159,10 +169,11 @@ class RobustHybridController:
         self.nv, self.k = robot.nv, constraint.k
         p = params
         self.constants = BaselineConstants(float(p.Lambda), float(p.K_s), float(p.k_r), float(p.phi), float(p.k_i),
-                                           p.gain_scaling == "inertia", float(p.m_ref))
+                                           p.gain_scaling == "inertia", float(p.m_ref),
+                                           damping_mod.damping_constants(p.normal_damping, p.normal_damping_corner))
 
     def create_state(self, q0=None, v0=None) -> BaselineData:
-        return BaselineData(I=np.zeros(self.k))
+        return BaselineData(I=np.zeros(self.k), damping=damping_mod.DampingData.create(self.k))
 
     def create_inputs(self) -> BaselineInputs:
         return BaselineInputs.create(self.nv, self.k)
@@ -178,6 +189,7 @@ class RobustHybridController:
         model, d, inp = self.model, data.pdata, data.inputs
         inp.e[:] = pin.difference(model, ref.q_d, q)
         inp.de[:] = v - ref.v_d
+        inp.v[:] = v
         inp.a_d[:] = ref.a_d
         inp.f_c[:] = f_c
         inp.f_d[:] = ref.f_d
@@ -186,6 +198,7 @@ class RobustHybridController:
         cval = self.constraint.calc(d, q, v)
         inp.J[:] = cval.J
         inp.Jdot_v[:] = cval.Jdot_v
+        inp.phi[:] = cval.phi
         law(self.constants, data.state, inp, data.work, data.u, float(dt))
         return data.u.copy()
 

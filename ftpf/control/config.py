@@ -297,6 +297,13 @@ class ADPSwitches:
         model and the last measurement: a model-based filter of the measured v) instead of v:
         less velocity noise into the contact force, but x2 lags a fault step (off in ftc;
         docs/ftc.md#the-force-loop-and-measurement-noise).
+
+    And one switch of every mode but paper:
+
+    normal_damping : bool
+        Damp the motion normal to the contact, ``u -= J^T Lam_hat b LP(J v)`` with the rate b
+        of ``ADPParams.normal_damping`` (``ftpf.control.damping``, docs/contact.md#normal-damping):
+        the force loop then stays stable on a soft, lightly damped surface.
     """
 
     contact_sign: str = "physical"
@@ -313,6 +320,7 @@ class ADPSwitches:
     model_error: str = "none"
     feedback_projection: bool = False
     observer_velocity: bool = False
+    normal_damping: bool = True
 
     def __post_init__(self):
         for name, allowed in (("motion_ff", MOTION_FF), ("critic_cost", CRITIC_COSTS), ("model_error", MODEL_ERRORS)):
@@ -331,7 +339,7 @@ MODEL_ERRORS = ("none", "regressor")
 MODES = {
     "corrected": ADPSwitches(),
     "paper": ADPSwitches(contact_sign="literal", observer_gain="paper", g_hat="adapt",
-                         force_integral="joint", critic_band=False),
+                         force_integral="joint", critic_band=False, normal_damping=False),
     "ftc": ADPSwitches(g_hat="unit", fault_ff=True, motion_ff="learned", contact_ff=True, fresh_force=True,
                        critic_cost="feedback", model_error="regressor", feedback_projection=True),
 }
@@ -346,6 +354,7 @@ def switches_for_mode(mode: str, **overrides) -> ADPSwitches:
         allowed = sorted(ADPSwitches.__dataclass_fields__)
         raise ScenarioError(f"unknown switch in {sorted(overrides)}", where="controller",
                             hint=f"switches are {allowed}") from None
+
 
 #: How a controller's gains meet the robot's inertia: as joint torques, or through M_hat(q) / m_ref.
 GAIN_SCALINGS = ("none", "inertia")
@@ -396,6 +405,10 @@ class ADPParams(Checked):
                              # coordinates (docs/corrections.md#inertia-scaling)
     m_ref: float = positive(1.0 / 3.0)  # kg·m^2, the inertia whose loop gain the paper's gains set (the
                              # distal joint of the paper's arm, the lightest its gains handle at 1 kHz)
+    normal_damping: float = nonnegative(500.0)  # 1/s, the rate b of the normal damping (switch normal_damping;
+                             # ftpf.control.damping): above the force integral's gain (200 /s in ftc mode)
+    normal_damping_corner: float = nonnegative(100.0)  # Hz: the damping fades on surfaces whose contact
+                             # frequency is above it (0: all of it on every surface)
     regressor: RegressorParams = internal(default_factory=RegressorParams)
     switches: ADPSwitches = internal(default_factory=ADPSwitches)
 
@@ -415,3 +428,7 @@ class BaselineParams(Checked):
     k_i: float = nonnegative(50.0)  # 1/s, force-integral gain
     gain_scaling: str = choice("none", GAIN_SCALINGS)  # none | inertia: feedback through M_hat(q) / m_ref
     m_ref: float = positive(1.0)  # kg·m^2, the joint inertia K_s and k_r were tuned for
+    normal_damping: float = nonnegative(100.0)  # 1/s, the normal damping's rate b (0: off;
+                             # ftpf.control.damping): above k_i
+    normal_damping_corner: float = nonnegative(80.0)  # Hz: it fades on surfaces whose contact frequency
+                             # is above it (0: all of it on every surface)

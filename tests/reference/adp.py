@@ -14,6 +14,7 @@ from ftpf.model.dynamics import symmetric_from_upper
 
 from . import critic, fusion, identifier, observer, regressor
 from .constraints import jacobian_derivative
+from .damping import NormalDamping
 from .regressor import body_torques
 
 
@@ -29,6 +30,8 @@ class ADPController:
         self.model, self.constraint, self.params, self.nv = robot.model, constraint, params, robot.nv
         self._q0 = pin.neutral(robot.model)
         self._gain = -self.fusion.k_deq / (2.0 * params.R)
+        self._damping = (params.normal_damping if params.switches.normal_damping else 0.0, params.normal_damping_corner,
+                         constraint.k)
 
     def create_data(self, q0, v0):
         d = SimpleNamespace(fusion=SimpleNamespace(I=self.fusion.create_data().I.copy()),
@@ -39,7 +42,8 @@ class ADPController:
                             regressor=SimpleNamespace(delta=np.zeros(self.nv), P=self.regressor.p0 * np.eye(self.nv),
                                                       y=np.zeros((self.nv, self.nv)), HY=np.zeros((self.nv, self.nv)),
                                                       t=0.0, t_detect=np.nan,
-                                                      F_fault=np.zeros(self.nv)))
+                                                      F_fault=np.zeros(self.nv)),
+                            damping=NormalDamping(*self._damping))
         return d
 
     def step(self, data, t, q, v, f_c, ref, *, dt):
@@ -48,7 +52,8 @@ class ADPController:
         de = v - ref.v_d
         if sw.observer_velocity:
             de = data.observer.x2 - ref.v_d
-        J = self.constraint.calc(data.pdata, q, v).J
+        cval = self.constraint.calc(data.pdata, q, v)
+        J = cval.J
         Jdot = jacobian_derivative(self.constraint, data.pdata, model, q, v) if fu.force_integral == "scalar" else None
         if sw.fresh_force:
             data.fusion.I = data.fusion.I + dt * fusion.integral_rate(fu, J, f_c, ref.f_d)
@@ -98,6 +103,7 @@ class ADPController:
             u = u + Y @ ((1.0 + delta) if learned else np.ones(self.nv))
         if sw.contact_ff:
             u = u + J.T @ ref.f_d
+        u = u + data.damping.torque(J, v, cval.phi, f_c, M, dt)
         observer.update(self.observer, data.observer, model, data.pdata, q, v, u, tau_ext, dt=dt, f_hat=f_hat,
                         g_hat=g_hat)
         regressor.update(self.regressor, data.regressor, Y, data.observer.F_hat, dt=dt)
