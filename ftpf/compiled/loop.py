@@ -308,8 +308,8 @@ def run(i0, i1, x, s, plant, cmodel, ctrl, ref, meas, logs, work):
             qe, ve, te, a_out = q, v, ts, a1
             while True:
                 if not fresh:
-                    terms = plant_terms(qe, ve, model, cd, pd, env, locks, stops, alpha, beta, rank_tol, friction, law,
-                                        contact)
+                    terms = plant_terms(qe, ve, te, model, cd, pd, env, locks, stops, alpha, beta, rank_tol, friction,
+                                        law, contact)
                 fresh = False
                 if stage == END and not checked:
                     checked = True

@@ -26,7 +26,7 @@ from .._kernels.jit import kernel
 from .._kernels.linalg import chol_solve_to, cholesky_to, dot
 from ..model.chain import dynamics, forward_kinematics, tool_jacobian_dot, tool_point
 from ..plant.constraints import ConstraintKind, joint_space_jdot_row, joint_space_row, surface_jdot_row, surface_row
-from ..plant.contact import ContactKind, compliant_force
+from ..plant.contact import ContactKind, compliant_force, surface_offset
 from ..plant.events import (
     add_locks,
     apply_impacts,
@@ -105,12 +105,13 @@ def constraint_jdot(env, q, v, model, cd, Jl_dot, Jd):
 
 
 @kernel(inline=True)
-def plant_terms(q, v, model, cd, pd, env, locks, stops, alpha, beta, rank_tol, friction, law, contact):
+def plant_terms(q, v, t, model, cd, pd, env, locks, stops, alpha, beta, rank_tol, friction, law, contact):
     """L, h, the active rows J, M^-1 J^T and gamma at (q, v) into ``cd`` (the chain data) and
     ``pd``; returns the :class:`PlantTerms`. h holds the joints' friction tau_f(v) too
     (``friction``: the table of :func:`ftpf.plant.friction.friction_table`, (0, n) for none), so
     that the solve subtracts it with C v + G; ``law`` and ``contact`` are the contact model and
-    its state (the compliant force is computed here, from Phi and J v)."""
+    its state (the compliant force is computed here, from Phi and J v; for a compliant
+    surface the terms' phi and Jv are its penetration and rate at time t, retracting or not)."""
     L, MinvJ, J = pd.L, pd.MinvJ, pd.J
     dynamics(q, v, pd.zero, model, cd, True, False)
     if friction.shape[0] > 0:
@@ -134,7 +135,11 @@ def plant_terms(q, v, model, cd, pd, env, locks, stops, alpha, beta, rank_tol, f
     if r0 < k:
         for c in range(n):
             JMJ += J[r0, c] * MinvJ[r0, c]
-    f_env = compliant_force(law, phi, Jv) if law.kind == ContactKind.COMPLIANT else 0.0
+    f_env = 0.0
+    if law.kind == ContactKind.COMPLIANT:  # the penetration of the (retracting) surface
+        s, s_dot = surface_offset(law, t)
+        phi, Jv = phi - s, Jv - s_dot
+        f_env = compliant_force(law, phi, Jv)
     status = Status.OK if ok else Status.RANK_LOSS
     return PlantTerms(JMJ, pd.gamma[r0] if r0 < k else 0.0, phi, status, smin, k, r0, Jv, f_env)
 

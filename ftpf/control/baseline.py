@@ -13,8 +13,9 @@ The paper compares with a robust controller it cites as [19] (a hypersonic-vehic
 * a contact force ``J^T f_u`` with ``f_u = f_d + Lambda_c (J M_hat^-1 h_hat - Jdot v) +
   k_i int(f_d - f_c)``: the desired force, the constraint force the nominal motion needs, and
   an integral of the force error;
-* the normal damping ``-J^T Lam_hat b J v`` (``ftpf.control.damping``), which keeps the force
-  integral stable on a soft, lightly damped surface;
+* the normal damping ``-J^T Lam_hat b J v`` (``ftpf.control.contact``), which keeps the force
+  integral stable on a soft, lightly damped surface, and the integral's decay while the tool
+  is off the surface;
 * **no fault observer**: faults are rejected only by the sliding term and the integral.
 
 It follows the controller protocol of :mod:`ftpf.control.adp`.
@@ -31,7 +32,7 @@ from .._kernels.jit import kernel
 from .._kernels.linalg import mv_to
 from ..model.dynamics import symmetric_from_upper
 from ..plant.constraints import constraint_inertia, project_tangent
-from . import damping as damping_mod
+from . import contact as contact_mod
 from .adp import ControllerData
 from .config import BaselineParams  # noqa: F401 - this module's API
 
@@ -49,15 +50,15 @@ class BaselineConstants(NamedTuple):
     k_i: float
     inertia_scaling: bool   # gain_scaling == "inertia"
     m_ref: float
-    damping: damping_mod.DampingConstants
+    contact: contact_mod.ContactConstants
 
 
 class BaselineData(NamedTuple):
-    """The baseline's state: the force integral (k,) and the normal damping's filtered
-    velocity, changed in place."""
+    """The baseline's state: the force integral (k,) and the contact's (the stiffness estimate,
+    the flight flags), changed in place."""
 
     I: np.ndarray
-    damping: damping_mod.DampingData
+    contact: contact_mod.ContactData
 
 
 class BaselineInputs(NamedTuple):
@@ -135,15 +136,19 @@ def law(params, data, inp, work, u, dt):
     for r in range(k):
         w.y1[r] = w.y1[r] - inp.Jdot_v[r]
     mv_to(w.Lam, w.y1, w.y2)
+    flying = contact_mod.read_contact(params.contact, data.contact, inp.f_c, inp.f_d)
     for r in range(k):
         w.f_u[r] = inp.f_d[r] + w.y2[r] + params.k_i * data.I[r]
-        data.I[r] += dt * (inp.f_d[r] - inp.f_c[r])
+        if not flying:
+            data.I[r] += dt * (inp.f_d[r] - inp.f_c[r])
+    if flying:  # off the surface the integral decays instead
+        contact_mod.leak(data.I, dt)
     for c in range(n):
         sf = 0.0
         for r in range(k):
             sf += J[r, c] * w.f_u[r]
         u[c] = w.x[c] + sf
-    damping_mod.normal_damping(params.damping, data.damping, J, inp.v, inp.phi, inp.f_c, w.Lam, u, dt)
+    contact_mod.normal_damping(params.contact, data.contact, J, inp.v, inp.phi, inp.f_c, w.Lam, u, dt)
 
 
 class RobustHybridController:
@@ -170,10 +175,11 @@ class RobustHybridController:
         p = params
         self.constants = BaselineConstants(float(p.Lambda), float(p.K_s), float(p.k_r), float(p.phi), float(p.k_i),
                                            p.gain_scaling == "inertia", float(p.m_ref),
-                                           damping_mod.damping_constants(p.normal_damping, p.normal_damping_corner))
+                                           contact_mod.contact_constants(p.normal_damping, p.normal_damping_corner,
+                                                                         p.contact_lost))
 
     def create_state(self, q0=None, v0=None) -> BaselineData:
-        return BaselineData(I=np.zeros(self.k), damping=damping_mod.DampingData.create(self.k))
+        return BaselineData(I=np.zeros(self.k), contact=contact_mod.ContactData.create(self.k))
 
     def create_inputs(self) -> BaselineInputs:
         return BaselineInputs.create(self.nv, self.k)

@@ -298,12 +298,18 @@ class ADPSwitches:
         less velocity noise into the contact force, but x2 lags a fault step (off in ftc;
         docs/ftc.md#the-force-loop-and-measurement-noise).
 
-    And one switch of every mode but paper:
+    And two switches for the contact as it is (docs/contact.md#normal-damping):
 
     normal_damping : bool
-        Damp the motion normal to the contact, ``u -= J^T Lam_hat b LP(J v)`` with the rate b
-        of ``ADPParams.normal_damping`` (``ftpf.control.damping``, docs/contact.md#normal-damping):
-        the force loop then stays stable on a soft, lightly damped surface.
+        (corrected and ftc) Damp the motion normal to the contact, ``u -= J^T Lam_hat b J v``
+        with the rate b of ``ADPParams.normal_damping`` scheduled on the measured stiffness
+        (``ftpf.control.contact``): the force loop then stays stable on a soft, lightly damped
+        surface.
+    flight_hold : bool
+        (ftc) While the measured force is below ``ADPParams.contact_lost`` times f_d (the tool
+        off the surface), where the force integral would only wind up, let it decay to 0 and
+        damp the approach with all of b. It needs ``contact_ff``: in the corrected mode the
+        integral is the whole push, and without it the tool hovers off the surface.
     """
 
     contact_sign: str = "physical"
@@ -321,6 +327,7 @@ class ADPSwitches:
     feedback_projection: bool = False
     observer_velocity: bool = False
     normal_damping: bool = True
+    flight_hold: bool = False
 
     def __post_init__(self):
         for name, allowed in (("motion_ff", MOTION_FF), ("critic_cost", CRITIC_COSTS), ("model_error", MODEL_ERRORS)):
@@ -341,7 +348,7 @@ MODES = {
     "paper": ADPSwitches(contact_sign="literal", observer_gain="paper", g_hat="adapt",
                          force_integral="joint", critic_band=False, normal_damping=False),
     "ftc": ADPSwitches(g_hat="unit", fault_ff=True, motion_ff="learned", contact_ff=True, fresh_force=True,
-                       critic_cost="feedback", model_error="regressor", feedback_projection=True),
+                       critic_cost="feedback", model_error="regressor", feedback_projection=True, flight_hold=True),
 }
 
 def switches_for_mode(mode: str, **overrides) -> ADPSwitches:
@@ -406,9 +413,11 @@ class ADPParams(Checked):
     m_ref: float = positive(1.0 / 3.0)  # kg·m^2, the inertia whose loop gain the paper's gains set (the
                              # distal joint of the paper's arm, the lightest its gains handle at 1 kHz)
     normal_damping: float = nonnegative(500.0)  # 1/s, the rate b of the normal damping (switch normal_damping;
-                             # ftpf.control.damping): above the force integral's gain (200 /s in ftc mode)
+                             # ftpf.control.contact): above the force integral's gain (200 /s in ftc mode)
     normal_damping_corner: float = nonnegative(100.0)  # Hz: the damping fades on surfaces whose contact
                              # frequency is above it (0: all of it on every surface)
+    contact_lost: float = nonnegative(0.2)  # share of f_d below which the contact is lost: the force integral
+                             # decays and the normal damping takes all of b (switch flight_hold)
     regressor: RegressorParams = internal(default_factory=RegressorParams)
     switches: ADPSwitches = internal(default_factory=ADPSwitches)
 
@@ -428,7 +437,9 @@ class BaselineParams(Checked):
     k_i: float = nonnegative(50.0)  # 1/s, force-integral gain
     gain_scaling: str = choice("none", GAIN_SCALINGS)  # none | inertia: feedback through M_hat(q) / m_ref
     m_ref: float = positive(1.0)  # kg·m^2, the joint inertia K_s and k_r were tuned for
-    normal_damping: float = nonnegative(100.0)  # 1/s, the normal damping's rate b (0: off;
-                             # ftpf.control.damping): above k_i
-    normal_damping_corner: float = nonnegative(80.0)  # Hz: it fades on surfaces whose contact frequency
+    normal_damping: float = nonnegative(500.0)  # 1/s, the normal damping's rate b (0: off;
+                             # ftpf.control.contact): above k_i, and the approach f_d / (Lam b) off the surface
+    normal_damping_corner: float = nonnegative(100.0)  # Hz: it fades on surfaces whose contact frequency
                              # is above it (0: all of it on every surface)
+    contact_lost: float = nonnegative(0.2)  # share of f_d below which the contact is lost: the force
+                             # integral decays and the normal damping takes all of b (0: never)

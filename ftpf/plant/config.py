@@ -56,6 +56,10 @@ class SimulatorParams:
     joint_stops : bool
         The model's position limits as hard stops (the unilateral law, impacts with
         ``stop_restitution``; :mod:`ftpf.plant.contact`).
+    retract_at, retract_depth, retract_hold, retract_ramp, retract_back : float
+        A compliant surface that retracts (:func:`ftpf.plant.contact.surface_offset`): from
+        ``retract_at`` s it moves ``retract_depth`` (units of Phi; 0: never) away over
+        ``retract_ramp`` s, stays ``retract_hold`` s, and returns over ``retract_back`` s.
     """
 
     dt: float = 1e-3
@@ -76,6 +80,11 @@ class SimulatorParams:
     restitution: float = 0.0
     joint_stops: bool = False
     stop_restitution: float = 0.0
+    retract_at: float = 0.0
+    retract_depth: float = 0.0
+    retract_hold: float = 0.0
+    retract_ramp: float = 0.02
+    retract_back: float = 0.5
 
     def __post_init__(self):
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -108,6 +117,15 @@ class SimulatorParams:
             if not (np.isfinite(val) and lo <= val <= hi and (name != "stiffness" or val > 0)):
                 raise SimulationError(f"{name} = {val} {unit} is out of range", where="SimulatorParams",
                                       hint="stiffness > 0, damping and dissipation >= 0, restitution in [0, 1]")
+        for name in ("retract_at", "retract_depth", "retract_hold", "retract_ramp", "retract_back"):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and val >= 0.0 and (name not in ("retract_ramp", "retract_back") or val > 0.0)):
+                raise SimulationError(f"{name} = {val} is out of range", where="SimulatorParams",
+                                      hint="retract_at, retract_depth, retract_hold >= 0; retract_ramp, retract_back > 0 s")
+        if self.retract_depth > 0.0 and self.contact != "compliant":
+            raise SimulationError(f"a retracting surface (retract_depth = {self.retract_depth}) on the {self.contact} "
+                                  "contact model", where="SimulatorParams",
+                                  hint="contact = 'compliant': the surface that retracts is a compliant one")
         lim = np.asarray(self.effort_limit, dtype=float)
         if lim.size and not np.all(lim > 0):
             raise SimulationError(f"effort_limit = {self.effort_limit} must be > 0 N·m for every joint",

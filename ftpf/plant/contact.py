@@ -37,6 +37,12 @@ generalized force of the surface on the robot is -J_Phi^T f_c. Three models
     At rest under a force f the penetration is f / k. The controllers still assume the rigid
     surface: a model mismatch on purpose.
 
+    **A surface that retracts** (``environment.retract_depth``, compliant only): from
+    ``retract_at`` the surface moves away along -grad Phi by ``retract_depth`` (units of Phi)
+    over ``retract_ramp`` s, stays there ``retract_hold`` s, and returns over ``retract_back``
+    s (:func:`surface_offset`). The penetration is then delta = Phi(q) - s(t) and its rate
+    J v - s'(t). A tool that presses on it loses contact, and meets it again as it returns.
+
 For a joint-space Phi (the paper's Phi_A, Phi_B) "N/m" reads N per unit of Phi.
 
 **Joint stops** (``simulation.joint_stops``): each 1-DoF joint's position limits of the model
@@ -57,7 +63,7 @@ from .._kernels.linalg import chol_solve_to, cholesky_to, dot
 from .config import COMPLIANCES, CONTACTS  # noqa: F401 - this module's API
 
 __all__ = ["ContactKind", "ContactLaw", "CONTACTS", "COMPLIANCES", "BOUNCE_VELOCITY", "EVENT_KINDS",
-           "MAX_EVENTS", "contact_law", "compliant_force", "restitution_at", "velocity_jump", "contact_summary"]
+           "MAX_EVENTS", "contact_law", "compliant_force", "surface_offset", "restitution_at", "velocity_jump", "contact_summary"]
 
 
 class ContactKind(IntEnum):
@@ -90,13 +96,43 @@ class ContactLaw(NamedTuple):
     damping: float         # N·s/m (linear)
     dissipation: float     # s/m (Hunt-Crossley)
     restitution: float     # unilateral impacts, in [0, 1]
+    retract_at: float      # s, the compliant surface starts to retract
+    retract_depth: float   # units of Phi (0: it never moves)
+    retract_hold: float    # s, it stays retracted
+    retract_ramp: float    # s, it moves away over this
+    retract_back: float    # s, and comes back over this
 
 
 def contact_law(kind: str = "bilateral", compliance: str = "linear", stiffness: float = 1e5, damping: float = 0.0,
-                dissipation: float = 0.0, restitution: float = 0.0) -> ContactLaw:
-    """The :class:`ContactLaw` of the named model (``CONTACTS``, ``COMPLIANCES``)."""
+                dissipation: float = 0.0, restitution: float = 0.0, retract=(0.0, 0.0, 0.0, 1.0, 1.0)) -> ContactLaw:
+    """The :class:`ContactLaw` of the named model (``CONTACTS``, ``COMPLIANCES``); ``retract`` is
+    (at, depth, hold, ramp, back) of a retracting compliant surface."""
+    at, depth, hold, ramp, back = (float(x) for x in retract)
     return ContactLaw(int(ContactKind[kind.upper()]), compliance == "hunt_crossley", float(stiffness),
-                      float(damping), float(dissipation), float(restitution))
+                      float(damping), float(dissipation), float(restitution), at, depth, hold, ramp, back)
+
+
+@kernel
+def surface_offset(law, t):
+    """(s, s') at time t: how far the compliant surface has retracted (units of Phi, along
+    -grad Phi) and its rate. A linear ramp out over ``retract_ramp`` from ``retract_at``, the
+    hold, a linear ramp back over ``retract_back``; (0, 0) without a retraction."""
+    depth, ramp = law.retract_depth, law.retract_ramp
+    if depth == 0.0:
+        return 0.0, 0.0
+    x = t - law.retract_at
+    if x < 0.0:
+        return 0.0, 0.0
+    if x < ramp:
+        return depth * x / ramp, depth / ramp
+    x -= ramp
+    if x < law.retract_hold:
+        return depth, 0.0
+    x -= law.retract_hold
+    back = law.retract_back
+    if x < back:
+        return depth * (1.0 - x / back), -depth / back
+    return 0.0, 0.0
 
 
 @kernel

@@ -124,6 +124,9 @@ class MujocoSimulator:
             raise ScenarioError(f"environment.compliance = '{params.compliance}': MuJoCo's soft contact is linear in "
                                 "the penetration and its rate", where=_WHERE,
                                 hint="environment.compliance = 'linear' (a stiffness and a damping)")
+        if params.retract_depth > 0.0:
+            raise ScenarioError(f"environment.retract_depth = {params.retract_depth:g}: the mujoco engine's surface "
+                                "does not move", where=_WHERE, hint='set simulation.engine = "pinocchio"')
         if faults is not None and any(s.kind == "lock" for s in faults.specs):
             raise ScenarioError("lock faults need equality constraints, which the mujoco engine does not build",
                                 where=_WHERE, hint='set simulation.engine = "pinocchio"')

@@ -44,7 +44,7 @@ from ..model.dynamics import joint_stop_limits, mass_matrix
 from ..settings.shapes import as_vector
 from .config import INTEGRATORS, SimulatorParams  # noqa: F401 - this module's API
 from .constraints import Constraint, ConstraintValue
-from .contact import EVENT_KINDS, ContactKind, compliant_force, contact_law
+from .contact import EVENT_KINDS, ContactKind, compliant_force, contact_law, surface_offset
 from .events import (
     add_locks,
     apply_impacts,
@@ -177,7 +177,8 @@ class Simulator:
         #: the plant's joint friction table (ftpf.plant.friction; (0, nv): none)
         self.friction = friction_table(p.viscous_friction, p.coulomb_friction, p.friction_velocity, self.nv)
         #: the environment's contact model (ftpf.plant.contact.ContactLaw)
-        self.contact = contact_law(p.contact, p.compliance, p.stiffness, p.damping, p.dissipation, p.restitution)
+        self.contact = contact_law(p.contact, p.compliance, p.stiffness, p.damping, p.dissipation, p.restitution,
+                                   (p.retract_at, p.retract_depth, p.retract_hold, p.retract_ramp, p.retract_back))
         if self.contact.kind != ContactKind.BILATERAL and (constraint is None or constraint.k != 1):
             raise ConstraintError(f"the {p.contact} contact model needs a scalar environment (one row of Phi)",
                                   where="Simulator", hint="contact = 'bilateral' for free motion or several rows")
@@ -308,8 +309,10 @@ class Simulator:
         k, r0 = self._joint_rows(q, v), self._r0()
         if r0 > 0:  # the environment's row is not a KKT row (compliant; unilateral in flight)
             phi_env, f_env = np.array(env.phi[:1], dtype=float), np.zeros(1)
-            if self.contact.kind == ContactKind.COMPLIANT:
-                f_env[0] = compliant_force(self.contact, phi_env[0], float(env.J[0] @ v))
+            if self.contact.kind == ContactKind.COMPLIANT:  # the penetration of the (retracting) surface
+                s, s_dot = surface_offset(self.contact, t)
+                phi_env[0] -= s
+                f_env[0] = compliant_force(self.contact, phi_env[0], float(env.J[0] @ v) - s_dot)
                 drive = drive - env.J[0] * f_env[0]
         if k == r0:
             a = pin.aba(self.model, self.data, q, v, drive).copy()
@@ -367,6 +370,9 @@ class Simulator:
         q, v = self.q, self.v
         env = self._env_rows(q, v)
         phi, Jv = (float(env.phi[0]), float(env.J[0] @ v)) if env is not None else (0.0, 0.0)
+        if self.contact.kind == ContactKind.COMPLIANT:  # the penetration of the (retracting) surface
+            s, s_dot = surface_offset(self.contact, self.t)
+            phi, Jv = phi - s, Jv - s_dot
         k = self._joint_rows(q, v)
         hit, p = impact_candidates(self.t, q, v, self._idx_q, self._pd, k, phi, Jv, self.contact,
                                    self.contact_state, self._locks, self._stops)

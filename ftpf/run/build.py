@@ -365,6 +365,11 @@ def _check_settings(scenario: Scenario) -> None:
                                 f"frequency {nyquist:g} Hz of simulation.control_rate = {sim.control_rate:g} Hz",
                                 where="scenario [filter]",
                                 hint="a cutoff below half the control rate, or 0 for no filter")
+    env = scenario.environment
+    if env.retract_depth > 0.0 and env.contact != "compliant":
+        raise ScenarioError(f"environment.retract_depth = {env.retract_depth:g}: a retracting surface needs "
+                            f"environment.contact = 'compliant', not '{env.contact}'", where="scenario [environment]",
+                            hint="set environment.contact = 'compliant' (with its stiffness), or retract_depth = 0")
     name = scenario.name
     if not name or name in (".", "..") or any(c in name for c in "/\\") or name != name.strip():
         raise ScenarioError(f"name = {name!r} cannot name a folder of results", where="scenario",
@@ -573,6 +578,9 @@ def build(scenario: Scenario) -> Built:
                                  contact=env.contact, compliance=env.compliance, stiffness=env.stiffness,
                                  damping=damping, dissipation=dissipation, restitution=env.restitution,
                                  joint_stops=sim.joint_stops, stop_restitution=sim.stop_restitution,
+                                 retract_at=env.retract_at, retract_depth=env.retract_depth,
+                                 retract_hold=env.retract_hold, retract_ramp=env.retract_ramp,
+                                 retract_back=env.retract_back,
                                  gravity=None,  # already in robot.model
                                  effort_limit=tuple(effort_limit(robot.model)) if sim.effort_limits == "saturate"
                                  else (), viscous_friction=sim.viscous_friction,

@@ -145,6 +145,12 @@ class EnvironmentSpec(Checked):
     damping_ratio: float = positive(1.0)  # zeta of the damping left at -1 (1: critical at the contact)
     restitution: float = setting(SimulatorParams.restitution, ge=0.0, le=1.0)  # unilateral impacts:
                              # J v+ = -e J v- (0: plastic, the tool stays on the surface; 1: elastic)
+    retract_depth: float = nonnegative(0.0)  # compliant: how far the surface retracts, m (units of Phi; 0:
+                             # never), from retract_at over retract_ramp, held retract_hold, back over retract_back
+    retract_at: float = nonnegative(0.0)  # s, when the surface starts to retract
+    retract_hold: float = nonnegative(0.0)  # s, how long it stays retracted
+    retract_ramp: float = positive(SimulatorParams.retract_ramp)  # s, how long it takes to go away
+    retract_back: float = positive(SimulatorParams.retract_back)  # s, how long it takes to come back
 
 
 @dataclass(frozen=True)

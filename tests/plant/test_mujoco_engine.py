@@ -48,8 +48,11 @@ def test_the_paper_b_wall_agrees_with_mujoco():
     MuJoCo's contact force chatters on this wall (a sawtooth of about 7 ms between 9 and 14 N
     with short losses of contact: the baseline's force loop against MuJoCo's 2 ms contact time
     constant at a 1 kHz hold), so the force is compared as the impulse over 20 ms windows:
-    within 1.5 N (measured 1.07) and, in the median window, 0.3 N (measured 0.17) of f_d = 10 N."""
-    ours, theirs = _engines("paper-b")
+    within 1.5 N (measured 1.07) and, in the median window, 0.3 N (measured 0.17) of f_d = 10 N.
+    The baseline's flight handling is off: it answers MuJoCo's short losses of contact, which
+    ftpf's rigid plant does not have, and would compare the controller's reactions rather than
+    the engines (with it: 2.04 N in the worst window)."""
+    ours, theirs = _engines("paper-b", **{"controller.baseline.contact_lost": 0.0})
     assert np.abs(ours.q - theirs.q).max() < 1e-4
     after = _window_means(ours.t, 20) >= 0.1
     gap = np.abs(_window_means(ours.f_c[:, 0], 20) - _window_means(theirs.f_c[:, 0], 20))[after]

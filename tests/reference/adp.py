@@ -14,7 +14,7 @@ from ftpf.model.dynamics import symmetric_from_upper
 
 from . import critic, fusion, identifier, observer, regressor
 from .constraints import jacobian_derivative
-from .damping import NormalDamping
+from .contact import NormalDamping
 from .regressor import body_torques
 
 
@@ -30,8 +30,9 @@ class ADPController:
         self.model, self.constraint, self.params, self.nv = robot.model, constraint, params, robot.nv
         self._q0 = pin.neutral(robot.model)
         self._gain = -self.fusion.k_deq / (2.0 * params.R)
-        self._damping = (params.normal_damping if params.switches.normal_damping else 0.0, params.normal_damping_corner,
-                         constraint.k)
+        sw = params.switches
+        self._damping = (params.normal_damping if sw.normal_damping else 0.0, params.normal_damping_corner,
+                         params.contact_lost if sw.flight_hold else 0.0, constraint.k)
 
     def create_data(self, q0, v0):
         d = SimpleNamespace(fusion=SimpleNamespace(I=self.fusion.create_data().I.copy()),
@@ -55,7 +56,10 @@ class ADPController:
         cval = self.constraint.calc(data.pdata, q, v)
         J = cval.J
         Jdot = jacobian_derivative(self.constraint, data.pdata, model, q, v) if fu.force_integral == "scalar" else None
-        if sw.fresh_force:
+        flying = data.damping.read(f_c, ref.f_d)
+        if flying:
+            data.fusion.I = data.damping.leak(data.fusion.I, dt)
+        elif sw.fresh_force:
             data.fusion.I = data.fusion.I + dt * fusion.integral_rate(fu, J, f_c, ref.f_d)
         D = identifier.activations(self.identifier, pin.difference(model, self._q0, q))
         f_hat, g_hat = identifier.estimates(self.identifier, data.identifier, D)
@@ -107,6 +111,6 @@ class ADPController:
         observer.update(self.observer, data.observer, model, data.pdata, q, v, u, tau_ext, dt=dt, f_hat=f_hat,
                         g_hat=g_hat)
         regressor.update(self.regressor, data.regressor, Y, data.observer.F_hat, dt=dt)
-        if not sw.fresh_force:
+        if not sw.fresh_force and not flying:
             data.fusion.I = data.fusion.I + dt * fusion.integral_rate(fu, J, f_c, ref.f_d)
         return u

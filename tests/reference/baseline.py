@@ -11,7 +11,7 @@ import pinocchio as pin
 from ftpf.control.baseline import BaselineParams
 from ftpf.model.dynamics import symmetric_from_upper
 
-from .damping import NormalDamping
+from .contact import NormalDamping
 
 
 class RobustHybridController:
@@ -23,7 +23,8 @@ class RobustHybridController:
 
     def create_data(self, q0, v0):
         return SimpleNamespace(I=np.zeros(self.k), pdata=self.model.createData(),
-                               damping=NormalDamping(self.params.normal_damping, self.params.normal_damping_corner, self.k))
+                               damping=NormalDamping(self.params.normal_damping, self.params.normal_damping_corner,
+                                                     self.params.contact_lost, self.k))
 
     def step(self, data, t, q, v, f_c, ref, *, dt):
         p, model, d = self.params, self.model, data.pdata
@@ -42,5 +43,8 @@ class RobustHybridController:
         Lam = np.linalg.inv(J @ MinvJt)
         Pc_tau = tau_m - J.T @ (Lam @ (MinvJt.T @ tau_m))  # P_c tau_m
         f_u = ref.f_d + Lam @ (MinvJt.T @ h - cval.Jdot_v) + p.k_i * data.I
-        data.I = data.I + dt * (ref.f_d - f_c)
+        if data.damping.read(f_c, ref.f_d):
+            data.I = data.damping.leak(data.I, dt)
+        else:
+            data.I = data.I + dt * (ref.f_d - f_c)
         return Pc_tau + J.T @ f_u + data.damping.torque(J, v, cval.phi, f_c, M, dt)

@@ -1,4 +1,4 @@
-"""The normal damping (ftpf.control.damping): its torque against a plain reference, its
+"""The normal damping (ftpf.control.contact): its torque against a plain reference, its
 schedule on the measured stiffness (all of it on a soft surface, none on a rigid one), both
 backends alike where it acts, and what it is for: the force loops of the ftc mode and of the
 baseline stay stable on a soft, lightly damped surface, where without it they diverge; on the
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import ftpf
-from ftpf.control.damping import DampingData, damping_constants, normal_damping
+from ftpf.control.contact import ContactData, contact_constants, normal_damping
 from ftpf.scenario import with_overrides
 
 from ..compiled.test_compiled import _assert_same, _both
@@ -31,11 +31,11 @@ def test_the_torque_is_minus_J_T_Lam_b_J_v(nv, k):
     Lam = A @ A.T + k * np.eye(k)
     v, u0 = rng.standard_normal(nv), rng.standard_normal(nv)
     u = u0.copy()
-    normal_damping(damping_constants(300.0, 0.0), DampingData.create(k), J, v, np.zeros(k), np.zeros(k), Lam, u,
+    normal_damping(contact_constants(300.0, 0.0, 0.0), ContactData.create(k), J, v, np.zeros(k), np.zeros(k), Lam, u,
                    1e-3)
     np.testing.assert_allclose(u - u0, _reference_torque(J, Lam, v, [300.0] * k), rtol=1e-12, atol=1e-12)
     off = u0.copy()  # rate 0: nothing
-    normal_damping(damping_constants(0.0, 0.0), DampingData.create(k), J, v, np.zeros(k), np.zeros(k), Lam, off, 1e-3)
+    normal_damping(contact_constants(0.0, 0.0, 0.0), ContactData.create(k), J, v, np.zeros(k), np.zeros(k), Lam, off, 1e-3)
     np.testing.assert_array_equal(off, u0)
 
 
@@ -51,10 +51,10 @@ def test_the_rate_follows_the_measured_contact_frequency(nv):
     ws = 2.0 * math.pi * corner
 
     def settled(f, delta):
-        data, u = DampingData.create(1), np.zeros(nv)
+        data, u = ContactData.create(1), np.zeros(nv)
         for _ in range(5000):  # 5 s of 1 kHz ticks: 60 time constants of the 2 Hz estimate
             u[:] = 0.0
-            normal_damping(damping_constants(b, corner), data, J, v, np.array([delta]), np.array([f]), Lam, u, 1e-3)
+            normal_damping(contact_constants(b, corner, 0.0), data, J, v, np.array([delta]), np.array([f]), Lam, u, 1e-3)
         return data.rate[0], u
 
     for w in (0.2 * ws, ws, 2.0 * ws):
@@ -91,16 +91,23 @@ def test_both_backends_damp_alike(name, controller):
 def test_the_force_loop_holds_a_soft_lightly_damped_surface(name, controller):
     """1e3 N/m at damping ratio 0.1: the force integrals (200 /s in ftc mode, 50 /s in the
     baseline) are past what the surface's own damping (d / m = 13 /s on paper A) holds. Without
-    the damping the run diverges within 2 s; with it, it completes within 20 % of f_d."""
+    the damping the run diverges, or bounces off the surface (the ftc mode's flight handling
+    catches it); with it, it stays on the surface within 20 % of f_d."""
     scenario = ftpf.load_scenario(name, {"simulation.duration": 4.0, "faults": [], **SOFT, **controller})
+
+    def held(result):
+        if not result.success:
+            return False
+        after = result.t >= 2.0
+        over = np.max((result.f_c[after, 0] - result.f_d[after, 0]) / np.abs(result.f_d[after, 0]))
+        landed = [e for e in result.contact["events"] if e[0] > 0.1 and e[1] == "separation"]
+        return not landed and over < 0.2
+
     off = ftpf.simulate(with_overrides(scenario, {"controller.adp.normal_damping": 0.0,
                                                   "controller.baseline.normal_damping": 0.0}))
-    assert not off.success and off.t[-1] < 2.0, off.message
+    assert not held(off), off.message
     on = ftpf.simulate(scenario)
-    assert on.success, on.message
-    after = on.t >= 2.0
-    over = np.max((on.f_c[after, 0] - on.f_d[after, 0]) / np.abs(on.f_d[after, 0]))
-    assert over < 0.2
+    assert held(on), on.message
 
 
 @pytest.mark.parametrize("name", ["paper-a", "planar-4-wall"])
@@ -112,3 +119,48 @@ def test_on_the_rigid_plant_the_damping_changes_nothing(name):
     off = ftpf.simulate(with_overrides(scenario, {"controller.adp.normal_damping": 0.0}))
     np.testing.assert_allclose(on.tau, off.tau, rtol=0, atol=1e-9)
     np.testing.assert_allclose(on.f_c, off.f_c, rtol=0, atol=1e-9)
+
+
+RETRACT = {"environment.contact": "compliant", "environment.stiffness": 1e4, "environment.retract_at": 3.5,
+           "environment.retract_depth": 0.01, "environment.retract_ramp": 0.02, "environment.retract_hold": 0.5,
+           "environment.retract_back": 0.5, "simulation.duration": 6.0, "faults": []}
+
+
+def _recontact(result, at):
+    """(time in flight, the peak force after the loss over f_d) of a run whose surface left at ``at``."""
+    t, f, fd = result.t, result.f_c[:, 0], result.f_d[0, 0]
+    lost = t[(t >= at) & (f == 0.0)][0]
+    back = t[(t > lost) & (f > 0.5 * fd)][0]
+    return back - lost, float(np.max(f[t > lost]) / fd)
+
+
+@pytest.mark.parametrize("name", ["paper-b", "planar-4-wall"])
+@pytest.mark.parametrize("controller", [{"controller.mode": "ftc"}, {"controller.kind": "baseline"}],
+                         ids=["ftc", "baseline"])
+def test_off_the_surface_the_integral_does_not_wind_up_and_the_tool_lands_softly(name, controller):
+    """The surface leaves at 0.5 m/s. With the flight handling the force integral decays in
+    flight and the approach is damped: the tool lands within 2 f_d. Without it (the integral
+    running, no approach damping) it lands harder."""
+    scenario = ftpf.load_scenario(name, {**RETRACT, **controller})
+    on = ftpf.simulate(scenario)
+    assert on.success, on.message
+    flight, peak = _recontact(on, 3.5)
+    assert 0.0 < flight < 0.5 and peak <= 2.0
+    off = ftpf.simulate(with_overrides(scenario, {"controller.switches": (("flight_hold", False),),
+                                                  "controller.baseline.contact_lost": 0.0}))
+    assert _recontact(off, 3.5)[1] > peak
+
+
+def test_the_fault_estimate_and_the_diagnosis_do_not_take_the_lost_contact_for_a_fault():
+    """Paper B, ftc: the surface leaves at 15 s and comes back; the actuator fault comes at 30 s.
+    The diagnosis names that one fault alone, and the fault estimate stays below the model-error
+    identifier's threshold around the loss."""
+    scenario = ftpf.load_scenario("paper-b", {**RETRACT, "controller.mode": "ftc", "simulation.duration": 34.0,
+                                              "environment.retract_at": 15.0, "faults": [
+                                                  {"kind": "step", "joint": 0, "value": 5.0, "onset": 30.0}]})
+    result = ftpf.simulate(scenario)
+    window = (result.t > 14.0) & (result.t < 18.0)
+    assert np.max(np.abs(result.fault_hat[window])) < scenario.controller.ftc.threshold
+    diagnosis = ftpf.diagnose(result)
+    assert [(f.joint, f.kind) for f in diagnosis.faults] == [(0, "constant")]
+    assert diagnosis.faults[0].detected_at > 30.0
