@@ -65,7 +65,8 @@ residual is decoupled (r_j is F_a,j alone): each joint whose residual crosses is
 (isolation), listed by detection time; the strongest crossing is taken first and the model error
 refitted without it, and a crossing no fault profile explains (its best fit below the threshold)
 or one that comes with a stronger one and then stays below its threshold is a transient, said
-in the notes and never reported as a fault. Onset: the last time before the crossing where |r_f,j|
+in the notes and never reported as a fault; the joint's detector then looks on, from where its
+residual is back under its level (a lost contact's transient does not hide a later fault). Onset: the last time before the crossing where |r_f,j|
 was inside the noise band (2 sigma_j), then refined as a parameter of the kind's fit.
 Kind: each candidate profile (constant, ramp with or without its saturation, sinusoid,
 intermittent, loss of effectiveness kappa u_j), passed through the same lag, is fitted by least
@@ -681,6 +682,15 @@ class Diagnosis:
         return "\n".join(lines)
 
 
+def _next_hit(res: Residual, thresholds: np.ndarray, j: int, hit: int) -> int | None:
+    """Joint j's next crossing after the one at ``hit``: once |r_f,j| has been back under its
+    level for ``persistence``, the first persistent crossing again (None if there is none)."""
+    count = max(1, round(res.settings.persistence / res.dt))
+    above = np.abs(res.r_f[:, j]) > thresholds[j] + BAND_SIGMAS * res.band[:, j]
+    quiet = _first_persistent(~above, hit, count)
+    return None if quiet is None else _first_persistent(above, quiet + 1, count)
+
+
 def _first_persistent(above: np.ndarray, start: int, count: int) -> int | None:
     """The first index i >= start where above[i - count + 1 .. i] all hold, or None."""
     a = above[start:].astype(np.int64)
@@ -751,18 +761,19 @@ def diagnose_run(result, *, calibration=None, settings: DiagnosisSettings | None
     first = min(hits.values(), default=None)
     findings = []
     for j, hit in hits.items():
-        after = lost is not None and hit >= lost
-        if after and hit != first:
-            notes.append(f"{res.joint_names[j]}: its detector fired at {res.t[hit]:.4g} s, after the controller lost "
-                         f"the arm at {res.t[lost]:.4g} s and after another joint's: not reported (the residual "
-                         "there is the arm's own violent motion)")
-            continue
-        f = _finding(res, j, hit, float(thresholds[j]), float(max(noise[j], 1e-12)), settings, lost=lost)
-        if f is None:
+        while hit is not None:
+            if lost is not None and hit >= lost and hit != first:
+                notes.append(f"{res.joint_names[j]}: its detector fired at {res.t[hit]:.4g} s, after the controller "
+                             f"lost the arm at {res.t[lost]:.4g} s and after another joint's: not reported (the "
+                             "residual there is the arm's own violent motion)")
+                break
+            f = _finding(res, j, hit, float(thresholds[j]), float(max(noise[j], 1e-12)), settings, lost=lost)
+            if f is not None:
+                findings.append(f)
+                break
             notes.append(f"{res.joint_names[j]}: the crossing at {res.t[hit]:.4g} s is explained by no fault "
-                         "profile (a transient of another joint's fault, or noise): not reported")
-        else:
-            findings.append(f)
+                         "profile (a transient of another joint's fault, a lost contact, or noise): not reported")
+            hit = _next_hit(res, thresholds, j, hit)  # a transient does not hide a later fault
     findings.sort(key=lambda f: f.detected_at)
     d = Diagnosis(detected=bool(findings), faults=tuple(findings), thresholds=tuple(float(x) for x in thresholds),
                   noise_level=tuple(float(x) for x in noise), calibrated=calibration is not None,

@@ -76,7 +76,8 @@ METRIC_UNITS = {"joint_rms_pre": "rad", "joint_max_pre": "rad", "joint_rms_post"
 
 
 #: the axes whose values are tables of a scenario section's keys, set together (and an example)
-TABLE_AXES = {"controller": '{kind = "adp", mode = "ftc"}', "environment": '{contact = "compliant", stiffness = 1e4}'}
+TABLE_AXES = {"controller": '{kind = "adp", mode = "ftc"}', "environment": '{contact = "compliant", stiffness = 1e4}',
+              "noise": '{q = 1e-4, v = 1e-3, f_c = 0.02}', "sensor": '{bias = 0.5, delay = 1}'}
 
 
 def _fail(what: str, where: str, hint: str):

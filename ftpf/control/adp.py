@@ -82,7 +82,7 @@ class ADPConstants(NamedTuple):
     projection: bool        # feedback_projection
     observer_velocity: bool  # de = x2 - v_d in the motion feedback
     comp_limit: np.ndarray   # (nv,) N·m, the bound of the fault compensation (the model's effort limits)
-    contact: contact_mod.ContactConstants  # the normal damping and the flight hold (0 without their switches)
+    contact: contact_mod.ContactConstants  # the surface's handling (ftpf.control.contact; 0 without its switches)
 
 
 class ADPState(NamedTuple):
@@ -93,7 +93,7 @@ class ADPState(NamedTuple):
     identifier: identifier_mod.IdentifierData
     critic: critic_mod.CriticData
     regressor: RegressorData   # also holds the fault estimate the controller reports (F_fault)
-    contact: contact_mod.ContactData  # the stiffness estimate and the flight flags
+    contact: contact_mod.ContactData  # the stiffness estimate, the flight flags
 
 
 class ADPInputs(NamedTuple):
@@ -175,9 +175,9 @@ class ADPWork(NamedTuple):
 @kernel(inline=True)  # over the law's large record: a call that is not inlined passes all of it
 def needs_mass_matrix(params):
     """Whether the law reads M_hat(q) (``ADPInputs.M``): the inertia scaling, the projected
-    feedback or the normal damping. Both backends ask it (the Python controller once, through
-    ``py_func``)."""
-    return params.inertia_scaling or params.projection or params.contact.rate > 0.0
+    feedback or the surface's handling (``ftpf.control.contact``). Both backends ask it (the
+    Python controller once, through ``py_func``)."""
+    return params.inertia_scaling or params.projection or contact_mod.needs_inertia(params.contact)
 
 
 @kernel(inline=True)
@@ -208,19 +208,25 @@ def law(params, data, inp, work, u, dt):
     the force integral's fresh sample (before the torque), the projection of the motion part
     of the feedback onto the constraint's tangent space, the critic's feedback cost, the
     motion feedforward Y_ff (1 + delta), the contact feedforward J^T f_d and the fault
-    compensation. The normal damping (``ftpf.control.contact``, every mode but paper) is added
-    last, outside the critic's and the identifier's torque, and the force integral decays
-    while the tool is off the surface (``flight_hold``); and after the observer, the model-error identifier (``ftpf.control.regressor``)."""
+    compensation. The surface's handling (``ftpf.control.contact``) first reads its stiffness
+    and whether the tool is on it: the force integral's step is scheduled on the stiffness
+    (``integral_schedule``) and decays off the surface (``flight_hold``), and the normal
+    damping (``normal_damping``, and the approach's off the surface) is added last, outside the
+    critic's and the identifier's torque; and after the observer, the model-error identifier
+    (``ftpf.control.regressor``)."""
     fu, ob, idn, cr = params.fusion, params.observer, params.identifier, params.critic
     w = work
     n = u.shape[0]
     F_hat = data.observer.F_hat
     kd = fu.k_deq
-    flying = contact_mod.read_contact(params.contact, data.contact, inp.f_c, inp.f_d)
+    if params.projection or contact_mod.needs_inertia(params.contact):  # Lam = (J M_hat^-1 J^T)^-1
+        constraint_inertia(inp.M, inp.J, w.Lc, w.MinvJt, w.A, w.LA, w.y1, w.Lam)
+    flying = contact_mod.read_contact(params.contact, data.contact, inp.f_c, inp.f_d, inp.phi, dt)
+    rate = dt * contact_mod.integral_scale(params.contact, data.contact, w.Lam)  # the integral's step
     if flying:  # off the surface the integral decays instead
         contact_mod.leak(data.fusion.I, dt)
     elif params.fresh_force:
-        fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
+        fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, rate)
     identifier_mod.activations(idn, inp.z, w.D)
     identifier_mod.estimates(idn, data.identifier, w.D, w.f_hat, w.g_hat)
     for c in range(n):  # v - v_d, or x2 - v_d
@@ -283,8 +289,6 @@ def law(params, data, inp, work, u, dt):
             mv_to(w.P, w.m_zm, w.t1)
             for c in range(n):
                 w.u_m[c] = -kd[c] / (2.0 * cr.R) * w.g_hat[c] * w.t1[c]
-    if params.projection or params.contact.rate > 0.0:  # Lam = (J M_hat^-1 J^T)^-1
-        constraint_inertia(inp.M, inp.J, w.Lc, w.MinvJt, w.A, w.LA, w.y1, w.Lam)
     if params.projection:  # u -= (I - P_c) u_m: the motion feedback leaves the contact force alone
         project_tangent(inp.J, w.MinvJt, w.Lam, w.u_m, w.y1, w.proj, w.t1)
         for c in range(n):
@@ -311,12 +315,12 @@ def law(params, data, inp, work, u, dt):
             for r in range(inp.J.shape[0]):
                 s += inp.J[r, c] * inp.f_d[r]
             u[c] = u[c] + s
-    contact_mod.normal_damping(params.contact, data.contact, inp.J, inp.v, inp.phi, inp.f_c, w.Lam, u, dt)
+    contact_mod.normal_damping(params.contact, data.contact, inp.J, inp.v, w.Lam, u)
     observer_mod.update(ob, data.observer, inp.e_obs, inp.v, u, w.tau_ext, inp.M_obs, inp.h_obs, w.f_hat,
                         w.g_hat, dt, w.observer)
     regressor_mod.update(params.regressor, data.regressor, inp.Y_ff, F_hat, dt, w.Pphi)
     if not params.fresh_force and not flying:
-        fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, dt)
+        fusion_mod.integrate_force(fu, data.fusion, inp.J, inp.f_c, inp.f_d, rate)
 
 
 @dataclass
@@ -382,9 +386,12 @@ class ADPController:
                                       self.regressor.constants(), MOTION_FF.index(sw.motion_ff), bool(sw.contact_ff),
                                       bool(sw.fresh_force), feedback_cost, bool(sw.feedback_projection),
                                       bool(sw.observer_velocity), effort_limit(robot.model),
-                                      contact_mod.contact_constants(params.normal_damping if sw.normal_damping
-                                                                    else 0.0, params.normal_damping_corner,
-                                                                    params.contact_lost if sw.flight_hold else 0.0))
+                                      contact_mod.contact_constants(
+                                          rate=params.normal_damping if sw.normal_damping else 0.0,
+                                          corner=params.normal_damping_corner,
+                                          integral_corner=params.integral_corner if sw.integral_schedule else 0.0,
+                                          lost=params.contact_lost if sw.flight_hold else 0.0,
+                                          flight_rate=params.flight_damping if sw.flight_hold else 0.0))
         self._q0 = pin.neutral(robot.model)
         self._need_M = bool(needs_mass_matrix.py_func(self.constants))
         self._need_Y = bool(needs_body_torques.py_func(self.constants))

@@ -13,9 +13,9 @@ The paper compares with a robust controller it cites as [19] (a hypersonic-vehic
 * a contact force ``J^T f_u`` with ``f_u = f_d + Lambda_c (J M_hat^-1 h_hat - Jdot v) +
   k_i int(f_d - f_c)``: the desired force, the constraint force the nominal motion needs, and
   an integral of the force error;
-* the normal damping ``-J^T Lam_hat b J v`` (``ftpf.control.contact``), which keeps the force
-  integral stable on a soft, lightly damped surface, and the integral's decay while the tool
-  is off the surface;
+* the surface's handling (``ftpf.control.contact``): the integral's step scheduled on the
+  measured stiffness (stable on a soft, lightly damped surface), its decay while the tool is
+  off the surface and the approach's damping there, and an optional normal damping;
 * **no fault observer**: faults are rejected only by the sliding term and the integral.
 
 It follows the controller protocol of :mod:`ftpf.control.adp`.
@@ -114,7 +114,8 @@ def law(params, data, inp, work, u, dt):
     ``s = de + Lambda e`` (the feedback through ``M_hat / m_ref`` with ``inertia_scaling``),
     projected by ``P_c = I - J^T Lam J M_hat^-1`` (``Lam = (J M_hat^-1 J^T)^-1``), plus
     ``J^T f_u`` with ``f_u = f_d + Lam (J M_hat^-1 h_hat - Jdot v) + k_i int(f_d - f_c)``, minus
-    the normal damping ``J^T Lam b J v``."""
+    the normal damping ``J^T Lam b J v`` (:mod:`ftpf.control.contact`: the integral's step is
+    scheduled on the measured stiffness, and decays off the surface)."""
     w = work
     n, k = u.shape[0], inp.J.shape[0]
     M, h, J = inp.M, inp.h, inp.J
@@ -136,11 +137,12 @@ def law(params, data, inp, work, u, dt):
     for r in range(k):
         w.y1[r] = w.y1[r] - inp.Jdot_v[r]
     mv_to(w.Lam, w.y1, w.y2)
-    flying = contact_mod.read_contact(params.contact, data.contact, inp.f_c, inp.f_d)
+    flying = contact_mod.read_contact(params.contact, data.contact, inp.f_c, inp.f_d, inp.phi, dt)
+    rate = dt * contact_mod.integral_scale(params.contact, data.contact, w.Lam)  # the integral's step
     for r in range(k):
         w.f_u[r] = inp.f_d[r] + w.y2[r] + params.k_i * data.I[r]
         if not flying:
-            data.I[r] += dt * (inp.f_d[r] - inp.f_c[r])
+            data.I[r] += rate * (inp.f_d[r] - inp.f_c[r])
     if flying:  # off the surface the integral decays instead
         contact_mod.leak(data.I, dt)
     for c in range(n):
@@ -148,7 +150,7 @@ def law(params, data, inp, work, u, dt):
         for r in range(k):
             sf += J[r, c] * w.f_u[r]
         u[c] = w.x[c] + sf
-    contact_mod.normal_damping(params.contact, data.contact, J, inp.v, inp.phi, inp.f_c, w.Lam, u, dt)
+    contact_mod.normal_damping(params.contact, data.contact, J, inp.v, w.Lam, u)
 
 
 class RobustHybridController:
@@ -175,8 +177,10 @@ class RobustHybridController:
         p = params
         self.constants = BaselineConstants(float(p.Lambda), float(p.K_s), float(p.k_r), float(p.phi), float(p.k_i),
                                            p.gain_scaling == "inertia", float(p.m_ref),
-                                           contact_mod.contact_constants(p.normal_damping, p.normal_damping_corner,
-                                                                         p.contact_lost))
+                                           contact_mod.contact_constants(
+                                               rate=p.normal_damping, corner=p.normal_damping_corner,
+                                               integral_corner=p.integral_corner, lost=p.contact_lost,
+                                               flight_rate=p.flight_damping if p.contact_lost > 0.0 else 0.0))
 
     def create_state(self, q0=None, v0=None) -> BaselineData:
         return BaselineData(I=np.zeros(self.k), contact=contact_mod.ContactData.create(self.k))

@@ -298,18 +298,24 @@ class ADPSwitches:
         less velocity noise into the contact force, but x2 lags a fault step (off in ftc;
         docs/ftc.md#the-force-loop-and-measurement-noise).
 
-    And two switches for the contact as it is (docs/contact.md#normal-damping):
+    And three for the contact as it is (``ftpf.control.contact``, docs/contact.md#the-surface-as-it-is):
 
+    integral_schedule : bool
+        (ftc) The force integral's rate scaled by ``min(1, w_hat / w_i)``, w_hat
+        the contact frequency measured from the force and the penetration and w_i
+        ``ADPParams.integral_corner``: the force loop then stays stable on a soft, lightly
+        damped surface.
     normal_damping : bool
-        (corrected and ftc) Damp the motion normal to the contact, ``u -= J^T Lam_hat b J v``
-        with the rate b of ``ADPParams.normal_damping`` scheduled on the measured stiffness
-        (``ftpf.control.contact``): the force loop then stays stable on a soft, lightly damped
-        surface.
+        (corrected) Damp the motion normal to the contact, ``u -= J^T Lam_hat b J v``
+        with the rate b of ``ADPParams.normal_damping`` scheduled on the measured stiffness:
+        also stable there, keeping the force loop's speed, but the velocity noise goes into
+        the force.
     flight_hold : bool
         (ftc) While the measured force is below ``ADPParams.contact_lost`` times f_d (the tool
         off the surface), where the force integral would only wind up, let it decay to 0 and
-        damp the approach with all of b. It needs ``contact_ff``: in the corrected mode the
-        integral is the whole push, and without it the tool hovers off the surface.
+        damp the approach at ``ADPParams.flight_damping``. It needs ``contact_ff``: in the
+        corrected mode the integral is the whole push, and without it the tool hovers off the
+        surface.
     """
 
     contact_sign: str = "physical"
@@ -326,6 +332,7 @@ class ADPSwitches:
     model_error: str = "none"
     feedback_projection: bool = False
     observer_velocity: bool = False
+    integral_schedule: bool = False
     normal_damping: bool = True
     flight_hold: bool = False
 
@@ -348,7 +355,8 @@ MODES = {
     "paper": ADPSwitches(contact_sign="literal", observer_gain="paper", g_hat="adapt",
                          force_integral="joint", critic_band=False, normal_damping=False),
     "ftc": ADPSwitches(g_hat="unit", fault_ff=True, motion_ff="learned", contact_ff=True, fresh_force=True,
-                       critic_cost="feedback", model_error="regressor", feedback_projection=True, flight_hold=True),
+                       critic_cost="feedback", model_error="regressor", feedback_projection=True, integral_schedule=True,
+                       normal_damping=False, flight_hold=True),
 }
 
 def switches_for_mode(mode: str, **overrides) -> ADPSwitches:
@@ -412,12 +420,17 @@ class ADPParams(Checked):
                              # coordinates (docs/corrections.md#inertia-scaling)
     m_ref: float = positive(1.0 / 3.0)  # kg·m^2, the inertia whose loop gain the paper's gains set (the
                              # distal joint of the paper's arm, the lightest its gains handle at 1 kHz)
-    normal_damping: float = nonnegative(500.0)  # 1/s, the rate b of the normal damping (switch normal_damping;
-                             # ftpf.control.contact): above the force integral's gain (200 /s in ftc mode)
+    integral_corner: float = nonnegative(240.0)  # Hz, w_i: the force integral runs at min(1, w_hat / w_i) of its
+                             # rate on a surface of contact frequency w_hat (switch integral_schedule;
+                             # ftpf.control.contact): K_I = 200 /s holds damping ratios above K_I / (2 w_i) = 0.067
+    normal_damping: float = nonnegative(500.0)  # 1/s, the rate b of the normal damping (switch normal_damping):
+                             # above the force integral's gain (200 /s in ftc mode)
     normal_damping_corner: float = nonnegative(100.0)  # Hz: the damping fades on surfaces whose contact
                              # frequency is above it (0: all of it on every surface)
     contact_lost: float = nonnegative(0.2)  # share of f_d below which the contact is lost: the force integral
-                             # decays and the normal damping takes all of b (switch flight_hold)
+                             # decays and the approach is damped (switch flight_hold)
+    flight_damping: float = nonnegative(500.0)  # 1/s, the approach's damping off the surface: it comes back at
+                             # f_d / (Lam_hat b_f)
     regressor: RegressorParams = internal(default_factory=RegressorParams)
     switches: ADPSwitches = internal(default_factory=ADPSwitches)
 
@@ -437,9 +450,13 @@ class BaselineParams(Checked):
     k_i: float = nonnegative(50.0)  # 1/s, force-integral gain
     gain_scaling: str = choice("none", GAIN_SCALINGS)  # none | inertia: feedback through M_hat(q) / m_ref
     m_ref: float = positive(1.0)  # kg·m^2, the joint inertia K_s and k_r were tuned for
-    normal_damping: float = nonnegative(500.0)  # 1/s, the normal damping's rate b (0: off;
-                             # ftpf.control.contact): above k_i, and the approach f_d / (Lam b) off the surface
+    integral_corner: float = nonnegative(60.0)  # Hz, w_i: the force integral runs at min(1, w_hat / w_i) of k_i
+                             # on a surface of contact frequency w_hat (0: always all of it;
+                             # ftpf.control.contact): damping ratios above k_i / (2 w_i) = 0.066
+    normal_damping: float = nonnegative(0.0)  # 1/s, the normal damping's rate b (0: off): above k_i
     normal_damping_corner: float = nonnegative(100.0)  # Hz: it fades on surfaces whose contact frequency
                              # is above it (0: all of it on every surface)
     contact_lost: float = nonnegative(0.2)  # share of f_d below which the contact is lost: the force
-                             # integral decays and the normal damping takes all of b (0: never)
+                             # integral decays and the approach is damped (0: never)
+    flight_damping: float = nonnegative(500.0)  # 1/s, the approach's damping off the surface: it comes
+                             # back at f_d / (Lam_hat b_f)

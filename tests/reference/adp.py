@@ -31,8 +31,11 @@ class ADPController:
         self._q0 = pin.neutral(robot.model)
         self._gain = -self.fusion.k_deq / (2.0 * params.R)
         sw = params.switches
-        self._damping = (params.normal_damping if sw.normal_damping else 0.0, params.normal_damping_corner,
-                         params.contact_lost if sw.flight_hold else 0.0, constraint.k)
+        self._damping = dict(rate=params.normal_damping if sw.normal_damping else 0.0,
+                             corner=params.normal_damping_corner,
+                             integral_corner=params.integral_corner if sw.integral_schedule else 0.0,
+                             lost=params.contact_lost if sw.flight_hold else 0.0,
+                             flight_rate=params.flight_damping if sw.flight_hold else 0.0, k=constraint.k)
 
     def create_data(self, q0, v0):
         d = SimpleNamespace(fusion=SimpleNamespace(I=self.fusion.create_data().I.copy()),
@@ -44,7 +47,7 @@ class ADPController:
                                                       y=np.zeros((self.nv, self.nv)), HY=np.zeros((self.nv, self.nv)),
                                                       t=0.0, t_detect=np.nan,
                                                       F_fault=np.zeros(self.nv)),
-                            damping=NormalDamping(*self._damping))
+                            damping=NormalDamping(**self._damping))
         return d
 
     def step(self, data, t, q, v, f_c, ref, *, dt):
@@ -56,11 +59,13 @@ class ADPController:
         cval = self.constraint.calc(data.pdata, q, v)
         J = cval.J
         Jdot = jacobian_derivative(self.constraint, data.pdata, model, q, v) if fu.force_integral == "scalar" else None
-        flying = data.damping.read(f_c, ref.f_d)
+        M = symmetric_from_upper(pin.crba(model, data.pdata, q))
+        flying = data.damping.read(f_c, ref.f_d, cval.phi, dt)
+        step = dt * data.damping.scale(M, J)
         if flying:
             data.fusion.I = data.damping.leak(data.fusion.I, dt)
         elif sw.fresh_force:
-            data.fusion.I = data.fusion.I + dt * fusion.integral_rate(fu, J, f_c, ref.f_d)
+            data.fusion.I = data.fusion.I + step * fusion.integral_rate(fu, J, f_c, ref.f_d)
         D = identifier.activations(self.identifier, pin.difference(model, self._q0, q))
         f_hat, g_hat = identifier.estimates(self.identifier, data.identifier, D)
         m_motion, m_force = fusion.deviation_parts(fu, data.fusion.I, e, de, J)
@@ -71,7 +76,6 @@ class ADPController:
         P = critic.P_of_W(W, self.nv)
         learned = sw.motion_ff == "learned"
         comp = np.clip(data.regressor.F_fault if learned else F_hat, -self._limit, self._limit)  # compensated
-        M = symmetric_from_upper(pin.crba(model, data.pdata, q))
         if self.params.gain_scaling == "inertia":  # z coordinates: dq = L^-T dz, L L^T = M / m_ref
             L = np.linalg.cholesky(M / self.params.m_ref)
             cov_z = np.linalg.solve(L, np.column_stack((m_force, tau_ext, F_hat, v_force, comp)))
@@ -107,10 +111,10 @@ class ADPController:
             u = u + Y @ ((1.0 + delta) if learned else np.ones(self.nv))
         if sw.contact_ff:
             u = u + J.T @ ref.f_d
-        u = u + data.damping.torque(J, v, cval.phi, f_c, M, dt)
+        u = u + data.damping.torque(J, v, M)
         observer.update(self.observer, data.observer, model, data.pdata, q, v, u, tau_ext, dt=dt, f_hat=f_hat,
                         g_hat=g_hat)
         regressor.update(self.regressor, data.regressor, Y, data.observer.F_hat, dt=dt)
         if not sw.fresh_force and not flying:
-            data.fusion.I = data.fusion.I + dt * fusion.integral_rate(fu, J, f_c, ref.f_d)
+            data.fusion.I = data.fusion.I + step * fusion.integral_rate(fu, J, f_c, ref.f_d)
         return u

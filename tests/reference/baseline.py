@@ -23,8 +23,12 @@ class RobustHybridController:
 
     def create_data(self, q0, v0):
         return SimpleNamespace(I=np.zeros(self.k), pdata=self.model.createData(),
-                               damping=NormalDamping(self.params.normal_damping, self.params.normal_damping_corner,
-                                                     self.params.contact_lost, self.k))
+                               damping=NormalDamping(rate=self.params.normal_damping,
+                                                     corner=self.params.normal_damping_corner,
+                                                     integral_corner=self.params.integral_corner,
+                                                     lost=self.params.contact_lost,
+                                                     flight_rate=self.params.flight_damping
+                                                     if self.params.contact_lost > 0.0 else 0.0, k=self.k))
 
     def step(self, data, t, q, v, f_c, ref, *, dt):
         p, model, d = self.params, self.model, data.pdata
@@ -43,8 +47,8 @@ class RobustHybridController:
         Lam = np.linalg.inv(J @ MinvJt)
         Pc_tau = tau_m - J.T @ (Lam @ (MinvJt.T @ tau_m))  # P_c tau_m
         f_u = ref.f_d + Lam @ (MinvJt.T @ h - cval.Jdot_v) + p.k_i * data.I
-        if data.damping.read(f_c, ref.f_d):
+        if data.damping.read(f_c, ref.f_d, cval.phi, dt):
             data.I = data.damping.leak(data.I, dt)
         else:
-            data.I = data.I + dt * (ref.f_d - f_c)
-        return Pc_tau + J.T @ f_u + data.damping.torque(J, v, cval.phi, f_c, M, dt)
+            data.I = data.I + dt * data.damping.scale(M, J) * (ref.f_d - f_c)
+        return Pc_tau + J.T @ f_u + data.damping.torque(J, v, M)
