@@ -66,8 +66,9 @@ residual is decoupled (r_j is F_a,j alone): each joint whose residual crosses is
 refitted without it, and a crossing no fault profile explains (its best fit below the threshold)
 or one that comes with a stronger one and then stays below its threshold is a transient, said
 in the notes and never reported as a fault; the joint's detector then looks on, from where its
-residual is back under its level (a lost contact's transient does not hide a later fault). Onset: the last time before the crossing where |r_f,j|
-was inside the noise band (2 sigma_j), then refined as a parameter of the kind's fit.
+residual is back under its level (a lost contact's transient does not hide a later fault).
+Onset: the last time before the crossing where |r_f,j| was inside the noise band (2 sigma_j),
+then refined as a parameter of the kind's fit.
 Kind: each candidate profile (constant, ramp with or without its saturation, sinusoid,
 intermittent, loss of effectiveness kappa u_j), passed through the same lag, is fitted by least
 squares to r_j on [onset - 0.2 s, onset + kind_window]; the Bayesian information criterion
@@ -685,8 +686,8 @@ class Diagnosis:
 def _next_hit(res: Residual, thresholds: np.ndarray, j: int, hit: int) -> int | None:
     """Joint j's next crossing after the one at ``hit``: once |r_f,j| has been back under its
     level for ``persistence``, the first persistent crossing again (None if there is none)."""
-    count = max(1, round(res.settings.persistence / res.dt))
-    above = np.abs(res.r_f[:, j]) > thresholds[j] + BAND_SIGMAS * res.band[:, j]
+    count = _persistence(res)
+    above = np.abs(res.r_f[:, j]) > _level(res, thresholds)[:, j]
     quiet = _first_persistent(~above, hit, count)
     return None if quiet is None else _first_persistent(above, quiet + 1, count)
 
@@ -802,21 +803,30 @@ def detector_scores(res: Residual, thresholds, onset: float) -> tuple[float, flo
     """The detector's largest ratio of |r_f| to its level (threshold plus the model error's band),
     over all joints, in the armed window before ``onset`` and from it on (0 for an empty window):
     scaling the thresholds by x detects a window whose score exceeds x (a ROC's scores)."""
-    level = np.asarray(thresholds, dtype=float)[None, :] + BAND_SIGMAS * res.band
-    ratio = np.max(np.abs(res.r_f) / np.maximum(level, 1e-300), axis=1)
+    ratio = np.max(np.abs(res.r_f) / np.maximum(_level(res, thresholds), 1e-300), axis=1)
     armed = res.t >= res.settings.armed_at
     pre, post = armed & (res.t < onset), res.t >= max(onset, res.settings.armed_at)
     return (float(ratio[pre].max()) if pre.any() else 0.0, float(ratio[post].max()) if post.any() else 0.0)
 
 
+def _level(res: Residual, thresholds) -> np.ndarray:
+    """The detector's level (n, nv): each joint's threshold plus BAND_SIGMAS deviations of the
+    model error's remainder."""
+    return np.asarray(thresholds, dtype=float)[None, :] + BAND_SIGMAS * res.band
+
+
+def _persistence(res: Residual) -> int:
+    """The samples a crossing must last (``persistence``, at least one)."""
+    return max(1, round(res.settings.persistence / res.dt))
+
+
 def _hits(res: Residual, thresholds: np.ndarray, after: float = -math.inf) -> dict:
     """joint -> the sample where its detector fires: |r_f| above the threshold plus BAND_SIGMAS
     deviations of the model error's remainder, for ``persistence``, from the arming (or ``after``)."""
-    settings = res.settings
-    armed = int(np.searchsorted(res.t, max(settings.armed_at, after)))
-    count = max(1, round(settings.persistence / res.dt))
+    armed = int(np.searchsorted(res.t, max(res.settings.armed_at, after)))
+    count = _persistence(res)
     out = {}
-    level = thresholds[None, :] + BAND_SIGMAS * res.band
+    level = _level(res, thresholds)
     for j in range(res.r_f.shape[1]):
         hit = _first_persistent(np.abs(res.r_f[:, j]) > level[:, j], armed, count)
         if hit is not None:
@@ -826,7 +836,7 @@ def _hits(res: Residual, thresholds: np.ndarray, after: float = -math.inf) -> di
 
 def _change_point(res: Residual, j: int, hit: int, sigma: float) -> int:
     """The last sample before the crossing that fires at ``hit`` where |r_f,j| was inside the noise band."""
-    first = hit - max(1, round(res.settings.persistence / res.dt)) + 1
+    first = hit - _persistence(res) + 1
     inside = np.flatnonzero(np.abs(res.r_f[:first, j]) <= ONSET_BAND * sigma)
     return int(inside[-1]) if inside.size else 0
 

@@ -26,7 +26,7 @@ from .._kernels.jit import kernel
 from .._kernels.linalg import chol_solve_to, cholesky_to, dot
 from ..model.chain import dynamics, forward_kinematics, tool_jacobian_dot, tool_point
 from ..plant.constraints import ConstraintKind, joint_space_jdot_row, joint_space_row, surface_jdot_row, surface_row
-from ..plant.contact import ContactKind, compliant_force, surface_offset
+from ..plant.contact import ContactKind, compliant_force, penetration
 from ..plant.events import (
     add_locks,
     apply_impacts,
@@ -137,8 +137,7 @@ def plant_terms(q, v, t, model, cd, pd, env, locks, stops, alpha, beta, rank_tol
             JMJ += J[r0, c] * MinvJ[r0, c]
     f_env = 0.0
     if law.kind == ContactKind.COMPLIANT:  # the penetration of the (retracting) surface
-        s, s_dot = surface_offset(law, t)
-        phi, Jv = phi - s, Jv - s_dot
+        phi, Jv = penetration(law, t, phi, Jv)
         f_env = compliant_force(law, phi, Jv)
     status = Status.OK if ok else Status.RANK_LOSS
     return PlantTerms(JMJ, pd.gamma[r0] if r0 < k else 0.0, phi, status, smin, k, r0, Jv, f_env)

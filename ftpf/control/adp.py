@@ -112,7 +112,7 @@ class ADPInputs(NamedTuple):
     f_d: np.ndarray     # the desired contact force (k,)
     J: np.ndarray       # J_Phi(q)
     Jdot: np.ndarray    # dJ_Phi/dt along v (read with the scalar force integral)
-    phi: np.ndarray     # Phi(q) (k,): the penetration of the rigid surface model (the normal damping)
+    phi: np.ndarray     # Phi(q) (k,): the penetration of the rigid surface model (the stiffness estimate)
     M: np.ndarray       # M_hat(q) (read with the inertia gain scaling)
     M_obs: np.ndarray   # M_hat(x1) (read by the rigid observer)
     h_obs: np.ndarray   # h_hat(x1, x2) = C v + G at the observer's state (rigid observer)

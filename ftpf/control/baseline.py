@@ -74,7 +74,7 @@ class BaselineInputs(NamedTuple):
     h: np.ndarray       # h_hat(q, v) = C v + G (nv,)
     J: np.ndarray       # J_Phi(q) (k, nv)
     Jdot_v: np.ndarray  # Jdot v (k,)
-    phi: np.ndarray     # Phi(q) (k,): the penetration of the rigid surface model (the normal damping)
+    phi: np.ndarray     # Phi(q) (k,): the penetration of the rigid surface model (the stiffness estimate)
 
     @classmethod
     def create(cls, nv: int, k: int) -> "BaselineInputs":

@@ -188,16 +188,14 @@ def normal_damping(params, data, J, v, Lam, u):
         any_rate = any_rate or b > 0.0
     if not any_rate:
         return
-    for c in range(n):
-        s = 0.0
+    for q in range(k):  # row q's damping force b_q (J v)_q, through Lam onto every row r
+        if data.rate[q] == 0.0:
+            continue
+        vq = 0.0
+        for c in range(n):
+            vq += J[q, c] * v[c]
+        fq = data.rate[q] * vq
         for r in range(k):
-            f = 0.0
-            for q in range(k):
-                if data.rate[q] == 0.0:
-                    continue
-                vq = 0.0
-                for i in range(n):
-                    vq += J[q, i] * v[i]
-                f += Lam[r, q] * data.rate[q] * vq
-            s += J[r, c] * f
-        u[c] = u[c] - s
+            g = Lam[r, q] * fq
+            for c in range(n):
+                u[c] -= J[r, c] * g

@@ -63,7 +63,7 @@ from .._kernels.linalg import chol_solve_to, cholesky_to, dot
 from .config import COMPLIANCES, CONTACTS  # noqa: F401 - this module's API
 
 __all__ = ["ContactKind", "ContactLaw", "CONTACTS", "COMPLIANCES", "BOUNCE_VELOCITY", "EVENT_KINDS",
-           "MAX_EVENTS", "contact_law", "compliant_force", "surface_offset", "restitution_at", "velocity_jump", "contact_summary"]
+           "MAX_EVENTS", "contact_law", "compliant_force", "surface_offset", "penetration", "restitution_at", "velocity_jump", "contact_summary"]
 
 
 class ContactKind(IntEnum):
@@ -133,6 +133,14 @@ def surface_offset(law, t):
     if x < back:
         return depth * (1.0 - x / back), -depth / back
     return 0.0, 0.0
+
+
+@kernel
+def penetration(law, t, phi, Jv):
+    """(delta, delta_dot) of the compliant surface at time t: Phi(q) - s(t) and J v - s'(t),
+    with s the retraction (:func:`surface_offset`); Phi and J v themselves without one."""
+    s, s_dot = surface_offset(law, t)
+    return phi - s, Jv - s_dot
 
 
 @kernel

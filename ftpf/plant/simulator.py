@@ -44,7 +44,7 @@ from ..model.dynamics import joint_stop_limits, mass_matrix
 from ..settings.shapes import as_vector
 from .config import INTEGRATORS, SimulatorParams  # noqa: F401 - this module's API
 from .constraints import Constraint, ConstraintValue
-from .contact import EVENT_KINDS, ContactKind, compliant_force, contact_law, surface_offset
+from .contact import EVENT_KINDS, ContactKind, compliant_force, contact_law, penetration
 from .events import (
     add_locks,
     apply_impacts,
@@ -310,9 +310,8 @@ class Simulator:
         if r0 > 0:  # the environment's row is not a KKT row (compliant; unilateral in flight)
             phi_env, f_env = np.array(env.phi[:1], dtype=float), np.zeros(1)
             if self.contact.kind == ContactKind.COMPLIANT:  # the penetration of the (retracting) surface
-                s, s_dot = surface_offset(self.contact, t)
-                phi_env[0] -= s
-                f_env[0] = compliant_force(self.contact, phi_env[0], float(env.J[0] @ v) - s_dot)
+                phi_env[0], rate = penetration(self.contact, t, phi_env[0], float(env.J[0] @ v))
+                f_env[0] = compliant_force(self.contact, phi_env[0], rate)
                 drive = drive - env.J[0] * f_env[0]
         if k == r0:
             a = pin.aba(self.model, self.data, q, v, drive).copy()
@@ -371,8 +370,7 @@ class Simulator:
         env = self._env_rows(q, v)
         phi, Jv = (float(env.phi[0]), float(env.J[0] @ v)) if env is not None else (0.0, 0.0)
         if self.contact.kind == ContactKind.COMPLIANT:  # the penetration of the (retracting) surface
-            s, s_dot = surface_offset(self.contact, self.t)
-            phi, Jv = phi - s, Jv - s_dot
+            phi, Jv = penetration(self.contact, self.t, phi, Jv)
         k = self._joint_rows(q, v)
         hit, p = impact_candidates(self.t, q, v, self._idx_q, self._pd, k, phi, Jv, self.contact,
                                    self.contact_state, self._locks, self._stops)
